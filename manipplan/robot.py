@@ -1,0 +1,557 @@
+"""Robot: a Pinocchio model with its collision geometry, a planning group, limits and states.
+
+Coordinates. A planning group has ``dof`` joints; a *group configuration* ``q`` is one number per
+group joint, in :attr:`Robot.joint_names` order (an angle for a continuous joint, even though
+Pinocchio stores cos/sin for it). Every other joint is held at a fixed value
+(:attr:`Robot.fixed_values`). :meth:`Robot.to_pin` maps ``q`` to Pinocchio's full configuration.
+
+All frames are expressed in the world frame (the URDF root). Jacobians are world-aligned
+(``pin.LOCAL_WORLD_ALIGNED``): rows are [v_x, v_y, v_z, w_x, w_y, w_z] of the frame origin.
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+from dataclasses import dataclass, replace
+from functools import cache
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .errors import RobotError
+from .registry import RobotSpec, get_robot_spec
+from .srdf import Srdf, group_joints_direct, parse_srdf
+
+if TYPE_CHECKING:
+    import pinocchio as pin
+
+PACKAGE_PREFIX = "package://"
+DEFAULT_ACCELERATION_LIMIT = 5.0  # [rad/s^2 or m/s^2], used only when the config gives none
+
+
+@cache
+def example_robot_data_share() -> Path | None:
+    """The ``share/`` folder of the installed example-robot-data wheel (holds its URDFs/meshes).
+
+    The wheel ships no Python loader; its files live under ``cmeel.prefix/share`` in
+    site-packages. Returns ``None`` if the package is not installed.
+    """
+    from importlib import metadata
+
+    try:
+        dist = metadata.distribution("example-robot-data")
+    except metadata.PackageNotFoundError:
+        return None
+    for rel in ("cmeel.prefix/share", "share"):
+        p = Path(str(dist.locate_file(rel)))
+        if (p / "example-robot-data").is_dir():
+            return p
+    return None
+
+
+def package_dirs(extra: tuple[str, ...] | list[str] = ()) -> list[str]:
+    """Folders that ``package://NAME/...`` URIs are resolved against."""
+    dirs = [str(Path(d)) for d in extra]
+    share = example_robot_data_share()
+    if share is not None:
+        dirs.append(str(share))
+    return dirs
+
+
+def resolve_uri(uri: str, dirs: list[str]) -> Path:
+    """Resolve a ``package://`` URI (or plain path) to a file path; error if it does not exist."""
+    if uri.startswith(PACKAGE_PREFIX):
+        rel = uri[len(PACKAGE_PREFIX) :]
+        for d in dirs:
+            p = Path(d) / rel
+            if p.exists():
+                return p
+            # `package://pkg/x` where `d` is the package folder itself
+            parts = rel.split("/", 1)
+            if len(parts) == 2 and Path(d).name == parts[0] and (Path(d) / parts[1]).exists():
+                return Path(d) / parts[1]
+        raise RobotError(
+            f"cannot resolve {uri}: not found under any package folder ({', '.join(dirs) or 'none'}). "
+            "Pass package_dirs or install the package that ships it."
+        )
+    p = Path(uri).expanduser()
+    if not p.exists():
+        raise RobotError(f"file not found: {p}")
+    return p
+
+
+def _choices(name: str, valid: list[str]) -> str:
+    close = difflib.get_close_matches(name, valid, n=1)
+    hint = f" Did you mean {close[0]!r}?" if close else ""
+    shown = ", ".join(valid[:40]) + (" ..." if len(valid) > 40 else "")
+    return f"{hint} Valid: {shown}"
+
+
+@dataclass(frozen=True)
+class JointInfo:
+    """One group joint."""
+
+    name: str
+    kind: str  # "revolute" | "continuous" | "prismatic"
+    lower: float  # [rad or m]; continuous joints: -pi
+    upper: float  # [rad or m]; continuous joints: +pi
+    velocity: float  # [rad/s or m/s]
+    acceleration: float  # [rad/s^2 or m/s^2]
+    effort: float  # [N m or N]
+    idx_q: int  # index into Pinocchio's q
+    idx_v: int  # index into Pinocchio's v
+
+    @property
+    def continuous(self) -> bool:
+        return self.kind == "continuous"
+
+
+class Robot:
+    """A robot arm: kinematic/dynamic model, collision geometry, planning group, limits.
+
+    Build with :meth:`Robot.load` (registry name, robot config YAML, or URDF path) or
+    :meth:`Robot.from_spec`.
+    """
+
+    def __init__(
+        self,
+        spec: RobotSpec,
+        model: pin.Model,
+        collision_model: pin.GeometryModel,
+        srdf: Srdf | None,
+        urdf_path: Path,
+    ) -> None:
+        import pinocchio as pin
+
+        self.spec = spec
+        self.name = spec.name
+        self.model = model
+        self.data = model.createData()
+        self.collision_model = collision_model
+        self.srdf = srdf
+        self.urdf_path = urdf_path
+        self._pin = pin
+        self._frame_ids: dict[str, int] = {}
+
+        movable = [model.names[j] for j in range(1, model.njoints)]
+        self.all_joint_names: list[str] = movable
+        group_joints = self._resolve_group(spec, srdf, movable)
+        if not group_joints:
+            raise RobotError(f"robot {self.name!r}: the planning group has no movable joints")
+
+        infos: list[JointInfo] = []
+        for jn in group_joints:
+            jid = model.getJointId(jn)
+            jm = model.joints[jid]
+            iq, iv = jm.idx_q, jm.idx_v
+            short = jm.shortname()
+            if jm.nq == 2 and jm.nv == 1:
+                kind, lo, hi = "continuous", -math.pi, math.pi
+            elif jm.nq == 1 and jm.nv == 1:
+                kind = "prismatic" if "Prismatic" in short or short.startswith("JointModelP") else "revolute"
+                lo, hi = float(model.lowerPositionLimit[iq]), float(model.upperPositionLimit[iq])
+                if not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo > 1e6:
+                    kind, lo, hi = "continuous", -math.pi, math.pi
+            else:
+                raise RobotError(
+                    f"robot {self.name!r}: joint {jn!r} ({short}) has {jm.nq} position / {jm.nv} velocity "
+                    "coordinates; only 1-DOF revolute, continuous and prismatic joints can be planned"
+                )
+            vel = spec.velocity_limits.get(jn, float(model.velocityLimit[iv]))
+            if not math.isfinite(vel) or vel <= 0:
+                raise RobotError(
+                    f"robot {self.name!r}: joint {jn!r} has no usable velocity limit in the URDF ({vel}); "
+                    "set velocity_limits in the robot config"
+                )
+            acc = spec.acceleration_limits.get(
+                jn, spec.default_acceleration_limit or DEFAULT_ACCELERATION_LIMIT
+            )
+            eff = float(model.effortLimit[iv])
+            infos.append(JointInfo(jn, kind, lo, hi, float(vel), float(acc), eff, iq, iv))
+        unknown_acc = set(spec.acceleration_limits) - set(group_joints)
+        if unknown_acc:
+            j = sorted(unknown_acc)[0]
+            raise RobotError(
+                f"robot {self.name!r}: acceleration_limits names {j!r}, not a group joint."
+                + _choices(j, group_joints)
+            )
+        self.joints: tuple[JointInfo, ...] = tuple(infos)
+        self.joint_names: list[str] = [j.name for j in infos]
+        self.dof = len(infos)
+        self.lower = np.array([j.lower for j in infos])
+        self.upper = np.array([j.upper for j in infos])
+        self.continuous = np.array([j.continuous for j in infos], dtype=bool)
+        self.velocity_limits = np.array([j.velocity for j in infos])  # [rad/s]
+        self.acceleration_limits = np.array([j.acceleration for j in infos])  # [rad/s^2]
+        self.effort_limits = np.array([j.effort for j in infos])  # [N m]
+        self._idx_v = np.array([j.idx_v for j in infos], dtype=int)
+        self._scalar = np.array([not j.continuous or model.joints[model.getJointId(j.name)].nq == 1 for j in infos])
+        self._iq_scalar = np.array([j.idx_q for j, s in zip(infos, self._scalar, strict=True) if s], dtype=int)
+        self._g_scalar = np.flatnonzero(self._scalar)
+        self._iq_cont = np.array([j.idx_q for j, s in zip(infos, self._scalar, strict=True) if not s], dtype=int)
+        self._g_cont = np.flatnonzero(~self._scalar)
+
+        # Non-group joints: held fixed. Default = neutral, moved inside the limits if needed.
+        self.fixed_joint_names = [n for n in movable if n not in set(self.joint_names)]
+        q_ref = pin.neutral(model)
+        for n in self.fixed_joint_names:
+            jm = model.joints[model.getJointId(n)]
+            if jm.nq == 1:
+                lo, hi = model.lowerPositionLimit[jm.idx_q], model.upperPositionLimit[jm.idx_q]
+                if math.isfinite(lo) and math.isfinite(hi) and not lo <= q_ref[jm.idx_q] <= hi:
+                    q_ref[jm.idx_q] = 0.5 * (lo + hi)
+        self._q_ref = q_ref
+        self.fixed_values: dict[str, float] = {}
+        self.set_fixed_joints(spec.fixed_joints)
+
+        # frames
+        self.frame_names = [f.name for f in model.frames]
+        tip = spec.tip or self._default_tip(srdf, spec)
+        self.tip_frame = tip
+        self.frame_id(tip)  # validates
+
+        # named states: SRDF group states of this group (or any group whose joints are ours), then config
+        self.named_states: dict[str, np.ndarray] = {}
+        if srdf is not None:
+            for _g, states in srdf.group_states.items():
+                for sname, values in states.items():
+                    if set(self.joint_names) <= set(values):
+                        self.named_states[sname] = np.array([values[j] for j in self.joint_names])
+        for sname, values in spec.named_states.items():
+            missing = [j for j in self.joint_names if j not in values]
+            if missing:
+                raise RobotError(
+                    f"robot config {spec.source}: named_states.{sname} lacks joints {', '.join(missing)}"
+                )
+            self.named_states[sname] = np.array([values[j] for j in self.joint_names])
+        if spec.home is not None and spec.home not in self.named_states:
+            raise RobotError(
+                f"robot {self.name!r}: home state {spec.home!r} is not a named state."
+                + _choices(spec.home, sorted(self.named_states))
+            )
+
+        # collision-geometry link names and disabled pairs
+        self.link_names = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+        self.geometry_links = [model.frames[g.parentFrame].name for g in collision_model.geometryObjects]
+        disabled = set()
+        pairs = list(srdf.disabled_collisions if srdf else ()) + list(spec.disabled_collisions)
+        links = set(self.link_names)
+        for a, b in pairs:
+            for ln in (a, b):
+                if ln not in links:
+                    src = spec.source if (a, b) in spec.disabled_collisions else (srdf.path if srdf else "?")
+                    raise RobotError(
+                        f"{src}: disabled collision pair ({a}, {b}) names link {ln!r}, which the URDF "
+                        f"{urdf_path} lacks." + _choices(ln, sorted(links))
+                    )
+            disabled.add(frozenset((a, b)))
+        self.disabled_pairs: frozenset[frozenset[str]] = frozenset(disabled)
+
+    # ------------------------------------------------------------------ construction
+    @staticmethod
+    def load(name_or_path: str | Path, **overrides: Any) -> Robot:
+        """Load a robot by registry name, robot config YAML path, or URDF path.
+
+        ``overrides`` replace fields of the :class:`~manipplan.registry.RobotSpec`
+        (e.g. ``fixed_joints={...}``, ``srdf=...``, ``joints=[...]``, ``tip=...``).
+        """
+        s = str(name_or_path)
+        if s.endswith(".urdf") or s.endswith(".xml"):
+            spec = RobotSpec(name=Path(s).stem, urdf=str(Path(s).resolve()) if not s.startswith(PACKAGE_PREFIX) else s)
+        else:
+            spec = get_robot_spec(s)
+        if overrides:
+            fixed = overrides.pop("fixed_joints", None)
+            if fixed:
+                overrides["fixed_joints"] = {**spec.fixed_joints, **fixed}
+            if "joints" in overrides and overrides["joints"] is not None:
+                overrides["joints"] = tuple(overrides["joints"])
+            try:
+                spec = replace(spec, **overrides)
+            except TypeError as exc:
+                raise RobotError(f"bad robot override: {exc}") from exc
+        return Robot.from_spec(spec)
+
+    @staticmethod
+    def from_spec(spec: RobotSpec) -> Robot:
+        model, geom, srdf, urdf = _load_model(spec)
+        return Robot(spec, model.copy(), geom.copy(), srdf, urdf)
+
+    def with_fixed_joints(self, values: dict[str, float]) -> Robot:
+        """A new Robot with other values for the non-group joints (the model is shared-cached)."""
+        return Robot.from_spec(replace(self.spec, fixed_joints={**self.spec.fixed_joints, **values}))
+
+    # ------------------------------------------------------------------ group resolution
+    def _resolve_group(self, spec: RobotSpec, srdf: Srdf | None, movable: list[str]) -> list[str]:
+        if spec.joints:
+            for j in spec.joints:
+                if j not in movable:
+                    raise RobotError(
+                        f"robot {self.name!r}: joint {j!r} is not a movable joint of {self.urdf_path}."
+                        + _choices(j, movable)
+                    )
+            return list(spec.joints)
+        if spec.chain:
+            return self._chain_joints(*spec.chain)
+        if spec.group:
+            if srdf is None:
+                raise RobotError(f"robot {self.name!r}: group {spec.group!r} given but no SRDF")
+            joints: list[str] = []
+            for g in group_joints_direct(srdf, spec.group):
+                for j in g.joints:
+                    if j in movable and j not in joints:
+                        joints.append(j)
+                    elif j not in movable and j not in self.model.names and j not in {f.name for f in self.model.frames}:
+                        raise RobotError(
+                            f"SRDF {srdf.path}: group {g.name!r} names joint {j!r}, which the URDF lacks."
+                            + _choices(j, movable)
+                        )
+                for base, tip in g.chains:
+                    for j in self._chain_joints(base, tip):
+                        if j not in joints:
+                            joints.append(j)
+                for lk in g.links:
+                    fid = self.frame_id(lk)
+                    jn = self.model.names[self.model.frames[fid].parentJoint]
+                    if jn in movable and jn not in joints:
+                        joints.append(jn)
+            # keep the model's (tree) order
+            order = {n: i for i, n in enumerate(movable)}
+            return sorted(joints, key=order.__getitem__)
+        return list(movable)
+
+    def _chain_joints(self, base: str, tip: str) -> list[str]:
+        m = self.model
+        fb, ft = self.frame_id(base), self.frame_id(tip)
+        jb = m.frames[fb].parentJoint
+        j = m.frames[ft].parentJoint
+        out = []
+        while j > jb:
+            out.append(m.names[j])
+            j = m.parents[j]
+        if j != jb:
+            raise RobotError(f"robot {self.name!r}: link {tip!r} is not below link {base!r}; no chain")
+        return out[::-1]
+
+    def _default_tip(self, srdf: Srdf | None, spec: RobotSpec) -> str:
+        if srdf is not None and spec.group and srdf.end_effectors.get(spec.group):
+            return srdf.end_effectors[spec.group]
+        if spec.chain:
+            return spec.chain[1]
+        # the last body frame attached to the last group joint
+        last = self.model.getJointId(self.joint_names[-1])
+        names = [f.name for f in self.model.frames if f.parentJoint == last and f.type == self._pin.FrameType.BODY]
+        return names[-1] if names else self.model.names[last]
+
+    # ------------------------------------------------------------------ configuration
+    def set_fixed_joints(self, values: dict[str, float]) -> None:
+        """Set values of non-group joints (e.g. the MoveIt request's finger positions)."""
+        for n, v in values.items():
+            if n in self.joint_names:
+                raise RobotError(
+                    f"robot {self.name!r}: joint {n!r} is in the planning group and cannot be fixed"
+                )
+            if n not in self.fixed_joint_names:
+                raise RobotError(
+                    f"robot {self.name!r}: unknown joint {n!r} in fixed_joints." + _choices(n, self.fixed_joint_names)
+                )
+            if not math.isfinite(v):
+                raise RobotError(f"robot {self.name!r}: fixed joint {n!r} value must be finite, got {v}")
+            jm = self.model.joints[self.model.getJointId(n)]
+            if jm.nq == 1:
+                self._q_ref[jm.idx_q] = v
+            else:
+                self._q_ref[jm.idx_q : jm.idx_q + 2] = (math.cos(v), math.sin(v))
+            self.fixed_values[n] = float(v)
+
+    def to_pin(self, q: np.ndarray) -> np.ndarray:
+        """Group configuration (dof,) → Pinocchio configuration (model.nq,)."""
+        qp = self._q_ref.copy()
+        qp[self._iq_scalar] = q[self._g_scalar]
+        if len(self._g_cont):
+            a = q[self._g_cont]
+            qp[self._iq_cont] = np.cos(a)
+            qp[self._iq_cont + 1] = np.sin(a)
+        return qp
+
+    def to_pin_batch(self, Q: np.ndarray) -> np.ndarray:
+        """(M, dof) group configurations → (M, nq) Pinocchio configurations."""
+        Q = np.atleast_2d(np.asarray(Q, dtype=float))
+        out = np.repeat(self._q_ref[None, :], len(Q), axis=0)
+        out[:, self._iq_scalar] = Q[:, self._g_scalar]
+        if len(self._g_cont):
+            a = Q[:, self._g_cont]
+            out[:, self._iq_cont] = np.cos(a)
+            out[:, self._iq_cont + 1] = np.sin(a)
+        return out
+
+    def q_from_dict(self, values: dict[str, float], *, what: str = "configuration") -> np.ndarray:
+        """Group configuration from {joint: value}; every group joint must be present."""
+        unknown = [k for k in values if k not in self.joint_names and k not in self.fixed_joint_names]
+        if unknown:
+            raise RobotError(f"{what}: unknown joint {unknown[0]!r}." + _choices(unknown[0], self.joint_names))
+        missing = [j for j in self.joint_names if j not in values]
+        if missing:
+            raise RobotError(f"{what}: missing group joints {', '.join(missing)}")
+        return np.array([float(values[j]) for j in self.joint_names])
+
+    def named_state(self, name: str) -> np.ndarray:
+        if name not in self.named_states:
+            raise RobotError(
+                f"robot {self.name!r} has no named state {name!r}." + _choices(name, sorted(self.named_states))
+            )
+        return self.named_states[name].copy()
+
+    @property
+    def home(self) -> np.ndarray:
+        """The home state: the config's ``home``, else the first named state, else mid-limits."""
+        if self.spec.home:
+            return self.named_state(self.spec.home)
+        if self.named_states:
+            return next(iter(self.named_states.values())).copy()
+        return np.where(self.continuous, 0.0, 0.5 * (self.lower + self.upper))
+
+    def wrap(self, q: np.ndarray) -> np.ndarray:
+        """Wrap continuous joints into [-pi, pi)."""
+        q = np.array(q, dtype=float)
+        q[..., self.continuous] = (q[..., self.continuous] + math.pi) % (2 * math.pi) - math.pi
+        return q
+
+    def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> bool:
+        q = np.asarray(q)
+        b = self.continuous | ((q >= self.lower - tol) & (q <= self.upper + tol))
+        return bool(np.all(b))
+
+    def limit_violations(self, q: np.ndarray, tol: float = 1e-9) -> list[str]:
+        """Human-readable list of joints outside their position limits."""
+        out = []
+        for i, j in enumerate(self.joints):
+            if not j.continuous and not (j.lower - tol <= q[i] <= j.upper + tol):
+                out.append(f"{j.name}={q[i]:.4f} outside [{j.lower:.4f}, {j.upper:.4f}]")
+        return out
+
+    def random_q(self, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
+        """Uniform random configuration(s) within the position limits."""
+        shape = (self.dof,) if n is None else (n, self.dof)
+        return rng.uniform(self.lower, self.upper, size=shape)
+
+    def distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Joint-space difference b - a, taking the short way round continuous joints."""
+        d = np.asarray(b, dtype=float) - np.asarray(a, dtype=float)
+        d[..., self.continuous] = (d[..., self.continuous] + math.pi) % (2 * math.pi) - math.pi
+        return d
+
+    # ------------------------------------------------------------------ kinematics
+    def frame_id(self, frame: str) -> int:
+        if not self.model.existFrame(frame):
+            raise RobotError(f"robot {self.name!r} has no frame {frame!r}." + _choices(frame, self.frame_names))
+        fid = self._frame_ids.get(frame)
+        if fid is None:
+            # URDF fixed joints and links may share a name: prefer the link (BODY) frame
+            pin = self._pin
+            if self.model.existFrame(frame, pin.FrameType.BODY):
+                fid = int(self.model.getFrameId(frame, pin.FrameType.BODY))
+            else:
+                fid = int(self.model.getFrameId(frame))
+            self._frame_ids[frame] = fid
+        return fid
+
+    def _check_q(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.dof,):
+            raise RobotError(
+                f"robot {self.name!r}: expected {self.dof} joint values ({', '.join(self.joint_names)}), "
+                f"got shape {q.shape}"
+            )
+        return q
+
+    def fk_se3(self, q: np.ndarray, frame: str | None = None) -> pin.SE3:
+        """Pose of ``frame`` (default: the tip) in the world frame, as a ``pin.SE3``."""
+        pin = self._pin
+        fid = self.frame_id(frame or self.tip_frame)
+        pin.forwardKinematics(self.model, self.data, self.to_pin(self._check_q(q)))
+        return pin.updateFramePlacement(self.model, self.data, fid).copy()
+
+    def fk(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
+        """``T_world_frame``: 4x4 pose of ``frame`` (default: the tip) in the world frame."""
+        return self.fk_se3(q, frame).homogeneous
+
+    def jacobian(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
+        """World-aligned frame Jacobian (6, dof) of the group joints: [linear; angular]."""
+        pin = self._pin
+        fid = self.frame_id(frame or self.tip_frame)
+        J = pin.computeFrameJacobian(
+            self.model, self.data, self.to_pin(self._check_q(q)), fid, pin.LOCAL_WORLD_ALIGNED
+        )
+        return J[:, self._idx_v]
+
+    def manipulability(self, q: np.ndarray, frame: str | None = None) -> float:
+        """Yoshikawa manipulability sqrt(det(J J^T)) of the group at ``q``."""
+        return manipulability_of(self.jacobian(q, frame))
+
+    def singular_values(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
+        return np.linalg.svd(self.jacobian(q, frame), compute_uv=False)
+
+    def min_singular_value(self, q: np.ndarray, frame: str | None = None) -> float:
+        return float(self.singular_values(q, frame)[-1])
+
+    def condition_number(self, q: np.ndarray, frame: str | None = None) -> float:
+        s = self.singular_values(q, frame)
+        return float(s[0] / s[-1]) if s[-1] > 0 else math.inf
+
+    # ------------------------------------------------------------------ dynamics
+    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+        """Joint torques (dof,) [N m] of the group joints from RNEA (fixed joints at rest)."""
+        pin = self._pin
+        v = np.zeros(self.model.nv)
+        a = np.zeros(self.model.nv)
+        v[self._idx_v] = qd
+        a[self._idx_v] = qdd
+        tau = pin.rnea(self.model, self.data, self.to_pin(np.asarray(q, dtype=float)), v, a)
+        return np.asarray(tau)[self._idx_v]
+
+    def __repr__(self) -> str:
+        return f"Robot({self.name!r}, dof={self.dof}, tip={self.tip_frame!r})"
+
+
+def manipulability_of(J: np.ndarray) -> float:
+    """sqrt(det(J J^T)) computed from singular values (robust near singularities)."""
+    s = np.linalg.svd(J, compute_uv=False)
+    r = min(J.shape)
+    return float(np.prod(s[:r]))
+
+
+@cache
+def _load_model_cached(urdf: str, pkg_dirs: tuple[str, ...]) -> tuple[Any, Any]:
+    import pinocchio as pin
+
+    try:
+        model = pin.buildModelFromUrdf(urdf)
+    except (ValueError, RuntimeError) as exc:
+        raise RobotError(f"cannot load URDF {urdf}: {exc}") from exc
+    try:
+        geom = pin.buildGeomFromUrdf(model, urdf, pin.COLLISION, package_dirs=list(pkg_dirs))
+    except (ValueError, RuntimeError, OSError) as exc:
+        raise RobotError(
+            f"cannot load the collision geometry of {urdf}: {exc}. Check that mesh files exist and "
+            "package:// folders are given (package_dirs)."
+        ) from exc
+    return model, geom
+
+
+def _load_model(spec: RobotSpec) -> tuple[Any, Any, Srdf | None, Path]:
+    dirs = package_dirs(spec.package_dirs)
+    try:
+        urdf = resolve_uri(spec.urdf, dirs)
+    except RobotError as exc:
+        where = f" (robot config {spec.source})" if spec.source else ""
+        raise RobotError(f"URDF of robot {spec.name!r}{where}: {exc}") from None
+    srdf = None
+    if spec.srdf:
+        srdf = parse_srdf(resolve_uri(spec.srdf, dirs))
+    # the URDF's own folder tree may hold package folders (package://<pkg>/...)
+    extra = [str(p) for p in list(urdf.parents)[:4]]
+    model, geom = _load_model_cached(str(urdf), tuple(dirs + extra))
+    return model, geom, srdf, urdf

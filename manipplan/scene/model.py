@@ -1,0 +1,192 @@
+"""Plain, validated value types for a planning scene.
+
+These are what every loader (``scene.yaml``, MoveIt ``PlanningScene``/``MotionPlanRequest``)
+produces and what the collision checkers and planners consume. They hold no backend objects.
+
+Conventions (all SI units, world frame unless said otherwise):
+
+* A :class:`Pose` is a position [m] and a unit quaternion stored **x, y, z, w**.
+* Box ``size`` is the *full* extent along x, y, z [m].
+* Cylinder and capsule: ``radius`` [m] and ``length`` [m] along the local z axis; for a capsule
+  ``length`` is the length of the cylindrical part (the caps add ``radius`` at each end).
+* Mesh: a file path (anything trimesh loads) and a per-axis ``scale``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from ..errors import SceneError
+
+ShapeKind = Literal["box", "sphere", "cylinder", "capsule", "mesh"]
+
+
+def _quat_xyzw_to_matrix(q: np.ndarray) -> np.ndarray:
+    x, y, z, w = q
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
+
+
+@dataclass(frozen=True)
+class Pose:
+    """A rigid transform: ``position`` [m] and unit quaternion ``quat_xyzw``."""
+
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    quat_xyzw: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+
+    def __post_init__(self) -> None:
+        p = np.asarray(self.position, dtype=float)
+        q = np.asarray(self.quat_xyzw, dtype=float)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise SceneError(f"pose position must be 3 finite numbers, got {self.position!r}")
+        if q.shape != (4,) or not np.all(np.isfinite(q)):
+            raise SceneError(f"pose quaternion must be 4 finite numbers (x, y, z, w), got {self.quat_xyzw!r}")
+        n = float(np.linalg.norm(q))
+        if n < 1e-9:
+            raise SceneError(f"pose quaternion has zero norm: {self.quat_xyzw!r}")
+        object.__setattr__(self, "position", tuple(float(v) for v in p))
+        object.__setattr__(self, "quat_xyzw", tuple(float(v) for v in q / n))
+
+    @property
+    def rotation(self) -> np.ndarray:
+        """3x3 rotation matrix."""
+        return _quat_xyzw_to_matrix(np.asarray(self.quat_xyzw))
+
+    def matrix(self) -> np.ndarray:
+        """4x4 homogeneous transform."""
+        T = np.eye(4)
+        T[:3, :3] = self.rotation
+        T[:3, 3] = self.position
+        return T
+
+    @staticmethod
+    def from_matrix(T: np.ndarray) -> Pose:
+        """Pose from a 4x4 homogeneous transform."""
+        import pinocchio as pin  # lazy: heavy
+
+        quat = pin.Quaternion(np.asarray(T[:3, :3], dtype=float))
+        return Pose(tuple(np.asarray(T[:3, 3], dtype=float)), (quat.x, quat.y, quat.z, quat.w))
+
+
+@dataclass(frozen=True)
+class Shape:
+    """Geometry of one collision object, in its own frame."""
+
+    kind: ShapeKind
+    size: tuple[float, float, float] | None = None  # box: full extents x, y, z [m]
+    radius: float | None = None  # sphere, cylinder, capsule [m]
+    length: float | None = None  # cylinder, capsule: along local z [m]
+    mesh_path: str | None = None  # mesh: file path (absolute after loading)
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)  # mesh only
+
+    def __post_init__(self) -> None:
+        def pos(name: str, v: float | None) -> None:
+            if v is None or not np.isfinite(v) or v <= 0:
+                raise SceneError(f"{self.kind} {name} must be a positive finite number [m], got {v!r}")
+
+        if self.kind == "box":
+            s = self.size
+            if s is None or len(s) != 3:
+                raise SceneError(f"box size must be 3 full extents [x, y, z] in metres, got {s!r}")
+            for v in s:
+                pos("size", v)
+        elif self.kind == "sphere":
+            pos("radius", self.radius)
+        elif self.kind in ("cylinder", "capsule"):
+            pos("radius", self.radius)
+            pos("length", self.length)
+        elif self.kind == "mesh":
+            if not self.mesh_path:
+                raise SceneError("mesh shape needs a file path")
+            for v in self.scale:
+                pos("scale", v)
+        else:
+            raise SceneError(
+                f"unknown shape kind {self.kind!r}; expected box, sphere, cylinder, capsule or mesh"
+            )
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A named world collision object: one shape at a world pose."""
+
+    name: str
+    shape: Shape
+    pose: Pose = field(default_factory=Pose)
+
+
+@dataclass(frozen=True)
+class AttachedObject:
+    """An object rigidly attached to a robot link (e.g. a grasped box).
+
+    ``pose`` is the object's pose in the link frame. ``touch_links`` may touch it without it
+    counting as a collision (the attachment link is always included).
+    """
+
+    name: str
+    link: str
+    shape: Shape
+    pose: Pose = field(default_factory=Pose)
+    touch_links: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class JointGoal:
+    """Goal as joint values of the planning group, keyed by joint name."""
+
+    values: dict[str, float]
+
+
+@dataclass(frozen=True)
+class NamedGoal:
+    """Goal as a named state (SRDF ``group_state`` or the robot config's ``named_states``)."""
+
+    name: str
+
+
+@dataclass(frozen=True)
+class PoseGoal:
+    """Goal as a pose of ``frame`` (default: the group's tip frame) in the world frame."""
+
+    pose: Pose
+    frame: str | None = None
+    position_tolerance: float = 1e-3  # [m]
+    orientation_tolerance: float = 1e-2  # [rad]
+
+
+Goal = JointGoal | NamedGoal | PoseGoal
+
+
+@dataclass(frozen=True)
+class Scene:
+    """The world around the robot: obstacles, attached objects, and allowed contacts.
+
+    ``allowed_pairs`` are (name, name) pairs that may touch (links or object names), e.g.
+    from a MoveIt allowed_collision_matrix; order does not matter.
+    ``padding`` [m] inflates robot links for robot-vs-world checks.
+    """
+
+    obstacles: tuple[Obstacle, ...] = ()
+    attached: tuple[AttachedObject, ...] = ()
+    allowed_pairs: frozenset[frozenset[str]] = frozenset()
+    padding: float = 0.0
+    name: str = "scene"
+
+    def __post_init__(self) -> None:
+        names = [o.name for o in self.obstacles] + [a.name for a in self.attached]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise SceneError(f"object names must be unique; repeated: {', '.join(dup)}")
+        if not np.isfinite(self.padding) or self.padding < 0:
+            raise SceneError(f"padding must be >= 0 [m], got {self.padding!r}")
+
+    def is_allowed(self, a: str, b: str) -> bool:
+        return frozenset((a, b)) in self.allowed_pairs
