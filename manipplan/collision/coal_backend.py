@@ -1,0 +1,119 @@
+"""The default collision backend: coal through ``pin.GeometryModel``.
+
+The robot's URDF collision geometry (meshes as BVH models), attached objects (on the joint of
+their link) and world obstacles (on the universe joint) live in one GeometryModel, so Pinocchio
+places everything from ``q`` with no per-object transform copying. Padding is coal's
+``security_margin`` on robot–world pairs.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import CollisionChecker, Contact
+from .meshes import mesh_arrays
+
+
+def coal_geometry(shape):  # noqa: ANN001, ANN201 - scene.model.Shape -> coal.CollisionGeometry
+    import coal
+
+    if shape.kind == "box":
+        return coal.Box(*map(float, shape.size))  # full extents
+    if shape.kind == "sphere":
+        return coal.Sphere(float(shape.radius))
+    if shape.kind == "cylinder":
+        return coal.Cylinder(float(shape.radius), float(shape.length))
+    if shape.kind == "capsule":
+        return coal.Capsule(float(shape.radius), float(shape.length))
+    V, F = mesh_arrays(shape)
+    bvh = coal.BVHModelOBBRSS()
+    bvh.beginModel(len(F), len(V))
+    bvh.addSubModel(V, F)
+    bvh.endModel()
+    return bvh
+
+
+def se3_of_pose(pose):  # noqa: ANN001, ANN201
+    import pinocchio as pin
+
+    return pin.SE3(pose.rotation, np.asarray(pose.position))
+
+
+class CoalChecker(CollisionChecker):
+    """Exact mesh collision checking with coal (via Pinocchio)."""
+
+    backend = "coal"
+
+    def __init__(self, robot, scene) -> None:  # noqa: ANN001
+        super().__init__(robot, scene)
+        import pinocchio as pin
+
+        self._pin = pin
+        model = robot.model
+        gm = robot.collision_model.copy()
+        for a in scene.attached:
+            fid = robot.frame_id(a.link)
+            fr = model.frames[fid]
+            go = pin.GeometryObject(a.name, int(fr.parentJoint), fid, fr.placement * se3_of_pose(a.pose), coal_geometry(a.shape))
+            gm.addGeometryObject(go)
+        for o in scene.obstacles:
+            go = pin.GeometryObject(o.name, 0, 0, se3_of_pose(o.pose), coal_geometry(o.shape))
+            gm.addGeometryObject(go)
+        assert gm.ngeoms == len(self.bodies)
+        gm.removeAllCollisionPairs()
+        pairs = self.self_pairs + self.world_pairs
+        for i, j in pairs:
+            gm.addCollisionPair(pin.CollisionPair(i, j))
+        self.geom_model = gm
+        self.data = model.createData()
+        self.geom_data = pin.GeometryData(gm)
+        # map each pin pair index -> (i, j, is_world)
+        world = set(self.world_pairs)
+        self._pair_info = []
+        for k, cp in enumerate(gm.collisionPairs):
+            i, j = int(cp.first), int(cp.second)
+            self._pair_info.append((i, j, (i, j) in world or (j, i) in world))
+        pad = float(scene.padding)
+        for k, (_, _, is_world) in enumerate(self._pair_info):
+            req = self.geom_data.collisionRequests[k]
+            req.security_margin = pad if is_world else 0.0
+            req.num_max_contacts = 1
+        # a second data for clearance: only world pairs active
+        self._dist_world = pin.GeometryData(gm)
+        for k, (_, _, is_world) in enumerate(self._pair_info):
+            if not is_world:
+                self._dist_world.deactivateCollisionPair(k)
+        self._dist_all = pin.GeometryData(gm)
+
+    def is_valid(self, q: np.ndarray) -> bool:
+        self.n_checks += 1
+        pin = self._pin
+        return not pin.computeCollisions(
+            self.robot.model, self.data, self.geom_model, self.geom_data, self.robot.to_pin(q), True
+        )
+
+    def contacts(self, q: np.ndarray) -> list[Contact]:
+        pin = self._pin
+        pin.computeCollisions(self.robot.model, self.data, self.geom_model, self.geom_data, self.robot.to_pin(q), False)
+        out = []
+        for k, (i, j, _w) in enumerate(self._pair_info):
+            res = self.geom_data.collisionResults[k]
+            if res.isCollision():
+                margin = self.geom_data.collisionRequests[k].security_margin
+                sd = res.getContact(0).penetration_depth if res.numContacts() else 0.0
+                bi, bj = self.bodies[i], self.bodies[j]
+                out.append(Contact(bi.owner, bj.owner, max(0.0, margin - sd), bi.name, bj.name))
+        out.sort(key=lambda c: -c.depth)
+        return out
+
+    def min_distance(self, q: np.ndarray, *, include_self: bool = False) -> float:
+        pin = self._pin
+        gd = self._dist_all if include_self else self._dist_world
+        if not any(gd.activeCollisionPairs):
+            return float("inf")
+        pin.computeDistances(self.robot.model, self.data, self.geom_model, gd, self.robot.to_pin(q))
+        best = float("inf")
+        for k, active in enumerate(gd.activeCollisionPairs):
+            if active:
+                best = min(best, float(gd.distanceResults[k].min_distance))
+        return best

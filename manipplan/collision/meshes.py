@@ -1,0 +1,35 @@
+"""Mesh loading for scene obstacles (trimesh), cached by path and scale."""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+
+from ..errors import SceneError
+
+
+@cache
+def _load_file(path: str) -> tuple[np.ndarray, np.ndarray]:
+    import trimesh
+
+    try:
+        mesh = trimesh.load(path, force="mesh")
+    except Exception as exc:  # trimesh raises many types for bad files
+        raise SceneError(f"cannot load mesh {path}: {exc}") from exc
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise SceneError(f"mesh {path} has no triangles")
+    return np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=np.int64)
+
+
+def mesh_arrays(shape) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001 - scene.model.Shape
+    """(vertices (V,3) scaled, triangles (F,3)) of a mesh Shape (file or inline triangles)."""
+    verts = getattr(shape, "mesh_vertices", None)
+    tris = getattr(shape, "mesh_triangles", None)
+    if verts is not None and tris is not None and len(verts):
+        V, F = np.asarray(verts, dtype=float).reshape(-1, 3), np.asarray(tris, dtype=np.int64).reshape(-1, 3)
+    else:
+        if not shape.mesh_path:
+            raise SceneError("mesh shape has neither a file nor inline triangles")
+        V, F = _load_file(str(shape.mesh_path))
+    return V * np.asarray(shape.scale, dtype=float), F
