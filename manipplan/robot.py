@@ -170,12 +170,12 @@ class Robot:
             )
             eff = float(model.effortLimit[iv])
             infos.append(JointInfo(jn, kind, lo, hi, float(vel), float(acc), eff, iq, iv))
-        unknown_acc = set(spec.acceleration_limits) - set(group_joints)
+        unknown_acc = set(spec.acceleration_limits) - set(movable)
         if unknown_acc:
             j = sorted(unknown_acc)[0]
             raise RobotError(
-                f"robot {self.name!r}: acceleration_limits names {j!r}, not a group joint."
-                + _choices(j, group_joints)
+                f"robot {self.name!r}: acceleration_limits names {j!r}, not a movable joint."
+                + _choices(j, movable)
             )
         self.joints: tuple[JointInfo, ...] = tuple(infos)
         self.joint_names: list[str] = [j.name for j in infos]

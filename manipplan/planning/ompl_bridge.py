@@ -1,0 +1,298 @@
+"""The OMPL bridge: the only module that imports ``ompl``.
+
+* State space: one ``RealVectorStateSpace`` with the joint limits when every group joint is
+  bounded; otherwise a compound space with one subspace per joint (``SO2StateSpace`` for
+  continuous joints, so they wrap).
+* State validity: the collision checker (counts every call).
+* Motion validity: a Python ``MotionValidator`` that checks a segment at ``resolution`` [rad]
+  (Euclidean joint-space step) in bisection order, instead of OMPL's default of a fraction of
+  the space extent (~0.17 rad for a 7-DOF arm, too coarse).
+* Seeding: ``ompl.util.RNG.setSeed`` before the planner is built (same seed → same path).
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..errors import PlanningError
+from ..paths import bisection_order, segment_points
+from .problem import PlanningProblem
+
+_ob = _og = _ou = None
+
+
+def _ompl():  # noqa: ANN202
+    global _ob, _og, _ou
+    if _ob is None:
+        from ompl import base as ob
+        from ompl import geometric as og
+        from ompl import util as ou
+
+        ou.setLogLevel(ou.LOG_WARN)
+        _ob, _og, _ou = ob, og, ou
+    return _ob, _og, _ou
+
+
+def bound_planners() -> list[str]:
+    """Names of the geometric planners the installed ``ompl`` wheel binds."""
+    ob, og, _ = _ompl()
+    out = []
+    for name in dir(og):
+        cls = getattr(og, name)
+        if isinstance(cls, type) and name[0].isupper() and hasattr(cls, "solve") and hasattr(cls, "setProblemDefinition"):
+            out.append(name)
+    return sorted(out)
+
+
+# OMPL parameter names whose setter is not "set" + CamelCase(name)
+_SETTER_ALIASES = {
+    "delay_collision_checking": "setDelayCC",
+    "number_sampling_attempts": "setNumSamplingAttempts",
+    "ordering_batch_size": "setBatchSize",
+    "use_admissible_heuristic": "setAdmissibleCostToCome",
+    "use_k_nearest": ("setKNearest", "setUseKNearest", "setNearestK"),
+    "nearest_k": "setNearestK",
+    "delay_rewiring_to_first_solution": "setDelayRewiringUntilInitialSolution",
+    "drop_unconnected_samples_on_prune": "setDropSamplesOnPrune",
+    "find_approximate_solutions": "setConsiderApproximateSolutions",
+    "prune_threshold_as_fractional_cost_change": "setPruneThresholdFraction",
+    "stop_on_each_solution_improvement": "setStopOnSolnImprovement",
+    "use_graph_pruning": "setPruning",
+    "use_just_in_time_sampling": "setJustInTimeSampling",
+    "use_strict_queue_ordering": "setStrictQueueOrdering",
+    "failed_expansion_score_factor": "setFailedExpansionCellScoreFactor",
+    "cache_cc": "setCacheCC",
+    "extended_fmt": "setExtendedFMT",
+}
+
+
+def _setter_for(planner: Any, name: str):  # noqa: ANN202
+    cands = _SETTER_ALIASES.get(name, ())
+    cands = (cands,) if isinstance(cands, str) else tuple(cands)
+    camel = "set" + "".join(p.capitalize() for p in name.split("_"))
+    for c in (*cands, camel):
+        if hasattr(planner, c):
+            return getattr(planner, c)
+    return None
+
+
+def planner_parameters(planner: Any) -> dict[str, str]:
+    """The planner's declared parameters and their current values (from ``printSettings``)."""
+    try:
+        text = planner.printSettings()
+    except Exception:  # pragma: no cover - binding differences
+        return {}
+    out = dict(re.findall(r"^\s*(\w+) = (.*)$", text or "", re.M))
+    if "range" not in out and hasattr(planner, "getRange"):
+        out["range"] = str(planner.getRange())
+    return out
+
+
+def _coerce(value: Any, current: str | None) -> Any:
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, str):
+        low = value.strip().lower()
+        if low in ("true", "false"):
+            return low == "true"
+        try:
+            return float(value) if any(c in value for c in ".eE") else int(value)
+        except ValueError:
+            return value
+    if current is not None and current.strip() in ("0", "1") and isinstance(value, int):
+        return value
+    return value
+
+
+@dataclass
+class SolveOutput:
+    status: str  # a Status value
+    path: np.ndarray | None
+    vertices: int
+    params: dict[str, str]
+    plan_time: float
+    n_valid_calls: int
+    n_motion_calls: int
+    message: str = ""
+
+
+class OmplBridge:
+    """OMPL objects for one :class:`PlanningProblem` (build once, solve with any planner)."""
+
+    def __init__(self, problem: PlanningProblem) -> None:
+        ob, og, ou = _ompl()
+        self.ob, self.og, self.ou = ob, og, ou
+        self.problem = problem
+        robot = problem.robot
+        self.robot = robot
+        n = robot.dof
+        self.n = n
+        self.compound = bool(robot.continuous.any())
+        if not self.compound:
+            space = ob.RealVectorStateSpace(n)
+            b = ob.RealVectorBounds(n)
+            for i in range(n):
+                b.setLow(i, float(robot.lower[i]))
+                b.setHigh(i, float(robot.upper[i]))
+            space.setBounds(b)
+        else:
+            space = ob.CompoundStateSpace()
+            for i in range(n):
+                if robot.continuous[i]:
+                    space.addSubspace(ob.SO2StateSpace(), 1.0)
+                else:
+                    sub = ob.RealVectorStateSpace(1)
+                    b = ob.RealVectorBounds(1)
+                    b.setLow(float(robot.lower[i]))
+                    b.setHigh(float(robot.upper[i]))
+                    sub.setBounds(b)
+                    space.addSubspace(sub, 1.0)
+        self.space = space
+        si = ob.SpaceInformation(space)
+        self.si = si
+        checker = problem.checker
+        res = float(problem.settings.resolution)
+        self.n_valid = 0
+        self.n_motion = 0
+        bridge = self
+
+        def is_valid(state: Any) -> bool:
+            bridge.n_valid += 1
+            return bool(checker.is_valid(bridge.to_np(state)))
+
+        class _Motion(ob.MotionValidator):  # type: ignore[misc, name-defined]
+            def checkMotion(self, s1: Any, s2: Any, *args: Any) -> bool:  # noqa: N802
+                bridge.n_motion += 1
+                pts = segment_points(robot, bridge.to_np(s1), bridge.to_np(s2), res)
+                for i in bisection_order(len(pts) - 1):
+                    bridge.n_valid += 1
+                    if not checker.is_valid(pts[i]):
+                        return False
+                # the end state (OMPL expects it checked by the motion validator too)
+                bridge.n_valid += 1
+                return bool(checker.is_valid(pts[-1]))
+
+        si.setStateValidityChecker(is_valid)
+        self._mv = _Motion(si)
+        si.setMotionValidator(self._mv)
+        si.setup()
+        self._is_valid_cb = is_valid
+
+    # -- state conversion ------------------------------------------------------------------
+    def to_np(self, s: Any) -> np.ndarray:
+        if not self.compound:
+            return np.array(s[0 : self.n])
+        q = np.empty(self.n)
+        for i in range(self.n):
+            q[i] = s[i].value if self.robot.continuous[i] else s[i][0]
+        return q
+
+    def set_state(self, s: Any, q: np.ndarray) -> None:
+        if not self.compound:
+            s[0 : self.n] = [float(v) for v in q]
+            return
+        for i in range(self.n):
+            if self.robot.continuous[i]:
+                s[i].value = float(q[i])
+            else:
+                s[i][0] = float(q[i])
+
+    def new_state(self, q: np.ndarray) -> Any:
+        s = self.si.allocState()
+        self.set_state(s, q)
+        return s
+
+    # -- solving ---------------------------------------------------------------------------
+    def make_planner(self, name: str, params: dict[str, Any]) -> tuple[Any, dict[str, str]]:
+        from .registry import get_planner_spec
+
+        spec = get_planner_spec(name)
+        cls = getattr(self.og, spec.ompl_class, None)
+        if cls is None:
+            raise PlanningError(f"planner {name!r} is not bound by the installed ompl wheel")
+        planner = cls(self.si)
+        merged = {**spec.defaults, **params}
+        current = planner_parameters(planner)
+        for k, v in merged.items():
+            setter = _setter_for(planner, k)
+            if setter is None:
+                known = sorted(set(current) | set(spec.defaults))
+                raise PlanningError(
+                    f"planner {name}: unknown parameter {k!r}; parameters: {', '.join(known) or '(none)'}"
+                )
+            try:
+                setter(_coerce(v, current.get(k)))
+            except (TypeError, ValueError) as exc:
+                raise PlanningError(f"planner {name}: bad value {v!r} for parameter {k!r}: {exc}") from exc
+        return planner, current
+
+    def solve(self, name: str, params: dict[str, Any], time_limit: float, seed: int) -> SolveOutput:
+        ob, ou = self.ob, self.ou
+        from .registry import get_planner_spec
+
+        spec = get_planner_spec(name)
+        # seed before anything samples; OMPL complains (harmlessly) when re-seeding a process
+        level = ou.getLogLevel()
+        ou.setLogLevel(ou.LOG_NONE)
+        ou.RNG.setSeed(int(seed) + 1)  # OMPL treats seed 0 as "random"
+        ou.setLogLevel(level)
+        self.n_valid = 0
+        self.n_motion = 0
+        pdef = ob.ProblemDefinition(self.si)
+        start = self.new_state(self.problem.q_start)
+        pdef.addStartState(start)
+        goals = [self.new_state(q) for q in self.problem.q_goals]
+        if len(goals) == 1:
+            pdef.setGoalState(goals[0])
+        else:
+            gs = ob.GoalStates(self.si)
+            for g in goals:
+                gs.addState(g)
+            pdef.setGoal(gs)
+        if spec.optimizing:
+            obj = ob.PathLengthOptimizationObjective(self.si)
+            if not self.problem.settings.params.get("optimize_full_time", False) and spec.stop_at_first:
+                obj.setCostThreshold(ob.Cost(float("inf")))
+            pdef.setOptimizationObjective(obj)
+        params = {k: v for k, v in params.items() if k != "optimize_full_time"}
+        planner, _ = self.make_planner(name, params)
+        planner.setProblemDefinition(pdef)
+        planner.setup()
+        used = planner_parameters(planner)
+        t0 = time.perf_counter()
+        try:
+            st = planner.solve(ob.timedPlannerTerminationCondition(float(time_limit)))
+        except Exception as exc:  # a validity callback raised, or OMPL threw
+            return SolveOutput("crashed", None, 0, used, time.perf_counter() - t0, self.n_valid, self.n_motion,
+                               f"{type(exc).__name__}: {exc}")
+        dt = time.perf_counter() - t0
+        pd = ob.PlannerData(self.si)
+        try:
+            planner.getPlannerData(pd)
+            nv = int(pd.numVertices())
+        except Exception:  # pragma: no cover
+            nv = 0
+        code = st.getStatus()
+        PS = ob.PlannerStatus
+        path = None
+        if pdef.hasExactSolution():
+            p = pdef.getSolutionPath()
+            path = np.array([self.to_np(s) for s in p.getStates()])
+            status = "solved"
+        elif pdef.hasApproximateSolution() or code == PS.APPROXIMATE_SOLUTION:
+            status = "approximate"
+        elif code == PS.INVALID_START:
+            status = "invalid_start"
+        elif code == PS.INVALID_GOAL:
+            status = "invalid_goal"
+        elif code == PS.CRASH:
+            status = "crashed"
+        else:
+            status = "timeout"
+        msg = "" if status == "solved" else f"OMPL: {st.asString() if hasattr(st, 'asString') else st}"
+        return SolveOutput(status, path, nv, used, dt, self.n_valid, self.n_motion, msg)

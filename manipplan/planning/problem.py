@@ -1,0 +1,220 @@
+"""Planning problems and results, built apart from solving.
+
+:func:`build_problem` resolves the start and goal against the robot (named states, joint
+dicts, lists, pose goals → IK goal sets) and validates them, but never raises for an infeasible
+start/goal: that is a :class:`Status` of the result, with the evidence.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import PlanningError, RobotError
+
+if TYPE_CHECKING:
+    from ..collision.base import CollisionChecker
+    from ..robot import Robot
+    from ..scene.model import Goal, Scene
+
+
+class Status(str, enum.Enum):
+    """Outcome of planning (and later stages). ``str`` values are what JSON and the DB store."""
+
+    SOLVED = "solved"
+    APPROXIMATE = "approximate"  # the planner only got close; no valid path is returned
+    TIMEOUT = "timeout"
+    INVALID_START = "invalid_start"
+    INVALID_GOAL = "invalid_goal"
+    NO_IK_SOLUTION = "no_ik_solution"
+    INVALID_PATH = "invalid_path"  # a path was found but failed re-validation and could not be repaired
+    TIMING_FAILED = "timing_failed"
+    REJECTED_SINGULARITY = "rejected_singularity"
+    CRASHED = "crashed"
+
+    @property
+    def ok(self) -> bool:
+        return self is Status.SOLVED
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlannerSettings:
+    """How to plan. ``resolution`` [rad] is the motion validator's largest joint-space step
+    (Euclidean norm over the group) between checked states while planning; returned paths are
+    always re-checked at ``validation_resolution`` with the independent backend."""
+
+    name: str = "RRTConnect"
+    time_limit: float = 1.0  # [s] planning only
+    seed: int = 0
+    params: dict[str, Any] = field(default_factory=dict)
+    simplify: bool = True
+    simplify_time_limit: float = 0.5  # [s] separate budget
+    resolution: float = 0.01  # [rad]
+    validation_resolution: float = 0.01  # [rad]
+    validation_backend: str = "fcl"
+    goal_ik_solutions: int = 8  # size of the goal set for pose goals
+    backend: str = "coal"
+
+    def __post_init__(self) -> None:
+        for k in ("time_limit", "simplify_time_limit", "resolution", "validation_resolution"):
+            v = getattr(self, k)
+            if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
+                raise PlanningError(f"planner setting {k} must be a positive number, got {v!r}")
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
+            raise PlanningError(f"planner setting seed must be a non-negative integer, got {self.seed!r}")
+        if not isinstance(self.goal_ik_solutions, int) or self.goal_ik_solutions < 1:
+            raise PlanningError("planner setting goal_ik_solutions must be a positive integer")
+
+
+@dataclass
+class PlanningProblem:
+    """Everything a planner needs; built by :func:`build_problem`, checked by tests without OMPL."""
+
+    robot: Robot
+    scene: Scene
+    checker: CollisionChecker
+    q_start: np.ndarray
+    goal: Goal | None
+    q_goals: list[np.ndarray]  # the goal set (one entry for joint goals)
+    settings: PlannerSettings
+    issue: Status | None = None  # set when start/goal are infeasible
+    evidence: str = ""
+    ik_time_s: float = 0.0
+
+
+@dataclass
+class PlanResult:
+    """What planning produced. ``path`` is set only when ``status`` is SOLVED and it passed
+    re-validation; ``raw_path`` is what the planner returned (before simplification)."""
+
+    status: Status
+    planner: str
+    params: dict[str, Any]
+    seed: int
+    path: np.ndarray | None = None
+    raw_path: np.ndarray | None = None
+    message: str = ""
+    timings: dict[str, float] = field(default_factory=dict)  # plan, simplify, validate, ik [s]
+    n_checks: int = 0  # validity checks during planning
+    n_motion_checks: int = 0
+    planner_data_vertices: int = 0
+    length_raw: float = math.nan  # [rad]
+    length: float = math.nan  # [rad]
+    validation: Any = None  # paths.PathCheck of the returned path
+    q_start: np.ndarray | None = None
+    q_goal: np.ndarray | None = None  # the goal-set member reached
+
+    @property
+    def solved(self) -> bool:
+        return self.status is Status.SOLVED and self.path is not None
+
+
+def _resolve_joint_spec(robot: Robot, value: Any, what: str) -> np.ndarray:
+    if isinstance(value, str):
+        return robot.named_state(value)
+    if isinstance(value, dict):
+        return robot.q_from_dict(value, what=what)
+    if hasattr(value, "values") and isinstance(value.values, dict):  # JointGoal
+        return robot.q_from_dict(value.values, what=what)
+    if hasattr(value, "name") and type(value).__name__ == "NamedGoal":
+        return robot.named_state(value.name)
+    if hasattr(value, "values") and isinstance(value.values, tuple | list):  # list-style goal
+        value = value.values
+    arr = np.asarray(value, dtype=float)
+    if arr.shape != (robot.dof,):
+        raise RobotError(
+            f"{what}: expected {robot.dof} values ({', '.join(robot.joint_names)}), got {arr.size}"
+        )
+    return arr
+
+
+def build_problem(
+    robot: Robot,
+    scene: Scene,
+    start: Any,
+    goal: Any,
+    settings: PlannerSettings | None = None,
+    *,
+    checker: CollisionChecker | None = None,
+) -> PlanningProblem:
+    """Resolve and check start and goal; make the collision checker. Raises only on bad input
+    (unknown joints, wrong lengths, NaN); an infeasible start/goal is recorded in ``issue``."""
+    import time
+
+    from ..collision import make_checker
+    from ..scene.model import PoseGoal
+
+    settings = settings or PlannerSettings()
+    checker = checker or make_checker(robot, scene, settings.backend)
+    q_start = _resolve_joint_spec(robot, start, "start")
+    if not np.all(np.isfinite(q_start)):
+        raise RobotError(f"start has non-finite values: {q_start.tolist()}")
+    q_start = robot.wrap(q_start)
+    prob = PlanningProblem(robot, scene, checker, q_start, goal, [], settings)
+
+    v = robot.limit_violations(q_start, tol=1e-6)
+    if v:
+        prob.issue, prob.evidence = Status.INVALID_START, "start outside joint limits: " + "; ".join(v)
+        return prob
+    if not checker.is_valid(q_start):
+        prob.issue = Status.INVALID_START
+        prob.evidence = "start state collides: " + checker.explain(q_start)
+        return prob
+
+    if isinstance(goal, PoseGoal):
+        from ..ik import IKOptions, solve_ik_many
+
+        T = goal.pose.matrix()
+        t0 = time.perf_counter()
+        res = solve_ik_many(
+            robot,
+            T,
+            count=settings.goal_ik_solutions,
+            frame=goal.frame,
+            q_seed=q_start,
+            rng=np.random.default_rng(settings.seed),
+            options=IKOptions(
+                position_tolerance=goal.position_tolerance,
+                orientation_tolerance=goal.orientation_tolerance,
+                max_attempts=60,
+                time_limit=max(0.2, 0.5 * settings.time_limit),
+            ),
+            accept=checker.is_valid,
+        )
+        prob.ik_time_s = time.perf_counter() - t0
+        if not res.success:
+            # distinguish unreachable from reachable-but-colliding
+            free = solve_ik_many(robot, T, count=1, frame=goal.frame, rng=np.random.default_rng(settings.seed),
+                                 options=IKOptions(position_tolerance=goal.position_tolerance,
+                                                   orientation_tolerance=goal.orientation_tolerance, max_attempts=30))
+            prob.issue = Status.NO_IK_SOLUTION
+            if free.success and free.q is not None:
+                prob.evidence = (
+                    f"pose goal reachable only in collision: {checker.explain(free.q)}"
+                )
+            else:
+                prob.evidence = (
+                    f"no IK solution for the pose goal of {goal.frame or robot.tip_frame}: best position error "
+                    f"{res.position_error * 1000:.1f} mm (tolerance {goal.position_tolerance * 1000:.2f} mm), "
+                    f"orientation error {res.orientation_error:.4f} rad (tolerance {goal.orientation_tolerance:.4f})"
+                )
+            return prob
+        prob.q_goals = list(res.solutions)
+        return prob
+
+    q_goal = robot.wrap(_resolve_joint_spec(robot, goal, "goal"))
+    if not np.all(np.isfinite(q_goal)):
+        raise RobotError(f"goal has non-finite values: {q_goal.tolist()}")
+    prob.q_goals = [q_goal]
+    v = robot.limit_violations(q_goal, tol=1e-6)
+    if v:
+        prob.issue, prob.evidence = Status.INVALID_GOAL, "goal outside joint limits: " + "; ".join(v)
+        return prob
+    if not checker.is_valid(q_goal):
+        prob.issue = Status.INVALID_GOAL
+        prob.evidence = "goal state collides: " + checker.explain(q_goal)
+    return prob

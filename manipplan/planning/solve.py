@@ -1,0 +1,118 @@
+"""Solve a :class:`PlanningProblem`: plan, simplify, re-validate. Nothing invalid leaves here.
+
+The returned path has been checked waypoint by waypoint against the joint limits and, densely
+(``settings.validation_resolution`` rad between checked states), for collisions with both the
+planning backend and the independent one (python-fcl by default). If the simplified path fails,
+the raw planner path is tried; if that fails too the status is ``invalid_path`` with evidence.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..collision import make_checker
+from ..paths import path_length, shortcut, validate_path
+from .problem import PlanningProblem, PlanResult, Status
+from .registry import get_planner_spec
+
+
+def _validator(problem: PlanningProblem):  # noqa: ANN202
+    """The independent checker, built once per problem and cached on it."""
+    v = getattr(problem, "_validator", None)
+    if v is None:
+        name = problem.settings.validation_backend
+        v = problem.checker if name == problem.checker.backend else make_checker(problem.robot, problem.scene, name)
+        problem._validator = v  # type: ignore[attr-defined]
+    return v
+
+
+def validate_for_return(problem: PlanningProblem, path: np.ndarray):  # noqa: ANN201
+    """Dense check with the planning backend, then with the independent backend."""
+    res = problem.settings.validation_resolution
+    first = validate_path(problem.robot, problem.checker, path, res)
+    if not first.ok:
+        return first
+    indep = _validator(problem)
+    if indep is problem.checker:
+        return first
+    return validate_path(problem.robot, indep, path, res)
+
+
+def solve(problem: PlanningProblem) -> PlanResult:
+    """Plan with ``problem.settings.name``; never raises for planning failures (see Status)."""
+    s = problem.settings
+    spec = get_planner_spec(s.name)
+    result = PlanResult(status=Status.TIMEOUT, planner=spec.name, params=dict(s.params), seed=s.seed,
+                        q_start=problem.q_start)
+    result.timings["ik"] = problem.ik_time_s
+    if problem.issue is not None:
+        result.status, result.message = problem.issue, problem.evidence
+        return result
+
+    t0 = time.perf_counter()
+    checks0 = problem.checker.n_checks
+    if spec.family == "ompl":
+        from .ompl_bridge import OmplBridge
+
+        bridge = OmplBridge(problem)
+        out = bridge.solve(spec.name, s.params, s.time_limit, s.seed)
+        result.params = out.params
+        result.planner_data_vertices = out.vertices
+        result.n_motion_checks = out.n_motion_calls
+        result.timings["plan"] = out.plan_time
+        raw, status, msg = out.path, out.status, out.message
+    else:  # manipplan's own methods register a callable
+        from .methods import run_method
+
+        raw, status, msg, extra = run_method(spec, problem)
+        result.timings["plan"] = time.perf_counter() - t0
+        result.params = extra.get("params", result.params)
+        result.planner_data_vertices = extra.get("vertices", 0)
+    result.n_checks = problem.checker.n_checks - checks0
+    result.timings["setup"] = time.perf_counter() - t0 - result.timings["plan"]
+    if status != "solved" or raw is None:
+        result.status = Status(status)
+        result.message = msg or f"{spec.name} found no path within {s.time_limit:g} s"
+        return result
+
+    raw = np.asarray(raw, dtype=float)
+    result.raw_path = raw
+    result.length_raw = path_length(problem.robot, raw)
+    # which goal-set member was reached
+    d = [np.linalg.norm(problem.robot.distance(raw[-1], g)) for g in problem.q_goals]
+    result.q_goal = problem.q_goals[int(np.argmin(d))]
+
+    path = raw
+    t1 = time.perf_counter()
+    if s.simplify and len(raw) > 2:
+        path = shortcut(
+            problem.robot,
+            problem.checker.is_valid,
+            raw,
+            resolution=s.resolution,
+            time_limit=s.simplify_time_limit,
+            rng=np.random.default_rng(s.seed),
+        )
+    result.timings["simplify"] = time.perf_counter() - t1
+
+    t2 = time.perf_counter()
+    check = validate_for_return(problem, path)
+    if not check.ok and path is not raw:
+        check_raw = validate_for_return(problem, raw)
+        if check_raw.ok:
+            path, check = raw, check_raw
+    result.timings["validate"] = time.perf_counter() - t2
+    result.validation = check
+    if not check.ok:
+        result.status = Status.INVALID_PATH
+        where = check.limit_violation or check.evidence
+        result.message = (
+            f"the planned path failed re-validation at {check.resolution} rad on segment {check.segment}: {where}"
+        )
+        return result
+    result.path = path
+    result.length = path_length(problem.robot, path)
+    result.status = Status.SOLVED
+    return result
