@@ -28,7 +28,8 @@ def coal_geometry(shape):  # noqa: ANN001, ANN201 - scene.model.Shape -> coal.Co
     V, F = mesh_arrays(shape)
     bvh = coal.BVHModelOBBRSS()
     bvh.beginModel(len(F), len(V))
-    bvh.addSubModel(V, F)
+    bvh.addVertices(np.ascontiguousarray(V, dtype=float))
+    bvh.addTriangles(np.ascontiguousarray(F, dtype=np.int64))
     bvh.endModel()
     return bvh
 

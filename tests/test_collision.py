@@ -1,0 +1,117 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from manipplan.collision import make_checker
+from manipplan.errors import BackendNotFound, SceneError
+from manipplan.robot import Robot
+from manipplan.scene.model import AttachedObject, Obstacle, Pose, Scene, Shape
+
+
+def _table_scene(**kw) -> Scene:
+    return Scene(
+        obstacles=(
+            Obstacle("table", Shape("box", size=(1.2, 1.2, 0.05)), Pose((0.5, 0.0, -0.03))),
+            Obstacle("post", Shape("cylinder", radius=0.05, length=0.6), Pose((0.45, 0.3, 0.3))),
+            Obstacle("ball", Shape("sphere", radius=0.08), Pose((0.3, -0.4, 0.5))),
+            Obstacle("bar", Shape("capsule", radius=0.03, length=0.4), Pose((0.6, 0.0, 0.7), (0.7071068, 0, 0, 0.7071068))),
+        ),
+        **kw,
+    )
+
+
+@pytest.mark.parametrize("robot_name", ["panda", "ur5", "kinova"])
+def test_backends_agree_on_random_configurations(robot_name):
+    robot = Robot.load(robot_name)
+    scene = _table_scene()
+    coal, fcl = make_checker(robot, scene, "coal"), make_checker(robot, scene, "fcl")
+    rng = np.random.default_rng(0)
+    Q = robot.random_q(rng, 400)
+    a, b = coal.is_valid_batch(Q), fcl.is_valid_batch(Q)
+    assert 0.05 < a.mean() < 0.98  # the sample exercises both outcomes
+    assert np.array_equal(a, b), np.flatnonzero(a != b)
+
+
+def test_named_evidence_and_depth(panda):
+    scene = Scene(obstacles=(Obstacle("Shelf2", Shape("box", size=(0.2, 0.2, 0.2)), Pose((0.307, 0.0, 0.59))),))
+    c = make_checker(panda, scene)
+    q = panda.home  # the hand sits inside the box
+    assert not c.is_valid(q)
+    contacts = c.contacts(q)
+    assert contacts and all(x.depth >= 0 for x in contacts)
+    assert any("Shelf2" in (x.a, x.b) for x in contacts)
+    text = c.explain(q)
+    assert "obstacle 'Shelf2'" in text and "depth" in text and "mm" in text
+    f = make_checker(panda, scene, "fcl")
+    assert {frozenset((x.a, x.b)) for x in f.contacts(q)} == {frozenset((x.a, x.b)) for x in contacts}
+
+
+def test_self_collision_detected_and_srdf_pairs_skipped(panda):
+    c = make_checker(panda, Scene())
+    pairs = {frozenset((c.bodies[i].owner, c.bodies[j].owner)) for i, j in c.self_pairs}
+    assert frozenset(("panda_link0", "panda_link1")) not in pairs  # SRDF: Adjacent
+    assert frozenset(("panda_link0", "panda_hand")) in pairs
+    # fold the arm back onto its base: self-collision
+    q = np.array([-1.97, 1.66, 0.09, -2.72, 0.72, 2.91, 0.65])
+    assert not c.is_valid(q)
+    assert "panda_link0 vs panda_link5" in c.explain(q)
+    assert not make_checker(panda, Scene(), "fcl").is_valid(q)
+    assert c.is_valid(panda.home)
+
+
+def test_allowed_pairs_and_padding(panda):
+    box = Obstacle("wall", Shape("box", size=(0.05, 1.0, 1.0)), Pose((0.45, 0.0, 0.5)))
+    q = panda.home
+    free = make_checker(panda, Scene(obstacles=(box,)))
+    assert free.is_valid(q)
+    clearance = free.min_distance(q)
+    assert clearance > 0
+    pad_small = make_checker(panda, Scene(obstacles=(box,), padding=0.5 * clearance))
+    pad_big = make_checker(panda, Scene(obstacles=(box,), padding=1.5 * clearance))
+    assert pad_small.is_valid(q) and not pad_big.is_valid(q)
+    assert not make_checker(panda, Scene(obstacles=(box,), padding=1.5 * clearance), "fcl").is_valid(q)
+    # the independent backend measures the same clearance
+    assert make_checker(panda, Scene(obstacles=(box,)), "fcl").min_distance(q) == pytest.approx(clearance, abs=1e-4)
+    # allow the colliding link with the wall: valid again
+    inside = Obstacle("Shelf", Shape("box", size=(0.3, 0.3, 0.3)), Pose((0.307, 0.0, 0.59)))
+    c = make_checker(panda, Scene(obstacles=(inside,)))
+    links = {x.a if x.b == "Shelf" else x.b for x in c.contacts(q)}
+    allowed = frozenset(frozenset((ln, "Shelf")) for ln in links)
+    assert make_checker(panda, Scene(obstacles=(inside,), allowed_pairs=allowed)).is_valid(q)
+
+
+def test_attached_object(panda):
+    grasped = AttachedObject("mug", "panda_hand", Shape("cylinder", radius=0.04, length=0.1),
+                             Pose((0.0, 0.0, 0.16)), touch_links=("panda_leftfinger", "panda_rightfinger"))
+    scene = Scene(attached=(grasped,))
+    c, f = make_checker(panda, scene), make_checker(panda, scene, "fcl")
+    assert c.is_valid(panda.home) and f.is_valid(panda.home)
+    # an obstacle where the mug is (but not the hand) makes the state invalid
+    T = panda.fk(panda.home, "panda_hand")
+    p = T[:3, :3] @ np.array([0, 0, 0.16]) + T[:3, 3]
+    blocker = Obstacle("blocker", Shape("sphere", radius=0.03), Pose(tuple(p)))
+    s2 = Scene(obstacles=(blocker,), attached=(grasped,))
+    assert not make_checker(panda, s2).is_valid(panda.home)
+    assert not make_checker(panda, s2, "fcl").is_valid(panda.home)
+    assert "mug" in make_checker(panda, s2).explain(panda.home)
+    assert make_checker(panda, Scene(obstacles=(blocker,))).is_valid(panda.home)
+    with pytest.raises(SceneError, match="no link 'panda_hnd'.*panda_hand"):
+        make_checker(panda, Scene(attached=(AttachedObject("x", "panda_hnd", Shape("sphere", radius=0.1)),)))
+
+
+def test_mesh_obstacle(tmp_path, panda):
+    import trimesh
+
+    path = tmp_path / "block.stl"
+    trimesh.creation.box(extents=(0.2, 0.2, 0.2)).export(path)
+    mesh = Obstacle("block", Shape("mesh", mesh_path=str(path)), Pose((0.307, 0.0, 0.59)))
+    assert not make_checker(panda, Scene(obstacles=(mesh,))).is_valid(panda.home)
+    assert not make_checker(panda, Scene(obstacles=(mesh,)), "fcl").is_valid(panda.home)
+    far = Obstacle("block", Shape("mesh", mesh_path=str(path)), Pose((0.0, 0.0, 2.0)))
+    assert make_checker(panda, Scene(obstacles=(far,))).is_valid(panda.home)
+
+
+def test_unknown_backend(panda):
+    with pytest.raises(BackendNotFound, match="available: coal, fcl"):
+        make_checker(panda, Scene(), "bullet")
