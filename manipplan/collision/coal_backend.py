@@ -85,6 +85,7 @@ class CoalChecker(CollisionChecker):
             if not is_world:
                 self._dist_world.deactivateCollisionPair(k)
         self._dist_all = pin.GeometryData(gm)
+        self._hulls: dict[int, object] = {}
 
     def is_valid(self, q: np.ndarray) -> bool:
         self.n_checks += 1
@@ -102,10 +103,43 @@ class CoalChecker(CollisionChecker):
             if res.isCollision():
                 margin = self.geom_data.collisionRequests[k].security_margin
                 sd = res.getContact(0).penetration_depth if res.numContacts() else 0.0
+                if sd > -1e-9:  # triangle-mesh contacts carry no depth: estimate it on convex hulls
+                    sd = min(sd, self._hull_signed_distance(i, j))
                 bi, bj = self.bodies[i], self.bodies[j]
                 out.append(Contact(bi.owner, bj.owner, max(0.0, margin - sd), bi.name, bj.name))
         out.sort(key=lambda c: -c.depth)
         return out
+
+    def _hull(self, k: int):  # noqa: ANN202
+        import coal
+
+        h = self._hulls.get(k)
+        if h is None:
+            g = self.geom_model.geometryObjects[k].geometry
+            h = g
+            if isinstance(g, coal.BVHModelBase):
+                try:
+                    g.buildConvexRepresentation(False)
+                    h = g.convex
+                except Exception:  # degenerate mesh: keep the BVH
+                    h = g
+            self._hulls[k] = h
+        return h
+
+    def _hull_signed_distance(self, i: int, j: int) -> float:
+        """Signed distance of the convex hulls of bodies i and j at the current placements (an
+        estimate of penetration depth, for error messages only)."""
+        import coal
+
+        Mi, Mj = self.geom_data.oMg[i], self.geom_data.oMg[j]
+        req = coal.CollisionRequest()
+        req.enable_contact = True
+        res = coal.CollisionResult()
+        coal.collide(
+            self._hull(i), coal.Transform3s(Mi.rotation, Mi.translation),
+            self._hull(j), coal.Transform3s(Mj.rotation, Mj.translation), req, res,
+        )
+        return float(res.getContact(0).penetration_depth) if res.numContacts() else 0.0
 
     def min_distance(self, q: np.ndarray, *, include_self: bool = False) -> float:
         pin = self._pin

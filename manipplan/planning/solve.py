@@ -79,6 +79,18 @@ def solve(problem: PlanningProblem) -> PlanResult:
 
     raw = np.asarray(raw, dtype=float)
     result.raw_path = raw
+    robot = problem.robot
+    d_start = float(np.linalg.norm(robot.distance(raw[0], problem.q_start)))
+    d_goal = min(float(np.linalg.norm(robot.distance(raw[-1], g))) for g in problem.q_goals)
+    if d_start > 1e-6 or d_goal > 1e-6:
+        # planners must connect the given start to a goal-set member; e.g. AORRTC in the ompl 2.0.1
+        # wheel can return a zero-length goal-to-goal path
+        result.status = Status.INVALID_PATH
+        result.message = (
+            f"{spec.name} returned a path that does not connect start and goal "
+            f"(first waypoint {d_start:.3g} rad from the start, last {d_goal:.3g} rad from the goal); discarded"
+        )
+        return result
     result.length_raw = path_length(problem.robot, raw)
     # which goal-set member was reached
     d = [np.linalg.norm(problem.robot.distance(raw[-1], g)) for g in problem.q_goals]

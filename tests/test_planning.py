@@ -1,0 +1,137 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from manipplan.collision import make_checker
+from manipplan.errors import PlanningError
+from manipplan.paths import densify, path_length, validate_path
+from manipplan.planning import PlannerSettings, Status, available_planners, build_problem, solve
+from manipplan.scene.model import Obstacle, Pose, PoseGoal, Scene
+
+from manipplan.scene.model import Shape
+
+GOAL = np.array([1.2, 0.3, 0.0, -1.8, 0.0, 2.0, 0.8])
+
+
+@pytest.fixture(scope="module")
+def wall_scene():
+    return Scene(obstacles=(
+        Obstacle("table", Shape("box", size=(1.2, 1.2, 0.05)), Pose((0.5, 0.0, -0.03))),
+        Obstacle("wall", Shape("box", size=(0.05, 0.6, 0.5)), Pose((0.5, 0.0, 0.3))),
+    ))
+
+
+@pytest.fixture(scope="module")
+def fcl_checker(panda, wall_scene):
+    return make_checker(panda, wall_scene, "fcl")
+
+
+def test_every_bound_planner_is_registered():
+    from manipplan.planning.ompl_bridge import bound_planners
+
+    assert set(bound_planners()) <= set(available_planners())
+    assert {"RRTConnect", "RRTstar", "BITstar", "PRM", "KPIECE1", "FMT", "AORRTC"} <= set(available_planners())
+
+
+@pytest.mark.parametrize("name", available_planners())
+def test_conformance_every_planner(name, panda, wall_scene, fcl_checker):
+    """Each planner: solved and collision-free under the independent backend, or an honest status."""
+    prob = build_problem(panda, wall_scene, panda.home, GOAL, PlannerSettings(name=name, time_limit=1.0, seed=1))
+    res = solve(prob)
+    assert isinstance(res.status, Status)
+    assert res.planner == name
+    if res.status is Status.SOLVED:
+        assert res.path is not None
+        np.testing.assert_allclose(res.path[0], panda.home, atol=1e-9)
+        np.testing.assert_allclose(res.path[-1], GOAL, atol=1e-6)
+        check = validate_path(panda, fcl_checker, res.path, resolution=0.01)
+        assert check.ok, check.evidence
+        assert res.length <= res.length_raw + 1e-9
+        assert res.timings["plan"] > 0 and res.n_checks > 0
+    else:
+        assert res.path is None and res.message
+    # the fast tree planners must solve this easy problem
+    if name in ("RRTConnect", "BKPIECE1", "PRM"):
+        assert res.status is Status.SOLVED, res.message
+
+
+def test_same_seed_same_path(panda, wall_scene):
+    def run(seed):
+        return solve(build_problem(panda, wall_scene, panda.home, GOAL, PlannerSettings(seed=seed, simplify=False)))
+
+    a, b, c = run(3), run(3), run(4)
+    np.testing.assert_array_equal(a.raw_path, b.raw_path)
+    assert a.raw_path.shape != c.raw_path.shape or not np.array_equal(a.raw_path, c.raw_path)
+
+
+def test_start_in_collision_reports_pair(panda, wall_scene):
+    shelf = Obstacle("Shelf2", Shape("box", size=(0.2, 0.2, 0.2)), Pose((0.307, 0.0, 0.59)))  # around the hand
+    scene = Scene(obstacles=(*wall_scene.obstacles, shelf))
+    res = solve(build_problem(panda, scene, panda.home, GOAL))
+    assert res.status is Status.INVALID_START and res.path is None
+    assert "start state collides" in res.message and "obstacle 'Shelf2'" in res.message
+    assert "panda_hand" in res.message and "depth" in res.message
+
+
+def test_goal_outside_limits(panda, wall_scene):
+    g = GOAL.copy()
+    g[3] = 0.5
+    res = solve(build_problem(panda, wall_scene, panda.home, g))
+    assert res.status is Status.INVALID_GOAL and "panda_joint4" in res.message
+
+
+def test_unreachable_pose_goal(panda, wall_scene):
+    goal = PoseGoal(Pose((2.5, 0.0, 0.5)))
+    res = solve(build_problem(panda, wall_scene, panda.home, goal, PlannerSettings(time_limit=0.3)))
+    assert res.status is Status.NO_IK_SOLUTION
+    assert "no IK solution" in res.message and "position error" in res.message
+
+
+def test_pose_goal_via_ik_goal_set(panda, wall_scene, fcl_checker):
+    T = panda.fk(GOAL)
+    from manipplan.scene.model import Pose as P
+
+    goal = PoseGoal(P.from_matrix(T))
+    prob = build_problem(panda, wall_scene, panda.home, goal, PlannerSettings(seed=2))
+    assert len(prob.q_goals) >= 2  # a goal set
+    res = solve(prob)
+    assert res.status is Status.SOLVED
+    Tend = panda.fk(res.path[-1])
+    assert np.linalg.norm(Tend[:3, 3] - T[:3, 3]) <= 1e-3
+    assert validate_path(panda, fcl_checker, res.path).ok
+
+
+def test_bad_planner_and_parameter(panda, wall_scene):
+    with pytest.raises(PlanningError, match="Did you mean 'RRTConnect'"):
+        solve(build_problem(panda, wall_scene, panda.home, GOAL, PlannerSettings(name="RRTConect")))
+    with pytest.raises(PlanningError, match="unknown parameter 'rnage'.*range"):
+        solve(build_problem(panda, wall_scene, panda.home, GOAL, PlannerSettings(params={"rnage": 0.3})))
+    with pytest.raises(PlanningError, match="time_limit must be a positive number"):
+        PlannerSettings(time_limit=0)
+
+
+def test_planner_parameter_applied(panda, wall_scene):
+    res = solve(build_problem(panda, wall_scene, panda.home, GOAL, PlannerSettings(params={"range": 0.3})))
+    assert float(res.params["range"]) == pytest.approx(0.3)
+
+
+def test_continuous_joint_robot_plans(wall_scene):
+    from manipplan.robot import Robot
+
+    k = Robot.load("kinova")
+    start = k.home
+    goal = start.copy()
+    goal[0] = start[0] + 3.0  # the short way round wraps through -pi
+    goal = k.wrap(goal)
+    res = solve(build_problem(k, Scene(), start, goal, PlannerSettings(seed=0)))
+    assert res.status is Status.SOLVED
+    # wrapping: the path length is the short way (< 3.3 rad), not 2*pi - 3
+    assert res.length < 3.3
+
+
+def test_densify_and_length(panda):
+    path = np.array([panda.home, GOAL])
+    d = densify(panda, path, 0.01)
+    assert np.max(np.linalg.norm(np.diff(d, axis=0), axis=1)) <= 0.01 + 1e-12
+    assert path_length(panda, d) == pytest.approx(path_length(panda, path))
