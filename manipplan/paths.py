@@ -11,6 +11,7 @@ import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 
@@ -46,11 +47,8 @@ def path_length(robot: Robot, path: np.ndarray) -> float:
     return float(np.linalg.norm(robot.distance(path[:-1], path[1:]), axis=1).sum())
 
 
-def bisection_order(n: int) -> np.ndarray:
-    """Indices 1..n-1 of a segment's interior points, coarse to fine (van der Corput style).
-
-    Checking a segment in this order finds a collision in its middle early.
-    """
+@cache
+def _bisection_order(n: int) -> np.ndarray:
     if n <= 1:
         return np.zeros(0, dtype=int)
     order, seen = [], set()
@@ -61,7 +59,17 @@ def bisection_order(n: int) -> np.ndarray:
                 seen.add(i)
                 order.append(i)
         step >>= 1
-    return np.array(order, dtype=int)
+    out = np.array(order, dtype=int)
+    out.setflags(write=False)
+    return out
+
+
+def bisection_order(n: int) -> np.ndarray:
+    """Indices 1..n-1 of a segment's interior points, coarse to fine (van der Corput style).
+
+    Checking a segment in this order finds a collision in its middle early. Cached per n.
+    """
+    return _bisection_order(int(n))
 
 
 def segment_valid(
@@ -71,7 +79,15 @@ def segment_valid(
     b: np.ndarray,
     resolution: float,
 ) -> bool:
-    """True iff every configuration on a→b at ``resolution`` is valid (ends not re-checked)."""
+    """True iff every configuration on a→b at ``resolution`` is valid (ends not re-checked).
+
+    ``is_valid`` may be a checker's bound ``is_valid``; when that checker has a compiled
+    ``segment_valid`` (the fast coal checker), the whole segment is checked in one call.
+    """
+    owner = getattr(is_valid, "__self__", None)
+    fast = getattr(owner, "segment_valid", None)
+    if fast is not None:
+        return bool(fast(a, b, resolution))
     pts = segment_points(robot, a, b, resolution)
     for i in bisection_order(len(pts) - 1):
         if not is_valid(pts[i]):
@@ -108,14 +124,41 @@ def validate_path(
         if v:
             return PathCheck(False, 0, resolution, k, q, k, limit_violation="; ".join(v))
     n = 0
+    batch = getattr(checker, "broadphase", None) is not None
     for s in range(max(1, len(path) - 1)):
         pts = path[s : s + 1] if len(path) == 1 else segment_points(robot, path[s], path[s + 1], resolution)
-        start = 0 if s == 0 else 1
-        for i in range(start, len(pts)):
+        pts = pts if s == 0 else pts[1:]
+        if batch:
+            ok = checker.is_valid_batch(pts)
+            if ok.all():
+                n += len(pts)
+                continue
+            i = int(np.argmin(ok))
+            return PathCheck(False, n + i + 1, resolution, n + i, pts[i], s, evidence=checker.explain(pts[i]))
+        for i in range(len(pts)):
             n += 1
             if not checker.is_valid(pts[i]):
                 return PathCheck(False, n, resolution, n - 1, pts[i], s, evidence=checker.explain(pts[i]))
     return PathCheck(True, n, resolution)
+
+
+def _reduce_vertices(robot: Robot, is_valid: Callable[[np.ndarray], bool], path: np.ndarray,
+                     resolution: float, t_end: float) -> np.ndarray:
+    """Greedy: from each kept waypoint jump to the farthest one reachable in a straight valid line."""
+    out = [path[0]]
+    i = 0
+    while i < len(path) - 1:
+        j = len(path) - 1
+        while j > i + 1:
+            if time.perf_counter() > t_end:
+                j = i + 1
+                break
+            if segment_valid(robot, is_valid, path[i], path[j], resolution):
+                break
+            j -= 1
+        out.append(path[j])
+        i = j
+    return np.array(out)
 
 
 def shortcut(
@@ -126,64 +169,55 @@ def shortcut(
     resolution: float,
     time_limit: float,
     rng: np.random.Generator,
-    max_failures: int = 60,
+    max_attempts: int | None = None,
+    patience: int = 40,
+    min_gain: float = 1e-3,
 ) -> np.ndarray:
     """Budgeted shortcutting that keeps validity.
 
-    First a greedy pass removes every waypoint that can be skipped (connect i to the farthest
-    j reachable in a straight valid segment); then random shortcuts between points *on* the
-    path (not only waypoints) until ``time_limit`` [s] or ``max_failures`` tries in a row fail.
-    Every new segment is checked at ``resolution`` before it is accepted.
+    1. Greedy vertex reduction (connect each kept waypoint to the farthest reachable one).
+    2. Random shortcuts between points *on* the path (not only waypoints), accepted when they
+       shorten it and the new segment is valid at ``resolution``; stops after ``max_attempts``
+       (default 30 per waypoint, at least 100), after ``patience`` attempts in a row that gain
+       less than ``min_gain`` of the length, or at ``time_limit`` [s].
+    3. Greedy vertex reduction again.
+    Every new segment is checked before it is accepted, so the result is valid whenever the
+    input was.
     """
     t_end = time.perf_counter() + time_limit
     path = np.atleast_2d(np.asarray(path, dtype=float)).copy()
     if len(path) <= 2:
         return path
-
-    # greedy vertex reduction from the start
-    out = [path[0]]
-    i = 0
-    while i < len(path) - 1:
-        j = len(path) - 1
-        while j > i + 1:
-            if time.perf_counter() > t_end:
-                break
-            if segment_valid(robot, is_valid, path[i], path[j], resolution):
-                break
-            j -= 1
-        out.append(path[j])
-        i = j
-    path = np.array(out)
-
-    fails = 0
-    while fails < max_failures and time.perf_counter() < t_end and len(path) > 2:
+    path = _reduce_vertices(robot, is_valid, path, resolution, t_end)
+    attempts = max_attempts if max_attempts is not None else max(100, 30 * len(path))
+    stale = 0
+    for _ in range(attempts):
+        if stale >= patience or time.perf_counter() >= t_end or len(path) <= 2:
+            break
         seg_len = np.linalg.norm(robot.distance(path[:-1], path[1:]), axis=1)
-        total = seg_len.sum()
+        cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+        total = float(cum[-1])
         if total <= 0:
             break
-        cum = np.concatenate([[0.0], np.cumsum(seg_len)])
         u, v = np.sort(rng.uniform(0.0, total, size=2))
-        ia = int(np.searchsorted(cum, u, side="right") - 1)
-        ib = int(np.searchsorted(cum, v, side="right") - 1)
-        ia, ib = min(ia, len(seg_len) - 1), min(ib, len(seg_len) - 1)
+        ia = min(int(np.searchsorted(cum, u, side="right") - 1), len(seg_len) - 1)
+        ib = min(int(np.searchsorted(cum, v, side="right") - 1), len(seg_len) - 1)
         if ib - ia < 1:
-            fails += 1
+            stale += 1
             continue
-        qa = path[ia] + (u - cum[ia]) / max(seg_len[ia], 1e-12) * robot.distance(path[ia], path[ia + 1])
-        qb = path[ib] + (v - cum[ib]) / max(seg_len[ib], 1e-12) * robot.distance(path[ib], path[ib + 1])
-        qa, qb = robot.wrap(qa), robot.wrap(qb)
+        qa = robot.wrap(path[ia] + (u - cum[ia]) / max(seg_len[ia], 1e-12) * robot.distance(path[ia], path[ia + 1]))
+        qb = robot.wrap(path[ib] + (v - cum[ib]) / max(seg_len[ib], 1e-12) * robot.distance(path[ib], path[ib + 1]))
         old = (
-            np.linalg.norm(robot.distance(qa, path[ia + 1]))
-            + cum[ib] - cum[ia + 1]
-            + np.linalg.norm(robot.distance(path[ib], qb))
+            float(np.linalg.norm(robot.distance(qa, path[ia + 1])))
+            + float(cum[ib] - cum[ia + 1])
+            + float(np.linalg.norm(robot.distance(path[ib], qb)))
         )
         new = float(np.linalg.norm(robot.distance(qa, qb)))
-        if new >= old - 1e-6 or not segment_valid(robot, is_valid, qa, qb, resolution):
-            fails += 1
+        if old - new <= min_gain * total or not segment_valid(robot, is_valid, qa, qb, resolution):
+            stale += 1
             continue
+        stale = 0
         path = np.vstack([path[: ia + 1], qa, qb, path[ib + 1 :]])
-        # drop duplicates created at segment ends
         keep = np.r_[True, np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-9]
         path = path[keep]
-        fails = 0
-    return path
+    return _reduce_vertices(robot, is_valid, path, resolution, t_end + 0.05 * time_limit)

@@ -17,12 +17,26 @@ if TYPE_CHECKING:
 BACKENDS = ("coal", "fcl")
 
 
-def make_checker(robot: Robot, scene: Scene | None = None, backend: str = "coal") -> CollisionChecker:
-    """A collision checker for ``robot`` in ``scene`` with the named backend."""
+def make_checker(
+    robot: Robot, scene: Scene | None = None, backend: str = "coal", *, broadphase: bool = True
+) -> CollisionChecker:
+    """A collision checker for ``robot`` in ``scene`` with the named backend.
+
+    ``coal`` with ``broadphase=True`` (the default) puts the compiled sphere broadphase in front
+    of coal's narrowphase: the same answers, several times faster. ``broadphase=False`` is the
+    plain full-model ``pin.computeCollisions`` check.
+    """
     from ..scene.model import Scene as _Scene
 
     scene = scene if scene is not None else _Scene()
     if backend == "coal":
+        if broadphase:
+            try:
+                from .fast import FastCoalChecker
+
+                return FastCoalChecker(robot, scene)
+            except BackendNotFound:  # pragma: no cover - numba missing
+                pass
         from .coal_backend import CoalChecker
 
         return CoalChecker(robot, scene)

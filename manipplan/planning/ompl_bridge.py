@@ -165,9 +165,13 @@ class OmplBridge:
             bridge.n_valid += 1
             return bool(checker.is_valid(bridge.to_np(state)))
 
+        seg = getattr(checker, "segment_valid", None)
+
         class _Motion(ob.MotionValidator):  # type: ignore[misc, name-defined]
             def checkMotion(self, s1: Any, s2: Any, *args: Any) -> bool:  # noqa: N802
                 bridge.n_motion += 1
+                if seg is not None:  # compiled: the whole segment in one call
+                    return bool(seg(bridge.to_np(s1), bridge.to_np(s2), res))
                 pts = segment_points(robot, bridge.to_np(s1), bridge.to_np(s2), res)
                 for i in bisection_order(len(pts) - 1):
                     bridge.n_valid += 1

@@ -1,0 +1,193 @@
+"""Numba kernels of the sphere broadphase (see :mod:`manipplan.collision.fast`).
+
+Only plain arrays go in and out. ``flag_states`` computes, for each configuration, the list of
+collision pairs that the conservative sphere test cannot clear; everything it clears is
+certainly free under coal (the spheres contain every triangle of the link meshes, obstacles
+are tested as solids, padding and a small epsilon are added).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+JT_FIXED, JT_REVOLUTE, JT_PRISMATIC = 0, 1, 2
+OB_BOX, OB_SPHERE, OB_CYLINDER, OB_CAPSULE = 0, 1, 2, 3
+EPS = 1e-7  # [m] safety margin against round-off
+
+
+@njit(cache=True, fastmath=False)
+def _fk(q, parents, jplace, jtype, jaxis, jq, oMi):
+    """oMi[j] = oMi[parent] @ jplace[j] @ motion_j(q[jq[j]]) for j >= 1 (oMi[0] = I)."""
+    nj = parents.shape[0]
+    for a in range(4):
+        for b in range(4):
+            oMi[0, a, b] = 1.0 if a == b else 0.0
+    M = np.empty((4, 4))
+    L = np.empty((4, 4))
+    for j in range(1, nj):
+        # L = jplace[j] @ motion
+        t = jtype[j]
+        for a in range(4):
+            for b in range(4):
+                M[a, b] = 1.0 if a == b else 0.0
+        if t == JT_REVOLUTE:
+            th = q[jq[j]]
+            x, y, z = jaxis[j, 0], jaxis[j, 1], jaxis[j, 2]
+            c, s = math.cos(th), math.sin(th)
+            C = 1.0 - c
+            M[0, 0] = c + x * x * C
+            M[0, 1] = x * y * C - z * s
+            M[0, 2] = x * z * C + y * s
+            M[1, 0] = y * x * C + z * s
+            M[1, 1] = c + y * y * C
+            M[1, 2] = y * z * C - x * s
+            M[2, 0] = z * x * C - y * s
+            M[2, 1] = z * y * C + x * s
+            M[2, 2] = c + z * z * C
+        elif t == JT_PRISMATIC:
+            d = q[jq[j]]
+            M[0, 3] = jaxis[j, 0] * d
+            M[1, 3] = jaxis[j, 1] * d
+            M[2, 3] = jaxis[j, 2] * d
+        for a in range(3):
+            for b in range(4):
+                acc = 0.0
+                for k in range(4):
+                    acc += jplace[j, a, k] * M[k, b]
+                L[a, b] = acc
+        L[3, 0] = 0.0
+        L[3, 1] = 0.0
+        L[3, 2] = 0.0
+        L[3, 3] = 1.0
+        p = parents[j]
+        for a in range(3):
+            for b in range(4):
+                acc = 0.0
+                for k in range(4):
+                    acc += oMi[p, a, k] * L[k, b]
+                oMi[j, a, b] = acc
+        oMi[j, 3, 0] = 0.0
+        oMi[j, 3, 1] = 0.0
+        oMi[j, 3, 2] = 0.0
+        oMi[j, 3, 3] = 1.0
+
+
+@njit(cache=True)
+def _place(oMi, joint, local, out):
+    for i in range(joint.shape[0]):
+        T = oMi[joint[i]]
+        for a in range(3):
+            out[i, a] = T[a, 0] * local[i, 0] + T[a, 1] * local[i, 1] + T[a, 2] * local[i, 2] + T[a, 3]
+
+
+@njit(cache=True)
+def _obstacle_sd(px, py, pz, k, otype, oinv, oparam):
+    """Signed distance from a point to solid obstacle k (<= 0 inside)."""
+    T = oinv[k]
+    x = T[0, 0] * px + T[0, 1] * py + T[0, 2] * pz + T[0, 3]
+    y = T[1, 0] * px + T[1, 1] * py + T[1, 2] * pz + T[1, 3]
+    z = T[2, 0] * px + T[2, 1] * py + T[2, 2] * pz + T[2, 3]
+    t = otype[k]
+    if t == OB_BOX:
+        qx = abs(x) - oparam[k, 0]
+        qy = abs(y) - oparam[k, 1]
+        qz = abs(z) - oparam[k, 2]
+        ox = max(qx, 0.0)
+        oy = max(qy, 0.0)
+        oz = max(qz, 0.0)
+        return math.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
+    if t == OB_SPHERE:
+        return math.sqrt(x * x + y * y + z * z) - oparam[k, 0]
+    if t == OB_CYLINDER:
+        dr = math.sqrt(x * x + y * y) - oparam[k, 0]
+        dz = abs(z) - oparam[k, 1]
+        a = max(dr, 0.0)
+        b = max(dz, 0.0)
+        return math.sqrt(a * a + b * b) + min(max(dr, dz), 0.0)
+    # capsule
+    hz = oparam[k, 1]
+    zc = min(max(z, -hz), hz)
+    dz = z - zc
+    return math.sqrt(x * x + y * y + dz * dz) - oparam[k, 0]
+
+
+@njit(cache=True)
+def _state_flags(q, parents, jplace, jtype, jaxis, jq,
+                 g_joint, g_local, g_r, b_joint, b_local, b_r, g_b0, g_b1,
+                 otype, oinv, oparam,
+                 wp_g, wp_k, wp_pad, sp_a, sp_b,
+                 oMi, gc, bc, out_pairs):
+    """Flag the pairs the spheres cannot clear at q. Returns how many (ids in out_pairs):
+    world pair i -> id i, self pair i -> id len(wp_g) + i."""
+    _fk(q, parents, jplace, jtype, jaxis, jq, oMi)
+    _place(oMi, g_joint, g_local, gc)
+    _place(oMi, b_joint, b_local, bc)
+    n = 0
+    nw = wp_g.shape[0]
+    for i in range(nw):
+        g = wp_g[i]
+        k = wp_k[i]
+        m = wp_pad[i] + EPS
+        if _obstacle_sd(gc[g, 0], gc[g, 1], gc[g, 2], k, otype, oinv, oparam) - g_r[g] > m:
+            continue
+        for b in range(g_b0[g], g_b1[g]):
+            if _obstacle_sd(bc[b, 0], bc[b, 1], bc[b, 2], k, otype, oinv, oparam) - b_r[b] <= m:
+                out_pairs[n] = i
+                n += 1
+                break
+    for i in range(sp_a.shape[0]):
+        a = sp_a[i]
+        c = sp_b[i]
+        dx = gc[a, 0] - gc[c, 0]
+        dy = gc[a, 1] - gc[c, 1]
+        dz = gc[a, 2] - gc[c, 2]
+        rr = g_r[a] + g_r[c] + EPS
+        if dx * dx + dy * dy + dz * dz > rr * rr:
+            continue
+        hit = False
+        for ba in range(g_b0[a], g_b1[a]):
+            if hit:
+                break
+            for bb in range(g_b0[c], g_b1[c]):
+                dx = bc[ba, 0] - bc[bb, 0]
+                dy = bc[ba, 1] - bc[bb, 1]
+                dz = bc[ba, 2] - bc[bb, 2]
+                rr = b_r[ba] + b_r[bb] + EPS
+                if dx * dx + dy * dy + dz * dz <= rr * rr:
+                    hit = True
+                    break
+        if hit:
+            out_pairs[n] = nw + i
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def flag_states(Q, parents, jplace, jtype, jaxis, jq,
+                g_joint, g_local, g_r, b_joint, b_local, b_r, g_b0, g_b1,
+                otype, oinv, oparam, wp_g, wp_k, wp_pad, sp_a, sp_b):
+    """For each row of Q: (count, pair ids) of the pairs needing the exact narrowphase."""
+    M = Q.shape[0]
+    npairs = wp_g.shape[0] + sp_a.shape[0]
+    counts = np.zeros(M, dtype=np.int64)
+    pairs = np.empty((M, max(npairs, 1)), dtype=np.int64)
+    oMi = np.empty((parents.shape[0], 4, 4))
+    gc = np.empty((g_joint.shape[0], 3))
+    bc = np.empty((b_joint.shape[0], 3))
+    for m in range(M):
+        counts[m] = _state_flags(Q[m], parents, jplace, jtype, jaxis, jq,
+                                 g_joint, g_local, g_r, b_joint, b_local, b_r, g_b0, g_b1,
+                                 otype, oinv, oparam, wp_g, wp_k, wp_pad, sp_a, sp_b,
+                                 oMi, gc, bc, pairs[m])
+    return counts, pairs
+
+
+@njit(cache=True)
+def fk_all(q, parents, jplace, jtype, jaxis, jq):
+    """All joint placements (for testing the kernel FK against Pinocchio)."""
+    oMi = np.empty((parents.shape[0], 4, 4))
+    _fk(q, parents, jplace, jtype, jaxis, jq, oMi)
+    return oMi
