@@ -7,9 +7,7 @@ from manipplan.collision import make_checker
 from manipplan.errors import PlanningError
 from manipplan.paths import densify, path_length, validate_path
 from manipplan.planning import PlannerSettings, Status, available_planners, build_problem, solve
-from manipplan.scene.model import Obstacle, Pose, PoseGoal, Scene
-
-from manipplan.scene.model import Shape
+from manipplan.scene.model import Obstacle, Pose, PoseGoal, Scene, Shape
 
 GOAL = np.array([1.2, 0.3, 0.0, -1.8, 0.0, 2.0, 0.8])
 

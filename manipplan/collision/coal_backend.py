@@ -71,7 +71,7 @@ class CoalChecker(CollisionChecker):
         # map each pin pair index -> (i, j, is_world)
         world = set(self.world_pairs)
         self._pair_info = []
-        for k, cp in enumerate(gm.collisionPairs):
+        for cp in gm.collisionPairs:
             i, j = int(cp.first), int(cp.second)
             self._pair_info.append((i, j, (i, j) in world or (j, i) in world))
         pad = float(scene.padding)

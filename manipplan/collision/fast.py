@@ -198,7 +198,7 @@ class FastCoalChecker(CoalChecker):
         self._args = self.model.args()
         self.n_exact = 0
         self.n_broadphase_free = 0
-        self._q_pin_cache = None
+        self.record: list[np.ndarray] | None = None  # set to [] to keep every checked state
 
     # ------------------------------------------------------------------ construction
     def _build(self) -> SphereModel:
@@ -309,6 +309,8 @@ class FastCoalChecker(CoalChecker):
     def flags(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(counts, pair ids) of the pairs the broadphase cannot clear, per row of Q."""
         Q = np.ascontiguousarray(np.atleast_2d(Q), dtype=float)
+        if self.record is not None:
+            self.record.append(Q.copy())
         return self._k.flag_states(Q, *self._args)
 
     def _exact(self, q: np.ndarray, pair_ids: np.ndarray) -> bool:

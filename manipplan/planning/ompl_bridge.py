@@ -187,6 +187,19 @@ class OmplBridge:
         si.setup()
         self._is_valid_cb = is_valid
 
+    def close(self) -> None:
+        """Break the Python <-> C++ reference cycles (callbacks hold the bridge, OMPL holds the
+        callbacks) so the OMPL objects are freed now, not leaked at interpreter exit."""
+        ob = self.ob
+        try:
+            self.si.setStateValidityChecker(ob.AllValidStateValidityChecker(self.si))
+        except Exception:  # pragma: no cover
+            pass
+        self._mv = None
+        self._is_valid_cb = None
+        self.si = None
+        self.space = None
+
     # -- state conversion ------------------------------------------------------------------
     def to_np(self, s: Any) -> np.ndarray:
         if not self.compound:

@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from ..scene.model import Goal, Scene
 
 
-class Status(str, enum.Enum):
+class Status(enum.StrEnum):
     """Outcome of planning (and later stages). ``str`` values are what JSON and the DB store."""
 
     SOLVED = "solved"

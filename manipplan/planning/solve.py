@@ -57,7 +57,10 @@ def solve(problem: PlanningProblem) -> PlanResult:
         from .ompl_bridge import OmplBridge
 
         bridge = OmplBridge(problem)
-        out = bridge.solve(spec.name, s.params, s.time_limit, s.seed)
+        try:
+            out = bridge.solve(spec.name, s.params, s.time_limit, s.seed)
+        finally:
+            bridge.close()
         result.params = out.params
         result.planner_data_vertices = out.vertices
         result.n_motion_checks = out.n_motion_calls

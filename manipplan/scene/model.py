@@ -9,7 +9,8 @@ Conventions (all SI units, world frame unless said otherwise):
 * Box ``size`` is the *full* extent along x, y, z [m].
 * Cylinder and capsule: ``radius`` [m] and ``length`` [m] along the local z axis; for a capsule
   ``length`` is the length of the cylindrical part (the caps add ``radius`` at each end).
-* Mesh: a file path (anything trimesh loads) and a per-axis ``scale``.
+* Mesh: a file path (anything trimesh loads) and a per-axis ``scale``, or the triangles inline
+  (``mesh_vertices`` [m] and ``mesh_triangles`` vertex indices, e.g. from a MoveIt message).
 """
 
 from __future__ import annotations
@@ -86,6 +87,9 @@ class Shape:
     length: float | None = None  # cylinder, capsule: along local z [m]
     mesh_path: str | None = None  # mesh: file path (absolute after loading)
     scale: tuple[float, float, float] = (1.0, 1.0, 1.0)  # mesh only
+    # mesh given inline instead of by file (MoveIt shape_msgs/Mesh): vertices [m], index triples
+    mesh_vertices: tuple[tuple[float, float, float], ...] | None = None
+    mesh_triangles: tuple[tuple[int, int, int], ...] | None = None
 
     def __post_init__(self) -> None:
         def pos(name: str, v: float | None) -> None:
@@ -104,8 +108,22 @@ class Shape:
             pos("radius", self.radius)
             pos("length", self.length)
         elif self.kind == "mesh":
-            if not self.mesh_path:
-                raise SceneError("mesh shape needs a file path")
+            inline = self.mesh_vertices is not None or self.mesh_triangles is not None
+            if bool(self.mesh_path) == inline:
+                raise SceneError(
+                    "mesh shape needs either a file path or inline mesh_vertices + mesh_triangles"
+                )
+            if inline:
+                V = np.asarray(self.mesh_vertices or (), dtype=float)
+                F = np.asarray(self.mesh_triangles or ())
+                if V.ndim != 2 or V.shape[1] != 3 or len(V) == 0 or not np.all(np.isfinite(V)):
+                    raise SceneError("mesh_vertices must be a non-empty list of finite [x, y, z]")
+                if F.ndim != 2 or F.shape[1] != 3 or len(F) == 0:
+                    raise SceneError("mesh_triangles must be a non-empty list of [i, j, k] indices")
+                if not np.issubdtype(F.dtype, np.integer) or F.min() < 0 or F.max() >= len(V):
+                    raise SceneError(
+                        f"mesh_triangles must be integer indices into the {len(V)} mesh_vertices"
+                    )
             for v in self.scale:
                 pos("scale", v)
         else:

@@ -1,0 +1,209 @@
+"""The whole job: plan → simplify → re-validate → retime (TOPP-RA) → re-validate → analyse.
+
+:func:`run` never hands back an invalid trajectory: the planned path is re-checked densely
+(:mod:`manipplan.planning.solve`), the *timed* trajectory is checked for collisions along the
+spline (it leaves the checked polyline; repaired by densifying) and for every joint limit at
+1 kHz, and, with ``independent_check``, sampled again with the python-fcl backend. Whatever
+fails is a :class:`~manipplan.planning.Status` with a message, never a silent result.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .errors import TimingError
+from .planning.problem import PlanningProblem, PlanResult, Status
+from .planning.solve import _validator, solve
+
+
+@dataclass(frozen=True, kw_only=True)
+class PipelineOptions:
+    """What happens after planning. Scalings are fractions of the robot's limits, in (0, 1]."""
+
+    velocity_scaling: float = 1.0
+    acceleration_scaling: float = 1.0
+    torque_limits: bool = False  # add joint-torque limits (URDF efforts, Pinocchio RNEA)
+    singularity_policy: str = "warn"  # warn | reject | replan
+    min_manipulability: float = 1e-3
+    min_sigma: float = 1e-2
+    independent_check: bool = True  # re-check the timed trajectory with the other backend
+    independent_step: float = 0.01  # [rad] max joint motion between independently checked samples
+    clearance_samples: int = 60
+    analysis_rate_hz: float = 100.0
+
+    def __post_init__(self) -> None:
+        from .errors import PlanningError
+
+        for k in ("velocity_scaling", "acceleration_scaling"):
+            v = getattr(self, k)
+            if not (isinstance(v, int | float) and 0 < v <= 1):
+                raise PlanningError(f"{k} must be in (0, 1], got {v!r}")
+        if self.singularity_policy not in ("warn", "reject", "replan"):
+            raise PlanningError(
+                f"singularity_policy must be warn, reject or replan, got {self.singularity_policy!r}"
+            )
+
+
+@dataclass
+class Outcome:
+    """Everything the report needs. ``trajectory`` is set only when it passed every check
+    (``status`` SOLVED), or, with status REJECTED_SINGULARITY, for inspection."""
+
+    status: Status
+    message: str
+    problem: PlanningProblem
+    plan: PlanResult
+    options: PipelineOptions
+    trajectory: Any = None  # timing.Trajectory
+    trapezoidal_duration: float = math.nan  # [s]
+    limit_report: Any = None  # timing.LimitReport
+    peak_torque_pct: float = math.nan
+    torque_per_joint_pct: dict[str, float] = field(default_factory=dict)
+    singularity: Any = None  # singularity.SingularityResult
+    clearance_t: np.ndarray | None = None
+    clearance: np.ndarray | None = None
+    min_clearance: float = math.nan  # [m]
+    min_clearance_time: float = math.nan  # [s]
+    independent_samples: int = 0
+    timings: dict[str, float] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return self.status is Status.SOLVED and self.trajectory is not None
+
+    @property
+    def saving_pct(self) -> float:
+        if self.trajectory is None or not self.trapezoidal_duration > 0:
+            return math.nan
+        return 100.0 * (1.0 - self.trajectory.duration / self.trapezoidal_duration)
+
+
+def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Outcome:
+    """Plan and time-parameterize ``problem``; see the module docstring for the checks."""
+    opts = options or PipelineOptions()
+    t_start = time.perf_counter()
+    res = solve(problem)
+    out = Outcome(res.status, res.message, problem, res, opts)
+    out.timings.update(res.timings)
+    if not res.solved:
+        out.timings["total"] = time.perf_counter() - t_start
+        return out
+    robot = problem.robot
+    from .timing import (
+        TimingOptions,
+        check_limits,
+        collision_samples,
+        retime_validated,
+        trapezoidal,
+    )
+
+    vmax, amax = robot.velocity_limits, robot.acceleration_limits
+    t0 = time.perf_counter()
+    topts = TimingOptions(
+        velocity_scaling=opts.velocity_scaling,
+        acceleration_scaling=opts.acceleration_scaling,
+        use_torque=opts.torque_limits,
+    )
+    torque_fn = robot.inverse_dynamics if opts.torque_limits else None
+    effort = robot.effort_limits if opts.torque_limits else None
+    checker = problem.checker
+    try:
+        traj = retime_validated(
+            res.path, vmax, amax, joint_names=robot.joint_names, options=topts, torque_fn=torque_fn,
+            effort_max=effort, is_collision_free=checker.is_valid_batch,
+            position_lower=np.where(robot.continuous, -np.inf, robot.lower),
+            position_upper=np.where(robot.continuous, np.inf, robot.upper),
+        )
+    except TimingError as exc:
+        out.status, out.message = Status.TIMING_FAILED, f"time parameterization failed: {exc}"
+        out.timings["retime"] = time.perf_counter() - t0
+        out.timings["total"] = time.perf_counter() - t_start
+        return out
+    out.timings["retime"] = time.perf_counter() - t0
+    if traj.path_repairs:
+        out.warnings.append(
+            f"the timed spline cut a corner into collision; repaired by densifying the path "
+            f"({traj.path_repairs} passes, {traj.inserted_waypoints} waypoints inserted)"
+        )
+
+    # final checks of the timed trajectory: limits at 1 kHz (torque too when enabled)
+    t1 = time.perf_counter()
+    scaled_v, scaled_a = vmax * opts.velocity_scaling, amax * opts.acceleration_scaling
+    lim = check_limits(traj, scaled_v, scaled_a, rate_hz=1000.0,
+                       torque_fn=robot.inverse_dynamics if robot.model.nv else None,
+                       effort_max=robot.effort_limits,
+                       position_lower=np.where(robot.continuous, -np.inf, robot.lower),
+                       position_upper=np.where(robot.continuous, np.inf, robot.upper))
+    out.limit_report = lim
+    kinematic_ok = _kinematic_ok(lim)
+    if not kinematic_ok or (opts.torque_limits and not lim.ok):
+        out.status = Status.TIMING_FAILED
+        out.message = f"the timed trajectory violates a limit: {lim.summary()}"
+        out.timings["total"] = time.perf_counter() - t_start
+        return out
+    tq = [p for p in lim.peaks if p.kind == "torque"] if hasattr(lim, "peaks") else []
+    if tq:
+        out.torque_per_joint_pct = {p.joint: 100.0 * p.ratio for p in tq}
+        out.peak_torque_pct = max(out.torque_per_joint_pct.values())
+    # independent collision check along the timed spline
+    if opts.independent_check:
+        indep = _validator(problem)
+        _t, qs = collision_samples(traj, max_step=opts.independent_step, rate_hz=100.0)
+        ok = indep.is_valid_batch(qs)
+        out.independent_samples = len(qs)
+        if not ok.all():
+            k = int(np.argmin(ok))
+            out.status = Status.INVALID_PATH
+            out.message = (f"the timed trajectory failed the independent {indep.backend} check at "
+                           f"t={_t[k]:.3f} s: {indep.explain(qs[k])}")
+            out.timings["total"] = time.perf_counter() - t_start
+            return out
+    out.timings["check"] = time.perf_counter() - t1
+
+    # analysis: trapezoidal baseline, singularities, clearance
+    t2 = time.perf_counter()
+    try:
+        out.trapezoidal_duration = float(trapezoidal(res.path, scaled_v, scaled_a).duration)
+    except TimingError as exc:  # pragma: no cover - same inputs as retime
+        out.warnings.append(f"trapezoidal baseline failed: {exc}")
+    from .singularity import (
+        SingularityOptions,
+        SingularityPolicy,
+        SingularityStatus,
+        filter_trajectory,
+    )
+
+    sopts = SingularityOptions(policy=SingularityPolicy(opts.singularity_policy),
+                               min_manipulability=opts.min_manipulability, min_sigma=opts.min_sigma)
+    sing = filter_trajectory(traj, robot.jacobian, options=sopts, rate_hz=opts.analysis_rate_hz)
+    out.singularity = sing
+    n = max(2, opts.clearance_samples)
+    ts = np.linspace(0.0, traj.duration, n)
+    qs, _, _ = traj.sample(ts)
+    d = np.array([checker.min_distance(q) for q in qs])
+    out.clearance_t, out.clearance = ts, d
+    if np.isfinite(d).any():
+        k = int(np.nanargmin(d))
+        out.min_clearance, out.min_clearance_time = float(d[k]), float(ts[k])
+    out.timings["analysis"] = time.perf_counter() - t2
+    out.trajectory = traj
+    if sing.status is SingularityStatus.REJECTED:
+        out.status = Status.REJECTED_SINGULARITY
+        out.message = sing.message
+    elif sing.status is SingularityStatus.WARNED:
+        out.warnings.append(sing.message)
+    out.timings["total"] = time.perf_counter() - t_start
+    return out
+
+
+def _kinematic_ok(lim: Any) -> bool:
+    """Position/velocity/acceleration limits hold (torque is judged only when enabled)."""
+    if hasattr(lim, "peaks"):
+        return not any(p.violated for p in lim.peaks if p.kind != "torque")
+    return bool(lim.ok)

@@ -1,0 +1,135 @@
+"""Speed of exact collision checking and of the planning pipeline on the MBM Panda problems.
+
+Part 1 — states/s: every configuration the planner asked about while solving MBM problems
+(RRTConnect) is re-checked by the plain coal full-model check (``pin.computeCollisions``
+through Python, the straightforward baseline) and by ours (sphere broadphase + coal
+narrowphase), single-state calls for both; the disagreement count must be 0.
+
+Part 2 — per MBM set: success on valid problems, median and p95 of plan, simplify and retime
+times, with our default settings.
+
+    python scripts/bench_speed.py [--states 100000] [--per-set 25] [--time-limit 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+from manipplan.collision import make_checker
+from manipplan.planning import Status, solve
+from manipplan.problems import mbm_pairs, problem_from_moveit
+from manipplan.robot import Robot
+from manipplan.scene import load_moveit
+
+
+def p95(xs: list[float]) -> float:
+    return float(np.percentile(xs, 95)) if xs else float("nan")
+
+
+def med(xs: list[float]) -> float:
+    return statistics.median(xs) if xs else float("nan")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--mbm", default=str(Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"))
+    ap.add_argument("--states", type=int, default=100_000, help="states to compare (part 1)")
+    ap.add_argument("--per-set", type=int, default=25, help="problems per set (part 2; 0 = all)")
+    ap.add_argument("--time-limit", type=float, default=1.0)
+    ap.add_argument("--skip-states", action="store_true")
+    args = ap.parse_args()
+    root = Path(args.mbm)
+    sets = sorted(p.name for p in root.iterdir() if p.is_dir())
+    base = Robot.load("panda")
+
+    if not args.skip_states:
+        print("== part 1: exact checking, states sampled from planning on MBM scenes")
+        per_problem = max(1, args.states // (len(sets) * 25))
+        rows = []  # (problem, states)
+        for name in sets:
+            for sc, rq in mbm_pairs(root / name)[:25]:
+                prob = problem_from_moveit(load_moveit(sc, rq), base, time_limit=args.time_limit,
+                                           validation_backend="coal")
+                if prob.issue is not None:
+                    continue
+                prob.checker.record = []
+                solve(prob)
+                Q = np.vstack(prob.checker.record) if prob.checker.record else np.zeros((0, base.dof))
+                rng = np.random.default_rng(0)
+                if len(Q) > per_problem:
+                    Q = Q[rng.choice(len(Q), per_problem, replace=False)]
+                rows.append((prob, Q))
+        n = sum(len(Q) for _, Q in rows)
+        t_plain = t_fast = 0.0
+        disagree = n_free = 0
+        for prob, Q in rows:
+            plain = make_checker(prob.robot, prob.scene, "coal", broadphase=False)
+            fast = make_checker(prob.robot, prob.scene, "coal")
+            fast.is_valid(Q[0])  # compile/warm
+            t0 = time.perf_counter()
+            a = [plain.is_valid(q) for q in Q]
+            t1 = time.perf_counter()
+            b = [fast.is_valid(q) for q in Q]
+            t2 = time.perf_counter()
+            t_plain += t1 - t0
+            t_fast += t2 - t1
+            disagree += sum(x != y for x, y in zip(a, b, strict=True))
+            n_free += sum(a)
+        print(f"states compared: {n} ({100 * n_free / max(n, 1):.1f}% free) from {len(rows)} problems")
+        print(f"plain coal (pin.computeCollisions): {n / t_plain:10.0f} states/s  ({1e6 * t_plain / n:.1f} us/state)")
+        print(f"ours (spheres + coal narrowphase):  {n / t_fast:10.0f} states/s  ({1e6 * t_fast / n:.1f} us/state)")
+        print(f"speed-up: {t_plain / t_fast:.1f}x   disagreements: {disagree}")
+
+    print(f"\n== part 2: pipeline per MBM set (RRTConnect, {args.time_limit:g} s, our defaults)")
+    print(f"{'set':<18} {'valid':>5} {'succ%':>6} {'plan med':>9} {'p95':>7} {'simp med':>9} {'p95':>7} "
+          f"{'retime med':>10} {'p95':>7} {'total med':>9} {'fcl ok':>7}")
+    try:
+        from manipplan.timing import retime  # noqa: F401
+        have_timing = True
+    except ImportError:
+        have_timing = False
+    for name in sets:
+        pairs = mbm_pairs(root / name)
+        if args.per_set:
+            pairs = pairs[: args.per_set]
+        plan_t, simp_t, ret_t, tot_t = [], [], [], []
+        valid = solved = fcl_ok = 0
+        for sc, rq in pairs:
+            prob = problem_from_moveit(load_moveit(sc, rq), base, time_limit=args.time_limit,
+                                       validation_backend="coal")
+            if prob.issue is not None:
+                continue
+            valid += 1
+            res = solve(prob)
+            if res.status is not Status.SOLVED:
+                continue
+            solved += 1
+            plan_t.append(res.timings["plan"])
+            simp_t.append(res.timings["simplify"])
+            tr = 0.0
+            if have_timing:
+                from manipplan.timing import retime
+
+                r = prob.robot
+                t0 = time.perf_counter()
+                retime(res.path, r.velocity_limits, r.acceleration_limits, joint_names=r.joint_names)
+                tr = time.perf_counter() - t0
+                ret_t.append(tr)
+            tot_t.append(res.timings["plan"] + res.timings["simplify"] + tr)
+            # independent check of what was returned (not timed)
+            from manipplan.paths import validate_path
+
+            fcl = make_checker(prob.robot, prob.scene, "fcl")
+            fcl_ok += validate_path(prob.robot, fcl, res.path, 0.01).ok
+        print(f"{name:<18} {valid:>5} {100 * solved / max(valid, 1):>5.1f}% {1e3 * med(plan_t):>7.1f}ms "
+              f"{1e3 * p95(plan_t):>5.0f}ms {1e3 * med(simp_t):>7.1f}ms {1e3 * p95(simp_t):>5.0f}ms "
+              f"{1e3 * med(ret_t):>8.1f}ms {1e3 * p95(ret_t):>5.0f}ms {1e3 * med(tot_t):>7.1f}ms {fcl_ok:>4}/{solved}")
+
+
+if __name__ == "__main__":
+    main()

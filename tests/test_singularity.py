@@ -1,0 +1,166 @@
+"""Tests of manipplan.singularity on an analytic planar 3R arm and on the UR5 (Pinocchio)."""
+
+from __future__ import annotations
+
+import importlib.metadata
+
+import numpy as np
+import pytest
+
+from manipplan.singularity import (
+    ArmStructure,
+    SingularityError,
+    SingularityOptions,
+    SingularityPolicy,
+    SingularityStatus,
+    classify_null_direction,
+    filter_trajectory,
+    manipulability_profile,
+)
+from manipplan.timing import retime
+
+L1, L2, L3 = 0.5, 0.4, 0.2  # [m] link lengths of the planar arm
+PLANAR = ArmStructure(shoulder=(0,), elbow=1, wrist=(2,))
+PLANAR_ROWS = (0, 1, 5)  # x, y, yaw: the task space of a planar arm
+NAMES = ["j1", "j2", "j3"]
+
+
+def planar_jacobian(q: np.ndarray) -> np.ndarray:
+    """World-aligned (6, 3) Jacobian of a planar 3R arm moving in the xy plane."""
+    c1, c12, c123 = np.cos(q[0]), np.cos(q[0] + q[1]), np.cos(q.sum())
+    s1, s12, s123 = np.sin(q[0]), np.sin(q[0] + q[1]), np.sin(q.sum())
+    J = np.zeros((6, 3))
+    J[0] = [-L1 * s1 - L2 * s12 - L3 * s123, -L2 * s12 - L3 * s123, -L3 * s123]
+    J[1] = [L1 * c1 + L2 * c12 + L3 * c123, L2 * c12 + L3 * c123, L3 * c123]
+    J[5] = [1.0, 1.0, 1.0]
+    return J
+
+
+def through_stretched():
+    """A timed trajectory whose elbow (j2) passes through 0: the arm is fully stretched."""
+    path = np.array([[0.3, 0.9, 0.5], [0.5, 0.2, 0.1], [0.6, -0.8, -0.2]])
+    return retime(path, np.full(3, 1.5), np.full(3, 6.0), joint_names=NAMES)
+
+
+def opts(policy=SingularityPolicy.WARN, **kw):
+    return SingularityOptions(
+        policy=policy, structure=PLANAR, task_rows=PLANAR_ROWS, min_manipulability=0.02, **kw
+    )
+
+
+def test_profile_matches_the_analytic_manipulability():
+    traj = through_stretched()
+    prof = manipulability_profile(traj, planar_jacobian, rate_hz=200.0, task_rows=PLANAR_ROWS)
+    assert len(prof) == len(traj.sample_uniform(200.0)[0])
+    # for the (x, y, yaw) task, det J = l1 l2 sin(q2)
+    np.testing.assert_allclose(prof.manipulability, L1 * L2 * np.abs(np.sin(prof.q[:, 1])), atol=1e-12)
+    assert np.all(prof.sigma_min <= prof.sigma_max)
+    np.testing.assert_allclose(np.linalg.norm(prof.null_direction, axis=1), 1.0)
+
+
+def test_elbow_singularity_is_found_with_the_right_joint():
+    traj = through_stretched()
+    res = filter_trajectory(traj, planar_jacobian, options=opts(), rate_hz=1000.0)
+    rep = res.report
+    assert res.status is SingularityStatus.WARNED and res.ok
+    # the minimum is where j2 crosses 0 (1 kHz samples: within one sample's motion)
+    assert abs(rep.q_at_min[1]) < 2e-3
+    assert rep.min_manipulability < L1 * L2 * 2e-3
+    assert rep.min_time == pytest.approx(traj.sample_uniform(1000.0)[0][rep.min_index])
+    assert rep.kind == "elbow"
+    assert rep.implicated_joints[0] == "j2"
+    assert rep.joint_shares["j2"] == max(rep.joint_shares.values())
+    assert rep.score < 0.01
+    assert "elbow" in res.message and "j2" in res.message
+
+
+def test_null_direction_at_the_stretched_pose():
+    q = np.array([[0.4, 0.0, 0.7]])  # exactly singular
+    prof = manipulability_profile(q, planar_jacobian, joint_names=NAMES, task_rows=PLANAR_ROWS)
+    expected = np.array([L2, -(L1 + L2), L1])
+    expected /= np.linalg.norm(expected)
+    v = prof.null_direction[0]
+    np.testing.assert_allclose(abs(v @ expected), 1.0, atol=1e-9)
+    assert prof.manipulability[0] < 1e-12 and prof.t is None
+    assert classify_null_direction(v, PLANAR) == "elbow"
+
+
+def test_policies_decide_the_status():
+    traj = through_stretched()
+    reject = filter_trajectory(traj, planar_jacobian, options=opts(SingularityPolicy.REJECT))
+    assert reject.status is SingularityStatus.REJECTED and not reject.ok and not reject.replan
+    replan = filter_trajectory(traj, planar_jacobian, options=opts(SingularityPolicy.REPLAN))
+    assert replan.status is SingularityStatus.REJECTED and replan.replan
+    assert "replan" in replan.message
+    # a sigma_min threshold alone also triggers
+    sig = SingularityOptions(
+        policy=SingularityPolicy.REJECT, structure=PLANAR, task_rows=PLANAR_ROWS,
+        min_manipulability=0.0, min_sigma=0.01,
+    )
+    assert filter_trajectory(traj, planar_jacobian, options=sig).status is SingularityStatus.REJECTED
+
+
+def test_a_well_conditioned_trajectory_is_ok():
+    path = np.array([[0.3, 1.2, 0.5], [0.8, 1.5, -0.3]])
+    traj = retime(path, np.full(3, 1.5), np.full(3, 6.0), joint_names=NAMES)
+    res = filter_trajectory(traj, planar_jacobian, options=opts(SingularityPolicy.REJECT))
+    assert res.status is SingularityStatus.OK
+    assert res.report.kind == "none" and not res.report.below_threshold
+    assert res.report.min_manipulability > 0.15
+    assert 0.0 < res.report.score <= 1.0
+
+
+def test_bad_input_raises():
+    with pytest.raises(SingularityError):
+        SingularityOptions(policy="reject")  # type: ignore[arg-type]
+    with pytest.raises(SingularityError):
+        SingularityOptions(joint_share=0.0)
+    with pytest.raises(SingularityError, match="shape"):
+        manipulability_profile(np.zeros((3, 3)), lambda q: np.zeros((6, 2)))
+    with pytest.raises(SingularityError, match="NaN"):
+        manipulability_profile(np.full((2, 3), np.nan), planar_jacobian)
+    with pytest.raises(SingularityError, match="task_rows"):
+        manipulability_profile(np.zeros((2, 3)), planar_jacobian, task_rows=(0, 9))
+
+
+@pytest.fixture(scope="module")
+def ur5():
+    pin = pytest.importorskip("pinocchio")
+    files = importlib.metadata.files("example-robot-data") or []
+    urdf = next(f for f in files if str(f).endswith("ur_description/urdf/ur5_robot.urdf"))
+    model = pin.buildModelFromUrdf(str(urdf.locate()))
+    data = model.createData()
+    tool = model.getFrameId("tool0")
+
+    def jacobian(q):
+        return pin.computeFrameJacobian(model, data, q, tool, pin.LOCAL_WORLD_ALIGNED)
+
+    return jacobian, [model.names[i] for i in range(1, model.njoints)]
+
+
+def test_ur5_wrist_singularity(ur5):
+    jacobian, joint_names = ur5
+    # wrist_2 (q5) sweeps through 0: the wrist_1 and wrist_3 axes become parallel
+    q = np.tile([0.3, -1.2, 1.4, -0.8, 0.0, 0.6], (41, 1))
+    q[:, 4] = np.linspace(-0.4, 0.4, 41)
+    res = filter_trajectory(
+        q, jacobian, joint_names=joint_names,
+        options=SingularityOptions(policy=SingularityPolicy.REJECT, min_sigma=0.02),
+    )
+    rep = res.report
+    assert res.status is SingularityStatus.REJECTED
+    assert rep.min_index == 20 and rep.min_time is None
+    assert rep.kind == "wrist"
+    assert set(rep.implicated_joints) >= {"wrist_1_joint", "wrist_3_joint"}
+    assert rep.joint_shares["shoulder_pan_joint"] < 0.05
+
+
+def test_ur5_elbow_singularity(ur5):
+    jacobian, joint_names = ur5
+    q = np.tile([0.3, -1.2, 0.0, -0.8, 1.0, 0.6], (21, 1))
+    q[:, 2] = np.linspace(-0.3, 0.3, 21)
+    rep = filter_trajectory(
+        q, jacobian, joint_names=joint_names, options=SingularityOptions(min_sigma=0.02)
+    ).report
+    assert rep.kind == "elbow" and rep.implicated_joints[0] == "elbow_joint"
+    assert rep.min_index == 10

@@ -1,0 +1,489 @@
+"""Tests of manipplan.timing: TOPP-RA retiming, limit validation, repairs, trapezoidal baseline."""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib.metadata
+
+import numpy as np
+import pytest
+
+from manipplan.errors import TimingError
+from manipplan.timing import (
+    TimingOptions,
+    Trajectory,
+    check_limits,
+    collision_samples,
+    compare_to_trapezoidal,
+    max_deviation_from_polyline,
+    peak_torque_utilisation,
+    retime,
+    retime_validated,
+    trapezoidal,
+)
+
+VEL_TOL = 1e-3
+ACC_TOL = 1e-2
+RATE = 1000.0
+
+
+def names(n: int) -> list[str]:
+    return [f"j{i + 1}" for i in range(n)]
+
+
+def random_problem(seed: int, n: int, k: int | None = None):
+    """Seeded random path of 3-12 waypoints in [-2, 2]^n with realistic limits."""
+    rng = np.random.default_rng(seed)
+    k = int(rng.integers(3, 13)) if k is None else k
+    path = rng.uniform(-2.0, 2.0, (k, n))
+    vmax = rng.uniform(1.5, 2.5, n)  # [rad/s]
+    amax = rng.uniform(5.0, 15.0, n)  # [rad/s^2]
+    return path, vmax, amax
+
+
+def distance_to_polyline(q: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Independent reference: distance of each row of q to the polyline through poly."""
+    best = np.full(len(q), np.inf)
+    for a, b in zip(poly[:-1], poly[1:], strict=True):
+        d = b - a
+        lam = np.clip((q - a) @ d / (d @ d), 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(q - a - lam[:, None] * d, axis=1))
+    return best
+
+
+def assert_within_limits(traj, vmax, amax):
+    t, q, qd, qdd = traj.sample_uniform(RATE)
+    assert np.all(np.diff(t) > 0) and np.max(np.diff(t)) <= 1.0 / RATE + 1e-12
+    assert np.all(np.isfinite(q)) and np.all(np.isfinite(qd)) and np.all(np.isfinite(qdd))
+    assert np.all(np.abs(qd) <= vmax * (1 + VEL_TOL)), np.max(np.abs(qd) / vmax)
+    assert np.all(np.abs(qdd) <= amax * (1 + ACC_TOL)), np.max(np.abs(qdd) / amax)
+    return t, q, qd, qdd
+
+
+# ---------------------------------------------------------------------------- options
+
+
+def test_options_are_validated_with_timing_error():
+    for bad in (
+        {"velocity_scaling": 0.0},
+        {"velocity_scaling": 1.5},
+        {"acceleration_scaling": -0.1},
+        {"acceleration_scaling": float("nan")},
+        {"grid_points": 1},
+        {"sample_rate_hz": 0.0},
+        {"max_limit_repairs": -1},
+        {"stop_angle_deg": 200.0},
+        {"max_knot_spacing": 0.0},
+    ):
+        with pytest.raises(TimingError):
+            TimingOptions(**bad)
+    opts = TimingOptions(velocity_scaling=0.5)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        opts.velocity_scaling = 1.0  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        TimingOptions(0.5)  # type: ignore[misc]  # keyword-only
+
+
+# ---------------------------------------------------------------------------- limits on random paths
+
+
+@pytest.mark.parametrize("n", [6, 7])
+@pytest.mark.parametrize("seed", [0, 1, 2, 3, 4])
+def test_random_paths_respect_limits_and_endpoints(seed, n):
+    path, vmax, amax = random_problem(seed, n)
+    traj = retime(path, vmax, amax, joint_names=names(n))
+    assert isinstance(traj, Trajectory)
+    assert traj.duration > 0
+    t, q, qd, qdd = assert_within_limits(traj, vmax, amax)
+    # endpoints match the path's, at rest
+    np.testing.assert_allclose(q[0], path[0], atol=1e-9)
+    np.testing.assert_allclose(q[-1], path[-1], atol=1e-9)
+    np.testing.assert_allclose(qd[0], 0.0, atol=1e-9)
+    np.testing.assert_allclose(qd[-1], 0.0, atol=1e-9)
+    # passes through every input waypoint
+    src = traj.waypoint_source_index
+    on_input = np.isclose(src, np.round(src))
+    q_wp = traj.sample(traj.waypoint_times[on_input])[0]
+    np.testing.assert_allclose(q_wp, path[np.round(src[on_input]).astype(int)], atol=1e-7)
+    # the attached report agrees
+    assert traj.limits is not None and traj.limits.ok and traj.limits.at_rest
+    assert traj.limits.rate_hz == RATE
+    assert traj.limit_repairs >= 0
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_trapezoidal_is_not_faster_than_toppra(seed):
+    n = 6 + seed % 2
+    path, vmax, amax = random_problem(100 + seed, n)
+    traj = retime(path, vmax, amax, joint_names=names(n))
+    trap = trapezoidal(path, vmax, amax)
+    t_opt, t_trap, saving = compare_to_trapezoidal(traj)
+    assert t_trap == pytest.approx(trap.duration)
+    # TOPP-RA never loses to stop-and-go beyond its grid discretisation (<= 0.5 %)
+    assert t_trap >= t_opt * (1 - 0.005), (t_opt, t_trap)
+    assert saving == pytest.approx(100 * (1 - t_opt / t_trap))
+
+
+def test_toppra_saving_on_a_dense_planner_like_path():
+    # 40 waypoints along a smooth curve (like an unsimplified planner path): stopping at each is slow
+    s = np.linspace(0, 1, 40)[:, None]
+    path = np.hstack([np.sin(2 * np.pi * s + k) * (0.5 + 0.1 * k) for k in range(7)])
+    vmax, amax = np.full(7, 2.0), np.full(7, 10.0)
+    traj = retime(path, vmax, amax, joint_names=names(7))
+    _, _, saving = compare_to_trapezoidal(traj)
+    assert saving > 30.0
+    assert_within_limits(traj, vmax, amax)
+
+
+def test_two_waypoints_equal_trapezoid_and_stay_on_the_line():
+    path, vmax, amax = random_problem(7, 7, k=2)
+    traj = retime(path, vmax, amax, joint_names=names(7))
+    trap = trapezoidal(path, vmax, amax)
+    assert traj.duration == pytest.approx(trap.duration, rel=5e-3)
+    assert max_deviation_from_polyline(traj) < 1e-9
+
+
+def test_scaling_slows_the_trajectory_down():
+    path, vmax, amax = random_problem(11, 6)
+    full = retime(path, vmax, amax, joint_names=names(6))
+    slow = retime(
+        path, vmax, amax, joint_names=names(6),
+        options=TimingOptions(velocity_scaling=0.5, acceleration_scaling=0.25),
+    )
+    assert slow.duration > 1.5 * full.duration
+    assert_within_limits(slow, 0.5 * vmax, 0.25 * amax)
+    np.testing.assert_allclose(slow.velocity_limits, 0.5 * vmax)
+
+
+def test_sampling_matches_toppra_const_accel_parametrizer():
+    import toppra
+
+    path, vmax, amax = random_problem(5, 7, k=5)
+    traj = retime(path, vmax, amax, joint_names=names(7), options=TimingOptions(stop_angle_deg=None))
+    assert traj.stop_source_indices == (0, 4)
+    ref = toppra.parametrizer.ParametrizeConstAccel(
+        toppra.SplineInterpolator(traj.waypoint_s, traj.waypoints), traj.gridpoints, traj.sd
+    )
+    assert ref.duration == pytest.approx(traj.duration, rel=1e-12)
+    ts = np.linspace(0.0, traj.duration * 0.999, 37)
+    q, qd, qdd = traj.sample(ts)
+    np.testing.assert_allclose(q, ref(ts, 0), atol=1e-9)
+    np.testing.assert_allclose(qd, ref(ts, 1), atol=1e-9)
+    np.testing.assert_allclose(qdd, ref(ts, 2), atol=1e-7)
+
+
+def test_sample_scalar_array_and_clamping():
+    path, vmax, amax = random_problem(3, 6, k=4)
+    traj = retime(path, vmax, amax, joint_names=names(6))
+    q, qd, qdd = traj.sample(0.5 * traj.duration)
+    assert q.shape == qd.shape == qdd.shape == (6,)
+    qa, _, _ = traj.sample(np.array([0.5 * traj.duration]))
+    assert qa.shape == (1, 6)
+    np.testing.assert_allclose(qa[0], q)
+    q_before, qd_before, qdd_before = traj.sample(-1.0)
+    np.testing.assert_allclose(q_before, path[0], atol=1e-12)
+    assert not qd_before.any() and not qdd_before.any()
+    q_after, qd_after, _ = traj.sample(traj.duration + 5.0)
+    np.testing.assert_allclose(q_after, path[-1], atol=1e-9)
+    assert not qd_after.any()
+    with pytest.raises(TimingError):
+        traj.sample(float("nan"))
+
+
+def test_stops_at_sharp_corners_only_when_asked():
+    # a near reversal at waypoint 1: the default (stop_angle_deg=130) comes to rest there
+    path = np.array([[0.0, 0, 0], [1.5, 0.2, 0], [0.1, 0.4, 0.1], [0.1, 1.6, 0.3]])
+    vmax, amax = np.full(3, 2.0), np.full(3, 8.0)
+    traj = retime(path, vmax, amax, joint_names=names(3))
+    assert traj.stop_source_indices == (0, 1, 3)
+    t1 = traj.waypoint_times[np.isclose(traj.waypoint_source_index, 1.0)][0]
+    assert np.max(np.abs(traj.sample(t1)[1])) < 1e-9
+    blended = retime(path, vmax, amax, joint_names=names(3), options=TimingOptions(stop_angle_deg=None))
+    assert blended.stop_source_indices == (0, 3)
+    assert np.max(np.abs(blended.sample(blended.waypoint_times[np.isclose(blended.waypoint_source_index, 1.0)][0])[1])) > 0.05
+    for tr in (traj, blended):
+        assert_within_limits(tr, vmax, amax)
+
+
+# ---------------------------------------------------------------------------- degenerate input
+
+
+def test_single_waypoint_gives_a_zero_duration_trajectory():
+    q0 = np.array([0.1, -0.2, 0.3])
+    traj = retime(q0[None, :], np.ones(3), np.ones(3), joint_names=names(3))
+    assert traj.duration == 0.0
+    t, q, qd, qdd = traj.sample_uniform(RATE)
+    assert len(t) == 1
+    np.testing.assert_allclose(q[0], q0)
+    assert not qd.any() and not qdd.any()
+    # only duplicates of one point: the same
+    traj2 = retime(np.tile(q0, (4, 1)), np.ones(3), np.ones(3), joint_names=names(3))
+    assert traj2.duration == 0.0
+
+
+def test_duplicate_consecutive_waypoints_are_merged():
+    path, vmax, amax = random_problem(9, 6, k=5)
+    dup = np.vstack([path[:2], path[1:2], path[2:], path[-1:]])
+    a = retime(path, vmax, amax, joint_names=names(6))
+    b = retime(dup, vmax, amax, joint_names=names(6))
+    assert b.duration == pytest.approx(a.duration, rel=1e-9)
+    assert len(b.source_waypoints) == len(dup)
+    assert_within_limits(b, vmax, amax)
+
+
+@pytest.mark.parametrize(
+    "mutate, match",
+    [
+        (lambda p, v, a: (np.where(np.arange(p.size).reshape(p.shape) == 7, np.nan, p), v, a), "waypoint 1"),
+        (lambda p, v, a: (p, np.where(np.arange(len(v)) == 2, 0.0, v), a), "vmax"),
+        (lambda p, v, a: (p, v, -a), "amax"),
+        (lambda p, v, a: (p, v[:-1], a), "shape"),
+        (lambda p, v, a: (p[:, :-1], v, a), "columns"),
+        (lambda p, v, a: (p[0], v, a), "shape"),
+    ],
+)
+def test_nonsense_input_raises_timing_error(mutate, match):
+    path, vmax, amax = random_problem(1, 6, k=4)
+    p, v, a = mutate(path, vmax, amax)
+    with pytest.raises(TimingError, match=match):
+        retime(p, v, a, joint_names=names(6))
+
+
+def test_bad_joint_names_and_torque_options():
+    path, vmax, amax = random_problem(1, 6, k=4)
+    with pytest.raises(TimingError, match="duplicates"):
+        retime(path, vmax, amax, joint_names=["a"] * 6)
+    with pytest.raises(TimingError, match="torque_fn"):
+        retime(path, vmax, amax, joint_names=names(6), options=TimingOptions(use_torque=True))
+
+
+# ---------------------------------------------------------------------------- repairs
+
+
+def test_coarse_grid_is_repaired_and_counted():
+    path, vmax, amax = random_problem(4, 7, k=8)
+    traj = retime(path, vmax, amax, joint_names=names(7), options=TimingOptions(grid_points=30))
+    assert traj.limit_repairs >= 1
+    assert traj.limits is not None and traj.limits.ok
+    assert_within_limits(traj, vmax, amax)
+
+
+def test_unrepairable_violation_names_joint_and_excess():
+    path, vmax, amax = random_problem(4, 7, k=8)
+    with pytest.raises(TimingError, match=r"joint 'j\d+'.*%"):
+        retime(
+            path, vmax, amax, joint_names=names(7),
+            options=TimingOptions(grid_points=30, max_limit_repairs=0),
+        )
+
+
+# ---------------------------------------------------------------------------- check_limits
+
+
+def test_check_limits_reports_worst_violation():
+    path, vmax, amax = random_problem(2, 6, k=4)
+    traj = retime(path, vmax, amax, joint_names=names(6))
+    ok = check_limits(traj, vmax, amax)
+    assert ok.ok and ok.violations == ()
+    assert ok.worst is not None and ok.worst.excess <= VEL_TOL
+    tight = vmax.copy()
+    tight[3] *= 0.5
+    bad = check_limits(traj, tight, amax)
+    assert not bad.ok
+    worst = bad.worst
+    assert worst.quantity == "velocity" and worst.joint == "j4"
+    assert 0 <= worst.time <= traj.duration
+    _, _, qd, _ = traj.sample_uniform(RATE)
+    assert abs(worst.value) == pytest.approx(np.max(np.abs(qd[:, 3])))
+    assert worst.excess == pytest.approx(np.max(np.abs(qd[:, 3])) / tight[3] - 1) and worst.excess > 0.3
+    assert "j4" in worst.describe()
+    # position limits
+    lo = np.min(path, axis=0) - 0.5
+    hi = np.max(path, axis=0) + 0.5
+    assert check_limits(traj, vmax, amax, position_lower=lo, position_upper=hi).ok
+    hi2 = hi.copy()
+    hi2[0] = np.max(path[:, 0]) - 0.1  # a waypoint is beyond this
+    rep = check_limits(traj, vmax, amax, position_lower=lo, position_upper=hi2)
+    assert not rep.ok and rep.worst.quantity == "position" and rep.worst.joint == "j1"
+
+
+def test_csv_export(tmp_path):
+    path, vmax, amax = random_problem(6, 6, k=3)
+    traj = retime(path, vmax, amax, joint_names=names(6))
+    out = traj.to_csv(tmp_path / "traj.csv", rate_hz=250.0)
+    lines = out.read_text().splitlines()
+    header = lines[0].split(",")
+    assert header[0] == "t" and header[1] == "q_j1" and header[7] == "qd_j1" and header[13] == "qdd_j1"
+    assert len(header) == 1 + 3 * 6
+    data = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert data.shape == (len(traj.sample_uniform(250.0)[0]), 19)
+    assert data[-1, 0] == pytest.approx(traj.duration)
+    np.testing.assert_allclose(data[-1, 1:7], path[-1], atol=1e-8)
+
+
+# ---------------------------------------------------------------------------- torque
+
+
+def test_torque_limits_with_an_analytic_model():
+    rng = np.random.default_rng(21)
+    n = 6
+    path, vmax, amax = random_problem(21, n, k=5)
+    M = np.diag(rng.uniform(0.5, 2.0, n))  # [kg m^2]
+    g = rng.uniform(1.0, 3.0, n)  # [N m]
+
+    def tau(q, qd, qdd):
+        return M @ qdd + g * np.cos(q) + 0.1 * qd * np.abs(qd)
+
+    free = retime(path, vmax, amax, joint_names=names(n))
+    util_free = peak_torque_utilisation(free, tau, np.ones(n))
+    effort = np.maximum(np.max(g) * 1.05 + 0.0 * util_free, 0.5 * util_free)
+    assert np.any(peak_torque_utilisation(free, tau, effort) > 1.05)  # the constraint must bind
+    opts = TimingOptions(use_torque=True)
+    traj = retime(path, vmax, amax, joint_names=names(n), options=opts, torque_fn=tau, effort_max=effort)
+    assert traj.duration > free.duration
+    assert np.all(traj.limits.torque_utilisation <= 1 + 1e-2)
+    assert np.all(peak_torque_utilisation(traj, tau, effort) <= 1 + 1e-2)
+    assert_within_limits(traj, vmax, amax)
+
+
+def test_torque_that_cannot_hold_the_pose_is_an_error():
+    path, vmax, amax = random_problem(3, 6, k=3)
+
+    def tau(q, qd, qdd):
+        return qdd + 5.0
+
+    with pytest.raises(TimingError, match="hold the pose"):
+        retime(
+            path, vmax, amax, joint_names=names(6), options=TimingOptions(use_torque=True),
+            torque_fn=tau, effort_max=np.full(6, 4.0),
+        )
+
+
+@pytest.fixture(scope="module")
+def panda():
+    pin = pytest.importorskip("pinocchio")
+    files = importlib.metadata.files("example-robot-data") or []
+    urdf = next(f for f in files if str(f).endswith("panda_description/urdf/panda.urdf"))
+    model = pin.buildModelFromUrdf(str(urdf.locate()))
+    lock = [model.getJointId(j) for j in ("panda_finger_joint1", "panda_finger_joint2")]
+    model = pin.buildReducedModel(model, lock, pin.neutral(model))
+    data = model.createData()
+
+    def rnea(q, qd, qdd):
+        return pin.rnea(model, data, q, qd, qdd)
+
+    return model, rnea, [model.names[i] for i in range(1, model.njoints)]
+
+
+def test_torque_limits_with_pinocchio_rnea_on_panda(panda):
+    model, rnea, joint_names = panda
+    rng = np.random.default_rng(3)
+    lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+    path = rng.uniform(lo * 0.8, hi * 0.8, (5, 7))
+    vmax, amax = model.velocityLimit.copy(), np.full(7, 10.0)
+    free = retime(path, vmax, amax, joint_names=joint_names)
+    _, q, qd, qdd = free.sample_uniform(100.0)
+    static = np.max(np.abs([rnea(x, 0 * x, 0 * x) for x in q]), axis=0)
+    dynamic = np.max(np.abs([rnea(*x) for x in zip(q, qd, qdd, strict=True)]), axis=0)
+    effort = np.maximum(np.maximum(1.15 * static, 0.6 * dynamic), 0.05)
+    assert np.any(peak_torque_utilisation(free, rnea, effort) > 1.1)
+    traj = retime(
+        path, vmax, amax, joint_names=joint_names, options=TimingOptions(use_torque=True),
+        torque_fn=rnea, effort_max=effort,
+    )
+    assert traj.duration > free.duration
+    assert np.all(peak_torque_utilisation(traj, rnea, effort) <= 1 + 1e-2)
+    assert_within_limits(traj, vmax, amax)
+    np.testing.assert_allclose(traj.effort_limits, effort)
+
+
+# ---------------------------------------------------------------------------- collision repair
+
+
+def test_collision_repair_densifies_until_the_spline_hugs_the_polyline():
+    path, vmax, amax = random_problem(12, 7, k=6)
+    limit = 0.02  # [rad] the fake checker forbids leaving the checked polyline by more
+
+    calls = []
+
+    def is_free(q):
+        calls.append(len(q))
+        return distance_to_polyline(q, path) <= limit
+
+    plain = retime(path, vmax, amax, joint_names=names(7))
+    assert max_deviation_from_polyline(plain) > limit  # the repair is needed
+    traj = retime_validated(path, vmax, amax, joint_names=names(7), is_collision_free=is_free)
+    assert traj.path_repairs >= 1 and traj.inserted_waypoints > 0
+    t, q = collision_samples(traj, max_step=0.005)
+    assert np.max(np.linalg.norm(np.diff(q, axis=0), axis=1)) <= 0.005 * 1.01
+    assert np.all(distance_to_polyline(q, path) <= limit)
+    assert max_deviation_from_polyline(traj) <= limit
+    assert_within_limits(traj, vmax, amax)
+    np.testing.assert_allclose(traj.sample(traj.duration)[0], path[-1], atol=1e-9)
+    assert calls[0] == len(path)  # the waypoints themselves are checked first
+
+
+def test_collision_repair_gives_up_with_time_and_waypoint():
+    path, vmax, amax = random_problem(12, 7, k=6)
+
+    def is_free(q):
+        return distance_to_polyline(q, path) <= 1e-7
+
+    with pytest.raises(TimingError, match=r"t=\d+\.\d+ s.*waypoint"):
+        retime_validated(
+            path, vmax, amax, joint_names=names(7), is_collision_free=is_free,
+            options=TimingOptions(max_path_repairs=2),
+        )
+
+
+def test_collision_of_an_input_waypoint_is_reported():
+    path, vmax, amax = random_problem(12, 7, k=6)
+
+    def is_free(q):
+        return np.linalg.norm(q - path[3], axis=1) > 1e-6
+
+    with pytest.raises(TimingError, match="input waypoint 3"):
+        retime_validated(path, vmax, amax, joint_names=names(7), is_collision_free=is_free)
+
+
+def test_validated_without_a_checker_respects_position_limits():
+    path, vmax, amax = random_problem(8, 6, k=6)
+    lo = np.min(path, axis=0) - 1e-3  # the polyline's own box: any overshoot is a violation
+    hi = np.max(path, axis=0) + 1e-3
+    traj = retime_validated(
+        path, vmax, amax, joint_names=names(6), position_lower=lo, position_upper=hi
+    )
+    _, q = collision_samples(traj)
+    assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
+
+
+# ---------------------------------------------------------------------------- trapezoidal baseline
+
+
+def test_trapezoidal_profile_limits_and_stops():
+    path, vmax, amax = random_problem(13, 7, k=6)
+    trap = trapezoidal(path, vmax, amax, joint_names=names(7))
+    t, q, qd, qdd = trap.sample_uniform(RATE)
+    assert np.all(np.abs(qd) <= vmax * (1 + 1e-9))
+    assert np.all(np.abs(qdd) <= amax * (1 + 1e-9))
+    for k, tk in enumerate(trap.segment_start_times):
+        qk, qdk, _ = trap.sample(tk)
+        np.testing.assert_allclose(qk, path[k], atol=1e-9)
+        np.testing.assert_allclose(qdk, 0.0, atol=1e-9)
+    # on the polyline everywhere
+    assert np.max(distance_to_polyline(q, path)) < 1e-9
+    # the slowest joint saturates on every segment
+    assert check_limits(trap, vmax, amax).worst.excess == pytest.approx(0.0, abs=1e-2)
+
+
+def test_trapezoidal_closed_form():
+    # one joint, distance 4, v 1, a 1: trapezoid of 4/1 + 1/1 = 5 s; distance 0.5: triangle 2 sqrt(0.5)
+    trap = trapezoidal(np.array([[0.0], [4.0]]), [1.0], [1.0])
+    assert trap.duration == pytest.approx(5.0)
+    tri = trapezoidal(np.array([[0.0], [0.5]]), [1.0], [1.0])
+    assert tri.duration == pytest.approx(2 * np.sqrt(0.5))
+    # synchronized: joint 2 moves half as far, both arrive together
+    sync = trapezoidal(np.array([[0.0, 0.0], [4.0, 2.0]]), [1.0, 1.0], [1.0, 1.0])
+    assert sync.duration == pytest.approx(5.0)
+    np.testing.assert_allclose(sync.sample(2.5)[0], [2.0, 1.0], atol=1e-12)
+    assert trapezoidal(np.array([[1.0, 2.0]]), [1.0, 1.0], [1.0, 1.0]).duration == 0.0
