@@ -35,3 +35,24 @@ def mbm_dir() -> Path:
     if MBM is None:
         pytest.skip("MotionBenchMaker problems (../shared/mbm) not present")
     return MBM
+
+
+# OMPL's nanobind bindings report "leaked instances" at interpreter exit for OMPL objects kept in
+# Python<->C++ reference cycles (a Python MotionValidator held by the SpaceInformation it
+# references). They are harmless but would print after pytest's summary line; exit right after
+# pytest is done instead of running the interpreter's finalizers.
+_EXIT_STATUS = {"code": 0}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _EXIT_STATUS["code"] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    import os
+    import sys
+
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(_EXIT_STATUS["code"])
