@@ -147,9 +147,8 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
         out.message = f"the timed trajectory violates a limit: {lim.summary()}"
         out.timings["total"] = time.perf_counter() - t_start
         return out
-    tq = [p for p in lim.peaks if p.kind == "torque"] if hasattr(lim, "peaks") else []
-    if tq:
-        out.torque_per_joint_pct = {p.joint: 100.0 * p.ratio for p in tq}
+    if lim.torque_utilisation is not None:
+        out.torque_per_joint_pct = {n: 100.0 * float(u) for n, u in zip(robot.joint_names, lim.torque_utilisation, strict=True)}
         out.peak_torque_pct = max(out.torque_per_joint_pct.values())
     # independent collision check along the timed spline
     if opts.independent_check:
@@ -204,6 +203,4 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
 
 def _kinematic_ok(lim: Any) -> bool:
     """Position/velocity/acceleration limits hold (torque is judged only when enabled)."""
-    if hasattr(lim, "peaks"):
-        return not any(p.violated for p in lim.peaks if p.kind != "torque")
-    return bool(lim.ok)
+    return not any(p.violated for p in lim.peaks if p.quantity != "torque") and lim.at_rest

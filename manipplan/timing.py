@@ -90,9 +90,11 @@ class TimingOptions:
     use_torque: bool = False  # add a joint-torque constraint (needs torque_fn and effort_max)
     max_knot_spacing: float | None = 1.0  # [rad] resample the polyline to knots this close; None = off
     stop_angle_deg: float | None = 130.0  # come to rest at corners turning more than this; None = never
+    trapezoidal_fallback: bool = True  # a rest-to-rest piece slower than stop-and-go stops at its waypoints
     grid_points: int | None = None  # TOPP-RA grid size; None = auto from path length
     grid_step: float = 0.2  # [rad of path arc length] target grid spacing when grid_points is None
     min_intervals_per_segment: int = 2  # grid intervals between two consecutive waypoints, at least
+    end_refinement: int = 4  # halve the first/last grid interval of each rest-to-rest piece this often
     sample_rate_hz: float = 1000.0  # [Hz] rate of the validation samples
     velocity_tolerance: float = 1e-3  # accept |qd| <= vmax * (1 + tol)
     acceleration_tolerance: float = 1e-2  # accept |qdd| <= amax * (1 + tol)
@@ -136,14 +138,15 @@ class TimingOptions:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
                 raise TimingError(f"TimingOptions.{name} must be a finite number >= 0, got {value!r}")
-        for name in ("max_limit_repairs", "max_path_repairs", "min_intervals_per_segment"):
+        for name in ("max_limit_repairs", "max_path_repairs", "min_intervals_per_segment", "end_refinement"):
             value = getattr(self, name)
             if not isinstance(value, int | np.integer) or value < 0:
                 raise TimingError(f"TimingOptions.{name} must be an int >= 0, got {value!r}")
         if self.min_intervals_per_segment < 1:
             raise TimingError("TimingOptions.min_intervals_per_segment must be >= 1")
-        if not isinstance(self.use_torque, bool):
-            raise TimingError(f"TimingOptions.use_torque must be a bool, got {self.use_torque!r}")
+        for name in ("use_torque", "trapezoidal_fallback"):
+            if not isinstance(getattr(self, name), bool):
+                raise TimingError(f"TimingOptions.{name} must be a bool, got {getattr(self, name)!r}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -351,20 +354,26 @@ class Trajectory(_SampledMixin):
     def sample(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(q, qd, qdd)`` at ``t`` [s]: shapes (n,) for a scalar, (M, n) for an array."""
         ts, scalar = _as_times(t)
+        out = self._sample(ts, positions=True)
+        if scalar:
+            return out[0][0], out[1][0], out[2][0]  # type: ignore[index]
+        return out  # type: ignore[return-value]
+
+    def _sample(self, ts: np.ndarray, *, positions: bool) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+        """Vectorized evaluation; skips q(s) when ``positions`` is False (the limit check)."""
         n = self.dof
         if len(self.gridpoints) < 2 or self._spline is None:
             q = np.tile(self.waypoints[0], (len(ts), 1))
             z = np.zeros((len(ts), n))
-            out = (q, z, z.copy())
-        else:
-            s, sd, u = self.path_state(ts)
-            q, dq, ddq = self.path_geometry(s)
-            qd = dq * sd[:, None]
-            qdd = ddq * (sd * sd)[:, None] + dq * u[:, None]
-            out = (q, qd, qdd)
-        if scalar:
-            return out[0][0], out[1][0], out[2][0]
-        return out
+            return q, z, z.copy()
+        s, sd, u = self.path_state(ts)
+        sp = self._spline
+        dq = sp(s, 1)
+        ddq = sp(s, 2)
+        qd = dq * sd[:, None]
+        qdd = ddq * (sd * sd)[:, None]
+        qdd += dq * u[:, None]
+        return (sp(s) if positions else None), qd, qdd
 
     def path_geometry(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``q(s)``, ``q'(s)``, ``q''(s)`` of the geometric path (piecewise cubic), (M, n) each."""
@@ -573,7 +582,13 @@ def check_limits(
     n = len(names)
     vmax = _vector(vmax, n, "vmax", positive=True)
     amax = _vector(amax, n, "amax", positive=True)
-    t, q, qd, qdd = traj.sample_uniform(rate_hz)
+    need_q = torque_fn is not None or position_lower is not None or position_upper is not None
+    if isinstance(traj, Trajectory) and not need_q:
+        t = _uniform_times(traj.duration, rate_hz)
+        _, qd, qdd = traj._sample(t, positions=False)
+        q = None
+    else:
+        t, q, qd, qdd = traj.sample_uniform(rate_hz)
     v_util, peaks = _peak("velocity", qd, vmax, t, names, velocity_tolerance)
     a_util, a_peaks = _peak("acceleration", qdd, amax, t, names, acceleration_tolerance)
     peaks += a_peaks
@@ -582,6 +597,7 @@ def check_limits(
         raise TimingError("check_limits: give both torque_fn and effort_max, or neither")
     if torque_fn is not None:
         emax = _vector(effort_max, n, "effort_max", positive=True)
+        assert q is not None
         tau = _torques(torque_fn, q, qd, qdd)
         tau_util, t_peaks = _peak("torque", tau, emax, t, names, torque_tolerance)
         peaks += t_peaks
@@ -589,6 +605,7 @@ def check_limits(
         if bound is None:
             continue
         b = _vector(bound, n, "position_lower" if sign < 0 else "position_upper", positive=False)
+        assert q is not None
         over = sign * (q - b[None, :])  # > 0 beyond the bound
         imax = np.argmax(over, axis=0)
         for j in range(n):
@@ -731,7 +748,16 @@ def _make_grid(s_knots: np.ndarray, opts: TimingOptions, total: int | None) -> n
             "use fewer waypoints, a larger grid_step or fewer grid_points"
         )
     parts = [np.linspace(s_knots[i], s_knots[i + 1], k[i] + 1)[:-1] for i in range(n_seg)]
-    return np.concatenate(parts + [s_knots[-1:]])
+    grid = np.concatenate(parts + [s_knots[-1:]])
+    if opts.end_refinement > 0 and len(grid) > 2:
+        # The piece starts and ends at rest: the speed ramps up within the first interval or
+        # two, and a coarse first interval caps the acceleration (measured: up to 3 % slower on
+        # a straight segment at grid_step 0.2). Halve the first and last intervals repeatedly.
+        frac = 0.5 ** np.arange(1, opts.end_refinement + 1)
+        head = grid[0] + (grid[1] - grid[0]) * frac
+        tail = grid[-1] - (grid[-1] - grid[-2]) * frac
+        grid = np.unique(np.concatenate([grid, head, tail]))
+    return grid
 
 
 def _refine_grid(grid: np.ndarray) -> np.ndarray:
@@ -1069,6 +1095,28 @@ def _piece_ratios(
 
 
 def _retime_problem(prob: _Problem) -> Trajectory:
+    """Retime; then stop at every waypoint of any piece that lost to the trapezoidal baseline."""
+    traj = _retime_once(prob)
+    if not prob.opts.trapezoidal_fallback or len(prob.knots) < 2:
+        return traj
+    src = prob.knot_source_index
+    on_waypoint = np.isclose(src, np.round(src), rtol=0.0, atol=1e-9)
+    new_stop = prob.knot_stop.copy()
+    t_knots = traj.waypoint_times
+    for a, b in _pieces(prob.knot_stop):
+        i0, i1 = int(round(src[a])), int(round(src[b]))
+        inner = on_waypoint[a + 1 : b] & ~prob.knot_stop[a + 1 : b]
+        if not inner.any():
+            continue
+        t_trap = trapezoidal(prob.source[i0 : i1 + 1], prob.vlim, prob.alim).duration
+        if t_knots[b] - t_knots[a] > t_trap:
+            new_stop[a + 1 : b] |= on_waypoint[a + 1 : b]
+    if np.array_equal(new_stop, prob.knot_stop):
+        return traj
+    return _retime_once(dataclasses.replace(prob, knot_stop=new_stop))
+
+
+def _retime_once(prob: _Problem) -> Trajectory:
     """Solve every rest-to-rest piece, validate the whole, and (boundedly) repair violations."""
     if len(prob.knots) < 2:
         return _trivial(prob)

@@ -159,7 +159,8 @@ def test_sampling_matches_toppra_const_accel_parametrizer():
     import toppra
 
     path, vmax, amax = random_problem(5, 7, k=5)
-    traj = retime(path, vmax, amax, joint_names=names(7), options=TimingOptions(stop_angle_deg=None))
+    one_piece = TimingOptions(stop_angle_deg=None, trapezoidal_fallback=False)
+    traj = retime(path, vmax, amax, joint_names=names(7), options=one_piece)
     assert traj.stop_source_indices == (0, 4)
     ref = toppra.parametrizer.ParametrizeConstAccel(
         toppra.SplineInterpolator(traj.waypoint_s, traj.waypoints), traj.gridpoints, traj.sd
@@ -260,9 +261,12 @@ def test_bad_joint_names_and_torque_options():
 # ---------------------------------------------------------------------------- repairs
 
 
+COARSE = {"grid_points": 30, "end_refinement": 0, "trapezoidal_fallback": False, "max_knot_spacing": None}
+
+
 def test_coarse_grid_is_repaired_and_counted():
     path, vmax, amax = random_problem(4, 7, k=8)
-    traj = retime(path, vmax, amax, joint_names=names(7), options=TimingOptions(grid_points=30))
+    traj = retime(path, vmax, amax, joint_names=names(7), options=TimingOptions(**COARSE))
     assert traj.limit_repairs >= 1
     assert traj.limits is not None and traj.limits.ok
     assert_within_limits(traj, vmax, amax)
@@ -273,7 +277,7 @@ def test_unrepairable_violation_names_joint_and_excess():
     with pytest.raises(TimingError, match=r"joint 'j\d+'.*%"):
         retime(
             path, vmax, amax, joint_names=names(7),
-            options=TimingOptions(grid_points=30, max_limit_repairs=0),
+            options=TimingOptions(**COARSE, max_limit_repairs=0),
         )
 
 
@@ -425,11 +429,12 @@ def test_collision_repair_densifies_until_the_spline_hugs_the_polyline():
 
 def test_collision_repair_gives_up_with_time_and_waypoint():
     path, vmax, amax = random_problem(12, 7, k=6)
+    blocked = 0.5 * (path[2] + path[3])  # an obstacle on the polyline itself: no densification helps
 
     def is_free(q):
-        return distance_to_polyline(q, path) <= 1e-7
+        return np.linalg.norm(q - blocked, axis=1) > 0.05
 
-    with pytest.raises(TimingError, match=r"t=\d+\.\d+ s.*waypoint"):
+    with pytest.raises(TimingError, match=r"t=\d+\.\d+ s, between waypoints 2 and 3"):
         retime_validated(
             path, vmax, amax, joint_names=names(7), is_collision_free=is_free,
             options=TimingOptions(max_path_repairs=2),

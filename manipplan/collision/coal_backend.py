@@ -141,6 +141,22 @@ class CoalChecker(CollisionChecker):
         )
         return float(res.getContact(0).penetration_depth) if res.numContacts() else 0.0
 
+    def closest(self, q: np.ndarray, *, include_self: bool = False) -> tuple[float, str, str]:
+        """(clearance [m], owner a, owner b) of the closest robot–world (or any checked) pair."""
+        pin = self._pin
+        gd = self._dist_all if include_self else self._dist_world
+        if not any(gd.activeCollisionPairs):
+            return float("inf"), "", ""
+        pin.computeDistances(self.robot.model, self.data, self.geom_model, gd, self.robot.to_pin(q))
+        best, arg = float("inf"), -1
+        for k, active in enumerate(gd.activeCollisionPairs):
+            if active:
+                d = float(gd.distanceResults[k].min_distance)
+                if d < best:
+                    best, arg = d, k
+        i, j, _ = self._pair_info[arg]
+        return best, self.bodies[i].owner, self.bodies[j].owner
+
     def min_distance(self, q: np.ndarray, *, include_self: bool = False) -> float:
         pin = self._pin
         gd = self._dist_all if include_self else self._dist_world

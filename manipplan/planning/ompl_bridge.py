@@ -155,7 +155,7 @@ class OmplBridge:
         self.space = space
         si = ob.SpaceInformation(space)
         self.si = si
-        checker = problem.checker
+        checker = problem.planner_checker
         res = float(problem.settings.resolution)
         self.n_valid = 0
         self.n_motion = 0

@@ -58,6 +58,11 @@ class PlannerSettings:
     validation_backend: str = "fcl"
     goal_ik_solutions: int = 8  # size of the goal set for pose goals
     backend: str = "coal"
+    # [m] extra robot-world clearance the planner and simplifier keep (not required of the
+    # returned path): paths that graze obstacles between checked states are avoided, so the
+    # timed spline and finer re-checks stay valid. Dropped for a problem whose start or goal is
+    # closer than this to an obstacle.
+    planning_padding: float = 0.005
 
     def __post_init__(self) -> None:
         for k in ("time_limit", "simplify_time_limit", "resolution", "validation_resolution"):
@@ -66,6 +71,9 @@ class PlannerSettings:
                 raise PlanningError(f"planner setting {k} must be a positive number, got {v!r}")
         if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
             raise PlanningError(f"planner setting seed must be a non-negative integer, got {self.seed!r}")
+        if not isinstance(self.planning_padding, int | float) or not math.isfinite(self.planning_padding) \
+                or self.planning_padding < 0:
+            raise PlanningError(f"planner setting planning_padding must be >= 0 [m], got {self.planning_padding!r}")
         if not isinstance(self.goal_ik_solutions, int) or self.goal_ik_solutions < 1:
             raise PlanningError("planner setting goal_ik_solutions must be a positive integer")
 
@@ -84,6 +92,12 @@ class PlanningProblem:
     issue: Status | None = None  # set when start/goal are infeasible
     evidence: str = ""
     ik_time_s: float = 0.0
+    planning_checker: CollisionChecker | None = None  # padded checker the planner uses (None: checker)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def planner_checker(self) -> CollisionChecker:
+        return self.planning_checker if self.planning_checker is not None else self.checker
 
 
 @dataclass
@@ -133,6 +147,42 @@ def _resolve_joint_spec(robot: Robot, value: Any, what: str) -> np.ndarray:
 
 
 def build_problem(
+    robot: Robot,
+    scene: Scene,
+    start: Any,
+    goal: Any,
+    settings: PlannerSettings | None = None,
+    *,
+    checker: CollisionChecker | None = None,
+) -> PlanningProblem:
+    """Resolve and check start and goal; make the collision checker(s). Raises only on bad input
+    (unknown joints, wrong lengths, NaN); an infeasible start/goal is recorded in ``issue``.
+
+    Start and goal are judged with the scene as given. The planner gets a checker padded by
+    ``settings.planning_padding`` when start and goal allow it.
+    """
+    prob = _build_problem(robot, scene, start, goal, settings, checker=checker)
+    pad = prob.settings.planning_padding
+    if prob.issue is None and pad > 0 and (scene.obstacles or scene.attached):
+        from dataclasses import replace as _replace
+
+        from ..collision import make_checker
+
+        padded = make_checker(robot, _replace(scene, padding=scene.padding + pad), prob.settings.backend)
+        if padded.is_valid(prob.q_start):
+            goals = [g for g in prob.q_goals if padded.is_valid(g)]
+            if goals:
+                prob.q_goals = goals
+                prob.planning_checker = padded
+        if prob.planning_checker is None:
+            prob.notes.append(
+                f"start or goal is closer than the planning padding ({pad * 1000:.1f} mm) to an obstacle; "
+                "planned without padding"
+            )
+    return prob
+
+
+def _build_problem(
     robot: Robot,
     scene: Scene,
     start: Any,

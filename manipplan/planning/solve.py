@@ -52,7 +52,8 @@ def solve(problem: PlanningProblem) -> PlanResult:
         return result
 
     t0 = time.perf_counter()
-    checks0 = problem.checker.n_checks
+    pchecker = problem.planner_checker
+    checks0 = pchecker.n_checks
     if spec.family == "ompl":
         from .ompl_bridge import OmplBridge
 
@@ -73,7 +74,7 @@ def solve(problem: PlanningProblem) -> PlanResult:
         result.timings["plan"] = time.perf_counter() - t0
         result.params = extra.get("params", result.params)
         result.planner_data_vertices = extra.get("vertices", 0)
-    result.n_checks = problem.checker.n_checks - checks0
+    result.n_checks = pchecker.n_checks - checks0
     result.timings["setup"] = time.perf_counter() - t0 - result.timings["plan"]
     if status != "solved" or raw is None:
         result.status = Status(status)
@@ -104,7 +105,7 @@ def solve(problem: PlanningProblem) -> PlanResult:
     if s.simplify and len(raw) > 2:
         path = shortcut(
             problem.robot,
-            problem.checker.is_valid,
+            pchecker.is_valid,
             raw,
             resolution=s.resolution,
             time_limit=s.simplify_time_limit,

@@ -1,0 +1,82 @@
+"""The one-call Python API: :func:`plan` from a scene file, a MoveIt pair, or objects."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from .pipeline import Outcome
+    from .robot import Robot
+    from .scene.model import Scene
+    from .scene.spec import SceneSpec
+
+
+def plan(
+    scene: str | Path | SceneSpec | None = None,
+    *,
+    robot: str | Robot | None = None,
+    start: Any = None,
+    goal: Any = None,
+    world: Scene | None = None,
+    moveit_scene: str | Path | None = None,
+    moveit_request: str | Path | None = None,
+    planner: str | None = None,
+    time_limit: float | None = None,
+    seed: int | None = None,
+    params: dict[str, Any] | None = None,
+    velocity_scaling: float | None = None,
+    acceleration_scaling: float | None = None,
+    torque_limits: bool | None = None,
+    singularity_policy: str = "warn",
+    independent_check: bool = True,
+) -> Outcome:
+    """Plan, time-parameterize and validate one motion; returns a :class:`~manipplan.pipeline.Outcome`.
+
+    Give one of: ``scene`` (a scene.yaml path or a loaded SceneSpec); ``moveit_scene`` +
+    ``moveit_request`` (+ ``robot`` registry name, default panda); or ``robot`` + ``start`` +
+    ``goal`` (+ ``world``). Keyword settings override the file's. Bad input raises a
+    :class:`~manipplan.errors.ManipplanError`; planning failures are ``outcome.status``.
+    """
+    from .errors import PlanningError
+    from .pipeline import PipelineOptions, run
+    from .planning.problem import PlannerSettings, build_problem
+
+    overrides: dict[str, Any] = {"name": planner, "time_limit": time_limit, "seed": seed}
+    if params is not None:
+        overrides["params"] = dict(params)
+    overrides = {k: v for k, v in overrides.items() if v is not None}
+    vel = acc = 1.0
+    torque = False
+    if scene is not None:
+        from .problems import problem_from_spec
+        from .scene import load_scene
+
+        spec = load_scene(scene) if isinstance(scene, str | Path) else scene
+        problem = problem_from_spec(spec, **overrides)
+        vel, acc, torque = spec.limits.velocity_scaling, spec.limits.acceleration_scaling, spec.limits.torque
+    elif moveit_scene is not None or moveit_request is not None:
+        if moveit_scene is None or moveit_request is None:
+            raise PlanningError("give both moveit_scene and moveit_request")
+        from .problems import problem_from_moveit
+        from .scene import load_moveit
+
+        mp = load_moveit(moveit_scene, moveit_request)
+        problem = problem_from_moveit(mp, robot or "panda", **overrides)
+        vel, acc = mp.velocity_scaling, mp.acceleration_scaling
+    else:
+        if robot is None or start is None or goal is None:
+            raise PlanningError("give a scene file, a MoveIt scene/request pair, or robot + start + goal")
+        from .robot import Robot as _Robot
+        from .scene.model import Scene as _Scene
+
+        r = _Robot.load(robot) if isinstance(robot, str) else robot
+        problem = build_problem(r, world or _Scene(), start, goal, PlannerSettings(**overrides))
+    opts = PipelineOptions(
+        velocity_scaling=velocity_scaling if velocity_scaling is not None else vel,
+        acceleration_scaling=acceleration_scaling if acceleration_scaling is not None else acc,
+        torque_limits=torque_limits if torque_limits is not None else torque,
+        singularity_policy=singularity_policy,
+        independent_check=independent_check,
+    )
+    return run(problem, opts)
