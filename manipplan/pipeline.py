@@ -95,6 +95,8 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
         out.timings["total"] = time.perf_counter() - t_start
         return out
     robot = problem.robot
+    path = res.path
+    assert path is not None  # res.solved
     from .timing import (
         TimingOptions,
         check_limits,
@@ -115,7 +117,7 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
     checker = problem.checker
     try:
         traj = retime_validated(
-            res.path, vmax, amax, joint_names=robot.joint_names, options=topts, torque_fn=torque_fn,
+            path, vmax, amax, joint_names=robot.joint_names, options=topts, torque_fn=torque_fn,
             effort_max=effort, is_collision_free=checker.is_valid_batch,
             position_lower=np.where(robot.continuous, -np.inf, robot.lower),
             position_upper=np.where(robot.continuous, np.inf, robot.upper),
@@ -168,7 +170,7 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
     # analysis: trapezoidal baseline, singularities, clearance
     t2 = time.perf_counter()
     try:
-        out.trapezoidal_duration = float(trapezoidal(res.path, scaled_v, scaled_a).duration)
+        out.trapezoidal_duration = float(trapezoidal(path, scaled_v, scaled_a).duration)
     except TimingError as exc:  # pragma: no cover - same inputs as retime
         out.warnings.append(f"trapezoidal baseline failed: {exc}")
     from .singularity import (

@@ -157,7 +157,8 @@ class TimingOptions:
 class TimedPath(Protocol):
     """What :func:`check_limits` needs: a duration, joint names and ``sample(t)``."""
 
-    joint_names: tuple[str, ...]
+    @property
+    def joint_names(self) -> tuple[str, ...]: ...
 
     @property
     def duration(self) -> float: ...
@@ -945,18 +946,24 @@ def _static_torque_check(prob: _Problem, grid: np.ndarray) -> None:
 def _kinematic_constraints(prob: _Problem) -> list[Any]:
     """toppra's velocity + acceleration constraints and the interior-point constraint.
 
-    Built once per problem and reused by every piece and attempt (each toppra constraint
-    formats its limits into a string on construction: ~0.4 ms).
+    They depend only on the limits (the path and grid come in ``compute_constraint_params``),
+    so they are cached per limit set: a robot's limits rarely change between calls, and each
+    toppra constraint formats its limits into a string on construction (~0.7 ms for the two).
     """
+    return list(_cached_kinematic_constraints(prob.vlim.tobytes(), prob.alim.tobytes(), len(prob.vlim)))
+
+
+@functools.lru_cache(maxsize=32)
+def _cached_kinematic_constraints(vbytes: bytes, abytes: bytes, n: int) -> tuple[Any, ...]:
     import toppra.constraint as tcon
 
-    return [
-        tcon.JointVelocityConstraint(prob.vlim),
-        tcon.JointAccelerationConstraint(
-            prob.alim, discretization_scheme=tcon.DiscretizationType.Interpolation
-        ),
-        _interval_constraint_class()(prob.vlim, prob.alim),
-    ]
+    vlim = np.frombuffer(vbytes, dtype=float, count=n).copy()
+    alim = np.frombuffer(abytes, dtype=float, count=n).copy()
+    return (
+        tcon.JointVelocityConstraint(vlim),
+        tcon.JointAccelerationConstraint(alim, discretization_scheme=tcon.DiscretizationType.Interpolation),
+        _interval_constraint_class()(vlim, alim),
+    )
 
 
 def _solve_piece(
@@ -1096,7 +1103,8 @@ def _piece_ratios(
 
 def _retime_problem(prob: _Problem) -> Trajectory:
     """Retime; then stop at every waypoint of any piece that lost to the trapezoidal baseline."""
-    traj = _retime_once(prob)
+    memo: dict[tuple[int, int], tuple[Any, ...]] = {}
+    traj = _retime_once(prob, memo)
     if not prob.opts.trapezoidal_fallback or len(prob.knots) < 2:
         return traj
     src = prob.knot_source_index
@@ -1113,11 +1121,30 @@ def _retime_problem(prob: _Problem) -> Trajectory:
             new_stop[a + 1 : b] |= on_waypoint[a + 1 : b]
     if np.array_equal(new_stop, prob.knot_stop):
         return traj
-    return _retime_once(dataclasses.replace(prob, knot_stop=new_stop))
+    again = _retime_once(dataclasses.replace(prob, knot_stop=new_stop), memo)  # reuses unchanged pieces
+    return dataclasses.replace(
+        again,
+        limit_repairs=again.limit_repairs + traj.limit_repairs,
+        solve_time_s=again.solve_time_s + traj.solve_time_s,
+    )
 
 
-def _retime_once(prob: _Problem) -> Trajectory:
-    """Solve every rest-to-rest piece, validate the whole, and (boundedly) repair violations."""
+def _stall(sd: np.ndarray) -> int | None:
+    """Index of a grid point inside a piece where TOPP-RA all but stops (a coarse-grid artefact:
+    e.g. a 1 m long last interval it can only enter at 1e-4 1/s, which takes hours), or None."""
+    inner = sd[1:-1]
+    if len(inner) == 0:
+        return None
+    bad = np.flatnonzero(inner < 1e-2 * float(np.median(inner)))
+    return int(bad[0]) + 1 if len(bad) else None
+
+
+def _retime_once(prob: _Problem, memo: dict[tuple[int, int], tuple[Any, ...]] | None = None) -> Trajectory:
+    """Solve every rest-to-rest piece, validate the whole, and (boundedly) repair violations.
+
+    ``memo`` maps a piece's knot range to its final (grid, solution, scale, effort scale); pieces
+    found there are reused, and the pieces of a successful result are stored.
+    """
     if len(prob.knots) < 2:
         return _trivial(prob)
     opts = prob.opts
@@ -1137,6 +1164,10 @@ def _retime_once(prob: _Problem) -> Trajectory:
     sols: list[tuple[np.ndarray, Any] | None] = [None] * P
     scales = np.ones(P)
     effort_scales = np.ones(P)
+    memo = {} if memo is None else memo
+    for p, key in enumerate(pieces):
+        if key in memo:
+            grids[p], sols[p], scales[p], effort_scales[p] = memo[key]
     solve_time = 0.0
     repairs = 0
     tol_v, tol_a, tol_t = opts.velocity_tolerance, opts.acceleration_tolerance, opts.torque_tolerance
@@ -1148,6 +1179,21 @@ def _retime_once(prob: _Problem) -> Trajectory:
                 solve_time += dt
                 sols[p] = (sd, spline)
                 scales[p] = 1.0
+        stalled = [(p, k) for p, sol in enumerate(sols) if sol is not None and (k := _stall(sol[0])) is not None]
+        if stalled:
+            p, k = stalled[0]
+            if repairs >= opts.max_limit_repairs:
+                s_k = float(grids[p][k])
+                raise TimingError(
+                    f"TOPP-RA nearly stops inside the path at s={s_k:.4f} rad, {_source_location(prob, s_k)} "
+                    f"(path velocity {sols[p][0][k]:.3g} 1/s), still after {repairs} grid refinements; "
+                    "use more grid_points"
+                )
+            repairs += 1
+            for p, _ in stalled:
+                grids[p] = _refine_grid(grids[p])
+                sols[p] = None
+            continue
         done = [s for s in sols if s is not None]
         traj = _assemble(
             prob,
@@ -1159,6 +1205,8 @@ def _retime_once(prob: _Problem) -> Trajectory:
         )
         report = _check(prob, traj)
         if report.ok:
+            for p, key in enumerate(pieces):
+                memo[key] = (grids[p], sols[p], scales[p], effort_scales[p])
             return dataclasses.replace(traj, limits=report)
         if repairs >= opts.max_limit_repairs:
             raise TimingError(

@@ -1,0 +1,274 @@
+"""The ``manipplan`` command line.
+
+Exit codes: 0 a valid trajectory was produced (``check``: start and goal are valid);
+1 no valid trajectory (the status says why: timeout, invalid_start, invalid_goal,
+no_ik_solution, rejected_singularity, ...); 2 bad input or usage. Errors are one or two lines
+on stderr; ``--debug`` shows the traceback.
+
+Start-up stays fast: heavy modules are imported inside the commands.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from typing import Any
+
+EXIT_OK, EXIT_NO_TRAJECTORY, EXIT_BAD_INPUT = 0, 1, 2
+
+
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("manipplan")
+    except PackageNotFoundError:  # pragma: no cover
+        return "unknown"
+
+
+def _add_problem_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scene", nargs="?", help="scene.yaml (or use --moveit-scene/--moveit-request)")
+    p.add_argument("--moveit-scene", metavar="S.yaml", help="moveit_msgs/PlanningScene YAML")
+    p.add_argument("--moveit-request", metavar="R.yaml", help="moveit_msgs/MotionPlanRequest YAML")
+    p.add_argument("--robot", help="registry name or URDF for MoveIt problems (default: panda)")
+
+
+def _parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(
+        prog="manipplan",
+        description="Collision-free, time-optimal motion planning for robot arms.",
+        epilog="Exit codes: 0 valid trajectory, 1 no valid trajectory (see status), 2 bad input or usage.",
+    )
+    ap.add_argument("--version", action="version", version=f"manipplan {_version()}")
+    ap.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND")
+
+    p = sub.add_parser("plan", help="plan, time-parameterize and validate a motion; print the report",
+                       description="Plan a scene and print the planning report.",
+                       epilog="Exit codes: 0 valid trajectory, 1 no valid trajectory, 2 bad input.")
+    _add_problem_args(p)
+    p.add_argument("--planner", help="planner name (see `manipplan planners`)")
+    p.add_argument("--time-limit", type=float, metavar="S", help="planning time limit [s]")
+    p.add_argument("--seed", type=int, metavar="N", help="random seed")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="planner parameter (repeatable), e.g. range=0.5")
+    p.add_argument("--json", metavar="PATH", help="write the result as JSON (docs/json-schema.md)")
+    p.add_argument("--csv", metavar="PATH", help="write the trajectory as CSV (t, q, qd, qdd)")
+    p.add_argument("--html", metavar="PATH", help="write a self-contained HTML viewer with plots")
+    p.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="CSV/JSON sample rate (default 100)")
+    p.add_argument("--torque", action="store_true", default=None, help="enforce joint torque limits")
+    p.add_argument("--singularity-policy", choices=["warn", "reject", "replan"], default="warn")
+    p.add_argument("--no-independent-check", action="store_true",
+                   help="skip the python-fcl re-check of the timed trajectory")
+    p.add_argument("--quiet", action="store_true", help="print only the status line")
+    p.set_defaults(func=cmd_plan)
+
+    c = sub.add_parser("check", help="validate a scene file, its start and goal; print what collides",
+                       epilog="Exit codes: 0 start and goal valid, 1 start or goal invalid, 2 bad input.")
+    _add_problem_args(c)
+    c.set_defaults(func=cmd_check)
+
+    r = sub.add_parser("robots", help="list the registered robots")
+    r.set_defaults(func=cmd_robots)
+    pl = sub.add_parser("planners", help="list the planners and their default parameters")
+    pl.set_defaults(func=cmd_planners)
+    try:
+        from .bench.cli import add_bench_parser
+    except ImportError:
+        pass
+    else:
+        add_bench_parser(sub)
+    try:
+        from .viz.cspace_cli import add_cspace_parser
+    except ImportError:
+        pass
+    else:
+        add_cspace_parser(sub)
+    return ap
+
+
+def _err(msg: str) -> None:
+    sys.stderr.write(f"manipplan: error: {msg}\n")
+
+
+def _params(items: list[str]) -> dict[str, Any]:
+    from .errors import PlanningError
+
+    out: dict[str, Any] = {}
+    for it in items:
+        if "=" not in it:
+            raise PlanningError(f"--param expects NAME=VALUE, got {it!r}")
+        k, v = it.split("=", 1)
+        out[k.strip()] = v.strip()
+    return out
+
+
+def _check_problem_args(args: argparse.Namespace) -> None:
+    from .errors import ManipplanError
+
+    if args.scene and (args.moveit_scene or args.moveit_request):
+        raise ManipplanError("give either a scene file or --moveit-scene/--moveit-request, not both")
+    if not args.scene and not (args.moveit_scene and args.moveit_request):
+        raise ManipplanError("give a scene file, or both --moveit-scene and --moveit-request")
+    if args.scene and args.robot:
+        raise ManipplanError("--robot is for MoveIt problems; a scene file names its robot")
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from .errors import ManipplanError
+
+    _check_problem_args(args)
+    if args.time_limit is not None and not args.time_limit > 0:
+        raise ManipplanError(f"--time-limit must be > 0 s, got {args.time_limit}")
+    if not args.rate > 0:
+        raise ManipplanError(f"--rate must be > 0 Hz, got {args.rate}")
+    for opt in ("json", "csv", "html"):
+        path = getattr(args, opt)
+        if path and os.path.isdir(path):
+            raise ManipplanError(f"--{opt} {path}: is a directory; give a file path")
+    from .api import plan
+    from .report import build_report, render_terminal, write_csv, write_json
+
+    out = plan(
+        args.scene,
+        moveit_scene=args.moveit_scene,
+        moveit_request=args.moveit_request,
+        robot=args.robot,
+        planner=args.planner,
+        time_limit=args.time_limit,
+        seed=args.seed,
+        params=_params(args.param) or None,
+        torque_limits=args.torque,
+        singularity_policy=args.singularity_policy,
+        independent_check=not args.no_independent_check,
+    )
+    rep = build_report(out, user_planner=args.planner is not None, source=args.scene or args.moveit_request)
+    if args.quiet:
+        print(f"{out.status.value}" + (f": {out.message}" if out.message else ""))
+    else:
+        render_terminal(rep)
+    if args.json:
+        write_json(out, rep, args.json, rate_hz=args.rate)
+    if out.ok and args.csv:
+        write_csv(out, args.csv, rate_hz=args.rate)
+    if args.html:
+        if out.trajectory is None:
+            _err(f"--html: no trajectory to show ({out.status.value}); no file written")
+        else:
+            from .viz.html import write_html
+
+            write_html(out, rep, args.html)
+    if not out.ok and not args.quiet:
+        _err(f"no valid trajectory: {out.status.value}" + (f": {out.message}" if out.message else ""))
+    return EXIT_OK if out.ok else EXIT_NO_TRAJECTORY
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    _check_problem_args(args)
+    from rich.console import Console
+
+    if args.scene:
+        from .problems import problem_from_spec
+        from .scene import load_scene
+
+        spec = load_scene(args.scene)
+        prob = problem_from_spec(spec)
+        src = args.scene
+    else:
+        from .problems import problem_from_moveit
+        from .scene import load_moveit
+
+        prob = problem_from_moveit(load_moveit(args.moveit_scene, args.moveit_request), args.robot or "panda")
+        src = args.moveit_request
+    con = Console()
+    r = prob.robot
+    con.print(f"[bold]{src}[/bold]: robot {r.name} ({r.dof} DOF), {len(prob.scene.obstacles)} obstacles, "
+              f"{len(prob.scene.attached)} attached, {prob.checker.n_pairs} checked pairs")
+    if prob.issue is None:
+        con.print(f"[green]start and goal valid[/green] (goal set of {len(prob.q_goals)})")
+        d_s = prob.checker.min_distance(prob.q_start)
+        d_g = min(prob.checker.min_distance(g) for g in prob.q_goals)
+        con.print(f"clearance: start {1000 * d_s:.1f} mm, goal {1000 * d_g:.1f} mm")
+        for n in prob.notes:
+            con.print(f"note: {n}")
+        return EXIT_OK
+    con.print(f"[red]{prob.issue.value}[/red]: {prob.evidence}")
+    return EXIT_NO_TRAJECTORY
+
+
+def cmd_robots(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from .registry import available_robots
+    from .robot import Robot
+
+    t = Table(title="registered robots")
+    for col in ("name", "DOF", "tip", "continuous", "description"):
+        t.add_column(col)
+    for name in available_robots():
+        r = Robot.load(name)
+        cont = ", ".join(n for n, c in zip(r.joint_names, r.continuous, strict=True) if c) or "—"
+        t.add_row(name, str(r.dof), r.tip_frame, cont, r.spec.description)
+    Console().print(t)
+    return EXIT_OK
+
+
+def cmd_planners(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from .planning.registry import PLANNERS, available_planners
+
+    avail = set(available_planners())
+    t = Table(title="planners")
+    for col in ("name", "family", "optimizing", "defaults", "description"):
+        t.add_column(col)
+    for name, spec in PLANNERS.items():
+        if name not in avail:
+            continue
+        d = ", ".join(f"{k}={v}" for k, v in spec.defaults.items()) or "—"
+        t.add_row(name, spec.family, "yes" if spec.optimizing else "no", d, spec.description)
+    Console().print(t)
+    return EXIT_OK
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = _parser()
+    args = ap.parse_args(argv)
+    if not getattr(args, "command", None):
+        ap.print_help()
+        return EXIT_BAD_INPUT
+    try:
+        from .errors import ManipplanError
+    except ImportError:  # pragma: no cover
+        raise
+    try:
+        code = int(args.func(args))
+    except ManipplanError as exc:
+        if args.debug:
+            raise
+        _err(str(exc))
+        code = EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        _err("interrupted")
+        code = 130
+    except BrokenPipeError:  # e.g. `manipplan robots | head`
+        code = EXIT_OK
+    sys.stdout.flush()
+    sys.stderr.flush()
+    return code
+
+
+def entry() -> None:
+    """Console-script entry: exit without interpreter finalizers (OMPL's bindings report
+    reference cycles as "leaks" at exit)."""
+    code = main()
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    entry()
