@@ -115,10 +115,17 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
     torque_fn = robot.inverse_dynamics if opts.torque_limits else None
     effort = robot.effort_limits if opts.torque_limits else None
     checker = problem.checker
+    valid_fn = checker.is_valid_batch
+    if problem.constraints:
+        def valid_fn(Q: np.ndarray) -> np.ndarray:  # collision-free and on the constraint
+            ok = checker.is_valid_batch(Q)
+            for c in problem.constraints:
+                ok &= np.array([c.angle(robot, q) <= c.tolerance + 1e-9 for q in Q])
+            return ok
     try:
         traj = retime_validated(
             path, vmax, amax, joint_names=robot.joint_names, options=topts, torque_fn=torque_fn,
-            effort_max=effort, is_collision_free=checker.is_valid_batch,
+            effort_max=effort, is_collision_free=valid_fn,
             position_lower=np.where(robot.continuous, -np.inf, robot.lower),
             position_upper=np.where(robot.continuous, np.inf, robot.upper),
         )

@@ -110,8 +110,21 @@ def problem_from_spec(spec: SceneSpec, *, robot: Robot | None = None, **settings
                              + (f"; did you mean {close[0]!r}?" if close else ""))
     else:
         goal = _resolve_joint_values(robot, spec, goal, "goal")
+    constraints = []
+    for i, c in enumerate(spec.constraints):
+        from .errors import PlanningError
+        from .planning.constraints import OrientationConstraint
+
+        if c.frame is not None and not robot.model.existFrame(c.frame):
+            raise spec.error(f"constraints[{i}].frame", f"robot {robot.name!r} has no frame {c.frame!r}")
+        try:
+            constraints.append(OrientationConstraint(axis=c.axis, direction=c.direction, tolerance=c.tolerance,
+                                                     frame=c.frame))
+        except PlanningError as exc:
+            raise spec.error(f"constraints[{i}]", str(exc)) from None
     try:
-        return build_problem(robot, spec.scene, start, goal, settings_from_spec(spec, **settings))
+        return build_problem(robot, spec.scene, start, goal, settings_from_spec(spec, **settings),
+                             constraints=constraints)
     except (RobotError, SceneError) as exc:
         raise SceneError(f"{spec.source or '<scene>'}: {exc}") from None
 

@@ -115,3 +115,60 @@ def test_mesh_obstacle(tmp_path, panda):
 def test_unknown_backend(panda):
     with pytest.raises(BackendNotFound, match="available: coal, fcl"):
         make_checker(panda, Scene(), "bullet")
+
+
+def test_backends_agree_in_mbm_scenes(mbm_dir):
+    """Small version of scripts/bench_backends.py: plain coal, fast coal and python-fcl agree."""
+    from manipplan.problems import mbm_pairs, problem_from_moveit
+    from manipplan.scene import load_moveit
+
+    base = Robot.load("panda")
+    for name in ("bookshelf_small", "box", "table_pick"):
+        sc, rq = mbm_pairs(mbm_dir / "panda" / name)[1]
+        prob = problem_from_moveit(load_moveit(sc, rq), base)
+        Q = prob.robot.random_q(np.random.default_rng(1), 300)
+        plain = make_checker(prob.robot, prob.scene, "coal", broadphase=False).is_valid_batch(Q)
+        fast = make_checker(prob.robot, prob.scene, "coal").is_valid_batch(Q)
+        fcl = make_checker(prob.robot, prob.scene, "fcl").is_valid_batch(Q)
+        assert 0.02 < plain.mean() < 0.99
+        assert np.array_equal(plain, fast), name
+        assert np.array_equal(plain, fcl), name
+
+
+def test_fast_checker_fk_matches_pinocchio():
+    import pinocchio as pin
+
+    from manipplan.collision import _kernels
+    from manipplan.collision.fast import kinematic_arrays
+    from manipplan.registry import available_robots
+
+    for name in available_robots():
+        r = Robot.load(name)
+        arrays = kinematic_arrays(r)
+        rng = np.random.default_rng(2)
+        for _ in range(3):
+            q = r.random_q(rng)
+            oMi = _kernels.fk_all(q, *arrays)
+            d = r.model.createData()
+            pin.forwardKinematics(r.model, d, r.to_pin(q))
+            err = max(np.abs(oMi[j] - d.oMi[j].homogeneous).max() for j in range(r.model.njoints))
+            assert err < 1e-9, (name, err)
+
+
+def test_fast_checker_spheres_cover_meshes(panda):
+    """Every mesh vertex (and triangle centroid) lies inside a covering ball of its geometry."""
+    from manipplan.collision.fast import FastCoalChecker, _coal_mesh
+
+    f = FastCoalChecker(panda, Scene())
+    m = f.model
+    for g, go in enumerate(panda.collision_model.geometryObjects):
+        mesh = _coal_mesh(go.geometry)
+        if mesh is None:
+            continue
+        V, F = mesh
+        jMg = go.placement.homogeneous
+        pts = np.vstack([V, V[F].mean(axis=1)])
+        pj = (jMg[:3, :3] @ pts.T).T + jMg[:3, 3]
+        C, R = m.b_local[m.g_b0[g]:m.g_b1[g]], m.b_r[m.g_b0[g]:m.g_b1[g]]
+        inside = (np.linalg.norm(pj[:, None, :] - C[None], axis=2) <= R[None] + 1e-12).any(axis=1)
+        assert inside.all(), go.name

@@ -133,3 +133,71 @@ def test_densify_and_length(panda):
     d = densify(panda, path, 0.01)
     assert np.max(np.linalg.norm(np.diff(d, axis=0), axis=1)) <= 0.01 + 1e-12
     assert path_length(panda, d) == pytest.approx(path_length(panda, path))
+
+
+def test_orientation_constraint_keeps_tool_upright(panda, fcl_checker):
+    """ProjectedStateSpace planning: every dense state keeps the hand axis within tolerance."""
+    from manipplan.ik import solve_ik
+    from manipplan.paths import densify
+    from manipplan.planning.constraints import OrientationConstraint
+
+    c = OrientationConstraint(axis=(0, 0, 1), direction=(0, 0, -1), tolerance=0.05)
+    T = panda.fk(panda.home)
+    T[:3, 3] += [0.0, 0.35, -0.15]
+    goal = solve_ik(panda, T, q_seed=panda.home, rng=0).q
+    post = Scene(obstacles=(Obstacle("post", Shape("box", size=(0.1, 0.05, 0.3)), Pose((0.32, 0.17, 0.45))),))
+    prob = build_problem(panda, post, panda.home, goal, PlannerSettings(time_limit=5, seed=0), constraints=(c,))
+    res = solve(prob)
+    assert res.status is Status.SOLVED, res.message
+    dense = densify(panda, res.path, 0.01)
+    assert max(c.angle(panda, q) for q in dense) <= 0.05
+    assert validate_path(panda, make_checker(panda, post, "fcl"), res.path).ok
+    # an unconstrained plan of the same problem is free to tilt the hand
+    free = solve(build_problem(panda, post, panda.home, goal, PlannerSettings(time_limit=5, seed=0)))
+    assert free.status is Status.SOLVED
+
+
+def test_constraint_violated_at_start_is_reported(panda, wall_scene):
+    from manipplan.planning.constraints import OrientationConstraint
+
+    c = OrientationConstraint(axis=(0, 0, 1), direction=(1, 0, 0), tolerance=0.05)  # hand pointing along x
+    res = solve(build_problem(panda, wall_scene, panda.home, GOAL, constraints=(c,)))
+    assert res.status is Status.INVALID_START and "angle" in res.message
+
+
+def test_constraint_jacobian_matches_finite_differences(panda):
+    from manipplan.planning.constraints import OrientationConstraint
+
+    c = OrientationConstraint(axis=(0, 1, 0), direction=(0, 0.6, 0.8))
+    q = panda.random_q(np.random.default_rng(0))
+    J = c.jacobian(panda, q)
+    h = 1e-6
+    fd = np.array([(c.function(panda, q + h * e) - c.function(panda, q - h * e)) / (2 * h) for e in np.eye(7)]).T
+    assert np.abs(J - fd).max() < 1e-6
+
+
+def test_lin_moves_the_tool_on_a_straight_line(panda):
+    T = panda.fk(panda.home)
+    T[:3, 3] += [0.1, 0.2, -0.2]
+    res = solve(build_problem(panda, Scene(), panda.home, PoseGoal(Pose.from_matrix(T)), PlannerSettings(name="LIN")))
+    assert res.status is Status.SOLVED, res.message
+    from manipplan.paths import densify
+
+    P = np.array([panda.fk(q)[:3, 3] for q in densify(panda, res.path, 0.005)])
+    a, b = P[0], T[:3, 3]
+    dev = np.linalg.norm(np.cross(P - a, b - a), axis=1) / np.linalg.norm(b - a)
+    assert dev.max() < 1e-3  # within 1 mm of the line, also between waypoints
+    assert np.linalg.norm(P[-1] - b) < 1e-3
+    steps = np.abs(np.diff(res.path, axis=0)).max()
+    assert steps <= 0.1 + 1e-9  # continuity
+
+
+def test_lin_blocked_by_obstacle_reports_where(panda):
+    T = panda.fk(panda.home)
+    T[:3, 3] += [0.0, 0.3, 0.0]
+    mid = panda.fk(panda.home)[:3, 3] + [0.0, 0.15, 0.0]
+    wall = Scene(obstacles=(Obstacle("wall", Shape("box", size=(0.3, 0.02, 0.3)), Pose(tuple(mid))),))
+    res = solve(build_problem(panda, wall, panda.home, PoseGoal(Pose.from_matrix(T)),
+                              PlannerSettings(name="LIN", planning_padding=0.0)))
+    assert res.status is Status.INVALID_PATH
+    assert "LIN: the line collides" in res.message and "wall" in res.message

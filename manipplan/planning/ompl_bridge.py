@@ -12,6 +12,7 @@
 
 from __future__ import annotations
 
+import math
 import re
 import time
 from dataclasses import dataclass
@@ -132,7 +133,11 @@ class OmplBridge:
         self.robot = robot
         n = robot.dof
         self.n = n
-        self.compound = bool(robot.continuous.any())
+        self.constrained = bool(problem.constraints)
+        self.compound = bool(robot.continuous.any()) and not self.constrained
+        if self.constrained:
+            self._init_constrained(problem)
+            return
         if not self.compound:
             space = ob.RealVectorStateSpace(n)
             b = ob.RealVectorBounds(n)
@@ -187,6 +192,48 @@ class OmplBridge:
         si.setup()
         self._is_valid_cb = is_valid
 
+    def _init_constrained(self, problem: PlanningProblem) -> None:
+        """ProjectedStateSpace over the joint box (continuous joints bounded to [-pi, pi])."""
+        ob = self.ob
+        robot, n = self.robot, self.n
+        cons = list(problem.constraints)
+        ambient = ob.RealVectorStateSpace(n)
+        b = ob.RealVectorBounds(n)
+        for i in range(n):
+            b.setLow(i, float(robot.lower[i]))
+            b.setHigh(i, float(robot.upper[i]))
+        ambient.setBounds(b)
+        co_dim = 2 * len(cons)
+        tol = max(1e-4, min(math.sin(c.tolerance) for c in cons) * 0.5)
+
+        class _Con(ob.Constraint):  # type: ignore[misc, name-defined]
+            def function(self, x: Any, out: Any) -> None:
+                q = np.asarray(x, dtype=float)
+                out[:] = np.concatenate([c.function(robot, q) for c in cons])
+
+            def jacobian(self, x: Any, out: Any) -> None:
+                q = np.asarray(x, dtype=float)
+                out[:, :] = np.vstack([c.jacobian(robot, q) for c in cons])
+
+        self._con = _Con(n, co_dim, tol)
+        css = ob.ProjectedStateSpace(ambient, self._con)
+        css.setDelta(max(1e-3, 2.0 * float(problem.settings.resolution)))
+        csi = ob.ConstrainedSpaceInformation(css)
+        checker = problem.planner_checker
+        bridge = self
+        self.n_valid = 0
+        self.n_motion = 0
+
+        def is_valid(state: Any) -> bool:
+            bridge.n_valid += 1
+            return bool(checker.is_valid(bridge.to_np(state)))
+
+        csi.setStateValidityChecker(is_valid)
+        csi.setup()
+        self.space, self.si, self._ambient = css, csi, ambient
+        self._mv = None
+        self._is_valid_cb = is_valid
+
     def close(self) -> None:
         """Break the Python <-> C++ reference cycles (callbacks hold the bridge, OMPL holds the
         callbacks) so the OMPL objects are freed now, not leaked at interpreter exit."""
@@ -202,6 +249,8 @@ class OmplBridge:
 
     # -- state conversion ------------------------------------------------------------------
     def to_np(self, s: Any) -> np.ndarray:
+        if self.constrained:
+            return np.array([s[i] for i in range(self.n)])
         if not self.compound:
             return np.array(s[0 : self.n])
         q = np.empty(self.n)
@@ -210,6 +259,9 @@ class OmplBridge:
         return q
 
     def set_state(self, s: Any, q: np.ndarray) -> None:
+        if self.constrained:
+            s.copy([float(v) for v in q])
+            return
         if not self.compound:
             s[0 : self.n] = [float(v) for v in q]
             return
@@ -299,6 +351,8 @@ class OmplBridge:
         path = None
         if pdef.hasExactSolution():
             p = pdef.getSolutionPath()
+            if self.constrained:  # states along the manifold, at most delta apart
+                p.interpolate()
             path = np.array([self.to_np(s) for s in p.getStates()])
             status = "solved"
         elif pdef.hasApproximateSolution() or code == PS.APPROXIMATE_SOLUTION:

@@ -94,6 +94,7 @@ class PlanningProblem:
     ik_time_s: float = 0.0
     planning_checker: CollisionChecker | None = None  # padded checker the planner uses (None: checker)
     notes: list[str] = field(default_factory=list)
+    constraints: tuple[Any, ...] = ()  # planning.constraints.OrientationConstraint, ...
 
     @property
     def planner_checker(self) -> CollisionChecker:
@@ -154,6 +155,7 @@ def build_problem(
     settings: PlannerSettings | None = None,
     *,
     checker: CollisionChecker | None = None,
+    constraints: tuple[Any, ...] | list[Any] = (),
 ) -> PlanningProblem:
     """Resolve and check start and goal; make the collision checker(s). Raises only on bad input
     (unknown joints, wrong lengths, NaN); an infeasible start/goal is recorded in ``issue``.
@@ -161,7 +163,8 @@ def build_problem(
     Start and goal are judged with the scene as given. The planner gets a checker padded by
     ``settings.planning_padding`` when start and goal allow it.
     """
-    prob = _build_problem(robot, scene, start, goal, settings, checker=checker)
+    prob = _build_problem(robot, scene, start, goal, settings, checker=checker,
+                          constraints=tuple(constraints))
     pad = prob.settings.planning_padding
     if prob.issue is None and pad > 0 and (scene.obstacles or scene.attached):
         from dataclasses import replace as _replace
@@ -190,6 +193,7 @@ def _build_problem(
     settings: PlannerSettings | None = None,
     *,
     checker: CollisionChecker | None = None,
+    constraints: tuple[Any, ...] = (),
 ) -> PlanningProblem:
     """Resolve and check start and goal; make the collision checker. Raises only on bad input
     (unknown joints, wrong lengths, NaN); an infeasible start/goal is recorded in ``issue``."""
@@ -204,7 +208,14 @@ def _build_problem(
     if not np.all(np.isfinite(q_start)):
         raise RobotError(f"start has non-finite values: {q_start.tolist()}")
     q_start = robot.wrap(q_start)
-    prob = PlanningProblem(robot, scene, checker, q_start, goal, [], settings)
+    prob = PlanningProblem(robot, scene, checker, q_start, goal, [], settings, constraints=constraints)
+
+    def breaks(q: np.ndarray) -> str:
+        for c in constraints:
+            a = c.angle(robot, q)
+            if a > c.tolerance:
+                return f"breaks '{c.describe()}' (angle {a:.4f} rad)"
+        return ""
 
     v = robot.limit_violations(q_start, tol=1e-6)
     if v:
@@ -213,6 +224,9 @@ def _build_problem(
     if not checker.is_valid(q_start):
         prob.issue = Status.INVALID_START
         prob.evidence = "start state collides: " + checker.explain(q_start)
+        return prob
+    if breaks(q_start):
+        prob.issue, prob.evidence = Status.INVALID_START, "start state " + breaks(q_start)
         return prob
 
     if isinstance(goal, PoseGoal):
@@ -233,7 +247,7 @@ def _build_problem(
                 max_attempts=60,
                 time_limit=max(0.2, 0.5 * settings.time_limit),
             ),
-            accept=checker.is_valid,
+            accept=(lambda q: checker.is_valid(q) and not breaks(q)) if constraints else checker.is_valid,
         )
         prob.ik_time_s = time.perf_counter() - t0
         if not res.success:
@@ -267,4 +281,6 @@ def _build_problem(
     if not checker.is_valid(q_goal):
         prob.issue = Status.INVALID_GOAL
         prob.evidence = "goal state collides: " + checker.explain(q_goal)
+    elif breaks(q_goal):
+        prob.issue, prob.evidence = Status.INVALID_GOAL, "goal state " + breaks(q_goal)
     return prob

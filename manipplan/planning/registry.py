@@ -24,6 +24,7 @@ class PlannerSpec:
     defaults: dict[str, Any] = field(default_factory=dict)
     description: str = ""
     suits: str = ""  # why one would pick it (goes into the report)
+    simplify: bool = True  # False: the method's path shape matters (e.g. LIN's straight line)
 
 
 _ARM_RANGE = 1.0  # [rad] extension step for tree planners on 6-7 DOF arms (OMPL default: 0.2 x extent)
@@ -59,6 +60,10 @@ PLANNERS: dict[str, PlannerSpec] = {
                     description="fast marching tree", suits="batch optimal planner with a fixed sample count"),
         PlannerSpec("BFMT", "ompl", "BFMT", optimizing=True, stop_at_first=False,
                     description="bidirectional fast marching tree", suits="bidirectional batch optimal planner"),
+        PlannerSpec("LIN", "manipplan", simplify=False,
+                    defaults={"max_translation_step": 0.005, "max_rotation_step": 0.02, "max_joint_step": 0.1},
+                    description="straight-line Cartesian motion of the tool (IK with continuity checks)",
+                    suits="the tool must move on a straight line (approach, insertion)"),
     ]
 }
 

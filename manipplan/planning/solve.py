@@ -102,7 +102,20 @@ def solve(problem: PlanningProblem) -> PlanResult:
 
     path = raw
     t1 = time.perf_counter()
-    if s.simplify and len(raw) > 2:
+    if problem.constraints:
+        from .constraints import check_path
+
+        from ..paths import densify
+
+        dense = densify(robot, raw, s.validation_resolution)
+        for c in problem.constraints:
+            ok, k, worst = check_path(robot, c, dense)
+            if not ok:
+                result.status = Status.INVALID_PATH
+                result.message = (f"the constrained path breaks '{c.describe()}' at dense state {k} "
+                                  f"(angle {worst:.4f} rad)")
+                return result
+    elif s.simplify and spec.simplify and len(raw) > 2:  # shortcuts would leave a constraint manifold
         path = shortcut(
             problem.robot,
             pchecker.is_valid,

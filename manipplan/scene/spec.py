@@ -597,6 +597,14 @@ class _LimitsIn(_Strict):
     torque: Bool = False
 
 
+class _OrientationConstraintIn(_Strict):
+    type: Literal["orientation"] = "orientation"
+    frame: Name | None = None
+    axis: Annotated[tuple[float, float, float], BeforeValidator(_vector(3, "a tool-frame axis [x, y, z]"))] = (0.0, 0.0, 1.0)
+    direction: Annotated[tuple[float, float, float], BeforeValidator(_vector(3, "a world direction [x, y, z]"))] = (0.0, 0.0, 1.0)
+    tolerance: PosNum = 0.05
+
+
 class _SceneFileIn(_Strict):
     name: Name | None = None
     description: Annotated[str, BeforeValidator(lambda v: "" if v is None else v)] = ""
@@ -609,6 +617,7 @@ class _SceneFileIn(_Strict):
     padding: NonNegNum = 0.0
     planner: _PlannerIn = _PlannerIn()
     limits: _LimitsIn = _LimitsIn()
+    constraints: list[_OrientationConstraintIn] = []
 
     @model_validator(mode="before")
     @classmethod
@@ -619,7 +628,7 @@ class _SceneFileIn(_Strict):
         return data
 
 
-_OPTIONAL_LISTS = frozenset({"obstacles", "attached", "allowed_collisions", "planner", "limits"})
+_OPTIONAL_LISTS = frozenset({"obstacles", "attached", "allowed_collisions", "planner", "limits", "constraints"})
 
 
 # --------------------------------------------------------------------------------------------
@@ -701,6 +710,18 @@ class LimitSettings:
 
 
 @dataclass(frozen=True)
+class ConstraintSpec:
+    """A path constraint from ``constraints:`` (type ``orientation``: keep the tool ``axis``
+    along the world ``direction`` within ``tolerance`` [rad] for the whole motion)."""
+
+    type: str
+    frame: str | None
+    axis: tuple[float, float, float]
+    direction: tuple[float, float, float]
+    tolerance: float
+
+
+@dataclass(frozen=True)
 class SceneSpec:
     """A validated ``scene.yaml``: robot, start, goal, world, planner and timing settings.
 
@@ -718,6 +739,7 @@ class SceneSpec:
     scene: Scene
     planner: PlannerSettings = field(default_factory=PlannerSettings)
     limits: LimitSettings = field(default_factory=LimitSettings)
+    constraints: tuple[ConstraintSpec, ...] = ()
 
     def error(
         self, key: str, message: str, got: Any = MISSING, *, expected: str | None = None
@@ -914,5 +936,8 @@ def parse_scene(data: Any, source: str | Path | None = None) -> SceneSpec:
             velocity_scaling=m.limits.velocity_scaling,
             acceleration_scaling=m.limits.acceleration_scaling,
             torque=m.limits.torque,
+        ),
+        constraints=tuple(
+            ConstraintSpec(c.type, c.frame, c.axis, c.direction, c.tolerance) for c in m.constraints
         ),
     )
