@@ -127,9 +127,13 @@ class SingularityOptions:
         for name in ("min_manipulability", "min_sigma"):
             v = getattr(self, name)
             if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
-                raise SingularityError(f"SingularityOptions.{name} must be a finite number >= 0, got {v!r}")
+                raise SingularityError(
+                    f"SingularityOptions.{name} must be a finite number >= 0, got {v!r}"
+                )
         if not (isinstance(self.joint_share, int | float) and 0 < self.joint_share <= 1):
-            raise SingularityError(f"SingularityOptions.joint_share must be in (0, 1], got {self.joint_share!r}")
+            raise SingularityError(
+                f"SingularityOptions.joint_share must be in (0, 1], got {self.joint_share!r}"
+            )
 
 
 @dataclass(frozen=True, eq=False)
@@ -166,10 +170,14 @@ def _samples(
         if q.ndim == 1:
             q = q[None, :]
         names = (
-            tuple(joint_names) if joint_names is not None else tuple(f"j{i}" for i in range(q.shape[-1]))
+            tuple(joint_names)
+            if joint_names is not None
+            else tuple(f"j{i}" for i in range(q.shape[-1]))
         )
     if q.ndim != 2 or len(q) == 0:
-        raise SingularityError(f"need (M, n) configuration samples with M >= 1, got shape {q.shape}")
+        raise SingularityError(
+            f"need (M, n) configuration samples with M >= 1, got shape {q.shape}"
+        )
     if q.shape[1] != len(names):
         raise SingularityError(f"{len(names)} joint names for samples with {q.shape[1]} joints")
     if not np.all(np.isfinite(q)):
@@ -199,13 +207,17 @@ def manipulability_profile(
         except Exception as exc:
             raise SingularityError(f"jacobian_fn(q) failed at sample {k}: {exc}") from exc
         if J.ndim != 2 or J.shape[1] != n:
-            raise SingularityError(f"jacobian_fn(q) must return an (m, {n}) array, got shape {J.shape}")
+            raise SingularityError(
+                f"jacobian_fn(q) must return an (m, {n}) array, got shape {J.shape}"
+            )
         jac.append(J)
     Js = np.stack(jac)
     if task_rows is not None:
         rows = list(task_rows)
         if not rows or any(not 0 <= r < Js.shape[1] for r in rows):
-            raise SingularityError(f"task_rows {rows} out of range for a Jacobian with {Js.shape[1]} rows")
+            raise SingularityError(
+                f"task_rows {rows} out of range for a Jacobian with {Js.shape[1]} rows"
+            )
         Js = Js[:, rows, :]
     if not np.all(np.isfinite(Js)):
         raise SingularityError("jacobian_fn returned non-finite values")
@@ -227,9 +239,7 @@ def manipulability_profile(
     )
 
 
-def classify_null_direction(
-    v: np.ndarray, structure: ArmStructure | None
-) -> str:
+def classify_null_direction(v: np.ndarray, structure: ArmStructure | None) -> str:
     """Singularity type from a unit null direction (see the module docstring for the rules)."""
     if structure is None:
         return "unknown"
@@ -270,8 +280,12 @@ class SingularityReport:
 
     def describe(self) -> str:
         """One line with the evidence."""
-        where = f"t={self.min_time:.3f} s" if self.min_time is not None else f"sample {self.min_index}"
-        joints = ", ".join(f"{j} ({100 * self.joint_shares[j]:.0f} %)" for j in self.implicated_joints)
+        where = (
+            f"t={self.min_time:.3f} s" if self.min_time is not None else f"sample {self.min_index}"
+        )
+        joints = ", ".join(
+            f"{j} ({100 * self.joint_shares[j]:.0f} %)" for j in self.implicated_joints
+        )
         return (
             f"min manipulability {self.min_manipulability:.3g} at {where} "
             f"(sigma_min {self.sigma_min:.3g}, score {self.score:.3f}); "
@@ -279,7 +293,9 @@ class SingularityReport:
         )
 
 
-def singularity_report(profile: ManipulabilityProfile, options: SingularityOptions | None = None) -> SingularityReport:
+def singularity_report(
+    profile: ManipulabilityProfile, options: SingularityOptions | None = None
+) -> SingularityReport:
     """Summarize a :class:`ManipulabilityProfile` against the thresholds in ``options``."""
     opts = SingularityOptions() if options is None else options
     names = profile.joint_names
@@ -357,7 +373,11 @@ def filter_trajectory(
         status = SingularityStatus.OK
         message = "no singularity: " + report.describe()
     else:
-        status = SingularityStatus.WARNED if opts.policy is SingularityPolicy.WARN else SingularityStatus.REJECTED
+        status = (
+            SingularityStatus.WARNED
+            if opts.policy is SingularityPolicy.WARN
+            else SingularityStatus.REJECTED
+        )
         k = report.first_below_index
         first = (
             f"t={profile.t[k]:.3f} s" if profile.t is not None and k is not None else f"sample {k}"
@@ -368,4 +388,6 @@ def filter_trajectory(
         )
         if opts.policy is SingularityPolicy.REPLAN:
             message += "; replan (e.g. with a manipulability cost) or move the goal away from it"
-    return SingularityResult(status=status, policy=opts.policy, report=report, profile=profile, message=message)
+    return SingularityResult(
+        status=status, policy=opts.policy, report=report, profile=profile, message=message
+    )

@@ -15,12 +15,26 @@ Everything here takes plain arrays and callables, so it works for any robot:
 * :func:`trapezoidal` is the baseline: straight segments, synchronized trapezoidal velocity
   profiles, stop at every waypoint.
 
-How the TOPP-RA problem is built (and why):
+How the TOPP-RA problem is built (and why; figures measured here on seeded random 7-DOF paths
+of 3-12 waypoints in [-2, 2]^n, vmax ~2 rad/s, amax 5-15 rad/s^2):
 
-* The path parameter ``s`` is the cumulative Euclidean joint-space distance between waypoints
-  [rad]; consecutive duplicate waypoints are dropped.
-* The grid contains every waypoint's ``s`` (the spline's second derivative has kinks there), with
-  the intervals between distributed by length (``TimingOptions.grid_step``).
+* The path parameter ``s`` is the cumulative Euclidean joint-space distance between knots [rad];
+  consecutive duplicate waypoints are dropped.
+* The polyline is resampled so consecutive knots are at most ``max_knot_spacing`` (1 rad) apart;
+  the new knots lie on the straight segments. A not-a-knot cubic spline through the bare
+  waypoints of such paths strays up to 3.9 rad from the polyline and is on average 3.5 % slower
+  than stopping at every waypoint; through the resampled knots it stays within 0.10 rad and is
+  1.6 % faster. Set ``max_knot_spacing=None`` for the bare spline.
+* The path is cut into rest-to-rest pieces at corners sharper than ``stop_angle_deg`` (off by
+  default). With ``trapezoidal_fallback``, a piece whose TOPP-RA time is longer than the
+  trapezoidal baseline's on the same waypoints (a near-reversal is faster stopped than rounded)
+  is also timed as straight rest-to-rest segments, with the same constraints (torque included),
+  and the faster version is kept; without torque limits no result is then slower than
+  stop-and-go beyond the grid error (< 0.4 % on 200 random paths; 8 % of them use it).
+* The grid contains every knot (the spline's second derivative has kinks there), intervals
+  distributed by length (``grid_step``), and its first and last intervals of each piece halved
+  ``end_refinement`` times: the speed ramps up within them, and a coarse first interval caps the
+  acceleration (3 % slower on a straight segment at grid_step 0.2).
 * Besides toppra's ``JointVelocityConstraint`` and ``JointAccelerationConstraint`` (interpolation
   discretization), a supplementary linear constraint enforces the velocity limit at 7 and the
   acceleration limit at 2 interior points of every grid interval. TOPP-RA only constrains the grid
@@ -28,8 +42,11 @@ How the TOPP-RA problem is built (and why):
   (``parametrizer="ParametrizeConstAccel"``, which is what the output uses), ``sd**2`` is linear in
   ``s``, so the joint velocity and acceleration inside an interval are linear in the stage
   variables ``(u_i, x_i)`` and can be constrained exactly. Without this, 1 kHz samples exceed
-  ``vmax`` by 1-3 % at practical grid sizes; with it, a grid of ~150 points keeps them within
-  0.1 % (measured on random 7-DOF paths).
+  ``vmax`` by 1-3 % at practical grid sizes; with it, ~150 grid points keep them within 0.1 %.
+* Validation at ``sample_rate_hz``; on a violation a piece is slowed down exactly by its excess
+  (small excess: ``qd`` scales with 1/k, ``qdd`` with 1/k^2) or re-solved on a halved grid (and, for
+  torque, with tightened effort limits); a piece where TOPP-RA all but stops (a coarse-grid
+  artefact) is re-solved on a finer grid. At most ``max_limit_repairs`` repairs, then TimingError.
 * The output trajectory is sampled with a vectorized implementation of toppra's
   ``ParametrizeConstAccel`` (toppra's own evaluates sample by sample in Python).
 
@@ -88,13 +105,15 @@ class TimingOptions:
     velocity_scaling: float = 1.0  # fraction of vmax used, in (0, 1]
     acceleration_scaling: float = 1.0  # fraction of amax used, in (0, 1]
     use_torque: bool = False  # add a joint-torque constraint (needs torque_fn and effort_max)
-    max_knot_spacing: float | None = 1.0  # [rad] resample the polyline to knots this close; None = off
-    stop_angle_deg: float | None = 130.0  # come to rest at corners turning more than this; None = never
-    trapezoidal_fallback: bool = True  # a rest-to-rest piece slower than stop-and-go stops at its waypoints
+    # [rad] resample the polyline so knots are at most this far apart; None = bare waypoints
+    max_knot_spacing: float | None = 1.0
+    stop_angle_deg: float | None = None  # [deg] come to rest at corners turning more than this
+    # a rest-to-rest piece slower than stop-and-go on its waypoints stops at all of them
+    trapezoidal_fallback: bool = True
     grid_points: int | None = None  # TOPP-RA grid size; None = auto from path length
     grid_step: float = 0.2  # [rad of path arc length] target grid spacing when grid_points is None
     min_intervals_per_segment: int = 2  # grid intervals between two consecutive waypoints, at least
-    end_refinement: int = 4  # halve the first/last grid interval of each rest-to-rest piece this often
+    end_refinement: int = 4  # times the end intervals of each rest-to-rest piece are halved
     sample_rate_hz: float = 1000.0  # [Hz] rate of the validation samples
     velocity_tolerance: float = 1e-3  # accept |qd| <= vmax * (1 + tol)
     acceleration_tolerance: float = 1e-2  # accept |qdd| <= amax * (1 + tol)
@@ -121,12 +140,16 @@ class TimingOptions:
             if value is not None and not (
                 isinstance(value, int | float) and math.isfinite(value) and 0 < value <= top
             ):
-                raise TimingError(f"TimingOptions.{name} must be None or in (0, {top}], got {value!r}")
+                raise TimingError(
+                    f"TimingOptions.{name} must be None or in (0, {top}], got {value!r}"
+                )
         positive = ("grid_step", "sample_rate_hz", "collision_step")
         for name in positive:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
-                raise TimingError(f"TimingOptions.{name} must be a finite number > 0, got {value!r}")
+                raise TimingError(
+                    f"TimingOptions.{name} must be a finite number > 0, got {value!r}"
+                )
         non_negative = (
             "velocity_tolerance",
             "acceleration_tolerance",
@@ -137,8 +160,15 @@ class TimingOptions:
         for name in non_negative:
             value = getattr(self, name)
             if not (isinstance(value, int | float) and math.isfinite(value) and value >= 0):
-                raise TimingError(f"TimingOptions.{name} must be a finite number >= 0, got {value!r}")
-        for name in ("max_limit_repairs", "max_path_repairs", "min_intervals_per_segment", "end_refinement"):
+                raise TimingError(
+                    f"TimingOptions.{name} must be a finite number >= 0, got {value!r}"
+                )
+        for name in (
+            "max_limit_repairs",
+            "max_path_repairs",
+            "min_intervals_per_segment",
+            "end_refinement",
+        ):
             value = getattr(self, name)
             if not isinstance(value, int | np.integer) or value < 0:
                 raise TimingError(f"TimingOptions.{name} must be an int >= 0, got {value!r}")
@@ -146,7 +176,9 @@ class TimingOptions:
             raise TimingError("TimingOptions.min_intervals_per_segment must be >= 1")
         for name in ("use_torque", "trapezoidal_fallback"):
             if not isinstance(getattr(self, name), bool):
-                raise TimingError(f"TimingOptions.{name} must be a bool, got {getattr(self, name)!r}")
+                raise TimingError(
+                    f"TimingOptions.{name} must be a bool, got {getattr(self, name)!r}"
+                )
 
 
 # --------------------------------------------------------------------------------------------
@@ -207,7 +239,10 @@ class _SampledMixin:
         t, q, qd, qdd = self.sample_uniform(rate_hz)
         names = self.joint_names
         header = ",".join(
-            ["t"] + [f"q_{n}" for n in names] + [f"qd_{n}" for n in names] + [f"qdd_{n}" for n in names]
+            ["t"]
+            + [f"q_{n}" for n in names]
+            + [f"qd_{n}" for n in names]
+            + [f"qdd_{n}" for n in names]
         )
         out = Path(path)
         data = np.column_stack([t, q, qd, qdd])
@@ -220,7 +255,9 @@ def _as_times(t: float | np.ndarray) -> tuple[np.ndarray, bool]:
     scalar = arr.ndim == 0
     arr = np.atleast_1d(arr)
     if arr.ndim != 1:
-        raise TimingError(f"sample(t) takes a scalar or a 1-D array of times, got shape {arr.shape}")
+        raise TimingError(
+            f"sample(t) takes a scalar or a 1-D array of times, got shape {arr.shape}"
+        )
     if not np.all(np.isfinite(arr)):
         raise TimingError("sample(t): times must be finite (got NaN or inf)")
     return arr, scalar
@@ -360,7 +397,9 @@ class Trajectory(_SampledMixin):
             return out[0][0], out[1][0], out[2][0]  # type: ignore[index]
         return out  # type: ignore[return-value]
 
-    def _sample(self, ts: np.ndarray, *, positions: bool) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+    def _sample(
+        self, ts: np.ndarray, *, positions: bool
+    ) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
         """Vectorized evaluation; skips q(s) when ``positions`` is False (the limit check)."""
         n = self.dof
         if len(self.gridpoints) < 2 or self._spline is None:
@@ -546,13 +585,18 @@ def _peak(
 
 
 def _torques(torque_fn: TorqueFn, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+    """(M, n) torques, one ``torque_fn`` call per sample (~2 us each for Pinocchio's RNEA)."""
     n = q.shape[1]
-    tau = np.empty_like(q)
     try:
-        for k in range(q.shape[0]):
-            tau[k] = np.asarray(torque_fn(q[k], qd[k], qdd[k]), dtype=float).reshape(n)
+        tau = np.array(
+            [torque_fn(a, b, c) for a, b, c in zip(q, qd, qdd, strict=True)], dtype=float
+        )
     except Exception as exc:
-        raise TimingError(f"torque_fn(q, qd, qdd) failed or returned a wrong shape (expected ({n},)): {exc}") from exc
+        raise TimingError(f"torque_fn(q, qd, qdd) failed: {exc}") from exc
+    if tau.shape != q.shape:
+        raise TimingError(
+            f"torque_fn(q, qd, qdd) must return shape ({n},), got {tau.shape[1:] or 'a scalar'}"
+        )
     if not np.all(np.isfinite(tau)):
         raise TimingError("torque_fn(q, qd, qdd) returned non-finite torques")
     return tau
@@ -664,7 +708,9 @@ def _validate_path(path: Any, n_expected: int | None = None) -> np.ndarray:
     bad = ~np.isfinite(p)
     if bad.any():
         i, j = np.argwhere(bad)[0]
-        raise TimingError(f"path waypoint {i} has a non-finite value ({p[i, j]!r}) at joint index {j}")
+        raise TimingError(
+            f"path waypoint {i} has a non-finite value ({p[i, j]!r}) at joint index {j}"
+        )
     return p
 
 
@@ -792,7 +838,9 @@ def _interval_constraint_class() -> type:
             self.identical = True
             self._format_string = "    Interior velocity/acceleration limits\n"
 
-        def compute_constraint_params(self, path: Any, gridpoints: np.ndarray, *args: Any, **kwargs: Any):  # noqa: ANN202
+        def compute_constraint_params(
+            self, path: Any, gridpoints: np.ndarray, *args: Any, **kwargs: Any
+        ):  # noqa: ANN202
             g = np.asarray(gridpoints, dtype=float)
             n_int = len(g) - 1
             n = self.dof
@@ -816,7 +864,11 @@ def _interval_constraint_class() -> type:
             b = np.vstack([b, np.zeros((1, b.shape[1]))])
             c = np.zeros_like(a)
             gvec = np.concatenate(
-                [np.tile(self.vmax**2, len(fv)), np.tile(self.amax, len(fa)), np.tile(self.amax, len(fa))]
+                [
+                    np.tile(self.vmax**2, len(fv)),
+                    np.tile(self.amax, len(fa)),
+                    np.tile(self.amax, len(fa)),
+                ]
             )
             F = np.eye(len(gvec))
             return a, b, c, F, gvec, None, None
@@ -950,7 +1002,9 @@ def _kinematic_constraints(prob: _Problem) -> list[Any]:
     so they are cached per limit set: a robot's limits rarely change between calls, and each
     toppra constraint formats its limits into a string on construction (~0.7 ms for the two).
     """
-    return list(_cached_kinematic_constraints(prob.vlim.tobytes(), prob.alim.tobytes(), len(prob.vlim)))
+    return list(
+        _cached_kinematic_constraints(prob.vlim.tobytes(), prob.alim.tobytes(), len(prob.vlim))
+    )
 
 
 @functools.lru_cache(maxsize=32)
@@ -961,7 +1015,9 @@ def _cached_kinematic_constraints(vbytes: bytes, abytes: bytes, n: int) -> tuple
     alim = np.frombuffer(abytes, dtype=float, count=n).copy()
     return (
         tcon.JointVelocityConstraint(vlim),
-        tcon.JointAccelerationConstraint(alim, discretization_scheme=tcon.DiscretizationType.Interpolation),
+        tcon.JointAccelerationConstraint(
+            alim, discretization_scheme=tcon.DiscretizationType.Interpolation
+        ),
         _interval_constraint_class()(vlim, alim),
     )
 
@@ -1102,30 +1158,47 @@ def _piece_ratios(
 
 
 def _retime_problem(prob: _Problem) -> Trajectory:
-    """Retime; then stop at every waypoint of any piece that lost to the trapezoidal baseline."""
+    """Retime; where a piece loses to stop-and-go, also time it stopping at its waypoints.
+
+    A piece whose TOPP-RA time exceeds the trapezoidal baseline on its waypoints is a candidate;
+    it is re-solved as straight rest-to-rest segments (with the same constraints, torque
+    included) and the faster of the two versions is kept, piece by piece.
+    """
     memo: dict[tuple[int, int], tuple[Any, ...]] = {}
     traj = _retime_once(prob, memo)
     if not prob.opts.trapezoidal_fallback or len(prob.knots) < 2:
         return traj
     src = prob.knot_source_index
     on_waypoint = np.isclose(src, np.round(src), rtol=0.0, atol=1e-9)
-    new_stop = prob.knot_stop.copy()
-    t_knots = traj.waypoint_times
+    t1 = traj.waypoint_times
+    candidates = []
     for a, b in _pieces(prob.knot_stop):
-        i0, i1 = int(round(src[a])), int(round(src[b]))
-        inner = on_waypoint[a + 1 : b] & ~prob.knot_stop[a + 1 : b]
-        if not inner.any():
+        if not (on_waypoint[a + 1 : b] & ~prob.knot_stop[a + 1 : b]).any():
             continue
-        t_trap = trapezoidal(prob.source[i0 : i1 + 1], prob.vlim, prob.alim).duration
-        if t_knots[b] - t_knots[a] > t_trap:
-            new_stop[a + 1 : b] |= on_waypoint[a + 1 : b]
-    if np.array_equal(new_stop, prob.knot_stop):
+        i0, i1 = int(round(src[a])), int(round(src[b]))
+        if t1[b] - t1[a] > trapezoidal(prob.source[i0 : i1 + 1], prob.vlim, prob.alim).duration:
+            candidates.append((a, b))
+    if not candidates:
         return traj
-    again = _retime_once(dataclasses.replace(prob, knot_stop=new_stop), memo)  # reuses unchanged pieces
+    split = prob.knot_stop.copy()
+    for a, b in candidates:
+        split[a + 1 : b] |= on_waypoint[a + 1 : b]
+    again = _retime_once(dataclasses.replace(prob, knot_stop=split), memo)  # reuses other pieces
+    t2 = again.waypoint_times
+    keep = [(a, b) for a, b in candidates if t2[b] - t2[a] < t1[b] - t1[a]]
+    if len(keep) == len(candidates):
+        best = again
+    elif not keep:
+        return traj
+    else:
+        chosen = prob.knot_stop.copy()
+        for a, b in keep:
+            chosen[a + 1 : b] |= on_waypoint[a + 1 : b]
+        best = _retime_once(dataclasses.replace(prob, knot_stop=chosen), memo)  # all cached
     return dataclasses.replace(
-        again,
-        limit_repairs=again.limit_repairs + traj.limit_repairs,
-        solve_time_s=again.solve_time_s + traj.solve_time_s,
+        best,
+        limit_repairs=best.limit_repairs + traj.limit_repairs,
+        solve_time_s=best.solve_time_s + traj.solve_time_s,
     )
 
 
@@ -1139,7 +1212,9 @@ def _stall(sd: np.ndarray) -> int | None:
     return int(bad[0]) + 1 if len(bad) else None
 
 
-def _retime_once(prob: _Problem, memo: dict[tuple[int, int], tuple[Any, ...]] | None = None) -> Trajectory:
+def _retime_once(
+    prob: _Problem, memo: dict[tuple[int, int], tuple[Any, ...]] | None = None
+) -> Trajectory:
     """Solve every rest-to-rest piece, validate the whole, and (boundedly) repair violations.
 
     ``memo`` maps a piece's knot range to its final (grid, solution, scale, effort scale); pieces
@@ -1170,23 +1245,35 @@ def _retime_once(prob: _Problem, memo: dict[tuple[int, int], tuple[Any, ...]] | 
             grids[p], sols[p], scales[p], effort_scales[p] = memo[key]
     solve_time = 0.0
     repairs = 0
-    tol_v, tol_a, tol_t = opts.velocity_tolerance, opts.acceleration_tolerance, opts.torque_tolerance
+    tol_v, tol_a, tol_t = (
+        opts.velocity_tolerance,
+        opts.acceleration_tolerance,
+        opts.torque_tolerance,
+    )
     kinematic = _kinematic_constraints(prob)
     while True:
         for p, (a, b) in enumerate(pieces):
             if sols[p] is None:
-                sd, spline, dt = _solve_piece(prob, a, b, grids[p], float(effort_scales[p]), kinematic)
+                sd, spline, dt = _solve_piece(
+                    prob, a, b, grids[p], float(effort_scales[p]), kinematic
+                )
                 solve_time += dt
                 sols[p] = (sd, spline)
                 scales[p] = 1.0
-        stalled = [(p, k) for p, sol in enumerate(sols) if sol is not None and (k := _stall(sol[0])) is not None]
+        stalled = [
+            (p, k)
+            for p, sol in enumerate(sols)
+            if sol is not None and (k := _stall(sol[0])) is not None
+        ]
         if stalled:
             p, k = stalled[0]
             if repairs >= opts.max_limit_repairs:
                 s_k = float(grids[p][k])
+                sol = sols[p]
+                sd_k = float(sol[0][k]) if sol is not None else float("nan")
                 raise TimingError(
                     f"TOPP-RA nearly stops inside the path at s={s_k:.4f} rad, {_source_location(prob, s_k)} "
-                    f"(path velocity {sols[p][0][k]:.3g} 1/s), still after {repairs} grid refinements; "
+                    f"(path velocity {sd_k:.3g} 1/s), still after {repairs} grid refinements; "
                     "use more grid_points"
                 )
             repairs += 1
@@ -1279,9 +1366,7 @@ def collision_samples(
     m = np.ceil(step / max_step).astype(int)
     if np.all(m <= 1):
         return t, q
-    extra = [
-        np.linspace(t[i], t[i + 1], m[i] + 1)[1:-1] for i in np.flatnonzero(m > 1)
-    ]
+    extra = [np.linspace(t[i], t[i + 1], m[i] + 1)[1:-1] for i in np.flatnonzero(m > 1)]
     t = np.sort(np.concatenate([t, *extra]))
     return t, traj.sample(t)[0]
 
@@ -1423,8 +1508,16 @@ def retime_validated(
     opts = TimingOptions() if options is None else options
     prob = _prepare(path, vmax, amax, joint_names, opts, torque_fn, effort_max)
     n = len(prob.names)
-    lo = None if position_lower is None else _vector(position_lower, n, "position_lower", positive=False)
-    hi = None if position_upper is None else _vector(position_upper, n, "position_upper", positive=False)
+    lo = (
+        None
+        if position_lower is None
+        else _vector(position_lower, n, "position_lower", positive=False)
+    )
+    hi = (
+        None
+        if position_upper is None
+        else _vector(position_upper, n, "position_upper", positive=False)
+    )
     bad_wp = _invalid_mask(prob.source, is_collision_free, lo, hi, opts.position_tolerance)
     if bad_wp.any():
         i = int(np.flatnonzero(bad_wp)[0])
@@ -1443,15 +1536,30 @@ def retime_validated(
         if not bad.any():
             return dataclasses.replace(traj, path_repairs=passes, inserted_waypoints=inserted)
         s_bad, _, _ = traj.path_state(t[bad])
-        seg = np.clip(np.searchsorted(prob.s_knots, s_bad, side="right") - 1, 0, len(prob.knots) - 2)
+        seg = np.clip(
+            np.searchsorted(prob.s_knots, s_bad, side="right") - 1, 0, len(prob.knots) - 2
+        )
         if passes >= opts.max_path_repairs:
             t0 = float(t[bad][0])
             where = _source_location(prob, float(s_bad[0]))
+            # is the straight segment itself invalid there? (then no timing can help)
+            f = float(np.interp(s_bad[0], prob.s_knots, prob.knot_source_index))
+            i = min(int(math.floor(f)), len(prob.source) - 2)
+            q_poly = prob.source[i] + (f - i) * (prob.source[i + 1] - prob.source[i])
+            own = bool(
+                _invalid_mask(q_poly[None, :], is_collision_free, lo, hi, opts.position_tolerance)[
+                    0
+                ]
+            )
+            hint = (
+                "the straight segment of the input path is itself invalid there: re-plan it"
+                if own
+                else "give the planner's path more clearance or more waypoints"
+            )
             raise TimingError(
                 f"the timed trajectory leaves the valid region at t={t0:.4f} s, {where} of the input "
                 f"path ({int(bad.sum())} invalid samples) and {passes} densification passes "
-                f"({inserted} inserted waypoints) did not fix it; give the planner's path more "
-                "clearance or more waypoints"
+                f"({inserted} inserted waypoints) did not fix it; {hint}"
             )
         marked = np.unique(np.concatenate([seg - 1, seg, seg + 1]))
         marked = marked[(marked >= 0) & (marked < len(prob.knots) - 1)]
@@ -1519,7 +1627,11 @@ class TrapezoidalProfile(_SampledMixin):
             rem = np.maximum(T - tau, 0.0)
             acc = tau < ta
             dec = tau > T - ta
-            sig = np.where(acc, 0.5 * a * tau**2, np.where(dec, 1.0 - 0.5 * a * rem**2, 0.5 * a * ta**2 + v * (tau - ta)))
+            sig = np.where(
+                acc,
+                0.5 * a * tau**2,
+                np.where(dec, 1.0 - 0.5 * a * rem**2, 0.5 * a * ta**2 + v * (tau - ta)),
+            )
             sigd = np.where(acc, a * tau, np.where(dec, a * rem, v))
             sigdd = np.where(acc, a, np.where(dec, -a, 0.0))
             inside = (ts >= 0.0) & (ts <= self.duration)

@@ -3,9 +3,11 @@
     python scripts/bench_timing.py [--trials 30] [--waypoints 10] [--seed 0] [--grid-step 0.2]
 
 Times ``retime`` (build + TOPP-RA + 1 kHz validation + repairs) on seeded random 7-DOF paths
-(waypoints uniform in [-2, 2]^7, vmax 1.5-2.5 rad/s, amax 5-15 rad/s^2), then the same with a
-torque constraint (Panda of example-robot-data, Pinocchio RNEA, its URDF effort limits), and a
-dense planner-like path family. Goal: median <= 15 ms for a 7-DOF path of ~10 waypoints.
+(waypoints uniform in [-2, 2]^7) under one robot's limits (Panda-like vmax, amax), and under
+random limits per path (vmax 1.5-2.5 rad/s, amax 5-15 rad/s^2; toppra's constraint objects are
+then rebuilt every call), a dense planner-like path family, and the Panda of example-robot-data
+with a torque constraint (Pinocchio RNEA). Each path is timed ``--repeat`` times and the fastest
+run counts (the machine is shared). Goal: median <= 15 ms for a 7-DOF path of ~10 waypoints.
 """
 
 from __future__ import annotations
@@ -19,9 +21,16 @@ import numpy as np
 
 from manipplan.timing import TimingOptions, compare_to_trapezoidal, retime
 
+PANDA_VMAX = np.array([2.175, 2.175, 2.175, 2.175, 2.61, 2.61, 2.61])  # [rad/s]
+PANDA_AMAX = np.array([15.0, 7.5, 10.0, 12.5, 15.0, 20.0, 20.0])  # [rad/s^2]
+
 
 def _random_problem(rng: np.random.Generator, n: int, k: int):
     return rng.uniform(-2.0, 2.0, (k, n)), rng.uniform(1.5, 2.5, n), rng.uniform(5.0, 15.0, n)
+
+
+def _fixed_limits_problem(rng: np.random.Generator, k: int):
+    return rng.uniform(-2.0, 2.0, (k, 7)), PANDA_VMAX, PANDA_AMAX
 
 
 def _dense_problem(rng: np.random.Generator, n: int, k: int):
@@ -91,6 +100,7 @@ def main() -> None:
 
     rng = np.random.default_rng(args.seed)
     opts = TimingOptions(grid_step=args.grid_step)
+    fixed = [_fixed_limits_problem(rng, args.waypoints) for _ in range(args.trials)]
     problems = [_random_problem(rng, 7, args.waypoints) for _ in range(args.trials)]
     warm = problems[0]
     retime(*warm, joint_names=[f"j{i}" for i in range(7)], options=opts)  # imports, caches
@@ -100,12 +110,24 @@ def main() -> None:
         f"manipplan.timing benchmark: {args.trials} paths, seed {args.seed}, grid_step {args.grid_step}, "
         f"best of {r} runs per path; times include TOPP-RA + 1 kHz validation + repairs"
     )
-    _run(f"random 7-DOF, {args.waypoints} waypoints", problems, opts, r)
-    _run("  same, no corner stops", problems, TimingOptions(grid_step=args.grid_step, stop_angle_deg=None), r)
+    _run(f"7-DOF {args.waypoints} wp, Panda-like limits", fixed, opts, r)
+    _run(f"7-DOF {args.waypoints} wp, random limits", problems, opts, r)
+    _run(
+        "  same, stop at corners > 130 deg",
+        problems,
+        TimingOptions(grid_step=args.grid_step, stop_angle_deg=130.0),
+        r,
+    )
+    _run(
+        "  same, no trapezoidal fallback",
+        problems,
+        TimingOptions(grid_step=args.grid_step, trapezoidal_fallback=False),
+        r,
+    )
     _run(
         "  same, plain spline (no resampling)",
         problems,
-        TimingOptions(grid_step=args.grid_step, max_knot_spacing=None, stop_angle_deg=None),
+        TimingOptions(grid_step=args.grid_step, max_knot_spacing=None, trapezoidal_fallback=False),
         r,
     )
     dense = [_dense_problem(rng, 7, 40) for _ in range(args.trials)]
@@ -118,12 +140,23 @@ def main() -> None:
     model, rnea = panda
     lo, hi = model.lowerPositionLimit, model.upperPositionLimit
     tq = [
-        (rng.uniform(0.8 * lo, 0.8 * hi, (args.waypoints, 7)), model.velocityLimit.copy(), np.full(7, 10.0))
+        (
+            rng.uniform(0.8 * lo, 0.8 * hi, (args.waypoints, 7)),
+            model.velocityLimit.copy(),
+            np.full(7, 10.0),
+        )
         for _ in range(args.trials)
     ]
     topts = TimingOptions(grid_step=args.grid_step, use_torque=True)
     _run("Panda, no torque limit", tq, opts, r)
-    _run("Panda + RNEA torque (URDF effort)", tq, topts, r, torque_fn=rnea, effort_max=model.effortLimit.copy())
+    _run(
+        "Panda + RNEA torque (URDF effort)",
+        tq,
+        topts,
+        r,
+        torque_fn=rnea,
+        effort_max=model.effortLimit.copy(),
+    )
     tight = np.maximum(0.6 * model.effortLimit, [1, 60, 1, 30, 1, 3, 1])  # stays above gravity
     _run("Panda + RNEA torque (60 % effort)", tq, topts, r, torque_fn=rnea, effort_max=tight)
 

@@ -53,7 +53,9 @@ def test_profile_matches_the_analytic_manipulability():
     prof = manipulability_profile(traj, planar_jacobian, rate_hz=200.0, task_rows=PLANAR_ROWS)
     assert len(prof) == len(traj.sample_uniform(200.0)[0])
     # for the (x, y, yaw) task, det J = l1 l2 sin(q2)
-    np.testing.assert_allclose(prof.manipulability, L1 * L2 * np.abs(np.sin(prof.q[:, 1])), atol=1e-12)
+    np.testing.assert_allclose(
+        prof.manipulability, L1 * L2 * np.abs(np.sin(prof.q[:, 1])), atol=1e-12
+    )
     assert np.all(prof.sigma_min <= prof.sigma_max)
     np.testing.assert_allclose(np.linalg.norm(prof.null_direction, axis=1), 1.0)
 
@@ -94,10 +96,15 @@ def test_policies_decide_the_status():
     assert "replan" in replan.message
     # a sigma_min threshold alone also triggers
     sig = SingularityOptions(
-        policy=SingularityPolicy.REJECT, structure=PLANAR, task_rows=PLANAR_ROWS,
-        min_manipulability=0.0, min_sigma=0.01,
+        policy=SingularityPolicy.REJECT,
+        structure=PLANAR,
+        task_rows=PLANAR_ROWS,
+        min_manipulability=0.0,
+        min_sigma=0.01,
     )
-    assert filter_trajectory(traj, planar_jacobian, options=sig).status is SingularityStatus.REJECTED
+    assert (
+        filter_trajectory(traj, planar_jacobian, options=sig).status is SingularityStatus.REJECTED
+    )
 
 
 def test_a_well_conditioned_trajectory_is_ok():
@@ -144,7 +151,9 @@ def test_ur5_wrist_singularity(ur5):
     q = np.tile([0.3, -1.2, 1.4, -0.8, 0.0, 0.6], (41, 1))
     q[:, 4] = np.linspace(-0.4, 0.4, 41)
     res = filter_trajectory(
-        q, jacobian, joint_names=joint_names,
+        q,
+        jacobian,
+        joint_names=joint_names,
         options=SingularityOptions(policy=SingularityPolicy.REJECT, min_sigma=0.02),
     )
     rep = res.report

@@ -147,7 +147,10 @@ def test_scaling_slows_the_trajectory_down():
     path, vmax, amax = random_problem(11, 6)
     full = retime(path, vmax, amax, joint_names=names(6))
     slow = retime(
-        path, vmax, amax, joint_names=names(6),
+        path,
+        vmax,
+        amax,
+        joint_names=names(6),
         options=TimingOptions(velocity_scaling=0.5, acceleration_scaling=0.25),
     )
     assert slow.duration > 1.5 * full.duration
@@ -192,18 +195,45 @@ def test_sample_scalar_array_and_clamping():
 
 
 def test_stops_at_sharp_corners_only_when_asked():
-    # a near reversal at waypoint 1: the default (stop_angle_deg=130) comes to rest there
+    # a near reversal at waypoint 1
     path = np.array([[0.0, 0, 0], [1.5, 0.2, 0], [0.1, 0.4, 0.1], [0.1, 1.6, 0.3]])
     vmax, amax = np.full(3, 2.0), np.full(3, 8.0)
-    traj = retime(path, vmax, amax, joint_names=names(3))
-    assert traj.stop_source_indices == (0, 1, 3)
-    t1 = traj.waypoint_times[np.isclose(traj.waypoint_source_index, 1.0)][0]
-    assert np.max(np.abs(traj.sample(t1)[1])) < 1e-9
-    blended = retime(path, vmax, amax, joint_names=names(3), options=TimingOptions(stop_angle_deg=None))
+
+    def speed_at_waypoint(traj, i):
+        t = traj.waypoint_times[np.isclose(traj.waypoint_source_index, i)][0]
+        return np.max(np.abs(traj.sample(t)[1]))
+
+    stopping = retime(
+        path, vmax, amax, joint_names=names(3), options=TimingOptions(stop_angle_deg=130.0)
+    )
+    assert stopping.stop_source_indices == (0, 1, 3)
+    assert speed_at_waypoint(stopping, 1) < 1e-9
+    blended = retime(
+        path,
+        vmax,
+        amax,
+        joint_names=names(3),
+        options=TimingOptions(stop_angle_deg=None, trapezoidal_fallback=False),
+    )
     assert blended.stop_source_indices == (0, 3)
-    assert np.max(np.abs(blended.sample(blended.waypoint_times[np.isclose(blended.waypoint_source_index, 1.0)][0])[1])) > 0.05
-    for tr in (traj, blended):
+    assert speed_at_waypoint(blended, 1) > 0.05
+    for tr in (stopping, blended):
         assert_within_limits(tr, vmax, amax)
+
+
+def test_trapezoidal_fallback_stops_where_blending_loses():
+    # a near reversal: the blended corner is slower than stopping, so the default stops there
+    path = np.array([[0.0, 0.0], [2.0, 0.1], [0.0, 0.2]])
+    vmax, amax = np.full(2, 2.0), np.full(2, 20.0)
+    nofb = retime(
+        path, vmax, amax, joint_names=names(2), options=TimingOptions(trapezoidal_fallback=False)
+    )
+    trap = trapezoidal(path, vmax, amax)
+    assert nofb.duration > trap.duration  # blending loses here
+    traj = retime(path, vmax, amax, joint_names=names(2))
+    assert traj.stop_source_indices == (0, 1, 2)
+    assert traj.duration <= trap.duration * 1.005
+    assert max_deviation_from_polyline(traj) < 1e-9  # straight pieces: exactly the polyline
 
 
 # ---------------------------------------------------------------------------- degenerate input
@@ -235,7 +265,10 @@ def test_duplicate_consecutive_waypoints_are_merged():
 @pytest.mark.parametrize(
     "mutate, match",
     [
-        (lambda p, v, a: (np.where(np.arange(p.size).reshape(p.shape) == 7, np.nan, p), v, a), "waypoint 1"),
+        (
+            lambda p, v, a: (np.where(np.arange(p.size).reshape(p.shape) == 7, np.nan, p), v, a),
+            "waypoint 1",
+        ),
         (lambda p, v, a: (p, np.where(np.arange(len(v)) == 2, 0.0, v), a), "vmax"),
         (lambda p, v, a: (p, v, -a), "amax"),
         (lambda p, v, a: (p, v[:-1], a), "shape"),
@@ -261,23 +294,52 @@ def test_bad_joint_names_and_torque_options():
 # ---------------------------------------------------------------------------- repairs
 
 
-COARSE = {"grid_points": 30, "end_refinement": 0, "trapezoidal_fallback": False, "max_knot_spacing": None}
+COARSE = {
+    "grid_points": 30,
+    "end_refinement": 0,
+    "trapezoidal_fallback": False,
+    "max_knot_spacing": None,
+    "stop_angle_deg": 130.0,
+}
 
 
 def test_coarse_grid_is_repaired_and_counted():
     path, vmax, amax = random_problem(4, 7, k=8)
     traj = retime(path, vmax, amax, joint_names=names(7), options=TimingOptions(**COARSE))
     assert traj.limit_repairs >= 1
+    fine = retime(
+        path,
+        vmax,
+        amax,
+        joint_names=names(7),
+        options=TimingOptions(**{**COARSE, "grid_points": 400}),
+    )
+    assert traj.duration < 1.2 * fine.duration  # no stall (TOPP-RA creeping through an interval)
     assert traj.limits is not None and traj.limits.ok
     assert_within_limits(traj, vmax, amax)
+
+
+def test_stall_on_a_coarse_grid_is_an_error_when_repairs_are_off():
+    path, vmax, amax = random_problem(4, 7, k=8)
+    with pytest.raises(TimingError, match="nearly stops.*waypoints"):
+        retime(
+            path,
+            vmax,
+            amax,
+            joint_names=names(7),
+            options=TimingOptions(**COARSE, max_limit_repairs=0),
+        )
 
 
 def test_unrepairable_violation_names_joint_and_excess():
     path, vmax, amax = random_problem(4, 7, k=8)
     with pytest.raises(TimingError, match=r"joint 'j\d+'.*%"):
         retime(
-            path, vmax, amax, joint_names=names(7),
-            options=TimingOptions(**COARSE, max_limit_repairs=0),
+            path,
+            vmax,
+            amax,
+            joint_names=names(7),
+            options=TimingOptions(**{**COARSE, "grid_points": 40}, max_limit_repairs=0),
         )
 
 
@@ -299,7 +361,10 @@ def test_check_limits_reports_worst_violation():
     assert 0 <= worst.time <= traj.duration
     _, _, qd, _ = traj.sample_uniform(RATE)
     assert abs(worst.value) == pytest.approx(np.max(np.abs(qd[:, 3])))
-    assert worst.excess == pytest.approx(np.max(np.abs(qd[:, 3])) / tight[3] - 1) and worst.excess > 0.3
+    assert (
+        worst.excess == pytest.approx(np.max(np.abs(qd[:, 3])) / tight[3] - 1)
+        and worst.excess > 0.3
+    )
     assert "j4" in worst.describe()
     # position limits
     lo = np.min(path, axis=0) - 0.5
@@ -317,7 +382,9 @@ def test_csv_export(tmp_path):
     out = traj.to_csv(tmp_path / "traj.csv", rate_hz=250.0)
     lines = out.read_text().splitlines()
     header = lines[0].split(",")
-    assert header[0] == "t" and header[1] == "q_j1" and header[7] == "qd_j1" and header[13] == "qdd_j1"
+    assert (
+        header[0] == "t" and header[1] == "q_j1" and header[7] == "qd_j1" and header[13] == "qdd_j1"
+    )
     assert len(header) == 1 + 3 * 6
     data = np.loadtxt(out, delimiter=",", skiprows=1)
     assert data.shape == (len(traj.sample_uniform(250.0)[0]), 19)
@@ -340,11 +407,25 @@ def test_torque_limits_with_an_analytic_model():
 
     free = retime(path, vmax, amax, joint_names=names(n))
     util_free = peak_torque_utilisation(free, tau, np.ones(n))
-    effort = np.maximum(np.max(g) * 1.05 + 0.0 * util_free, 0.5 * util_free)
+    effort = np.maximum(np.max(g) * 1.05, 0.5 * util_free)  # holds every pose, binds in motion
     assert np.any(peak_torque_utilisation(free, tau, effort) > 1.05)  # the constraint must bind
     opts = TimingOptions(use_torque=True)
-    traj = retime(path, vmax, amax, joint_names=names(n), options=opts, torque_fn=tau, effort_max=effort)
+    traj = retime(
+        path, vmax, amax, joint_names=names(n), options=opts, torque_fn=tau, effort_max=effort
+    )
     assert traj.duration > free.duration
+    # the stop-and-go fallback compares torque-limited versions, never makes things slower
+    no_fallback = TimingOptions(use_torque=True, trapezoidal_fallback=False)
+    plain = retime(
+        path,
+        vmax,
+        amax,
+        joint_names=names(n),
+        options=no_fallback,
+        torque_fn=tau,
+        effort_max=effort,
+    )
+    assert traj.duration <= plain.duration * (1 + 1e-9)
     assert np.all(traj.limits.torque_utilisation <= 1 + 1e-2)
     assert np.all(peak_torque_utilisation(traj, tau, effort) <= 1 + 1e-2)
     assert_within_limits(traj, vmax, amax)
@@ -358,8 +439,13 @@ def test_torque_that_cannot_hold_the_pose_is_an_error():
 
     with pytest.raises(TimingError, match="hold the pose"):
         retime(
-            path, vmax, amax, joint_names=names(6), options=TimingOptions(use_torque=True),
-            torque_fn=tau, effort_max=np.full(6, 4.0),
+            path,
+            vmax,
+            amax,
+            joint_names=names(6),
+            options=TimingOptions(use_torque=True),
+            torque_fn=tau,
+            effort_max=np.full(6, 4.0),
         )
 
 
@@ -392,8 +478,13 @@ def test_torque_limits_with_pinocchio_rnea_on_panda(panda):
     effort = np.maximum(np.maximum(1.15 * static, 0.6 * dynamic), 0.05)
     assert np.any(peak_torque_utilisation(free, rnea, effort) > 1.1)
     traj = retime(
-        path, vmax, amax, joint_names=joint_names, options=TimingOptions(use_torque=True),
-        torque_fn=rnea, effort_max=effort,
+        path,
+        vmax,
+        amax,
+        joint_names=joint_names,
+        options=TimingOptions(use_torque=True),
+        torque_fn=rnea,
+        effort_max=effort,
     )
     assert traj.duration > free.duration
     assert np.all(peak_torque_utilisation(traj, rnea, effort) <= 1 + 1e-2)
@@ -429,14 +520,22 @@ def test_collision_repair_densifies_until_the_spline_hugs_the_polyline():
 
 def test_collision_repair_gives_up_with_time_and_waypoint():
     path, vmax, amax = random_problem(12, 7, k=6)
-    blocked = 0.5 * (path[2] + path[3])  # an obstacle on the polyline itself: no densification helps
+    blocked = 0.5 * (
+        path[2] + path[3]
+    )  # an obstacle on the polyline itself: no densification helps
 
     def is_free(q):
         return np.linalg.norm(q - blocked, axis=1) > 0.05
 
-    with pytest.raises(TimingError, match=r"t=\d+\.\d+ s, between waypoints 2 and 3"):
+    with pytest.raises(
+        TimingError, match=r"t=\d+\.\d+ s, between waypoints 2 and 3.*itself invalid"
+    ):
         retime_validated(
-            path, vmax, amax, joint_names=names(7), is_collision_free=is_free,
+            path,
+            vmax,
+            amax,
+            joint_names=names(7),
+            is_collision_free=is_free,
             options=TimingOptions(max_path_repairs=2),
         )
 

@@ -103,9 +103,8 @@ def solve(problem: PlanningProblem) -> PlanResult:
     path = raw
     t1 = time.perf_counter()
     if problem.constraints:
-        from .constraints import check_path
-
         from ..paths import densify
+        from .constraints import check_path
 
         dense = densify(robot, raw, s.validation_resolution)
         for c in problem.constraints:
