@@ -18,18 +18,29 @@ OB_BOX, OB_SPHERE, OB_CYLINDER, OB_CAPSULE = 0, 1, 2, 3
 EPS = 1e-7  # [m] safety margin against round-off
 
 
-@njit(cache=True, fastmath=False)
-def _fk(q, parents, jplace, jtype, jaxis, jq, oMi):
-    """oMi[j] = oMi[parent] @ jplace[j] @ motion_j(q[jq[j]]) for j >= 1 (oMi[0] = I)."""
+@njit(cache=True)
+def _fk(q, parents, jplace, jtype, jaxis, jq, oMi, M, L):
+    """oMi[j] = oMi[parent] @ jplace[j] @ motion_j(q[jq[j]]) for j >= 1 (oMi[0] = I).
+    M and L are (4, 4) scratch buffers."""
     nj = parents.shape[0]
     for a in range(4):
         for b in range(4):
             oMi[0, a, b] = 1.0 if a == b else 0.0
-    M = np.empty((4, 4))
-    L = np.empty((4, 4))
     for j in range(1, nj):
-        # L = jplace[j] @ motion
         t = jtype[j]
+        p = parents[j]
+        if t == JT_FIXED:  # oMi[j] = oMi[p] @ jplace[j]
+            for a in range(3):
+                for b in range(4):
+                    acc = 0.0
+                    for k in range(4):
+                        acc += oMi[p, a, k] * jplace[j, k, b]
+                    oMi[j, a, b] = acc
+            oMi[j, 3, 0] = 0.0
+            oMi[j, 3, 1] = 0.0
+            oMi[j, 3, 2] = 0.0
+            oMi[j, 3, 3] = 1.0
+            continue
         for a in range(4):
             for b in range(4):
                 M[a, b] = 1.0 if a == b else 0.0
@@ -62,7 +73,6 @@ def _fk(q, parents, jplace, jtype, jaxis, jq, oMi):
         L[3, 1] = 0.0
         L[3, 2] = 0.0
         L[3, 3] = 1.0
-        p = parents[j]
         for a in range(3):
             for b in range(4):
                 acc = 0.0
@@ -78,18 +88,18 @@ def _fk(q, parents, jplace, jtype, jaxis, jq, oMi):
 @njit(cache=True)
 def _place(oMi, joint, local, out):
     for i in range(joint.shape[0]):
-        T = oMi[joint[i]]
+        j = joint[i]
+        x, y, z = local[i, 0], local[i, 1], local[i, 2]
         for a in range(3):
-            out[i, a] = T[a, 0] * local[i, 0] + T[a, 1] * local[i, 1] + T[a, 2] * local[i, 2] + T[a, 3]
+            out[i, a] = oMi[j, a, 0] * x + oMi[j, a, 1] * y + oMi[j, a, 2] * z + oMi[j, a, 3]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _obstacle_sd(px, py, pz, k, otype, oinv, oparam):
     """Signed distance from a point to solid obstacle k (<= 0 inside)."""
-    T = oinv[k]
-    x = T[0, 0] * px + T[0, 1] * py + T[0, 2] * pz + T[0, 3]
-    y = T[1, 0] * px + T[1, 1] * py + T[1, 2] * pz + T[1, 3]
-    z = T[2, 0] * px + T[2, 1] * py + T[2, 2] * pz + T[2, 3]
+    x = oinv[k, 0, 0] * px + oinv[k, 0, 1] * py + oinv[k, 0, 2] * pz + oinv[k, 0, 3]
+    y = oinv[k, 1, 0] * px + oinv[k, 1, 1] * py + oinv[k, 1, 2] * pz + oinv[k, 1, 3]
+    z = oinv[k, 2, 0] * px + oinv[k, 2, 1] * py + oinv[k, 2, 2] * pz + oinv[k, 2, 3]
     t = otype[k]
     if t == OB_BOX:
         qx = abs(x) - oparam[k, 0]
@@ -119,17 +129,25 @@ def _state_flags(q, parents, jplace, jtype, jaxis, jq,
                  g_joint, g_local, g_r, b_joint, b_local, b_r, g_b0, g_b1,
                  otype, oinv, oparam,
                  wp_g, wp_k, wp_pad, sp_a, sp_b,
-                 oMi, gc, bc, out_pairs):
+                 g_grp, r_joint, r_local, r_r, gpad,
+                 oMi, M, L, gc, bc, rc, rclear, out_pairs):
     """Flag the pairs the spheres cannot clear at q. Returns how many (ids in out_pairs):
     world pair i -> id i, self pair i -> id len(wp_g) + i."""
-    _fk(q, parents, jplace, jtype, jaxis, jq, oMi)
+    _fk(q, parents, jplace, jtype, jaxis, jq, oMi, M, L)
     _place(oMi, g_joint, g_local, gc)
     _place(oMi, b_joint, b_local, bc)
+    # rigid groups (everything moving with one group joint) vs obstacles, first
+    _place(oMi, r_joint, r_local, rc)
+    for r in range(r_joint.shape[0]):
+        for k in range(otype.shape[0]):
+            rclear[r, k] = _obstacle_sd(rc[r, 0], rc[r, 1], rc[r, 2], k, otype, oinv, oparam) - r_r[r] > gpad + EPS
     n = 0
     nw = wp_g.shape[0]
     for i in range(nw):
         g = wp_g[i]
         k = wp_k[i]
+        if rclear[g_grp[g], k]:
+            continue
         m = wp_pad[i] + EPS
         if _obstacle_sd(gc[g, 0], gc[g, 1], gc[g, 2], k, otype, oinv, oparam) - g_r[g] > m:
             continue
@@ -168,20 +186,26 @@ def _state_flags(q, parents, jplace, jtype, jaxis, jq,
 @njit(cache=True)
 def flag_states(Q, parents, jplace, jtype, jaxis, jq,
                 g_joint, g_local, g_r, b_joint, b_local, b_r, g_b0, g_b1,
-                otype, oinv, oparam, wp_g, wp_k, wp_pad, sp_a, sp_b):
+                otype, oinv, oparam, wp_g, wp_k, wp_pad, sp_a, sp_b,
+                g_grp, r_joint, r_local, r_r, gpad):
     """For each row of Q: (count, pair ids) of the pairs needing the exact narrowphase."""
     M = Q.shape[0]
     npairs = wp_g.shape[0] + sp_a.shape[0]
     counts = np.zeros(M, dtype=np.int64)
     pairs = np.empty((M, max(npairs, 1)), dtype=np.int64)
     oMi = np.empty((parents.shape[0], 4, 4))
+    Ms = np.empty((4, 4))
+    Ls = np.empty((4, 4))
     gc = np.empty((g_joint.shape[0], 3))
     bc = np.empty((b_joint.shape[0], 3))
+    rc = np.empty((r_joint.shape[0], 3))
+    rclear = np.empty((r_joint.shape[0], otype.shape[0]), dtype=np.bool_)
     for m in range(M):
         counts[m] = _state_flags(Q[m], parents, jplace, jtype, jaxis, jq,
                                  g_joint, g_local, g_r, b_joint, b_local, b_r, g_b0, g_b1,
                                  otype, oinv, oparam, wp_g, wp_k, wp_pad, sp_a, sp_b,
-                                 oMi, gc, bc, pairs[m])
+                                 g_grp, r_joint, r_local, r_r, gpad,
+                                 oMi, Ms, Ls, gc, bc, rc, rclear, pairs[m])
     return counts, pairs
 
 
@@ -189,5 +213,5 @@ def flag_states(Q, parents, jplace, jtype, jaxis, jq,
 def fk_all(q, parents, jplace, jtype, jaxis, jq):
     """All joint placements (for testing the kernel FK against Pinocchio)."""
     oMi = np.empty((parents.shape[0], 4, 4))
-    _fk(q, parents, jplace, jtype, jaxis, jq, oMi)
+    _fk(q, parents, jplace, jtype, jaxis, jq, oMi, np.empty((4, 4)), np.empty((4, 4)))
     return oMi

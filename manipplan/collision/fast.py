@@ -132,12 +132,18 @@ class SphereModel:
     wp_pad: np.ndarray
     sp_a: np.ndarray
     sp_b: np.ndarray
+    g_grp: np.ndarray  # rigid group of each geometry
+    r_joint: np.ndarray  # group sphere: joint, centre in that joint's frame, radius
+    r_local: np.ndarray
+    r_r: np.ndarray
+    gpad: float
 
     def args(self) -> tuple:
         return (self.parents, self.jplace, self.jtype, self.jaxis, self.jq,
                 self.g_joint, self.g_local, self.g_r, self.b_joint, self.b_local, self.b_r,
                 self.g_b0, self.g_b1, self.otype, self.oinv, self.oparam,
-                self.wp_g, self.wp_k, self.wp_pad, self.sp_a, self.sp_b)
+                self.wp_g, self.wp_k, self.wp_pad, self.sp_a, self.sp_b,
+                self.g_grp, self.r_joint, self.r_local, self.r_r, self.gpad)
 
     @property
     def n_balls(self) -> int:
@@ -252,10 +258,45 @@ class FastCoalChecker(CoalChecker):
             otype.append(t)
             oinv.append(np.linalg.inv(T))
             oparam.append(prm)
+        # rigid groups: geometries moving with the same group joint share one bounding sphere,
+        # expressed in the frame of one of their joints (the transforms between are constant)
+        import pinocchio as pin_
+
+        d_ref = robot.model.createData()
+        pin_.forwardKinematics(robot.model, d_ref, robot.to_pin(robot.home))
+        groups: dict[int, list[int]] = {}
+        for n_, g in enumerate(side):
+            groups.setdefault(self.bodies[g].moving_joint, []).append(n_)
+        g_grp = np.zeros(len(side), dtype=np.int64)
+        r_joint, r_local, r_r = [], [], []
+        for r_i, (_mj, members) in enumerate(sorted(groups.items())):
+            j0 = g_joint[members[0]]
+            T0inv = d_ref.oMi[j0].inverse().homogeneous
+            pts, rads = [], []
+            for n_ in members:
+                g_grp[n_] = r_i
+                Tj = T0inv @ d_ref.oMi[g_joint[n_]].homogeneous
+                for b in range(g_b0[n_], g_b1[n_]):
+                    pts.append(Tj[:3, :3] @ b_local[b] + Tj[:3, 3])
+                    rads.append(b_r[b])
+            P, Rr = np.array(pts), np.array(rads)
+            lo, hi = (P - Rr[:, None]).min(axis=0), (P + Rr[:, None]).max(axis=0)
+            c = 0.5 * (lo + hi)
+            r_joint.append(j0)
+            r_local.append(c)
+            r_r.append(float((np.linalg.norm(P - c, axis=1) + Rr).max()) + 1e-9)
         wp_g, wp_k, wp_pad, self._wp_pin = [], [], [], []
         pad = float(self.scene.padding)
+        # pairs of a never-moving robot body and the world are decided once, here
+        pin_.updateGeometryPlacements(robot.model, self.data, gm, self.geom_data, robot.to_pin(robot.home))
+        self.static_pairs_dropped = 0
         for i, j in self.world_pairs:
             a, b = (i, j) if self.bodies[i].kind != "world" else (j, i)
+            if self.bodies[a].moving_joint == 0:
+                k_pin = gm.findCollisionPair(pin_.CollisionPair(i, j))
+                if not pin_.computeCollision(gm, self.geom_data, k_pin):
+                    self.static_pairs_dropped += 1
+                    continue
             wp_g.append(gidx[a])
             wp_k.append(oidx[b])
             wp_pad.append(pad)
@@ -279,6 +320,7 @@ class FastCoalChecker(CoalChecker):
             i64(g_b0), i64(g_b1),
             i64(otype), f64(oinv, 4, 4), f64(oparam, 3),
             i64(wp_g), i64(wp_k), f64(wp_pad), i64(sp_a), i64(sp_b),
+            g_grp, i64(r_joint), f64(r_local, 3), f64(r_r), pad,
         )
 
     def _balls_of(self, g: int, go) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
