@@ -97,6 +97,11 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
     robot = problem.robot
     path = res.path
     assert path is not None  # res.solved
+    if robot.continuous.any():  # continuous joints: unwrap so the spline takes the short way round
+        path = path.copy()
+        path[:, robot.continuous] = np.unwrap(path[:, robot.continuous], axis=0)
+    lower = np.where(robot.continuous, -1e9, robot.lower)  # continuous joints: no position limit
+    upper = np.where(robot.continuous, 1e9, robot.upper)
     from .timing import (
         TimingOptions,
         check_limits,
@@ -126,8 +131,7 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
         traj = retime_validated(
             path, vmax, amax, joint_names=robot.joint_names, options=topts, torque_fn=torque_fn,
             effort_max=effort, is_collision_free=valid_fn,
-            position_lower=np.where(robot.continuous, -np.inf, robot.lower),
-            position_upper=np.where(robot.continuous, np.inf, robot.upper),
+            position_lower=lower, position_upper=upper,
         )
     except TimingError as exc:
         out.status, out.message = Status.TIMING_FAILED, f"time parameterization failed: {exc}"
@@ -147,8 +151,7 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
     lim = check_limits(traj, scaled_v, scaled_a, rate_hz=1000.0,
                        torque_fn=robot.inverse_dynamics if robot.model.nv else None,
                        effort_max=robot.effort_limits,
-                       position_lower=np.where(robot.continuous, -np.inf, robot.lower),
-                       position_upper=np.where(robot.continuous, np.inf, robot.upper))
+                       position_lower=lower, position_upper=upper)
     out.limit_report = lim
     kinematic_ok = _kinematic_ok(lim)
     if not kinematic_ok or (opts.torque_limits and not lim.ok):

@@ -1,0 +1,189 @@
+"""Suite files: a YAML file naming a whole batch (problems, planners, settings).
+
+::
+
+    name: mbm-planners
+    problems:
+      - ../shared/mbm/panda                 # a folder of sets, a set, a scene.yaml, or scene:request
+      - {path: scenes/panda_table.yaml, set: demo}
+      - {scene: s.yaml, request: r.yaml, set: mine, name: p1, robot: panda}
+    robot: panda                            # robot of MoveIt problems
+    limit: 0                                # first N problems of each set (0: all)
+    planners:
+      - RRTConnect
+      - {planner: RRT, name: RRT_r05, params: {range: 0.5}}
+    runs: 10
+    time_limit: 1.0
+    seed: 0
+    db: results.db                          # paths are relative to the suite file
+    log_dir: results_logs
+    report: results_report
+    workers: 2
+    backend: local                          # or ray (ray_address: ...)
+    independent_check: false
+    validation_backend: coal
+    collision_backend: coal
+    simplify_time_limit: 0.5
+    timeout_margin: 30
+
+Unknown keys are errors naming the key path and the allowed keys.
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..errors import PlanningError, SceneError
+from .errors import BenchError
+from .options import PlannerConfig, check_unique
+from .problems import ProblemRef, dedupe, expand_path
+
+TOP_KEYS = ("name", "problems", "robot", "limit", "planners", "runs", "time_limit", "seed", "db", "log_dir",
+            "report", "workers", "backend", "ray_address", "independent_check", "validation_backend",
+            "collision_backend", "simplify_time_limit", "timeout_margin")
+PROBLEM_KEYS = ("path", "scene", "request", "set", "name", "robot", "limit")
+PLANNER_KEYS = ("planner", "name", "params")
+#: suite keys that are BenchOptions fields as they are
+OPTION_KEYS = ("name", "runs", "time_limit", "seed", "workers", "backend", "ray_address", "independent_check",
+               "validation_backend", "collision_backend", "simplify_time_limit", "timeout_margin")
+_TYPES: dict[str, tuple[type, ...]] = {
+    "name": (str,), "robot": (str,), "limit": (int,), "runs": (int,), "time_limit": (int, float), "seed": (int,),
+    "db": (str,), "log_dir": (str,), "report": (str,), "workers": (int,), "backend": (str,),
+    "ray_address": (str,), "independent_check": (bool,), "validation_backend": (str,),
+    "collision_backend": (str,), "simplify_time_limit": (int, float), "timeout_margin": (int, float),
+}
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A parsed suite file: problems, planner configurations and option values it sets."""
+
+    source: Path
+    problems: tuple[ProblemRef, ...] = ()
+    planners: tuple[PlannerConfig, ...] = ()
+    options: dict[str, Any] = field(default_factory=dict)  # BenchOptions fields given in the file
+    db: Path | None = None
+    log_dir: Path | None = None
+    report: Path | None = None
+    robot: str = "panda"
+    limit: int = 0
+
+
+def _unknown(where: str, keys: Any, allowed: tuple[str, ...], src: Path) -> None:
+    for k in keys:
+        if k not in allowed:
+            close = difflib.get_close_matches(str(k), allowed, n=1)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise BenchError(f"{src}: {where}{k}: unknown key {k!r}{hint} (allowed: {', '.join(allowed)})")
+
+
+def _typed(src: Path, key: str, v: Any) -> Any:
+    types = _TYPES[key]
+    if isinstance(v, bool) and bool not in types or not isinstance(v, types):
+        want = " or ".join(t.__name__ for t in types)
+        raise BenchError(f"{src}: {key}: expected {want}, got {type(v).__name__} {v!r}")
+    return v
+
+
+def parse_suite(data: Any, source: str | Path, *, check_planners: bool = True) -> Suite:
+    """Validate the parsed YAML of a suite file."""
+    src = Path(source)
+    base = src.resolve().parent
+    if not isinstance(data, dict):
+        raise BenchError(f"{src}: a suite file is a mapping (name, problems, planners, ...), got {type(data).__name__}")
+    _unknown("", data, TOP_KEYS, src)
+    vals = {k: _typed(src, k, v) for k, v in data.items() if k not in ("problems", "planners") and v is not None}
+    robot = vals.get("robot", "panda")
+    limit = vals.get("limit", 0)
+
+    def rel(p: str) -> Path:
+        q = Path(p).expanduser()
+        return q if q.is_absolute() else base / q
+
+    problems: list[ProblemRef] = []
+    raw = data.get("problems") or []
+    if not isinstance(raw, list):
+        raise BenchError(f"{src}: problems: expected a list of paths or mappings, got {type(raw).__name__}")
+    for i, item in enumerate(raw):
+        where = f"problems[{i}]"
+        try:
+            if isinstance(item, str):
+                text = item
+                if not rel(text).exists() and ":" in text:
+                    a, _, b = text.rpartition(":")
+                    text = f"{rel(a)}:{rel(b)}"
+                else:
+                    text = str(rel(text))
+                problems.extend(expand_path(text, robot=robot, limit=limit))
+            elif isinstance(item, dict):
+                _unknown(where + ".", item, PROBLEM_KEYS, src)
+                r = item.get("robot", robot)
+                lim = item.get("limit", limit)
+                if "path" in item and ("scene" in item or "request" in item):
+                    raise BenchError("give either path or scene (+ request), not both")
+                if "path" in item:
+                    problems.extend(expand_path(rel(str(item["path"])), robot=r, set_name=item.get("set"),
+                                                limit=lim, name=item.get("name")))
+                elif "scene" in item:
+                    spec = str(rel(str(item["scene"])))
+                    if "request" in item:
+                        spec = f"{spec}:{rel(str(item['request']))}"
+                    problems.extend(expand_path(spec, robot=r, set_name=item.get("set"), name=item.get("name")))
+                else:
+                    raise BenchError("a problem mapping needs path, or scene (and request for MoveIt)")
+            else:
+                raise BenchError(f"expected a path or a mapping, got {type(item).__name__} {item!r}")
+        except BenchError as exc:
+            msg = str(exc)
+            raise BenchError(msg if msg.startswith(str(src)) else f"{src}: {where}: {msg}") from None
+
+    planners: list[PlannerConfig] = []
+    rawp = data.get("planners") or []
+    if not isinstance(rawp, list):
+        raise BenchError(f"{src}: planners: expected a list of names or mappings, got {type(rawp).__name__}")
+    for i, item in enumerate(rawp):
+        where = f"planners[{i}]"
+        try:
+            if isinstance(item, str):
+                planners.append(PlannerConfig.make(item, check=check_planners))
+            elif isinstance(item, dict):
+                _unknown(where + ".", item, PLANNER_KEYS, src)
+                if "planner" not in item:
+                    raise BenchError("a planner mapping needs 'planner' (a registry name)")
+                params = item.get("params") or {}
+                if not isinstance(params, dict):
+                    raise BenchError(f"params: expected a mapping, got {type(params).__name__}")
+                planners.append(PlannerConfig.make(str(item["planner"]), name=item.get("name"), params=params,
+                                                   check=check_planners))
+            else:
+                raise BenchError(f"expected a planner name or a mapping, got {type(item).__name__} {item!r}")
+        except BenchError as exc:
+            raise BenchError(f"{src}: {where}: {exc}") from None
+        except PlanningError as exc:  # unknown planner name (with a did-you-mean hint)
+            raise BenchError(f"{src}: {where}: {exc}") from None
+    try:
+        check_unique(tuple(planners))
+    except BenchError as exc:
+        raise BenchError(f"{src}: planners: {exc}") from None
+    return Suite(
+        source=src, problems=tuple(dedupe(problems)), planners=tuple(planners),
+        options={k: vals[k] for k in OPTION_KEYS if k in vals},
+        db=rel(vals["db"]) if "db" in vals else None,
+        log_dir=rel(vals["log_dir"]) if "log_dir" in vals else None,
+        report=rel(vals["report"]) if "report" in vals else None,
+        robot=robot, limit=limit,
+    )
+
+
+def load_suite(path: str | Path, *, check_planners: bool = True) -> Suite:
+    """Read and validate a suite file (raises :class:`BenchError` with the key path)."""
+    from ..scene.load import read_yaml
+
+    try:
+        data = read_yaml(path, what="suite file")
+    except SceneError as exc:
+        raise BenchError(str(exc)) from None
+    return parse_suite(data, path, check_planners=check_planners)
