@@ -132,6 +132,8 @@ def build_report(out: Outcome, *, user_planner: bool = False, source: str | None
             "length_after_rad": _f(res.length),
             "time_s": _f(res.timings.get("simplify")),
         },
+        "optimization": {k: (_f(v) if isinstance(v, int | float) else v) for k, v in res.extra.items()}
+        if res.extra else None,
         "time_parameterization": None,
         "singularity": None,
         "clearance": None,
@@ -354,6 +356,10 @@ def render_terminal(rep: dict[str, Any], console: Any = None) -> None:
     S = rep["simplification"]
     t.add_row("simplification", f"{fmt(S['length_before_rad'], ' rad')} → {fmt(S['length_after_rad'], ' rad')} "
                                 f"in {fmt(S['time_s'] and 1e3 * S['time_s'], ' ms', 1)}")
+    O = rep.get("optimization")
+    if O and "objective_before" in O:
+        t.add_row("optimization", f"objective {fmt(O.get('objective_before'))} → {fmt(O.get('objective_after'))}"
+                                  + (f" in {O['iterations']} iterations" if "iterations" in O else ""))
     T = rep["time_parameterization"]
     if T:
         t.add_row("timing", f"TOPP-RA {fmt(T['duration_s'], ' s')} vs trapezoidal {fmt(T['trapezoidal_duration_s'], ' s')} "

@@ -122,6 +122,7 @@ class PlanResult:
     validation: Any = None  # paths.PathCheck of the returned path
     q_start: np.ndarray | None = None
     q_goal: np.ndarray | None = None  # the goal-set member reached
+    extra: dict[str, Any] = field(default_factory=dict)  # method-specific figures (e.g. CHOMP objective)
 
     @property
     def solved(self) -> bool:

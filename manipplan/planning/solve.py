@@ -74,6 +74,7 @@ def solve(problem: PlanningProblem) -> PlanResult:
         result.timings["plan"] = time.perf_counter() - t0
         result.params = extra.get("params", result.params)
         result.planner_data_vertices = extra.get("vertices", 0)
+        result.extra = {k: v for k, v in extra.items() if k not in ("params", "vertices")}
     result.n_checks = pchecker.n_checks - checks0
     result.timings["setup"] = time.perf_counter() - t0 - result.timings["plan"]
     if status != "solved" or raw is None:
