@@ -356,10 +356,10 @@ def render_terminal(rep: dict[str, Any], console: Any = None) -> None:
     S = rep["simplification"]
     t.add_row("simplification", f"{fmt(S['length_before_rad'], ' rad')} → {fmt(S['length_after_rad'], ' rad')} "
                                 f"in {fmt(S['time_s'] and 1e3 * S['time_s'], ' ms', 1)}")
-    O = rep.get("optimization")
-    if O and "objective_before" in O:
-        t.add_row("optimization", f"objective {fmt(O.get('objective_before'))} → {fmt(O.get('objective_after'))}"
-                                  + (f" in {O['iterations']} iterations" if "iterations" in O else ""))
+    opt = rep.get("optimization")
+    if opt and "objective_before" in opt:
+        t.add_row("optimization", f"objective {fmt(opt.get('objective_before'))} → {fmt(opt.get('objective_after'))}"
+                                  + (f" in {opt['iterations']} iterations" if "iterations" in opt else ""))
     T = rep["time_parameterization"]
     if T:
         t.add_row("timing", f"TOPP-RA {fmt(T['duration_s'], ' s')} vs trapezoidal {fmt(T['trapezoidal_duration_s'], ' s')} "
