@@ -170,7 +170,7 @@ def shortcut(
     time_limit: float,
     rng: np.random.Generator,
     max_attempts: int | None = None,
-    patience: int = 40,
+    patience: int = 25,
     min_gain: float = 1e-3,
 ) -> np.ndarray:
     """Budgeted shortcutting that keeps validity.
@@ -178,7 +178,7 @@ def shortcut(
     1. Greedy vertex reduction (connect each kept waypoint to the farthest reachable one).
     2. Random shortcuts between points *on* the path (not only waypoints), accepted when they
        shorten it and the new segment is valid at ``resolution``; stops after ``max_attempts``
-       (default 30 per waypoint, at least 100), after ``patience`` attempts in a row that gain
+       (default 10 per waypoint, at least 60), after ``patience`` attempts in a row that gain
        less than ``min_gain`` of the length, or at ``time_limit`` [s].
     3. Greedy vertex reduction again.
     Every new segment is checked before it is accepted, so the result is valid whenever the
@@ -189,7 +189,7 @@ def shortcut(
     if len(path) <= 2:
         return path
     path = _reduce_vertices(robot, is_valid, path, resolution, t_end)
-    attempts = max_attempts if max_attempts is not None else max(100, 30 * len(path))
+    attempts = max_attempts if max_attempts is not None else max(60, 10 * len(path))
     stale = 0
     for _ in range(attempts):
         if stale >= patience or time.perf_counter() >= t_end or len(path) <= 2:

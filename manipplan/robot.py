@@ -183,6 +183,7 @@ class Robot:
         self.lower = np.array([j.lower for j in infos])
         self.upper = np.array([j.upper for j in infos])
         self.continuous = np.array([j.continuous for j in infos], dtype=bool)
+        self._any_continuous = bool(self.continuous.any())
         self.velocity_limits = np.array([j.velocity for j in infos])  # [rad/s]
         self.acceleration_limits = np.array([j.acceleration for j in infos])  # [rad/s^2]
         self.effort_limits = np.array([j.effort for j in infos])  # [N m]
@@ -416,7 +417,8 @@ class Robot:
     def wrap(self, q: np.ndarray) -> np.ndarray:
         """Wrap continuous joints into [-pi, pi)."""
         q = np.array(q, dtype=float)
-        q[..., self.continuous] = (q[..., self.continuous] + math.pi) % (2 * math.pi) - math.pi
+        if self._any_continuous:
+            q[..., self.continuous] = (q[..., self.continuous] + math.pi) % (2 * math.pi) - math.pi
         return q
 
     def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> bool:
@@ -440,7 +442,8 @@ class Robot:
     def distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         """Joint-space difference b - a, taking the short way round continuous joints."""
         d = np.asarray(b, dtype=float) - np.asarray(a, dtype=float)
-        d[..., self.continuous] = (d[..., self.continuous] + math.pi) % (2 * math.pi) - math.pi
+        if self._any_continuous:
+            d[..., self.continuous] = (d[..., self.continuous] + math.pi) % (2 * math.pi) - math.pi
         return d
 
     # ------------------------------------------------------------------ kinematics

@@ -42,6 +42,8 @@ def main() -> None:
     ap.add_argument("--per-set", type=int, default=25, help="problems per set (part 2; 0 = all)")
     ap.add_argument("--time-limit", type=float, default=1.0)
     ap.add_argument("--skip-states", action="store_true")
+    ap.add_argument("--skip-pipeline", action="store_true")
+    ap.add_argument("--simplifier-per-set", type=int, default=15, help="problems per set (part 3; 0 = skip)")
     args = ap.parse_args()
     root = Path(args.mbm)
     sets = sorted(p.name for p in root.iterdir() if p.is_dir())
@@ -85,6 +87,10 @@ def main() -> None:
         print(f"ours (spheres + coal narrowphase):  {n / t_fast:10.0f} states/s  ({1e6 * t_fast / n:.1f} us/state)")
         print(f"speed-up: {t_plain / t_fast:.1f}x   disagreements: {disagree}")
 
+    if args.skip_pipeline:
+        if args.simplifier_per_set:
+            simplifier_comparison(root, args.simplifier_per_set, args.time_limit)
+        return
     print(f"\n== part 2: pipeline per MBM set (RRTConnect, {args.time_limit:g} s, our defaults)")
     print(f"{'set':<18} {'valid':>5} {'succ%':>6} {'plan med':>9} {'p95':>7} {'simp med':>9} {'p95':>7} "
           f"{'retime med':>10} {'p95':>7} {'total med':>9} {'fcl ok':>7}")
@@ -129,7 +135,60 @@ def main() -> None:
         print(f"{name:<18} {valid:>5} {100 * solved / max(valid, 1):>5.1f}% {1e3 * med(plan_t):>7.1f}ms "
               f"{1e3 * p95(plan_t):>5.0f}ms {1e3 * med(simp_t):>7.1f}ms {1e3 * p95(simp_t):>5.0f}ms "
               f"{1e3 * med(ret_t):>8.1f}ms {1e3 * p95(ret_t):>5.0f}ms {1e3 * med(tot_t):>7.1f}ms {fcl_ok:>4}/{solved}")
+    if args.simplifier_per_set:
+        simplifier_comparison(root, args.simplifier_per_set, args.time_limit)
+
+
+
+
+
+def simplifier_comparison(root: Path, per_set: int, time_limit: float) -> None:
+    """Part 3: our budgeted shortcutter vs OMPL's PathSimplifier on the same raw paths."""
+    from manipplan.paths import path_length, shortcut, validate_path
+    from manipplan.planning.ompl_bridge import OmplBridge
+
+    base = Robot.load("panda")
+    print("\n== part 3: simplification of the same raw RRTConnect paths")
+    print(f"{'set':<18} {'n':>3} {'raw len':>8} {'ours len':>8} {'ours ms':>8} {'OMPL len':>8} {'OMPL ms':>8} "
+          f"{'time ratio':>10} {'len ratio':>9}")
+    for set_dir in sorted(p for p in root.iterdir() if p.is_dir()):
+        rows = []
+        for sc, rq in mbm_pairs(set_dir)[:per_set]:
+            prob = problem_from_moveit(load_moveit(sc, rq), base, time_limit=time_limit, simplify=False,
+                                       validation_backend="coal")
+            if prob.issue is not None:
+                continue
+            res = solve(prob)
+            if res.raw_path is None or res.status is not Status.SOLVED:
+                continue
+            raw = res.raw_path
+            chk = prob.planner_checker
+            t0 = time.perf_counter()
+            ours = shortcut(prob.robot, chk.is_valid, raw, resolution=prob.settings.resolution,
+                            time_limit=prob.settings.simplify_time_limit, rng=np.random.default_rng(0))
+            t1 = time.perf_counter()
+            bridge = OmplBridge(prob)
+            try:
+                t2 = time.perf_counter()
+                theirs = bridge.simplify(raw, prob.settings.simplify_time_limit)
+                t3 = time.perf_counter()
+            finally:
+                bridge.close()
+            ok = validate_path(prob.robot, prob.checker, ours, 0.01).ok
+            rows.append((path_length(prob.robot, raw), path_length(prob.robot, ours), t1 - t0,
+                         path_length(prob.robot, theirs), t3 - t2, ok))
+        if not rows:
+            continue
+        a = np.array([r[:5] for r in rows])
+        m = np.median(a, axis=0)
+        print(f"{set_dir.name:<18} {len(rows):>3} {m[0]:>8.2f} {m[1]:>8.2f} {1e3 * m[2]:>8.1f} {m[3]:>8.2f} "
+              f"{1e3 * m[4]:>8.1f} {np.median(a[:, 4] / a[:, 2]):>9.1f}x {np.median(a[:, 1] / a[:, 3]):>9.3f}"
+              f"   (ours valid at 0.01: {sum(r[5] for r in rows)}/{len(rows)})")
+
+
+def _main() -> None:
+    main()
 
 
 if __name__ == "__main__":
-    main()
+    _main()

@@ -234,6 +234,16 @@ class OmplBridge:
         self._mv = None
         self._is_valid_cb = is_valid
 
+    def simplify(self, path: np.ndarray, time_limit: float) -> np.ndarray:
+        """OMPL's PathSimplifier.simplify on ``path`` (the baseline our shortcutter is compared
+        with in scripts/bench_speed.py)."""
+        og = self.og
+        p = og.PathGeometric(self.si)
+        for q in path:
+            p.append(self.new_state(q))
+        og.PathSimplifier(self.si).simplify(p, float(time_limit))
+        return np.array([self.to_np(st) for st in p.getStates()])
+
     def close(self) -> None:
         """Break the Python <-> C++ reference cycles (callbacks hold the bridge, OMPL holds the
         callbacks) so the OMPL objects are freed now, not leaked at interpreter exit."""

@@ -53,7 +53,7 @@ class PlannerSettings:
     params: dict[str, Any] = field(default_factory=dict)
     simplify: bool = True
     simplify_time_limit: float = 0.5  # [s] separate budget
-    resolution: float = 0.01  # [rad]
+    resolution: float = 0.03  # [rad] planning; returned paths are re-checked at validation_resolution
     validation_resolution: float = 0.01  # [rad]
     validation_backend: str = "fcl"
     goal_ik_solutions: int = 8  # size of the goal set for pose goals

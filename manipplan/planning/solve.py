@@ -40,6 +40,31 @@ def validate_for_return(problem: PlanningProblem, path: np.ndarray):  # noqa: AN
     return validate_path(problem.robot, indep, path, res)
 
 
+def _replan_segment(problem: PlanningProblem, path: np.ndarray, k: int, deadline: float) -> np.ndarray | None:
+    """Path with segment k (path[k] → path[k+1]) replaced by a sub-plan checked at the
+    validation resolution, or None if that fails within the deadline."""
+    from dataclasses import replace
+
+    from .ompl_bridge import OmplBridge
+
+    s = problem.settings
+    budget = deadline - time.perf_counter()
+    if budget <= 0.01:
+        return None
+    sub = replace(problem, q_start=path[k], q_goals=[path[k + 1]],
+                  settings=replace(s, resolution=min(s.resolution, s.validation_resolution), time_limit=budget))
+    if not (sub.planner_checker.is_valid(path[k]) and sub.planner_checker.is_valid(path[k + 1])):
+        return None
+    bridge = OmplBridge(sub)
+    try:
+        out = bridge.solve("RRTConnect", {}, budget, s.seed + 7919 * (k + 1))
+    finally:
+        bridge.close()
+    if out.status != "solved" or out.path is None:
+        return None
+    return np.vstack([path[:k], out.path, path[k + 2 :]])
+
+
 def solve(problem: PlanningProblem) -> PlanResult:
     """Plan with ``problem.settings.name``; never raises for planning failures (see Status)."""
     s = problem.settings
@@ -128,6 +153,19 @@ def solve(problem: PlanningProblem) -> PlanResult:
 
     t2 = time.perf_counter()
     check = validate_for_return(problem, path)
+    repairs = 0
+    deadline = t2 + max(0.5 * s.time_limit, 0.2)
+    while not check.ok and check.segment is not None and not check.limit_violation and repairs < 4 \
+            and spec.family == "ompl" and not problem.constraints and time.perf_counter() < deadline:
+        # a segment planned at `resolution` grazes an obstacle between its checked states:
+        # re-plan just that segment at the validation resolution and splice it in
+        fixed = _replan_segment(problem, path, check.segment, deadline)
+        repairs += 1
+        if fixed is None:
+            break
+        path = fixed
+        check = validate_for_return(problem, path)
+    result.extra["segment_repairs"] = repairs
     if not check.ok and path is not raw:
         check_raw = validate_for_return(problem, raw)
         if check_raw.ok:
