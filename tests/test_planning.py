@@ -36,6 +36,10 @@ def test_every_bound_planner_is_registered():
 def test_conformance_every_planner(name, panda, wall_scene, fcl_checker):
     """Each planner: solved and collision-free under the independent backend, or an honest status."""
     prob = build_problem(panda, wall_scene, panda.home, GOAL, PlannerSettings(name=name, time_limit=1.0, seed=1))
+    if name.startswith("Grid"):  # C-space grids are for 2-3 joints: a clear error for 7
+        with pytest.raises(PlanningError, match="max_dof"):
+            solve(prob)
+        return
     res = solve(prob)
     assert isinstance(res.status, Status)
     assert res.planner == name

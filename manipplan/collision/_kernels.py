@@ -215,3 +215,33 @@ def fk_all(q, parents, jplace, jtype, jaxis, jq):
     oMi = np.empty((parents.shape[0], 4, 4))
     _fk(q, parents, jplace, jtype, jaxis, jq, oMi, np.empty((4, 4)), np.empty((4, 4)))
     return oMi
+
+
+@njit(cache=True)
+def segment_first_flag(a, d, n, order, start, parents, jplace, jtype, jaxis, jq,
+                       g_joint, g_local, g_r, b_joint, b_local, b_r, g_b0, g_b1,
+                       otype, oinv, oparam, wp_g, wp_k, wp_pad, sp_a, sp_b,
+                       g_grp, r_joint, r_local, r_r, gpad, out_pairs):
+    """Walk the states a + d * order[i] / n for i >= start; stop at the first state the
+    spheres cannot clear. Returns (i, count) with its flagged pair ids in out_pairs, or
+    (len(order), 0) when every remaining state is cleared."""
+    q = np.empty(a.shape[0])
+    oMi = np.empty((parents.shape[0], 4, 4))
+    Ms = np.empty((4, 4))
+    Ls = np.empty((4, 4))
+    gc = np.empty((g_joint.shape[0], 3))
+    bc = np.empty((b_joint.shape[0], 3))
+    rc = np.empty((r_joint.shape[0], 3))
+    rclear = np.empty((r_joint.shape[0], otype.shape[0]), dtype=np.bool_)
+    for i in range(start, order.shape[0]):
+        s = order[i] / n
+        for k in range(a.shape[0]):
+            q[k] = a[k] + d[k] * s
+        c = _state_flags(q, parents, jplace, jtype, jaxis, jq,
+                         g_joint, g_local, g_r, b_joint, b_local, b_r, g_b0, g_b1,
+                         otype, oinv, oparam, wp_g, wp_k, wp_pad, sp_a, sp_b,
+                         g_grp, r_joint, r_local, r_r, gpad,
+                         oMi, Ms, Ls, gc, bc, rc, rclear, out_pairs)
+        if c > 0:
+            return i, c
+    return order.shape[0], 0

@@ -14,6 +14,7 @@ code), and the narrowphase runs on flagged states in bisection order with early 
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -183,6 +184,16 @@ def kinematic_arrays(robot) -> tuple[np.ndarray, ...]:  # noqa: ANN001
     return parents, jplace, jtype, jaxis, jq
 
 
+@functools.cache
+def _segment_order(n: int) -> np.ndarray:
+    """Interior indices 1..n-1 coarse to fine, then the end n and the start 0."""
+    from ..paths import bisection_order
+
+    out = np.concatenate([bisection_order(n), [n, 0]]).astype(float)
+    out.setflags(write=False)
+    return out
+
+
 class FastCoalChecker(CoalChecker):
     """coal's exact answers, with a compiled sphere broadphase deciding most pairs.
 
@@ -205,6 +216,7 @@ class FastCoalChecker(CoalChecker):
         self.n_exact = 0
         self.n_broadphase_free = 0
         self.record: list[np.ndarray] | None = None  # set to [] to keep every checked state
+        self._pair_buf = np.empty(max(1, len(self.model.wp_g) + len(self.model.sp_a)), dtype=np.int64)
 
     # ------------------------------------------------------------------ construction
     def _build(self) -> SphereModel:
@@ -403,10 +415,29 @@ class FastCoalChecker(CoalChecker):
         return True
 
     def segment_valid(self, a: np.ndarray, b: np.ndarray, resolution: float) -> bool:
-        """Every configuration on a→b at ``resolution`` (both ends included) is valid."""
-        from ..paths import bisection_order, segment_points
+        """Every configuration on a→b at ``resolution`` (both ends included) is valid.
 
-        pts = segment_points(self.robot, a, b, resolution)
-        n = len(pts) - 1
-        order = np.concatenate([bisection_order(n), [n, 0]]) if n >= 1 else np.array([0])
-        return self.states_valid_in_order(pts[order])
+        The kernel walks the segment in bisection order and stops at the first state the
+        spheres cannot clear; only that state goes to the narrowphase, then the walk goes on.
+        """
+        a = np.ascontiguousarray(a, dtype=float)
+        d = np.ascontiguousarray(self.robot.distance(a, b), dtype=float)
+        n = max(1, math.ceil(float(np.linalg.norm(d)) / resolution))
+        order = _segment_order(n)
+        if self.record is not None:
+            self.record.append(a + d * (order[:, None] / n))
+        i, total = 0, len(order)
+        buf = self._pair_buf
+        while i < total:
+            j, c = self._k.segment_first_flag(a, d, float(n), order, i, *self._args, buf)
+            self.n_broadphase_free += j - i
+            self.n_checks += min(j + 1, total) - i
+            if j >= total:
+                return True
+            q = a + d * (order[j] / n)
+            if self.robot._any_continuous:
+                q = self.robot.wrap(q)
+            if not self._exact(q, buf[:c]):
+                return False
+            i = j + 1
+        return True

@@ -27,7 +27,8 @@ class PlannerSpec:
     simplify: bool = True  # False: the method's path shape matters (e.g. LIN's straight line)
 
 
-_ARM_RANGE = 1.0  # [rad] extension step for tree planners on 6-7 DOF arms (OMPL default: 0.2 x extent)
+_ARM_RANGE = 0.6  # [rad] extension step for tree planners on 6-7 DOF arms (OMPL default: 0.2 x extent);
+# 0.5-0.7 measured best on the MBM Panda sets (RRTConnect; 0.3 and 1.0-2.5 slower or less successful)
 
 PLANNERS: dict[str, PlannerSpec] = {
     p.name: p
@@ -64,6 +65,38 @@ PLANNERS: dict[str, PlannerSpec] = {
                     defaults={"max_translation_step": 0.005, "max_rotation_step": 0.02, "max_joint_step": 0.1},
                     description="straight-line Cartesian motion of the tool (IK with continuity checks)",
                     suits="the tool must move on a straight line (approach, insertion)"),
+        PlannerSpec("CHOMP", "manipplan", simplify=False,
+                    defaults={"iterations": 300, "learning_rate": 0.3, "obstacle_weight": 30.0, "epsilon": 0.06,
+                              "waypoints": 40, "max_step": 0.1, "velocity_weighting": False, "restarts": 3},
+                    description="CHOMP trajectory optimisation from the straight joint-space line (covariant "
+                                "gradient descent on smoothness + sphere obstacle cost); not shortcut afterwards, "
+                                "which would replace the optimised smooth curve by straight segments",
+                    suits="smooth paths with clearance in mildly cluttered scenes; local: can end in collision"),
+        PlannerSpec("RRTConnect+CHOMP", "manipplan", simplify=False,
+                    defaults={"range": _ARM_RANGE, "shortcut": True, "iterations": 300, "learning_rate": 0.3,
+                              "obstacle_weight": 30.0, "epsilon": 0.06, "waypoints": 40, "max_step": 0.1,
+                              "velocity_weighting": False},
+                    description="RRTConnect, shortcutting, then CHOMP smoothing of the path (kept only if it "
+                                "stays valid); not shortcut afterwards, which would undo the smoothing",
+                    suits="RRTConnect's robustness with a smooth, clearance-keeping result"),
+        PlannerSpec("APF", "manipplan",
+                    defaults={"step": 0.05, "rho0": 0.1, "eta": 1e-4, "k_position": 1.0, "k_orientation": 0.3,
+                              "k_joint": 0.2, "goal_fade": 0.3, "max_iterations": 3000, "goal_tolerance": 0.02,
+                              "stall_iterations": 60, "stall_tolerance": 0.02, "random_walks": 0,
+                              "walk_steps": 30},
+                    description="artificial potential field: attractive on the tool pose (and joints), Khatib "
+                                "repulsion on sphere control points along the links, via Jacobian transposes; "
+                                "reports local minima",
+                    suits="reactive, simple scenes; fails (and says where) in local minima"),
+        PlannerSpec("GridAstar", "manipplan",
+                    defaults={"cells_per_joint": "auto", "joints": "all", "max_dof": 3},
+                    description="A* on a C-space grid of 2-3 joints (8/26-connected, wraps continuous joints)",
+                    suits="optimal at the grid resolution and complete for 2-3 joints (planar arms, joint slices); "
+                          "cells_per_joint auto = 128 (2 joints) / 48 (3)"),
+        PlannerSpec("GridDijkstra", "manipplan",
+                    defaults={"cells_per_joint": "auto", "joints": "all", "max_dof": 3},
+                    description="Dijkstra on a C-space grid of 2-3 joints (A* without the heuristic)",
+                    suits="baseline for GridAstar: same path cost, expands every cell cheaper than the goal"),
     ]
 }
 

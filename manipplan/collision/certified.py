@@ -1,0 +1,562 @@
+"""Certified edge validation: prove a whole joint-space segment collision-free, no sampling gaps.
+
+Fixed-resolution checking (``paths.validate_path``) only looks at configurations spaced
+``resolution`` apart, so a thin obstacle can fall between two samples ("tunnelling"). This
+module certifies the *continuous* straight segment q(s) = a + s·(b − a), s ∈ [0, 1]:
+
+* **Clearance.** At a configuration, every checked pair (robot/attached body vs world obstacle,
+  with the scene padding, and the checked self pairs) gets a lower bound on its distance: first
+  from the covering spheres of the fast checker (a sphere's signed distance to the obstacle solid
+  minus its radius, or sphere–sphere gaps; the spheres contain the meshes, so this never
+  overestimates), and, where that is too small, coal's exact distance for that one pair.
+* **Motion bound.** Moving along the segment by Δs, no point p of a body moves (relative to the
+  world, or relative to the other body of a self pair) farther than Σ_i |Δq_i| · r_i where r_i
+  bounds p's distance from joint i's axis (prismatic joints: r_i = 1). Two bounds are used and
+  the better one taken: a configuration-independent one (``r_max``, from the kinematic tree: the
+  perpendicular offset of the next joint from the axis plus the link lengths down to the body,
+  plus the body's extent) and a tighter one from the axis distances at the evaluated
+  configuration, which grow at most linearly along the segment (a quadratic bound).
+* **Search.** Breadth-first bisection: an interval [u, v] is evaluated at its midpoint m; each
+  pair whose clearance e exceeds the motion bound over the half-width is certified on [u, v];
+  the others keep only what they certified, ``[m − σ, m + σ]``, and the rest is split. A pair
+  with clearance ≤ ``touch_tolerance`` (1e-4 m) at some configuration means collision or
+  contact: the segment is refused with that configuration.
+
+The result is conservative: ``True`` only if every configuration on the segment is at least
+``touch_tolerance`` away from collision under the bounds above (which hold for continuous
+motion). ``False`` means "in collision / touching" or "could not certify within the budget".
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..paths import PathCheck
+
+if TYPE_CHECKING:
+    from ..robot import Robot
+    from .base import CollisionChecker
+
+TOUCH_TOLERANCE = 1e-4  # [m] clearance at or below which a configuration counts as touching
+MAX_CONFIGS = 50_000  # per segment: past this budget the segment is refused as "not certified"
+_EXACT_TOL = 1e-5  # [m] subtracted from coal's distances (GJK tolerance, round-off)
+
+# the compiled helpers of the sphere broadphase, bound on first use (keeps import light)
+_fk = _place = _obstacle_sd = None
+_KERNEL = None
+
+
+def _clearance_batch(Q, parents, jplace, jtype, jaxis, jq, b_joint, b_local, b_r, s_b0, s_b1,  # noqa: ANN001, ANN201, PLR0913
+                     otype, oinv, oparam, p_a, p_b, p_world, gj, anc, w_a, w_b, out_lb, out_A):
+    """Per row of Q and per pair: a lower bound on the pair's distance (spheres) and the linear
+    coefficient ``A`` of the motion bound from the current axis distances (compiled by numba)."""
+    M = Q.shape[0]
+    P = p_a.shape[0]
+    ns = s_b0.shape[0]
+    dof = gj.shape[0]
+    oMi = np.empty((parents.shape[0], 4, 4))
+    Ms = np.empty((4, 4))
+    Ls = np.empty((4, 4))
+    bc = np.empty((b_joint.shape[0], 3))
+    R = np.zeros((ns, dof))
+    for m in range(M):
+        _fk(Q[m], parents, jplace, jtype, jaxis, jq, oMi, Ms, Ls)
+        _place(oMi, b_joint, b_local, bc)
+        # distance bound of each body's points from each ancestor joint axis, now
+        for i in range(dof):
+            j = gj[i]
+            if jtype[j] != 1:
+                for s in range(ns):
+                    R[s, i] = 1.0 if anc[s, i] else 0.0
+                continue
+            ax = oMi[j, 0, 0] * jaxis[j, 0] + oMi[j, 0, 1] * jaxis[j, 1] + oMi[j, 0, 2] * jaxis[j, 2]
+            ay = oMi[j, 1, 0] * jaxis[j, 0] + oMi[j, 1, 1] * jaxis[j, 1] + oMi[j, 1, 2] * jaxis[j, 2]
+            az = oMi[j, 2, 0] * jaxis[j, 0] + oMi[j, 2, 1] * jaxis[j, 1] + oMi[j, 2, 2] * jaxis[j, 2]
+            ox, oy, oz = oMi[j, 0, 3], oMi[j, 1, 3], oMi[j, 2, 3]
+            for s in range(ns):
+                if not anc[s, i]:
+                    R[s, i] = 0.0
+                    continue
+                best = 0.0
+                for b in range(s_b0[s], s_b1[s]):
+                    vx = bc[b, 0] - ox
+                    vy = bc[b, 1] - oy
+                    vz = bc[b, 2] - oz
+                    t = vx * ax + vy * ay + vz * az
+                    px = vx - t * ax
+                    py = vy - t * ay
+                    pz = vz - t * az
+                    dd = math.sqrt(px * px + py * py + pz * pz) + b_r[b]
+                    if dd > best:
+                        best = dd
+                R[s, i] = best * (1.0 + 1e-9) + 1e-9
+        for p in range(P):
+            sa = p_a[p]
+            lb = np.inf
+            acc = 0.0
+            if p_world[p]:
+                k = p_b[p]
+                for b in range(s_b0[sa], s_b1[sa]):
+                    v = _obstacle_sd(bc[b, 0], bc[b, 1], bc[b, 2], k, otype, oinv, oparam) - b_r[b]
+                    if v < lb:
+                        lb = v
+                for i in range(dof):
+                    acc += w_a[p, i] * R[sa, i]
+            else:
+                sb = p_b[p]
+                for b in range(s_b0[sa], s_b1[sa]):
+                    for c in range(s_b0[sb], s_b1[sb]):
+                        dx = bc[b, 0] - bc[c, 0]
+                        dy = bc[b, 1] - bc[c, 1]
+                        dz = bc[b, 2] - bc[c, 2]
+                        v = math.sqrt(dx * dx + dy * dy + dz * dz) - b_r[b] - b_r[c]
+                        if v < lb:
+                            lb = v
+                for i in range(dof):
+                    acc += w_a[p, i] * R[sa, i] + w_b[p, i] * R[sb, i]
+            out_lb[m, p] = lb - 1e-7
+            out_A[m, p] = acc
+
+
+def _kernel():  # noqa: ANN202
+    """The compiled :func:`_clearance_batch` (numba; cached on disk like the broadphase)."""
+    global _KERNEL, _fk, _place, _obstacle_sd
+    if _KERNEL is None:
+        from numba import njit
+
+        from . import _kernels
+
+        _fk, _place, _obstacle_sd = _kernels._fk, _kernels._place, _kernels._obstacle_sd
+        _KERNEL = njit(cache=True)(_clearance_batch)
+    return _KERNEL
+
+
+def _body_points(go) -> tuple[np.ndarray, float]:  # noqa: ANN001
+    """Points (geometry frame) whose convex hull, inflated by the returned radius, contains the
+    body: mesh vertices, box corners, a sphere's centre, or a primitive's bounding-box corners."""
+    import coal
+
+    g = go.geometry
+    if isinstance(g, coal.BVHModelBase):
+        V = np.asarray(g.vertices(), dtype=float)
+        if len(V):
+            return V, 0.0
+    if isinstance(g, coal.Sphere):
+        return np.zeros((1, 3)), float(g.radius)
+    if isinstance(g, coal.Box):
+        h = np.asarray(g.halfSide, dtype=float)
+    elif isinstance(g, coal.Cylinder | coal.Cone):
+        h = np.array([g.radius, g.radius, g.halfLength])
+    elif isinstance(g, coal.Capsule):
+        h = np.array([g.radius, g.radius, g.halfLength + g.radius])
+    else:
+        g.computeLocalAABB()
+        lo, hi = np.asarray(g.aabb_local.min_), np.asarray(g.aabb_local.max_)
+        c, h = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+        return c + signs * h, 0.0
+    signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
+    return signs * h, 0.0
+
+
+@dataclass(frozen=True)
+class CertifiedPathCheck(PathCheck):
+    """:class:`~manipplan.paths.PathCheck` of a certified check (``resolution`` is 0: continuous).
+
+    ``n_checked`` counts configurations whose clearance was evaluated; ``n_exact`` the exact
+    (coal) pair distances among them; ``min_clearance`` [m] the smallest clearance bound met."""
+
+    n_exact: int = 0
+    method: str = "certified"
+    min_clearance: float = math.inf
+
+
+class CertifiedValidator:
+    """Proves straight joint-space segments collision-free (see the module docstring).
+
+    ``checker`` gives the robot, the scene (padding included) and the checked pairs; a fast coal
+    checker is reused, any other backend gets one built for the same robot and scene.
+    """
+
+    def __init__(self, checker: CollisionChecker, *, touch_tolerance: float = TOUCH_TOLERANCE,
+                 max_configs: int = MAX_CONFIGS) -> None:
+        import pinocchio as pin
+
+        from .fast import FastCoalChecker
+
+        if not (touch_tolerance > 0 and math.isfinite(touch_tolerance)):
+            raise ValueError(f"touch_tolerance must be a positive number [m], got {touch_tolerance!r}")
+        src = checker if isinstance(checker, FastCoalChecker) else FastCoalChecker(checker.robot, checker.scene)
+        self.checker = checker
+        self.source = src
+        self.robot: Robot = checker.robot
+        self.touch_tolerance = float(touch_tolerance)
+        self.max_configs = int(max_configs)
+        self._pin = pin
+        self.n_queries = 0  # configurations evaluated
+        self.n_exact = 0  # exact coal pair distances
+        self.n_segments = 0
+        self._build(src)
+        self._kern = _kernel()
+
+    # ------------------------------------------------------------------ construction
+    def _build(self, src: Any) -> None:  # noqa: ANN401
+        pin = self._pin
+        robot, gm, m = src.robot, src.geom_model, src.model
+        bodies = src.bodies
+        side = [i for i, b in enumerate(bodies) if b.kind != "world"]
+        world = [i for i, b in enumerate(bodies) if b.kind == "world"]
+        sidx = {g: n for n, g in enumerate(side)}
+        oidx = {g: n for n, g in enumerate(world)}
+        dof = robot.dof
+        model = robot.model
+        gj = np.array([model.getJointId(n) for n in robot.joint_names], dtype=np.int64)
+        jgroup = {int(j): i for i, j in enumerate(gj)}
+        parents = m.parents
+        # ancestors-or-self group joints of each side body's moving joint
+        anc = np.zeros((len(side), dof), dtype=bool)
+        for n, g in enumerate(side):
+            j = bodies[g].moving_joint
+            while j > 0:
+                if j in jgroup:
+                    anc[n, jgroup[j]] = True
+                j = int(parents[j])
+        r_max = self._r_max(src, side, gj, jgroup, anc)
+        # descendant relation between group joints on each body's chain (for the quadratic bound)
+        depth = np.zeros(model.njoints, dtype=int)
+        for j in range(1, model.njoints):
+            depth[j] = depth[parents[j]] + 1
+        gdepth = depth[gj]
+        below = gdepth[None, :] > gdepth[:, None]  # below[i, k]: k deeper than i
+        pa, pb, pw, pad, pin_idx, names = [], [], [], [], [], []
+        pad_w = float(src.scene.padding)
+        for i, j in src.world_pairs:
+            a, o = (i, j) if bodies[i].kind != "world" else (j, i)
+            pa.append(sidx[a])
+            pb.append(oidx[o])
+            pw.append(True)
+            pad.append(pad_w)
+            pin_idx.append(gm.findCollisionPair(pin.CollisionPair(i, j)))
+            names.append((bodies[a].owner, bodies[o].owner))
+        for i, j in src.self_pairs:
+            pa.append(sidx[i])
+            pb.append(sidx[j])
+            pw.append(False)
+            pad.append(0.0)
+            pin_idx.append(gm.findCollisionPair(pin.CollisionPair(i, j)))
+            names.append((bodies[i].owner, bodies[j].owner))
+        P = len(pa)
+        pa_, pb_ = np.array(pa, dtype=np.int64), np.array(pb, dtype=np.int64)
+        pw_ = np.array(pw, dtype=bool)
+        mask_a = np.zeros((P, dof), dtype=bool)
+        mask_b = np.zeros((P, dof), dtype=bool)
+        for p in range(P):
+            if pw_[p]:
+                mask_a[p] = anc[pa_[p]]
+            else:  # joints common to both bodies move them rigidly together: no relative motion
+                mask_a[p] = anc[pa_[p]] & ~anc[pb_[p]]
+                mask_b[p] = anc[pb_[p]] & ~anc[pa_[p]]
+        Wmax = mask_a * r_max[pa_]
+        Wmax[~pw_] += (mask_b * r_max[np.where(pw_, 0, pb_)])[~pw_]
+        # quadratic coefficient: sum over i in mask, k deeper than i in mask, of |d_i| |d_k| r_max[k]
+        Qm = np.zeros((P, dof, dof))
+        for p in range(P):
+            for mask, body in ((mask_a[p], pa_[p]), (mask_b[p], pb_[p] if not pw_[p] else -1)):
+                if body < 0 or not mask.any():
+                    continue
+                Qm[p] += (mask[:, None] & mask[None, :] & below) * r_max[body][None, :]
+        self._gj, self._anc = gj, np.ascontiguousarray(anc)
+        self._pa, self._pb, self._pw = pa_, pb_, pw_
+        self._pad = np.array(pad, dtype=float)
+        self._pin_idx = np.array(pin_idx, dtype=np.int64)
+        self._names = names
+        self._mask_a, self._mask_b = mask_a.astype(float), mask_b.astype(float)
+        self._Wmax, self._Qm = Wmax, Qm
+        self.r_max = r_max  # (n_side_bodies, dof) [m], or 1 for prismatic joints
+        self._args = (m.parents, m.jplace, m.jtype, m.jaxis, m.jq, m.b_joint, m.b_local, m.b_r,
+                      m.g_b0, m.g_b1, m.otype, m.oinv, m.oparam, pa_, pb_, pw_, gj, self._anc)
+        self._data = robot.model.createData()
+        self._gdata = pin.GeometryData(gm)
+        for k in range(len(self._gdata.distanceRequests)):
+            req = self._gdata.distanceRequests[k]
+            req.rel_err = 0.0
+            req.abs_err = 0.0
+        self._gm = gm
+
+    def _r_max(self, src: Any, side: list[int], gj: np.ndarray, jgroup: dict[int, int],  # noqa: ANN401
+               anc: np.ndarray) -> np.ndarray:
+        """Configuration-independent bound on the distance of a body's points from each ancestor
+        group joint's axis: perpendicular offset of the next group joint from the axis, plus the
+        lengths of the links down to the body's moving joint (+ prismatic travel), plus the
+        body's extent from that joint. 1 for prismatic joints (they translate points exactly)."""
+        robot, gm, m = src.robot, src.geom_model, src.model
+        parents, jplace, jtype, jaxis = m.parents, m.jplace, m.jtype, m.jaxis
+        travel = np.maximum(np.abs(robot.lower), np.abs(robot.upper))
+        travel = np.where(np.isfinite(travel), travel, 0.0)
+        out = np.zeros((len(side), robot.dof))
+        for n, g in enumerate(side):
+            body = src.bodies[g]
+            mj = body.moving_joint
+            if mj == 0:
+                continue
+            # the body's points in the frame of its moving joint (fixed joints in between)
+            go = gm.geometryObjects[g]
+            V, rho = _body_points(go)
+            T = go.placement.homogeneous
+            j = int(go.parentJoint)
+            while j != mj:
+                T = jplace[j] @ T
+                j = int(parents[j])
+            Pm = V @ T[:3, :3].T + T[:3, 3]
+            ext = float(np.linalg.norm(Pm, axis=1).max()) + rho
+            # hops between consecutive group joints on the chain, top-down: (joint, offset from parent group joint)
+            chain = []  # (group joint k, translation of k's frame origin in its parent group joint's frame)
+            j = mj
+            while j > 0:
+                Tk = jplace[j].copy()
+                p = int(parents[j])
+                while p > 0 and p not in jgroup:
+                    Tk = jplace[p] @ Tk
+                    p = int(parents[p])
+                chain.append((j, Tk, p))
+                j = p
+            chain.reverse()  # from the top group joint down to mj
+            for idx, (k, _Tk, _p) in enumerate(chain):
+                i = jgroup[k]
+                if not anc[n, i]:
+                    continue
+                if jtype[k] == 2:
+                    out[n, i] = 1.0
+                    continue
+                a = jaxis[k] / np.linalg.norm(jaxis[k])
+                if k == mj:
+                    perp = Pm - np.outer(Pm @ a, a)
+                    out[n, i] = float(np.linalg.norm(perp, axis=1).max()) + rho
+                    continue
+                k1, T1, _ = chain[idx + 1]
+                t1 = T1[:3, 3]
+                r = float(np.linalg.norm(t1 - (t1 @ a) * a))
+                r += travel[jgroup[k1]] if jtype[k1] == 2 else 0.0
+                for kk, Tkk, _ in chain[idx + 2:]:
+                    r += float(np.linalg.norm(Tkk[:3, 3]))
+                    r += travel[jgroup[kk]] if jtype[kk] == 2 else 0.0
+                out[n, i] = (r + ext) * (1.0 + 1e-9) + 1e-9
+        return out
+
+    # ------------------------------------------------------------------ queries
+    def _exact(self, q: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+        """coal's distance of each listed pair at q, minus a small tolerance [m]."""
+        pin = self._pin
+        pin.updateGeometryPlacements(self.robot.model, self._data, self._gm, self._gdata, self.robot.to_pin(q))
+        out = np.empty(len(pairs))
+        for n, p in enumerate(pairs):
+            self.n_exact += 1
+            res = pin.computeDistance(self._gm, self._gdata, int(self._pin_idx[p]))
+            d = float(res.min_distance)
+            out[n] = d - _EXACT_TOL - 1e-6 * abs(d)
+        return out
+
+    def _radius(self, e: np.ndarray, L: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+        """Largest |Δs| over which clearance e certainly stays positive: the better of the constant
+        bound L|Δs| and the local bound A|Δs| + B Δs²/2."""
+        with np.errstate(divide="ignore", invalid="ignore"):
+            s1 = np.where(L > 0, e / L, np.inf)
+            den = A + np.sqrt(A * A + 2.0 * B * np.maximum(e, 0.0))
+            s2 = np.where(den > 0, 2.0 * e / den, np.inf)
+        s = np.maximum(s1, s2)
+        return np.where(e > 0, s, -np.inf)
+
+    def check_segment(self, a: np.ndarray, b: np.ndarray) -> tuple[bool, np.ndarray | None, int]:
+        """(ok, q_bad, n): ``ok`` iff the whole segment a→b is certified free; otherwise ``q_bad``
+        is a configuration in collision or touching (clearance ≤ ``touch_tolerance``), or the
+        least-clear one met when the budget ran out. ``n``: configurations evaluated."""
+        ok, q_bad, n, _info = self._check(a, b)
+        return ok, q_bad, n
+
+    def segment_valid(self, a: np.ndarray, b: np.ndarray, resolution: float | None = None) -> bool:
+        """True iff the segment a→b (ends included) is certified free; ``resolution`` is ignored
+        (the signature of the motion validator's hook)."""
+        return self._check(a, b)[0]
+
+    def _check(self, a: np.ndarray, b: np.ndarray) -> tuple[bool, np.ndarray | None, int, dict]:
+        robot = self.robot
+        a = np.asarray(a, dtype=float)
+        d = robot.distance(a, np.asarray(b, dtype=float))
+        absd = np.abs(d)
+        self.n_segments += 1
+        L = self._Wmax @ absd
+        Bq = np.einsum("pij,i,j->p", self._Qm, absd, absd)
+        w_a = np.ascontiguousarray(self._mask_a * absd)
+        w_b = np.ascontiguousarray(self._mask_b * absd)
+        P = len(self._pa)
+        tol = self.touch_tolerance
+        # open intervals and the pairs still to certify on each (entries sorted by node)
+        U, V = np.zeros(1), np.ones(1)
+        ent_node = np.zeros(P, dtype=np.int64)
+        ent_pair = np.arange(P, dtype=np.int64)
+        n_eval = 0
+        info: dict[str, Any] = {"min_clearance": math.inf}
+        worst = (math.inf, None, -1)
+        while len(U):
+            if n_eval + len(U) > self.max_configs:
+                info["reason"] = f"not certified within {self.max_configs} configurations"
+                q = worst[1] if worst[1] is not None else a + 0.5 * (U[0] + V[0]) * d
+                info["pair"] = worst[2]
+                return False, robot.wrap(q), n_eval, info
+            mids = 0.5 * (U + V)
+            half = 0.5 * (V - U)
+            Q = np.ascontiguousarray(a[None, :] + mids[:, None] * d[None, :])
+            lb = np.empty((len(Q), P))
+            Acoef = np.empty((len(Q), P))
+            self._kern(Q, *self._args, w_a, w_b, lb, Acoef)
+            n_eval += len(Q)
+            self.n_queries += len(Q)
+            e = lb[ent_node, ent_pair] - self._pad[ent_pair]
+            Ae = Acoef[ent_node, ent_pair]
+            sig = self._radius(e, L[ent_pair], Ae, Bq[ent_pair])
+            fail = (sig < half[ent_node]) | (e <= tol)
+            if fail.any():
+                fi = np.flatnonzero(fail)
+                # exact distances for the pairs the spheres could not certify, node by node
+                fn = ent_node[fi]
+                starts = np.flatnonzero(np.r_[True, fn[1:] != fn[:-1]])
+                ends = np.r_[starts[1:], len(fi)]
+                for s0, s1 in zip(starts, ends, strict=True):
+                    node = int(fn[s0])
+                    idx = fi[s0:s1]
+                    ex = self._exact(Q[node], ent_pair[idx]) - self._pad[ent_pair[idx]]
+                    e[idx] = np.maximum(e[idx], ex)
+                    k = int(np.argmin(e[idx]))
+                    if e[idx][k] < worst[0]:
+                        worst = (float(e[idx][k]), Q[node].copy(), int(ent_pair[idx][k]))
+                    if e[idx][k] <= tol:
+                        info["reason"] = "collision or contact"
+                        info["pair"] = int(ent_pair[idx][k])
+                        info["clearance"] = float(e[idx][k])
+                        info["s"] = float(mids[node])
+                        info["min_clearance"] = float(e[idx][k])
+                        return False, robot.wrap(Q[node]), n_eval, info
+                sig[fi] = self._radius(e[fi], L[ent_pair[fi]], Ae[fi], Bq[ent_pair[fi]])
+                fail[fi] = sig[fi] < half[ent_node[fi]]
+            info["min_clearance"] = min(info["min_clearance"], float(e.min()) if len(e) else math.inf)
+            if not fail.any():
+                break
+            # split: each failing node keeps [u, m - σ_min] and [m + σ_min, v] for its failing pairs
+            fi = np.flatnonzero(fail)
+            fn = ent_node[fi]
+            nodes, first = np.unique(fn, return_index=True)
+            smin = np.minimum.reduceat(sig[fi], first)
+            left_v = mids[nodes] - smin
+            right_u = mids[nodes] + smin
+            has_l = left_v > U[nodes]
+            has_r = right_u < V[nodes]
+            newU, newV, new_node, new_pair = [], [], [], []
+            counts = np.diff(np.r_[first, len(fi)])
+            c = 0
+            for t, node in enumerate(nodes):
+                pairs_t = ent_pair[fi[first[t]:first[t] + counts[t]]]
+                if has_l[t]:
+                    newU.append(U[node])
+                    newV.append(left_v[t])
+                    new_node.append(np.full(len(pairs_t), c))
+                    new_pair.append(pairs_t)
+                    c += 1
+                if has_r[t]:
+                    newU.append(right_u[t])
+                    newV.append(V[node])
+                    new_node.append(np.full(len(pairs_t), c))
+                    new_pair.append(pairs_t)
+                    c += 1
+            if not newU:
+                break
+            U, V = np.array(newU), np.array(newV)
+            ent_node = np.concatenate(new_node)
+            ent_pair = np.concatenate(new_pair)
+        return True, None, n_eval, info
+
+    def pair_names(self, pair: int) -> tuple[str, str]:
+        """Owner names (link / object) of a pair index reported in a refusal."""
+        return self._names[pair]
+
+    def validate_path(self, robot: Robot, path: np.ndarray) -> CertifiedPathCheck:
+        """Joint limits at every waypoint, then every segment certified (``paths.validate_path``'s
+        contract, with continuous instead of sampled collision checking)."""
+        path = np.atleast_2d(np.asarray(path, dtype=float))
+        if robot.dof != self.robot.dof:
+            raise ValueError(f"robot has {robot.dof} joints, the validator's robot {self.robot.dof}")
+        if not np.all(np.isfinite(path)):
+            return CertifiedPathCheck(False, 0, 0.0, evidence="path has non-finite values")
+        for k, q in enumerate(path):
+            v = robot.limit_violations(q, tol=1e-9)
+            if v:
+                return CertifiedPathCheck(False, 0, 0.0, None, q, k, limit_violation="; ".join(v))
+        n0, x0 = self.n_queries, self.n_exact
+        worst = math.inf
+        segs = [(path[0], path[0])] if len(path) == 1 else list(zip(path[:-1], path[1:], strict=True))
+        for s, (qa, qb) in enumerate(segs):
+            ok, q_bad, _n, info = self._check(qa, qb)
+            worst = min(worst, info.get("min_clearance", math.inf))
+            if not ok:
+                evidence = self._evidence(info)
+                return CertifiedPathCheck(False, self.n_queries - n0, 0.0, None, q_bad, s, evidence=evidence,
+                                          n_exact=self.n_exact - x0, min_clearance=worst)
+        return CertifiedPathCheck(True, self.n_queries - n0, 0.0, n_exact=self.n_exact - x0, min_clearance=worst)
+
+    def _evidence(self, info: dict) -> str:
+        p = info.get("pair", -1)
+        who = ""
+        if p is not None and p >= 0:
+            a, b = self._names[p]
+            kind = "obstacle " if self._pw[p] else ""
+            who = f"{a} vs {kind}{b!r}" if kind else f"{a} vs {b}"
+        if info.get("reason") == "collision or contact":
+            return (f"certified check: {who} clearance {info['clearance'] * 1000:.3f} mm "
+                    f"(<= {self.touch_tolerance * 1000:g} mm) at s={info['s']:.4f} of the segment")
+        return f"certified check: {info.get('reason', 'refused')}" + (f" (closest: {who})" if who else "")
+
+
+class CertifiedChecker:
+    """A checker that answers like ``inner`` but certifies whole segments (``segment_valid``) with
+    a :class:`CertifiedValidator`: the OMPL motion validator and the shortcutter pick it up."""
+
+    def __init__(self, inner: CollisionChecker, validator: CertifiedValidator | None = None) -> None:
+        self.inner = inner
+        self.certified = validator if validator is not None else CertifiedValidator(inner)
+
+    def is_valid(self, q: np.ndarray) -> bool:
+        return self.inner.is_valid(q)
+
+    def is_valid_batch(self, Q: np.ndarray) -> np.ndarray:
+        return self.inner.is_valid_batch(Q)
+
+    def segment_valid(self, a: np.ndarray, b: np.ndarray, resolution: float | None = None) -> bool:
+        """Certified: the whole segment, ends included (``resolution`` ignored)."""
+        return self.certified.segment_valid(a, b)
+
+    def __getattr__(self, name: str) -> Any:  # noqa: ANN401 - everything else is the inner checker's
+        if name in ("inner", "certified"):
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+
+def make_certified_checker(checker: CollisionChecker) -> CertifiedChecker:
+    """``checker`` with certified segment checks; e.g. ``problem.planning_checker =
+    make_certified_checker(problem.planner_checker)`` plans with certified edges."""
+    return CertifiedChecker(checker)
+
+
+def certified_validator(problem: Any) -> CertifiedValidator:  # noqa: ANN401
+    """The certified validator of a planning problem's (unpadded) checker, built once and cached."""
+    v = getattr(problem, "_certified_validator", None)
+    if v is None or v.checker is not problem.checker:
+        v = CertifiedValidator(problem.checker)
+        problem._certified_validator = v
+    return v
+
+
+__all__ = ["CertifiedChecker", "CertifiedPathCheck", "CertifiedValidator", "MAX_CONFIGS", "TOUCH_TOLERANCE",
+           "certified_validator", "make_certified_checker"]
