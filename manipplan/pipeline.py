@@ -204,6 +204,25 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
         out.min_clearance, out.min_clearance_time = float(d[k]), float(ts[k])
     out.timings["analysis"] = time.perf_counter() - t2
     out.trajectory = traj
+    if sing.status is SingularityStatus.REJECTED and opts.singularity_policy == "replan" \
+            and not getattr(problem, "_replanned", False):
+        # mitigation: plan again with near-singular configurations treated as invalid
+        from dataclasses import replace as _replace
+
+        from .planning.guard import SingularityGuard
+
+        guard = SingularityGuard(problem.planner_checker, opts.min_manipulability)
+        again = _replace(problem, planning_checker=guard)
+        again._replanned = True  # type: ignore[attr-defined]
+        second = run(again, opts)
+        second.warnings.insert(0, f"first trajectory rejected ({sing.message}); re-planned with "
+                                  f"manipulability >= {opts.min_manipulability:g} enforced")
+        for k, v in out.timings.items():
+            second.timings[f"first_{k}"] = v
+        if second.status is not Status.SOLVED:
+            second.status = Status.REJECTED_SINGULARITY
+            second.message = f"re-planning away from the singularity failed ({second.message or second.status.value}); {sing.message}"
+        return second
     if sing.status is SingularityStatus.REJECTED:
         out.status = Status.REJECTED_SINGULARITY
         out.message = sing.message

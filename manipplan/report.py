@@ -203,6 +203,9 @@ def _goal_json(out: Outcome) -> dict[str, Any]:
 
 def _mitigation(out: Outcome) -> str:
     sing = out.singularity
+    if getattr(out.problem, "_replanned", False):
+        return (f"re-planned with manipulability >= {out.options.min_manipulability:g} enforced"
+                + ("" if sing is None or not sing.report.below_threshold else " (still below: rejected)"))
     if sing is None or not sing.report.below_threshold:
         return "none needed"
     if sing.policy.value == "warn":
