@@ -11,11 +11,16 @@ All frames are expressed in the world frame (the URDF root). Jacobians are world
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import math
+import os
+import sys
+import tempfile
 from dataclasses import dataclass, replace
 from functools import cache
 from pathlib import Path
+from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -66,24 +71,33 @@ def resolve_uri(uri: str, dirs: list[str]) -> Path:
         rel = uri[len(PACKAGE_PREFIX) :]
         for d in dirs:
             p = Path(d) / rel
-            if p.exists():
-                return p
-            # `package://pkg/x` where `d` is the package folder itself
-            parts = rel.split("/", 1)
-            if len(parts) == 2 and Path(d).name == parts[0] and (Path(d) / parts[1]).exists():
-                return Path(d) / parts[1]
+            try:
+                if p.is_file():
+                    return p
+                # `package://pkg/x` where `d` is the package folder itself
+                parts = rel.split("/", 1)
+                if len(parts) == 2 and Path(d).name == parts[0] and (Path(d) / parts[1]).is_file():
+                    return Path(d) / parts[1]
+            except (ValueError, OSError) as exc:  # NUL byte, name too long
+                raise RobotError(f"not a usable package URI {uri!r}: {exc}") from None
         raise RobotError(
             f"cannot resolve {uri}: not found under any package folder ({', '.join(dirs) or 'none'}). "
             "Pass package_dirs or install the package that ships it."
         )
-    p = Path(uri).expanduser()
-    if not p.exists():
+    try:
+        p = Path(uri).expanduser()
+        exists, is_dir = p.exists(), p.is_dir()
+    except (ValueError, OSError, RuntimeError) as exc:  # NUL byte, name too long, no home dir
+        raise RobotError(f"not a usable file path {uri!r}: {exc}") from None
+    if not exists:
         raise RobotError(f"file not found: {p}")
+    if is_dir:
+        raise RobotError(f"{p} is a directory, expected a file")
     return p
 
 
 def _choices(name: str, valid: list[str]) -> str:
-    close = difflib.get_close_matches(name, valid, n=1)
+    close = difflib.get_close_matches(str(name), valid, n=1)
     hint = f" Did you mean {close[0]!r}?" if close else ""
     shown = ", ".join(valid[:40]) + (" ..." if len(valid) > 40 else "")
     return f"{hint} Valid: {shown}"
@@ -137,9 +151,20 @@ class Robot:
 
         movable = [model.names[j] for j in range(1, model.njoints)]
         self.all_joint_names: list[str] = movable
+        self.frame_names = [f.name for f in model.frames]  # frame_id() needs it for its messages
         group_joints = self._resolve_group(spec, srdf, movable)
         if not group_joints:
-            raise RobotError(f"robot {self.name!r}: the planning group has no movable joints")
+            if not movable:
+                raise RobotError(
+                    f"robot {self.name!r}: the URDF {urdf_path} has no movable joints (only fixed ones); "
+                    "there is nothing to plan"
+                )
+            how = (f"SRDF group {spec.group!r}" if spec.group else
+                   f"chain {spec.chain[0]} -> {spec.chain[1]}" if spec.chain else "the group")
+            raise RobotError(
+                f"robot {self.name!r}: the planning group ({how}) has no movable joints; movable joints of "
+                f"the URDF: {', '.join(movable)}"
+            )
 
         infos: list[JointInfo] = []
         for jn in group_joints:
@@ -205,10 +230,10 @@ class Robot:
                     q_ref[jm.idx_q] = 0.5 * (lo + hi)
         self._q_ref = q_ref
         self.fixed_values: dict[str, float] = {}
-        self.set_fixed_joints(spec.fixed_joints)
+        # a config's fixed values for joints that a chosen group moves do not apply
+        self.set_fixed_joints({k: v for k, v in spec.fixed_joints.items() if k not in self.joint_names})
 
         # frames
-        self.frame_names = [f.name for f in model.frames]
         tip = spec.tip or self._default_tip(srdf, spec)
         self.tip_frame = tip
         self.frame_id(tip)  # validates
@@ -221,6 +246,7 @@ class Robot:
                     if set(self.joint_names) <= set(values):
                         self.named_states[sname] = np.array([values[j] for j in self.joint_names])
         for sname, values in spec.named_states.items():
+            values = {**spec.fixed_joints, **values}  # a group that also moves fixed joints
             missing = [j for j in self.joint_names if j not in values]
             if missing:
                 raise RobotError(
@@ -250,6 +276,11 @@ class Robot:
             disabled.add(frozenset((a, b)))
         self.disabled_pairs: frozenset[frozenset[str]] = frozenset(disabled)
 
+    @property
+    def groups(self) -> list[str]:
+        """Planning groups the SRDF defines (any of them can be chosen with ``group=``)."""
+        return sorted(self.srdf.groups) if self.srdf is not None else []
+
     # ------------------------------------------------------------------ construction
     @staticmethod
     def load(name_or_path: str | Path, **overrides: Any) -> Robot:
@@ -258,12 +289,22 @@ class Robot:
         ``overrides`` replace fields of the :class:`~manipplan.registry.RobotSpec`
         (e.g. ``fixed_joints={...}``, ``srdf=...``, ``joints=[...]``, ``tip=...``).
         """
+        if not isinstance(name_or_path, str | Path):
+            raise RobotError(
+                f"Robot.load: expected a registry name, a robot config YAML path or a URDF path, got "
+                f"{type(name_or_path).__name__} {name_or_path!r:.80}"
+            )
         s = str(name_or_path)
         if s.endswith(".urdf") or s.endswith(".xml"):
-            spec = RobotSpec(name=Path(s).stem, urdf=str(Path(s).resolve()) if not s.startswith(PACKAGE_PREFIX) else s)
+            try:
+                urdf = str(Path(s).resolve()) if not s.startswith(PACKAGE_PREFIX) else s
+            except (OSError, ValueError, RuntimeError) as exc:
+                raise RobotError(f"not a usable URDF path {s!r}: {exc}") from None
+            spec = RobotSpec(name=Path(s).stem, urdf=urdf)
         else:
             spec = get_robot_spec(s)
         if overrides:
+            _check_overrides(overrides)
             fixed = overrides.pop("fixed_joints", None)
             if fixed:
                 overrides["fixed_joints"] = {**spec.fixed_joints, **fixed}
@@ -310,11 +351,13 @@ class Robot:
                             + _choices(j, movable)
                         )
                 for base, tip in g.chains:
+                    for lk in (base, tip):
+                        self._srdf_link(srdf, g.name, lk, "chain")
                     for j in self._chain_joints(base, tip):
                         if j not in joints:
                             joints.append(j)
                 for lk in g.links:
-                    fid = self.frame_id(lk)
+                    fid = self._srdf_link(srdf, g.name, lk, "link")
                     jn = self.model.names[self.model.frames[fid].parentJoint]
                     if jn in movable and jn not in joints:
                         joints.append(jn)
@@ -322,6 +365,16 @@ class Robot:
             order = {n: i for i, n in enumerate(movable)}
             return sorted(joints, key=order.__getitem__)
         return list(movable)
+
+    def _srdf_link(self, srdf: Srdf, group: str, link: str, what: str) -> int:
+        """The frame id of a link an SRDF group names, or a RobotError naming the SRDF and group."""
+        if not link or not self.model.existFrame(link):
+            links = [f.name for f in self.model.frames if f.type == self._pin.FrameType.BODY]
+            raise RobotError(
+                f"SRDF {srdf.path}: group {group!r} {what} names link {link!r}, which the URDF "
+                f"{self.urdf_path} lacks." + _choices(link, links)
+            )
+        return self.frame_id(link)
 
     def _chain_joints(self, base: str, tip: str) -> list[str]:
         m = self.model
@@ -396,7 +449,16 @@ class Robot:
         missing = [j for j in self.joint_names if j not in values]
         if missing:
             raise RobotError(f"{what}: missing group joints {', '.join(missing)}")
-        return np.array([float(values[j]) for j in self.joint_names])
+        out = []
+        for j in self.joint_names:
+            v = values[j]
+            try:
+                if isinstance(v, bool | str | bytes):
+                    raise TypeError
+                out.append(float(v))
+            except (TypeError, ValueError, OverflowError):
+                raise RobotError(f"{what}: joint {j!r}: expected a number [rad or m], got {v!r}") from None
+        return np.array(out)
 
     def named_state(self, name: str) -> np.ndarray:
         if name not in self.named_states:
@@ -488,7 +550,8 @@ class Robot:
         J = pin.computeFrameJacobian(
             self.model, self.data, self.to_pin(self._check_q(q)), fid, pin.LOCAL_WORLD_ALIGNED
         )
-        return J[:, self._idx_v]
+        # a model with one velocity coordinate comes back from eigenpy as a (6,) vector
+        return np.asarray(J).reshape(6, -1)[:, self._idx_v]
 
     def manipulability(self, q: np.ndarray, frame: str | None = None) -> float:
         """Yoshikawa manipulability sqrt(det(J J^T)) of the group at ``q``."""
@@ -519,6 +582,32 @@ class Robot:
         return f"Robot({self.name!r}, dof={self.dof}, tip={self.tip_frame!r})"
 
 
+def _check_overrides(o: dict[str, Any]) -> None:
+    """Types of :meth:`Robot.load` overrides (the RobotSpec fields), as RobotErrors."""
+    for k in ("urdf", "srdf", "group", "tip", "home", "name"):
+        v = o.get(k)
+        if v is not None and not (isinstance(v, str) and v.strip()):
+            raise RobotError(f"robot override {k}: expected a non-empty string, got {v!r}")
+    fixed = o.get("fixed_joints")
+    if fixed is not None and (
+        not isinstance(fixed, dict)
+        or not all(isinstance(k, str) and isinstance(v, int | float) and not isinstance(v, bool)
+                   for k, v in fixed.items())
+    ):
+        raise RobotError(f"robot override fixed_joints: expected a mapping {{joint: number}}, got {fixed!r}")
+    joints = o.get("joints")
+    if joints is not None and (
+        isinstance(joints, str) or not isinstance(joints, list | tuple) or not joints
+        or not all(isinstance(j, str) for j in joints)
+    ):
+        raise RobotError(f"robot override joints: expected a non-empty list of joint names, got {joints!r}")
+    chain = o.get("chain")
+    if chain is not None and (
+        not isinstance(chain, list | tuple) or len(chain) != 2 or not all(isinstance(x, str) for x in chain)
+    ):
+        raise RobotError(f"robot override chain: expected (base_link, tip_link), got {chain!r}")
+
+
 def manipulability_of(J: np.ndarray) -> float:
     """sqrt(det(J J^T)) computed from singular values (robust near singularities)."""
     s = np.linalg.svd(J, compute_uv=False)
@@ -526,21 +615,118 @@ def manipulability_of(J: np.ndarray) -> float:
     return float(np.prod(s[:r]))
 
 
+@contextlib.contextmanager
+def _captured_stderr() -> Iterator[list[str]]:
+    """Capture what C++ code (urdfdom, assimp) prints on file descriptor 2; the text is put in
+    the yielded list. Callers re-print it on success and fold it into the error on failure."""
+    out: list[str] = []
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):  # no usable fd 2 (embedded interpreters): capture nothing
+        yield out
+        return
+    with tempfile.TemporaryFile(mode="w+b") as tmp:
+        os.dup2(tmp.fileno(), 2)
+        try:
+            yield out
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            tmp.seek(0)
+            out.append(tmp.read().decode("utf-8", "replace"))
+
+
+def _cpp_message(exc: BaseException, captured: str = "") -> str:
+    """The useful lines of a backend exception (coal/assimp put file/line noise around them)."""
+    lines = [ln.strip() for ln in (str(exc) + "\n" + captured).splitlines()]
+    keep = []
+    for ln in lines:
+        if not ln or ln.startswith(("From file:", "in function:", "at line:", "at line ", "Hint:", ".")):
+            continue
+        ln = ln.removeprefix("message: ").removeprefix("Error:").strip()
+        if ln and ln not in keep:
+            keep.append(ln)
+    return "; ".join(keep[:3]) or type(exc).__name__
+
+
+def _urdf_xml(urdf: str) -> Any:
+    """The parsed URDF XML root, or a RobotError saying what is wrong with the file."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        root = ET.parse(urdf).getroot()
+    except ET.ParseError as exc:
+        raise RobotError(f"URDF {urdf} is not valid XML: {exc}") from None
+    except OSError as exc:
+        raise RobotError(f"cannot read URDF {urdf}: {exc}") from None
+    if root.tag != "robot":
+        raise RobotError(f"URDF {urdf}: root element must be <robot>, found <{root.tag}>")
+    if root.find("link") is None:
+        raise RobotError(f"URDF {urdf} has no <link> elements; a robot needs at least one link")
+    return root
+
+
+def _mesh_problem(urdf: str, pkg_dirs: tuple[str, ...]) -> str | None:
+    """The first collision mesh of the URDF that cannot be found, as a message (None: all exist)."""
+    try:
+        root = _urdf_xml(urdf)
+    except RobotError as exc:
+        return str(exc)
+    base = Path(urdf).parent
+    for link in root.findall("link"):
+        for k, mesh in enumerate(link.findall("collision/geometry/mesh")):
+            fn = mesh.get("filename") or ""
+            if fn.startswith("file://"):
+                fn = fn[len("file://"):]
+            if fn.startswith(PACKAGE_PREFIX):
+                try:
+                    resolve_uri(fn, list(pkg_dirs))
+                    continue
+                except RobotError:
+                    looked = ", ".join(pkg_dirs) or "none"
+            else:
+                cands = [Path(fn)] if Path(fn).is_absolute() else [base / fn, *(Path(d) / fn for d in pkg_dirs)]
+                if any(c.is_file() for c in cands):
+                    continue
+                looked = ", ".join(dict.fromkeys(str(c) for c in cands[:4]))
+            return (f"link {link.get('name')!r} collision[{k}] mesh {mesh.get('filename')!r}: file not found "
+                    f"(looked in: {looked})")
+    return None
+
+
 @cache
 def _load_model_cached(urdf: str, pkg_dirs: tuple[str, ...]) -> tuple[Any, Any]:
     import pinocchio as pin
 
-    try:
-        model = pin.buildModelFromUrdf(urdf)
-    except (ValueError, RuntimeError) as exc:
-        raise RobotError(f"cannot load URDF {urdf}: {exc}") from exc
-    try:
-        geom = pin.buildGeomFromUrdf(model, urdf, pin.COLLISION, package_dirs=list(pkg_dirs))
-    except (ValueError, RuntimeError, OSError) as exc:
+    _urdf_xml(urdf)  # clear messages for files that are not URDF at all
+    with _captured_stderr() as said:
+        try:
+            model = pin.buildModelFromUrdf(urdf)
+            err = None
+        except (ValueError, RuntimeError) as exc:
+            err = exc
+    if err is not None:
+        raise RobotError(f"cannot load URDF {urdf}: {_cpp_message(err, said[0] if said else '')}") from err
+    if said and said[0].strip():
+        sys.stderr.write(said[0])
+    with _captured_stderr() as said:
+        try:
+            geom = pin.buildGeomFromUrdf(model, urdf, pin.COLLISION, package_dirs=list(pkg_dirs))
+            err = None
+        except (ValueError, RuntimeError, OSError) as exc:
+            err = exc
+    if err is not None:
+        missing = _mesh_problem(urdf, pkg_dirs)
+        if missing:
+            raise RobotError(f"URDF {urdf}: {missing}. Check the path, or give package_dirs for package:// URIs.") \
+                from err
         raise RobotError(
-            f"cannot load the collision geometry of {urdf}: {exc}. Check that mesh files exist and "
-            "package:// folders are given (package_dirs)."
-        ) from exc
+            f"cannot load the collision geometry of {urdf}: {_cpp_message(err, said[0] if said else '')} "
+            "(is every collision mesh a mesh file: STL, DAE, OBJ, ...?)"
+        ) from err
+    if said and said[0].strip():
+        sys.stderr.write(said[0])
     return model, geom
 
 

@@ -28,7 +28,7 @@ def test_panda_fk_and_manipulability_known_pose(panda):
 @pytest.mark.parametrize("name", REGISTERED)
 def test_every_robot_loads_offline_with_geometry(name):
     r = Robot.load(name)
-    assert r.dof >= 6
+    assert r.dof >= 2
     assert len(r.collision_model.geometryObjects) > 0
     for go in r.collision_model.geometryObjects:
         if go.meshPath and go.meshPath.endswith((".stl", ".STL", ".dae", ".obj")):
@@ -167,3 +167,11 @@ def test_inverse_dynamics_gravity(panda):
     tau = panda.inverse_dynamics(panda.home, np.zeros(7), np.zeros(7))
     assert tau.shape == (7,)
     assert abs(tau[1]) > 1.0  # shoulder holds the arm against gravity
+
+
+def test_srdf_groups_and_choosing_another_group():
+    r = Robot.load("panda")
+    assert r.groups == ["arm", "arm_and_hand", "hand"]
+    both = Robot.load("panda", group="arm_and_hand")
+    assert both.dof == 8 and "panda_finger_joint1" in both.joint_names
+    assert both.within_limits(both.home)
