@@ -72,7 +72,9 @@ def test_example_scenes_parse(path: Path) -> None:
     spec = load_scene(path)
     assert isinstance(spec, SceneSpec)
     assert spec.source == path
-    assert spec.robot.name in {"panda", "ur5", "xarm7"}
+    from manipplan.registry import available_robots
+
+    assert spec.robot.name in available_robots()
     assert spec.scene.obstacles
     assert spec.planner.time_limit > 0
     assert isinstance(spec.goal, (JointGoal, JointListGoal, NamedGoal, PoseGoal))
@@ -89,51 +91,23 @@ def test_panda_table_demo() -> None:
 
 
 def test_example_joint_values_within_limits() -> None:
-    limits = {
-        "panda": {
-            "panda_joint1": (-2.8973, 2.8973),
-            "panda_joint2": (-1.7628, 1.7628),
-            "panda_joint3": (-2.8973, 2.8973),
-            "panda_joint4": (-3.0718, -0.0698),
-            "panda_joint5": (-2.8973, 2.8973),
-            "panda_joint6": (-0.0175, 3.7525),
-            "panda_joint7": (-2.8973, 2.8973),
-        },
-        "ur5": {
-            n: (-math.pi, math.pi)
-            for n in (
-                "shoulder_pan_joint",
-                "shoulder_lift_joint",
-                "elbow_joint",
-                "wrist_1_joint",
-                "wrist_2_joint",
-                "wrist_3_joint",
-            )
-        },
-        "xarm7": {
-            "joint1": (-6.28, 6.28),
-            "joint2": (-2.059, 2.0944),
-            "joint3": (-6.28, 6.28),
-            "joint4": (-0.19198, 3.927),
-            "joint5": (-6.28, 6.28),
-            "joint6": (-1.69297, 3.1416),
-            "joint7": (-6.28, 6.28),
-        },
-    }
+    """Every example's joint start/goal names the robot's group joints and is within its limits."""
+    import numpy as np
+
+    from manipplan.problems import robot_for_spec
+
     for path in SCENES:
         spec = load_scene(path)
-        lim = limits[spec.robot.name]
-        names = list(lim)
+        robot = robot_for_spec(spec)
         for key, v in (("start", spec.start), ("goal", spec.goal)):
-            if isinstance(v, str) or isinstance(v, NamedGoal):
+            if isinstance(v, (str, NamedGoal, PoseGoal)):
                 continue
             values = v.values if isinstance(v, (JointGoal, JointListGoal)) else v
             if not isinstance(values, dict):
-                values = dict(zip(names, values, strict=True))
-            assert set(values) == set(names), (path.name, key)
-            for n, x in values.items():
-                lo, hi = lim[n]
-                assert lo <= x <= hi, (path.name, key, n, x)
+                values = dict(zip(robot.joint_names, values, strict=True))
+            assert set(values) == set(robot.joint_names), (path.name, key)
+            q = np.array([values[n] for n in robot.joint_names])
+            assert robot.within_limits(q), (path.name, key, robot.limit_violations(q))
 
 
 def test_forms_and_defaults(tmp_path: Path) -> None:

@@ -34,6 +34,19 @@ def coal_geometry(shape):  # noqa: ANN001, ANN201 - scene.model.Shape -> coal.Co
     return bvh
 
 
+def _deterministic_gjk(gd) -> None:  # noqa: ANN001 - pin.GeometryData
+    import warnings
+
+    import coal
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        for reqs in (gd.collisionRequests, gd.distanceRequests):
+            for r in reqs:
+                r.enable_cached_gjk_guess = False
+                r.gjk_initial_guess = coal.GJKInitialGuess.DefaultGuess
+
+
 def se3_of_pose(pose):  # noqa: ANN001, ANN201
     import pinocchio as pin
 
@@ -85,6 +98,10 @@ class CoalChecker(CollisionChecker):
             if not is_world:
                 self._dist_world.deactivateCollisionPair(k)
         self._dist_all = pin.GeometryData(gm)
+        # Pinocchio turns on coal's cached GJK guess: answers then depend on earlier queries
+        # (seen: a state 25 mm deep in an obstacle reported free 41 times in 2000). Off.
+        for gd in (self.geom_data, self._dist_world, self._dist_all):
+            _deterministic_gjk(gd)
         self._hulls: dict[int, object] = {}
 
     def is_valid(self, q: np.ndarray) -> bool:

@@ -79,3 +79,43 @@ def _lin(problem: PlanningProblem) -> MethodOutput:
         frac = (chk.segment or 0) / max(1, len(path) - 1)
         return None, "invalid_path", f"LIN: the line collides at {100 * frac:.0f}%: {chk.evidence or chk.limit_violation}", {}
     return path, "solved", "", {"params": {k: str(v) for k, v in opts.__dict__.items()}, "vertices": len(path)}
+
+
+@method("GridAstar")
+def _grid_astar(problem: PlanningProblem) -> MethodOutput:
+    """A* over a C-space grid of 2-3 joints (see :mod:`manipplan.planning.grid`)."""
+    from .grid import plan_grid
+
+    return plan_grid(problem, "astar")
+
+
+@method("GridDijkstra")
+def _grid_dijkstra(problem: PlanningProblem) -> MethodOutput:
+    """Dijkstra over a C-space grid of 2-3 joints (see :mod:`manipplan.planning.grid`)."""
+    from .grid import plan_grid
+
+    return plan_grid(problem, "dijkstra")
+
+
+@method("CHOMP")
+def _chomp(problem: PlanningProblem) -> MethodOutput:
+    """CHOMP trajectory optimisation from the straight-line seed (see planning/chomp.py)."""
+    from .chomp import plan_chomp
+
+    return plan_chomp(problem)
+
+
+@method("RRTConnect+CHOMP")
+def _rrtconnect_chomp(problem: PlanningProblem) -> MethodOutput:
+    """RRTConnect, shortcut, then CHOMP smoothing kept only if valid (see planning/chomp.py)."""
+    from .chomp import plan_rrtconnect_chomp
+
+    return plan_rrtconnect_chomp(problem)
+
+
+@method("APF")
+def _apf(problem: PlanningProblem) -> MethodOutput:
+    """Artificial potential field on control points along the links (see planning/potential.py)."""
+    from .potential import plan_apf
+
+    return plan_apf(problem)

@@ -67,7 +67,7 @@ PLANNERS: dict[str, PlannerSpec] = {
                     suits="the tool must move on a straight line (approach, insertion)"),
         PlannerSpec("CHOMP", "manipplan", simplify=False,
                     defaults={"iterations": 300, "learning_rate": 0.3, "obstacle_weight": 30.0, "epsilon": 0.06,
-                              "waypoints": 40, "max_step": 0.1, "velocity_weighting": False, "restarts": 3},
+                              "waypoints": 40, "max_step": 0.1, "velocity_weighting": True, "restarts": 3},
                     description="CHOMP trajectory optimisation from the straight joint-space line (covariant "
                                 "gradient descent on smoothness + sphere obstacle cost); not shortcut afterwards, "
                                 "which would replace the optimised smooth curve by straight segments",
@@ -75,7 +75,7 @@ PLANNERS: dict[str, PlannerSpec] = {
         PlannerSpec("RRTConnect+CHOMP", "manipplan", simplify=False,
                     defaults={"range": _ARM_RANGE, "shortcut": True, "iterations": 300, "learning_rate": 0.3,
                               "obstacle_weight": 30.0, "epsilon": 0.06, "waypoints": 40, "max_step": 0.1,
-                              "velocity_weighting": False},
+                              "velocity_weighting": True},
                     description="RRTConnect, shortcutting, then CHOMP smoothing of the path (kept only if it "
                                 "stays valid); not shortcut afterwards, which would undo the smoothing",
                     suits="RRTConnect's robustness with a smooth, clearance-keeping result"),
