@@ -8,7 +8,9 @@ module certifies the *continuous* straight segment q(s) = a + s·(b − a), s �
   with the scene padding, and the checked self pairs) gets a lower bound on its distance: first
   from the covering spheres of the fast checker (a sphere's signed distance to the obstacle solid
   minus its radius, or sphere–sphere gaps; the spheres contain the meshes, so this never
-  overestimates), and, where that is too small, coal's exact distance for that one pair.
+  overestimates), and, where that is too small, coal's exact distance for that one pair. Each
+  sphere also holds a point of its body, so distance plus radius bounds the true distance from
+  above: it tells when an exact query can pay, and proves contact without one.
 * **Motion bound.** Moving along the segment by Δs, no point p of a body moves (relative to the
   world, or relative to the other body of a self pair) farther than Σ_i |Δq_i| · r_i where r_i
   bounds p's distance from joint i's axis (prismatic joints: r_i = 1). Two bounds are used and
@@ -51,8 +53,9 @@ _KERNEL = None
 
 
 def _clearance_batch(Q, parents, jplace, jtype, jaxis, jq, b_joint, b_local, b_r, s_b0, s_b1,  # noqa: ANN001, ANN201, PLR0913
-                     otype, oinv, oparam, p_a, p_b, p_world, gj, anc, w_a, w_b, out_lb, out_A):
-    """Per row of Q and per pair: a lower bound on the pair's distance (spheres) and the linear
+                     otype, oinv, oparam, p_a, p_b, p_world, gj, anc, w_a, w_b, out_lb, out_ub, out_A):
+    """Per row of Q and per pair: lower and upper bounds on the pair's distance from the spheres
+    (each sphere contains part of its body: distance minus / plus the radius) and the linear
     coefficient ``A`` of the motion bound from the current axis distances (compiled by numba)."""
     M = Q.shape[0]
     P = p_a.shape[0]
@@ -97,13 +100,16 @@ def _clearance_batch(Q, parents, jplace, jtype, jaxis, jq, b_joint, b_local, b_r
         for p in range(P):
             sa = p_a[p]
             lb = np.inf
+            ub = np.inf
             acc = 0.0
             if p_world[p]:
                 k = p_b[p]
                 for b in range(s_b0[sa], s_b1[sa]):
-                    v = _obstacle_sd(bc[b, 0], bc[b, 1], bc[b, 2], k, otype, oinv, oparam) - b_r[b]
-                    if v < lb:
-                        lb = v
+                    v = _obstacle_sd(bc[b, 0], bc[b, 1], bc[b, 2], k, otype, oinv, oparam)
+                    if v - b_r[b] < lb:
+                        lb = v - b_r[b]
+                    if max(v, 0.0) + b_r[b] < ub:
+                        ub = max(v, 0.0) + b_r[b]
                 for i in range(dof):
                     acc += w_a[p, i] * R[sa, i]
             else:
@@ -113,12 +119,15 @@ def _clearance_batch(Q, parents, jplace, jtype, jaxis, jq, b_joint, b_local, b_r
                         dx = bc[b, 0] - bc[c, 0]
                         dy = bc[b, 1] - bc[c, 1]
                         dz = bc[b, 2] - bc[c, 2]
-                        v = math.sqrt(dx * dx + dy * dy + dz * dz) - b_r[b] - b_r[c]
-                        if v < lb:
-                            lb = v
+                        v = math.sqrt(dx * dx + dy * dy + dz * dz)
+                        if v - b_r[b] - b_r[c] < lb:
+                            lb = v - b_r[b] - b_r[c]
+                        if v + b_r[b] + b_r[c] < ub:
+                            ub = v + b_r[b] + b_r[c]
                 for i in range(dof):
                     acc += w_a[p, i] * R[sa, i] + w_b[p, i] * R[sb, i]
             out_lb[m, p] = lb - 1e-7
+            out_ub[m, p] = ub + 1e-7
             out_A[m, p] = acc
 
 
@@ -272,6 +281,10 @@ class CertifiedValidator:
         self._gj, self._anc = gj, np.ascontiguousarray(anc)
         self._pa, self._pb, self._pw = pa_, pb_, pw_
         self._pad = np.array(pad, dtype=float)
+        # mesh obstacles are bounding boxes in the kernel: no sphere upper bound for their pairs
+        kinds = {o.name: o.shape.kind for o in src.scene.obstacles}
+        mesh_obs = {oidx[g] for g in world if kinds.get(bodies[g].name) == "mesh"}
+        self._no_ub = np.array([bool(w) and int(o) in mesh_obs for w, o in zip(pw_, pb_, strict=True)], dtype=bool)
         self._pin_idx = np.array(pin_idx, dtype=np.int64)
         self._names = names
         self._mask_a, self._mask_b = mask_a.astype(float), mask_b.astype(float)
@@ -348,27 +361,32 @@ class CertifiedValidator:
         return out
 
     # ------------------------------------------------------------------ queries
-    def _exact(self, q: np.ndarray, pairs: np.ndarray) -> np.ndarray:
-        """coal's distance of each listed pair at q, minus a small tolerance [m]."""
+    def _exact_raw(self, q: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+        """coal's distance of each listed pair at q [m]."""
         pin = self._pin
         pin.updateGeometryPlacements(self.robot.model, self._data, self._gm, self._gdata, self.robot.to_pin(q))
         out = np.empty(len(pairs))
         for n, p in enumerate(pairs):
             self.n_exact += 1
-            res = pin.computeDistance(self._gm, self._gdata, int(self._pin_idx[p]))
-            d = float(res.min_distance)
-            out[n] = d - _EXACT_TOL - 1e-6 * abs(d)
+            out[n] = float(pin.computeDistance(self._gm, self._gdata, int(self._pin_idx[p])).min_distance)
         return out
 
-    def _radius(self, e: np.ndarray, L: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    def _exact(self, q: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+        """coal's distance of each listed pair at q, minus a small tolerance [m] (a lower bound)."""
+        d = self._exact_raw(q, pairs)
+        return d - _EXACT_TOL - 1e-6 * np.abs(d)
+
+    @staticmethod
+    def _radius(e: np.ndarray, L: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
         """Largest |Δs| over which clearance e certainly stays positive: the better of the constant
-        bound L|Δs| and the local bound A|Δs| + B Δs²/2."""
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s1 = np.where(L > 0, e / L, np.inf)
-            den = A + np.sqrt(A * A + 2.0 * B * np.maximum(e, 0.0))
-            s2 = np.where(den > 0, 2.0 * e / den, np.inf)
+        bound L|Δs| and the local bound A|Δs| + B Δs²/2 (-inf where e <= 0)."""
+        ep = np.maximum(e, 0.0)
+        s1 = np.divide(ep, L, out=np.full_like(e, np.inf), where=L > 0)
+        den = A + np.sqrt(A * A + 2.0 * B * ep)
+        s2 = np.divide(2.0 * ep, den, out=np.full_like(e, np.inf), where=den > 0)
         s = np.maximum(s1, s2)
-        return np.where(e > 0, s, -np.inf)
+        s[e <= 0] = -np.inf
+        return s
 
     def check_segment(self, a: np.ndarray, b: np.ndarray) -> tuple[bool, np.ndarray | None, int]:
         """(ok, q_bad, n): ``ok`` iff the whole segment a→b is certified free; otherwise ``q_bad``
@@ -382,16 +400,43 @@ class CertifiedValidator:
         (the signature of the motion validator's hook)."""
         return self._check(a, b)[0]
 
-    def _check(self, a: np.ndarray, b: np.ndarray) -> tuple[bool, np.ndarray | None, int, dict]:
-        robot = self.robot
-        a = np.asarray(a, dtype=float)
-        d = robot.distance(a, np.asarray(b, dtype=float))
+    def _coefs(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Segment direction d = b - a and, per pair, the motion-bound coefficients that depend
+        on the segment only: L (constant bound) and B (quadratic term), plus the kernel weights."""
+        d = self.robot.distance(a, b)
         absd = np.abs(d)
-        self.n_segments += 1
         L = self._Wmax @ absd
         Bq = np.einsum("pij,i,j->p", self._Qm, absd, absd)
         w_a = np.ascontiguousarray(self._mask_a * absd)
         w_b = np.ascontiguousarray(self._mask_b * absd)
+        return d, L, Bq, w_a, w_b
+
+    def _evaluate(self, Q: np.ndarray, w_a: np.ndarray, w_b: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Sphere lower and upper bounds on the pair distances and the linear motion-bound
+        coefficients A, each (M, P). Upper bounds are +inf for mesh obstacles (their spheres are
+        tested against bounding boxes)."""
+        Q = np.ascontiguousarray(np.atleast_2d(Q), dtype=float)
+        lb = np.empty((len(Q), len(self._pa)))
+        ub = np.empty_like(lb)
+        A = np.empty_like(lb)
+        self._kern(Q, *self._args, w_a, w_b, lb, ub, A)
+        ub[:, self._no_ub] = np.inf
+        return lb, ub, A
+
+    def motion_bound(self, a: np.ndarray, b: np.ndarray, s: float, ds: float) -> np.ndarray:
+        """Per pair [m]: how much the pair's distance can shrink from q(s) to q(s + ds) on the
+        segment a→b (the bound the certification uses; ``pair_names`` names the pairs)."""
+        a = np.asarray(a, dtype=float)
+        d, L, Bq, w_a, w_b = self._coefs(a, np.asarray(b, dtype=float))
+        _lb, _ub, A = self._evaluate(a + s * d, w_a, w_b)
+        x = abs(float(ds))
+        return np.minimum(L * x, A[0] * x + 0.5 * Bq * x * x)
+
+    def _check(self, a: np.ndarray, b: np.ndarray) -> tuple[bool, np.ndarray | None, int, dict]:
+        robot = self.robot
+        a = np.asarray(a, dtype=float)
+        d, L, Bq, w_a, w_b = self._coefs(a, np.asarray(b, dtype=float))
+        self.n_segments += 1
         P = len(self._pa)
         tol = self.touch_tolerance
         # open intervals and the pairs still to certify on each (entries sorted by node)
@@ -410,17 +455,29 @@ class CertifiedValidator:
             mids = 0.5 * (U + V)
             half = 0.5 * (V - U)
             Q = np.ascontiguousarray(a[None, :] + mids[:, None] * d[None, :])
-            lb = np.empty((len(Q), P))
-            Acoef = np.empty((len(Q), P))
-            self._kern(Q, *self._args, w_a, w_b, lb, Acoef)
+            lb, ub_all, Acoef = self._evaluate(Q, w_a, w_b)
             n_eval += len(Q)
             self.n_queries += len(Q)
             e = lb[ent_node, ent_pair] - self._pad[ent_pair]
             Ae = Acoef[ent_node, ent_pair]
             sig = self._radius(e, L[ent_pair], Ae, Bq[ent_pair])
             fail = (sig < half[ent_node]) | (e <= tol)
-            if fail.any():
-                fi = np.flatnonzero(fail)
+            ub = ub_all[ent_node, ent_pair] - self._pad[ent_pair]
+            touch = ub <= tol  # the spheres alone prove contact (a point of each body is that close)
+            if touch.any():
+                k = int(np.flatnonzero(touch)[0])
+                node, pair = int(ent_node[k]), int(ent_pair[k])
+                info.update(reason="collision or contact", pair=pair, clearance=float(ub[k]),
+                            s=float(mids[node]), min_clearance=float(e[k]))
+                return False, robot.wrap(Q[node]), n_eval, info
+            # exact distances where they can help: where they may certify the whole interval
+            # (coal's distance is at most the sphere upper bound), or where the spheres cannot
+            # even show the midpoint clear (else the split would gain nothing there)
+            hx = half[ent_node]
+            need = np.minimum(L[ent_pair] * hx, Ae * hx + 0.5 * Bq[ent_pair] * hx * hx)
+            exact = fail & ((need <= ub) | (e <= tol))
+            if exact.any():
+                fi = np.flatnonzero(exact)
                 # exact distances for the pairs the spheres could not certify, node by node
                 fn = ent_node[fi]
                 starts = np.flatnonzero(np.r_[True, fn[1:] != fn[:-1]])
@@ -441,11 +498,13 @@ class CertifiedValidator:
                         info["min_clearance"] = float(e[idx][k])
                         return False, robot.wrap(Q[node]), n_eval, info
                 sig[fi] = self._radius(e[fi], L[ent_pair[fi]], Ae[fi], Bq[ent_pair[fi]])
-                fail[fi] = sig[fi] < half[ent_node[fi]]
+                fail[fi] = (sig[fi] < half[ent_node[fi]]) | (e[fi] <= tol)
             info["min_clearance"] = min(info["min_clearance"], float(e.min()) if len(e) else math.inf)
             if not fail.any():
                 break
             # split: each failing node keeps [u, m - σ_min] and [m + σ_min, v] for its failing pairs
+            # (a pair not shown clear of contact at m certifies nothing there)
+            sig = np.where(e > tol, sig, 0.0)
             fi = np.flatnonzero(fail)
             fn = ent_node[fi]
             nodes, first = np.unique(fn, return_index=True)
@@ -479,8 +538,13 @@ class CertifiedValidator:
         return True, None, n_eval, info
 
     def pair_names(self, pair: int) -> tuple[str, str]:
-        """Owner names (link / object) of a pair index reported in a refusal."""
+        """Owner names (link / object) of pair ``pair`` (index into the world pairs, then the
+        self pairs of the checker)."""
         return self._names[pair]
+
+    def exact_distances(self, q: np.ndarray) -> np.ndarray:
+        """coal's distance of every pair at q [m] (world pairs without padding subtracted)."""
+        return self._exact_raw(np.asarray(q, dtype=float), np.arange(len(self._pa)))
 
     def validate_path(self, robot: Robot, path: np.ndarray) -> CertifiedPathCheck:
         """Joint limits at every waypoint, then every segment certified (``paths.validate_path``'s

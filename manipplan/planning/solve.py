@@ -29,9 +29,31 @@ def _validator(problem: PlanningProblem):  # noqa: ANN202
 
 
 def validate_for_return(problem: PlanningProblem, path: np.ndarray):  # noqa: ANN201
-    """Dense check with the planning backend, then with the independent backend."""
+    """Dense check with the planning backend, then with the independent backend.
+
+    With ``settings.edge_validation == "certified"`` the planning backend's check is the
+    certified one (every segment proven free as a continuous motion, see
+    :mod:`manipplan.collision.certified`) instead of states at ``validation_resolution``; the
+    independent backend's dense check follows either way.
+    """
     res = problem.settings.validation_resolution
-    first = validate_path(problem.robot, problem.checker, path, res)
+    if problem.settings.edge_validation == "certified":
+        from ..collision.certified import certified_validator
+
+        first = certified_validator(problem).validate_path(problem.robot, path)
+        clearance = getattr(first, "min_clearance", -1.0)
+        if not first.ok and not first.limit_violation and clearance is not None and clearance > 0:
+            # the path touches an obstacle within the certificate's tolerance (0.1 mm) without a
+            # penetration found: no proof is possible there; fall back to the dense check
+            dense = validate_path(problem.robot, problem.checker, path, res)
+            if dense.ok:
+                note = (f"path passes within {1000 * clearance:.3f} mm of an obstacle: not certifiable, "
+                        f"checked densely at {res} rad instead")
+                if note not in problem.notes:
+                    problem.notes.append(note)
+                first = dense
+    else:
+        first = validate_path(problem.robot, problem.checker, path, res)
     if not first.ok:
         return first
     indep = _validator(problem)

@@ -1,0 +1,228 @@
+"""Certified edge validation (manipplan.collision.certified): tunnelling through a thin wall,
+conservativeness of the motion bound, and no false "free" on random MBM segments."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from manipplan.collision import make_checker
+from manipplan.collision.certified import CertifiedValidator, make_certified_checker
+from manipplan.errors import PlanningError
+from manipplan.paths import segment_valid, validate_path
+from manipplan.planning.problem import PlannerSettings
+
+SCENES = Path(__file__).resolve().parents[1] / "scenes"
+
+
+@pytest.fixture(scope="module")
+def wall():
+    """(robot, scene, checker, validator, q_start, q_goal) of scenes/panda_thin_wall.yaml."""
+    from manipplan.problems import robot_for_spec
+    from manipplan.scene import load_scene
+
+    spec = load_scene(SCENES / "panda_thin_wall.yaml")
+    robot = robot_for_spec(spec)
+    checker = make_checker(robot, spec.scene)
+    qa = robot.q_from_dict(dict(spec.start))
+    qb = robot.q_from_dict(dict(spec.goal.values))
+    return robot, spec.scene, checker, CertifiedValidator(checker), qa, qb
+
+
+@pytest.fixture(scope="module")
+def table_pick(mbm_dir):
+    from manipplan.problems import mbm_pairs, problem_from_moveit
+    from manipplan.robot import Robot
+    from manipplan.scene import load_moveit
+
+    sc, rq = mbm_pairs(mbm_dir / "panda" / "table_pick")[0]
+    prob = problem_from_moveit(load_moveit(sc, rq), Robot.load("panda"))
+    return prob.robot, prob.checker, CertifiedValidator(prob.checker)
+
+
+def test_thin_wall_tunnels_through_fixed_resolution(wall):
+    robot, scene, checker, cert, qa, qb = wall
+    assert checker.is_valid(qa) and checker.is_valid(qb)
+    # every sample at 0.01 rad (and the planner's 0.03 rad) misses the 1.5 mm sheet, for both backends
+    assert validate_path(robot, checker, [qa, qb], resolution=0.01).ok
+    assert validate_path(robot, checker, [qa, qb], resolution=0.03).ok
+    assert validate_path(robot, make_checker(robot, scene, "fcl"), [qa, qb], resolution=0.01).ok
+    # ... yet the straight motion goes through it
+    assert not validate_path(robot, checker, [qa, qb], resolution=0.001).ok
+
+    ok, q_bad, n = cert.check_segment(qa, qb)
+    assert not ok and q_bad is not None and 0 < n < 200
+    # the named configuration is in (or touching) the wall
+    assert not checker.is_valid(q_bad) or checker.min_distance(q_bad) <= cert.touch_tolerance
+    assert "thin_wall" in checker.explain(q_bad)
+    assert not cert.segment_valid(qa, qb)
+    chk = cert.validate_path(robot, np.array([qa, qb]))
+    assert not chk.ok and chk.segment == 0 and "thin_wall" in chk.evidence
+
+
+def test_free_segments_are_certified(wall):
+    robot, _scene, checker, cert, qa, _qb = wall
+    qc = qa.copy()
+    qc[0] = -0.1  # the same sweep, stopping short of the sheet
+    ok, q_bad, n = cert.check_segment(qa, qc)
+    assert ok and q_bad is None and n >= 1
+    # a path of several segments, and degenerate inputs
+    path = np.array([qa, qc, robot.home])
+    assert validate_path(robot, checker, path, 0.001).ok
+    assert cert.validate_path(robot, path).ok
+    assert cert.validate_path(robot, qa[None]).ok
+    assert cert.check_segment(qa, qa)[0]
+
+
+def test_refusals_carry_evidence_and_budget(wall):
+    robot, _scene, checker, _cert, qa, qb = wall
+    tight = CertifiedValidator(checker, max_configs=1)
+    ok, q_bad, n = tight.check_segment(qa, qb)
+    assert not ok and q_bad is not None and n <= 1
+    chk = tight.validate_path(robot, np.array([qa, qb]))
+    assert not chk.ok and "not certified" in chk.evidence
+    bad = qa.copy()
+    bad[3] = 1.0  # outside joint 4's limits
+    assert tight.validate_path(robot, np.array([qa, bad])).limit_violation
+    with pytest.raises(ValueError, match="touch_tolerance"):
+        CertifiedValidator(checker, touch_tolerance=0.0)
+
+
+def test_motion_bound_is_conservative(table_pick):
+    """For random segments, no pair's exact distance shrinks by more than the bound."""
+    robot, _checker, cert = table_pick
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        a = robot.random_q(rng)
+        b = np.clip(a + rng.normal(size=robot.dof) * 0.5, robot.lower, robot.upper)
+        s, ds = rng.uniform(0.0, 1.0), rng.uniform(-0.15, 0.15)
+        d0 = cert.exact_distances(a + s * (b - a))
+        d1 = cert.exact_distances(a + (s + ds) * (b - a))
+        bound = cert.motion_bound(a, b, s, ds)
+        free = d0 > 0
+        assert np.all(np.maximum(d1, 0.0)[free] >= d0[free] - bound[free] - 1e-6)
+
+
+def _random_segments(robot, checker, rng, n, scale, near=None):  # noqa: ANN001, ANN202
+    """n segments between configurations valid under ``checker`` (with ``near``, a checker padded by a
+    few cm: segments starting that close to the world)."""
+    out = []
+    while len(out) < n:
+        a = robot.random_q(rng)
+        if near is not None and near.is_valid(a):
+            continue
+        b = np.clip(a + rng.normal(size=robot.dof) * scale, robot.lower, robot.upper)
+        if checker.is_valid(a) and checker.is_valid(b):
+            out.append((a, b))
+    return out
+
+
+def _assert_refusal_is_real(checker, q_bad) -> None:  # noqa: ANN001
+    assert not checker.is_valid(q_bad) or checker.min_distance(q_bad, include_self=True) <= 2e-4
+
+
+def test_certified_never_says_free_when_dense_sampling_collides(table_pick):
+    """Property: certified True ⇒ no collision at 0.001 rad; refusals name a bad configuration."""
+    from dataclasses import replace
+
+    robot, checker, cert = table_pick
+    rng = np.random.default_rng(11)
+    near = make_checker(robot, replace(checker.scene, padding=0.03))
+    segments = _random_segments(robot, checker, rng, 30, 0.35) + _random_segments(robot, checker, rng, 40, 0.2, near)
+    n_free = n_refused = n_close = 0
+    for a, b in segments:
+        chk = cert.validate_path(robot, np.array([a, b]))
+        if chk.ok:
+            n_free += 1
+            n_close += chk.min_clearance < 0.01
+            assert validate_path(robot, checker, [a, b], resolution=0.001).ok
+        else:
+            n_refused += 1
+            _assert_refusal_is_real(checker, chk.first_invalid_q)
+    # enough of each kind, including segments certified with less than 1 cm to spare somewhere
+    assert n_free >= 20 and n_refused >= 5 and n_close >= 5, (n_free, n_refused, n_close)
+
+
+def test_self_collisions_are_caught(panda):
+    """Empty scene: only self pairs. Segments with a self-colliding sample are refused, and
+    certified ones are free at 0.001 rad."""
+    checker = make_checker(panda)
+    cert = CertifiedValidator(checker)
+    rng = np.random.default_rng(5)
+    n_colliding = n_free = 0
+    for a, b in _random_segments(panda, checker, rng, 300, 1.5):
+        discrete = validate_path(panda, checker, [a, b], resolution=0.01).ok
+        if discrete and n_free >= 15:
+            continue
+        ok, q_bad, _n = cert.check_segment(a, b)
+        if not discrete:
+            n_colliding += 1
+            assert not ok
+            _assert_refusal_is_real(checker, q_bad)
+        elif ok:
+            n_free += 1
+            assert validate_path(panda, checker, [a, b], resolution=0.001).ok
+        if n_colliding >= 5 and n_free >= 15:
+            break
+    assert n_colliding >= 5 and n_free >= 15, (n_colliding, n_free)
+
+
+def test_attached_objects_move_with_their_link():
+    """The cup held in scenes/panda_upright_cup.yaml is part of the moving robot."""
+    from manipplan.problems import robot_for_spec
+    from manipplan.scene import load_scene
+
+    spec = load_scene(SCENES / "panda_upright_cup.yaml")
+    robot = robot_for_spec(spec)
+    checker = make_checker(robot, spec.scene)
+    cert = CertifiedValidator(checker)
+    assert spec.scene.attached and cert.r_max[-1].max() > 0.5  # the cup: last robot-side body
+    rng = np.random.default_rng(2)
+    for a, b in _random_segments(robot, checker, rng, 30, 0.4):
+        ok, q_bad, _n = cert.check_segment(a, b)
+        if ok:
+            assert validate_path(robot, checker, [a, b], resolution=0.001).ok
+        else:
+            _assert_refusal_is_real(checker, q_bad)
+
+
+def test_other_backends_get_a_coal_validator(wall):
+    robot, scene, _checker, _cert, qa, qb = wall
+    cert = CertifiedValidator(make_checker(robot, scene, "fcl"))
+    assert not cert.segment_valid(qa, qb)
+
+
+def test_settings_and_validate_for_return(wall):
+    from manipplan.planning.problem import build_problem
+    from manipplan.planning.solve import validate_for_return
+
+    robot, scene, _checker, _cert, qa, qb = wall
+    with pytest.raises(PlanningError, match="edge_validation"):
+        PlannerSettings(edge_validation="continuous")
+    path = np.array([qa, qb])
+    disc = build_problem(robot, scene, qa, qb, PlannerSettings(planning_padding=0.0, edge_validation="discrete"))
+    assert validate_for_return(disc, path).ok  # tunnelling: the dense checks at 0.01 rad both pass
+    cert = build_problem(robot, scene, qa, qb, PlannerSettings(planning_padding=0.0, edge_validation="certified"))
+    chk = validate_for_return(cert, path)
+    assert not chk.ok and chk.segment == 0 and "thin_wall" in chk.evidence
+
+
+def test_planning_with_certified_edges(wall):
+    """The wrapper's segment_valid is used by the shortcutter and the OMPL motion validator; the
+    returned path is certified."""
+    from manipplan.planning.problem import build_problem
+    from manipplan.planning.solve import solve
+
+    robot, scene, checker, cert, qa, qb = wall
+    wrapped = make_certified_checker(checker)
+    assert wrapped.backend == checker.backend and wrapped.is_valid(qa)
+    assert not segment_valid(robot, wrapped.is_valid, qa, qb, 0.01)  # via the wrapper's segment_valid
+    assert segment_valid(robot, checker.is_valid, qa, qb, 0.01)  # the discrete check tunnels
+    prob = build_problem(robot, scene, qa, qb, PlannerSettings(planning_padding=0.0, seed=3,
+                                                                edge_validation="certified"))
+    prob.planning_checker = make_certified_checker(prob.planner_checker)
+    res = solve(prob)
+    assert res.solved, res.message
+    assert cert.validate_path(robot, res.path).ok
