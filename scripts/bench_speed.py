@@ -51,7 +51,7 @@ def main() -> None:
 
     if not args.skip_states:
         print("== part 1: exact checking, states sampled from planning on MBM scenes")
-        per_problem = max(1, args.states // (len(sets) * 25))
+        per_problem = max(1, int(1.3 * args.states) // (len(sets) * 25))  # some problems record fewer
         rows = []  # (problem, states)
         for name in sets:
             for sc, rq in mbm_pairs(root / name)[:25]:
@@ -59,9 +59,13 @@ def main() -> None:
                                            validation_backend="coal")
                 if prob.issue is not None:
                     continue
-                prob.checker.record = []
+                pc = prob.planner_checker
+                pc.record = []
                 solve(prob)
-                Q = np.vstack(prob.checker.record) if prob.checker.record else np.zeros((0, base.dof))
+                Q = np.vstack(pc.record) if pc.record else np.zeros((0, base.dof))
+                pc.record = None
+                if len(Q) == 0:
+                    continue
                 rng = np.random.default_rng(0)
                 if len(Q) > per_problem:
                     Q = Q[rng.choice(len(Q), per_problem, replace=False)]
