@@ -41,18 +41,26 @@ def plan(
     from .errors import PlanningError
     from .pipeline import PipelineOptions, run
     from .planning.problem import PlannerSettings, build_problem
+    from .problems import check_planner_params
 
+    _check_args(scene=scene, robot=robot, world=world, moveit_scene=moveit_scene, moveit_request=moveit_request,
+                planner=planner, params=params, torque_limits=torque_limits, independent_check=independent_check)
     overrides: dict[str, Any] = {"name": planner, "time_limit": time_limit, "seed": seed}
     if params is not None:
         overrides["params"] = dict(params)
     overrides = {k: v for k, v in overrides.items() if v is not None}
     vel = acc = 1.0
     torque = False
+    where = "params (--param)"
     if scene is not None:
         from .problems import problem_from_spec
         from .scene import load_scene
 
         spec = load_scene(scene) if isinstance(scene, str | Path) else scene
+        if params is None:
+            where = f"{spec.source or '<scene>'}: planner.params"
+        check_planner_params(overrides.get("name", spec.planner.name),
+                             overrides.get("params", spec.planner.params), where=where)
         problem = problem_from_spec(spec, **overrides)
         vel, acc, torque = spec.limits.velocity_scaling, spec.limits.acceleration_scaling, spec.limits.torque
     elif moveit_scene is not None or moveit_request is not None:
@@ -62,6 +70,7 @@ def plan(
         from .scene import load_moveit
 
         mp = load_moveit(moveit_scene, moveit_request)
+        check_planner_params(overrides.get("name", "RRTConnect"), overrides.get("params", {}), where=where)
         problem = problem_from_moveit(mp, robot or "panda", **overrides)
         vel, acc = mp.velocity_scaling, mp.acceleration_scaling
     else:
@@ -70,8 +79,10 @@ def plan(
         from .robot import Robot as _Robot
         from .scene.model import Scene as _Scene
 
-        r = _Robot.load(robot) if isinstance(robot, str) else robot
-        problem = build_problem(r, world or _Scene(), start, goal, PlannerSettings(**overrides))
+        settings = PlannerSettings(**overrides)
+        check_planner_params(settings.name, settings.params, where=where)
+        r = _Robot.load(robot) if isinstance(robot, str | Path) else robot
+        problem = build_problem(r, world or _Scene(), start, goal, settings)
     opts = PipelineOptions(
         velocity_scaling=velocity_scaling if velocity_scaling is not None else vel,
         acceleration_scaling=acceleration_scaling if acceleration_scaling is not None else acc,
@@ -80,3 +91,35 @@ def plan(
         independent_check=independent_check,
     )
     return run(problem, opts)
+
+
+def _check_args(**kw: Any) -> None:
+    """Types of :func:`plan`'s arguments, as :class:`~manipplan.errors.ManipplanError`s (not
+    ``AttributeError``s from deep inside)."""
+    from .errors import PlanningError
+    from .robot import Robot
+    from .scene.model import Scene
+    from .scene.spec import SceneSpec
+
+    def bad(name: str, want: str) -> PlanningError:
+        v = kw[name]
+        return PlanningError(f"plan(): {name} must be {want}, got {type(v).__name__} {v!r:.80}")
+
+    if kw["scene"] is not None and not isinstance(kw["scene"], str | Path | SceneSpec):
+        raise bad("scene", "a scene.yaml path or a SceneSpec")
+    if kw["robot"] is not None and not isinstance(kw["robot"], str | Path | Robot):
+        raise bad("robot", "a registry name, a robot config / URDF path, or a Robot")
+    if kw["world"] is not None and not isinstance(kw["world"], Scene):
+        raise bad("world", "a manipplan.scene.Scene")
+    for k in ("moveit_scene", "moveit_request"):
+        if kw[k] is not None and not isinstance(kw[k], str | Path):
+            raise bad(k, "a file path")
+    if kw["planner"] is not None and not isinstance(kw["planner"], str):
+        raise bad("planner", "a planner name (see `manipplan planners`)")
+    if kw["torque_limits"] is not None and not isinstance(kw["torque_limits"], bool):
+        raise bad("torque_limits", "True, False or None")
+    if not isinstance(kw["independent_check"], bool):
+        raise bad("independent_check", "True or False")
+    p = kw["params"]
+    if p is not None and (not isinstance(p, dict) or not all(isinstance(k, str) for k in p)):
+        raise bad("params", "a mapping {name: value}")

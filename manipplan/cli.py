@@ -98,10 +98,83 @@ def _params(items: list[str]) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for it in items:
         if "=" not in it:
-            raise PlanningError(f"--param expects NAME=VALUE, got {it!r}")
-        k, v = it.split("=", 1)
-        out[k.strip()] = v.strip()
+            raise PlanningError(f"--param expects NAME=VALUE (e.g. range=0.5), got {it!r}")
+        k, v = (x.strip() for x in it.split("=", 1))
+        if not k:
+            raise PlanningError(f"--param expects NAME=VALUE (e.g. range=0.5); the name is empty in {it!r}")
+        if not v:
+            raise PlanningError(f"--param {it}: the value is empty; expected NAME=VALUE (e.g. range=0.5)")
+        if k in out:
+            raise PlanningError(f"--param {k} given twice ({k}={out[k]} and {k}={v}); give it once")
+        out[k] = v
     return out
+
+
+MAX_RATE_HZ = 10_000.0  # CSV/JSON sample rate cap: 10 kHz x 10 s is already 100k rows
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Before any planning: every output path must be writable, and not an input or another output.
+
+    Failing here means nothing was planned and no file was written (exit 2).
+    """
+    import tempfile
+    from pathlib import Path
+
+    from .errors import ManipplanError
+
+    inputs: dict[Path, str] = {}
+    for opt in ("scene", "moveit_scene", "moveit_request"):
+        v = getattr(args, opt, None)
+        if v:
+            try:
+                inputs[Path(v).resolve()] = "the scene file" if opt == "scene" else f"the --{opt.replace('_', '-')} file"
+            except (OSError, ValueError, RuntimeError):
+                pass
+    outputs: dict[Path, str] = {}
+    for opt in ("json", "csv", "html"):
+        path = getattr(args, opt)
+        if path is None:
+            continue
+        if not path.strip():
+            raise ManipplanError(f"--{opt}: expected a file path, got an empty string")
+        try:
+            p = Path(path).expanduser().resolve()
+            parent = p.parent
+            is_dir, parent_exists, parent_is_dir = p.is_dir(), parent.exists(), parent.is_dir()
+        except (OSError, ValueError, RuntimeError) as exc:
+            raise ManipplanError(f"--{opt} {path}: not a usable file path: {exc}") from None
+        if is_dir:
+            raise ManipplanError(f"--{opt} {path}: is a directory; give a file path")
+        if not parent_exists:
+            raise ManipplanError(f"--{opt} {path}: the folder {parent} does not exist; create it first "
+                                 "(nothing was planned)")
+        if not parent_is_dir:
+            raise ManipplanError(f"--{opt} {path}: {parent} is not a folder")
+        try:  # the real test (os.access says yes to root even on read-only file systems)
+            fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=str(parent))
+            os.close(fd)
+            os.unlink(tmp)
+        except OSError as exc:
+            raise ManipplanError(f"--{opt} {path}: cannot create a file in {parent}: {exc.strerror or exc} "
+                                 "(nothing was planned)") from None
+        if p in inputs:
+            raise ManipplanError(f"--{opt} {path}: is {inputs[p]}; writing it would overwrite the input")
+        if p in outputs:
+            raise ManipplanError(f"--{opt} {path}: same file as --{outputs[p]}; give each output its own path")
+        outputs[p] = opt
+
+
+def _write(opt: str, path: str, fn: Any, *a: Any, **kw: Any) -> None:
+    """Write one output; an OSError (disk full, permissions changed while planning) is an error
+    naming the option and the file. Writes are atomic, so no partial file is left."""
+    from .errors import ManipplanError
+
+    try:
+        fn(*a, **kw)
+    except OSError as exc:
+        raise ManipplanError(f"--{opt} {path}: cannot write the file: {exc.strerror or exc}; "
+                             "no file was written (the report above is complete)") from None
 
 
 def _check_problem_args(args: argparse.Namespace) -> None:
@@ -119,14 +192,16 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from .errors import ManipplanError
 
     _check_problem_args(args)
-    if args.time_limit is not None and not args.time_limit > 0:
-        raise ManipplanError(f"--time-limit must be > 0 s, got {args.time_limit}")
-    if not args.rate > 0:
-        raise ManipplanError(f"--rate must be > 0 Hz, got {args.rate}")
-    for opt in ("json", "csv", "html"):
-        path = getattr(args, opt)
-        if path and os.path.isdir(path):
-            raise ManipplanError(f"--{opt} {path}: is a directory; give a file path")
+    from .planning.problem import SEED_MAX, TIME_LIMIT_MAX
+
+    if args.time_limit is not None and not 0 < args.time_limit <= TIME_LIMIT_MAX:
+        raise ManipplanError(f"--time-limit must be > 0 and <= {TIME_LIMIT_MAX:g} s, got {args.time_limit}")
+    if not 0 < args.rate <= MAX_RATE_HZ:
+        raise ManipplanError(f"--rate must be > 0 and <= {MAX_RATE_HZ:g} Hz, got {args.rate}")
+    if args.seed is not None and not 0 <= args.seed <= SEED_MAX:
+        raise ManipplanError(f"--seed must be an integer in 0 .. {SEED_MAX} (2^32 - 1), got {args.seed}")
+    params = _params(args.param)
+    _check_outputs(args)
     from .api import plan
     from .report import build_report, render_terminal, write_csv, write_json
 
@@ -138,7 +213,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         planner=args.planner,
         time_limit=args.time_limit,
         seed=args.seed,
-        params=_params(args.param) or None,
+        params=params or None,
         torque_limits=args.torque,
         singularity_policy=args.singularity_policy,
         independent_check=not args.no_independent_check,
@@ -149,16 +224,16 @@ def cmd_plan(args: argparse.Namespace) -> int:
     else:
         render_terminal(rep)
     if args.json:
-        write_json(out, rep, args.json, rate_hz=args.rate)
+        _write("json", args.json, write_json, out, rep, args.json, rate_hz=args.rate)
     if out.ok and args.csv:
-        write_csv(out, args.csv, rate_hz=args.rate)
+        _write("csv", args.csv, write_csv, out, args.csv, rate_hz=args.rate)
     if args.html:
         if out.trajectory is None:
             _err(f"--html: no trajectory to show ({out.status.value}); no file written")
         else:
             from .viz.html import write_html
 
-            write_html(out, rep, args.html)
+            _write("html", args.html, write_html, out, rep, args.html)
     if not out.ok and not args.quiet:
         _err(f"no valid trajectory: {out.status.value}" + (f": {out.message}" if out.message else ""))
     return EXIT_OK if out.ok else EXIT_NO_TRAJECTORY

@@ -110,7 +110,8 @@ class _Solver:
                 return q, pe, re, it, True
             if time.perf_counter() > deadline:
                 break
-            J = pin.computeFrameJacobian(self.model, self.data, self.r.to_pin(q), self.fid, pin.LOCAL)[:, self.idx_v]
+            J = np.asarray(pin.computeFrameJacobian(self.model, self.data, self.r.to_pin(q), self.fid,
+                                                 pin.LOCAL)).reshape(6, -1)[:, self.idx_v]
             Je = pin.Jlog6(iMd) @ J
             A = Je @ Je.T
             A[np.diag_indices(6)] += lam + o.damping

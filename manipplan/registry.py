@@ -90,10 +90,18 @@ def available_robots() -> list[str]:
 
 
 def find_robot_file(name: str) -> Path:
+    if not isinstance(name, str) or not name.strip() or "\x00" in name:
+        raise RobotError(
+            f"expected a robot name (a registry name, a robot config YAML path or a URDF path), got {name!r}. "
+            f"Known robots: {', '.join(available_robots()) or '(none)'}."
+        )
     for d in robot_search_path():
         p = d / f"{name}.yaml"
-        if p.is_file():
-            return p
+        try:
+            if p.is_file():
+                return p
+        except OSError:  # name too long for the file system: not a registry name
+            break
     known = available_robots()
     close = difflib.get_close_matches(name, known, n=1)
     hint = f" Did you mean {close[0]!r}?" if close else ""
@@ -107,42 +115,91 @@ def _err(src: Path, key: str, msg: str) -> RobotError:
     return RobotError(f"robot config {src}: {key}: {msg}")
 
 
-def _floats(src: Path, key: str, value: Any) -> dict[str, float]:
+def _show(v: Any) -> str:
+    """``repr`` for messages: short, and safe for integers too long for ``str()``."""
+    try:
+        text = repr(v)
+    except ValueError:
+        return f"a {type(v).__name__} holding a huge integer"
+    return text if len(text) <= 120 else text[:117] + "..."
+
+
+def _number(src: Path, key: str, v: Any, *, positive: bool = False) -> float:
+    """A finite number (``positive``: > 0), or a RobotError naming the key and the value."""
+    import math
+
+    want = "a positive number" if positive else "a finite number"
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        raise _err(src, key, f"expected {want}, got {type(v).__name__} {_show(v)}")
+    try:
+        x = float(v)
+    except OverflowError:
+        raise _err(src, key, f"expected {want}, got a number too large") from None
+    if not math.isfinite(x) or (positive and x <= 0):
+        raise _err(src, key, f"expected {want}, got {_show(v)}")
+    return x
+
+
+def _floats(src: Path, key: str, value: Any, *, positive: bool = False) -> dict[str, float]:
     if value is None:
         return {}
     if not isinstance(value, dict):
         raise _err(src, key, f"expected a mapping of joint name to number, got {type(value).__name__}")
     out = {}
     for k, v in value.items():
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            raise _err(src, f"{key}.{k}", f"expected a number, got {v!r}")
-        out[str(k)] = float(v)
+        if not isinstance(k, str) or not k.strip():
+            raise _err(src, f"{key}.{k}", f"expected a joint name (a string), got {_show(k)}")
+        out[k] = _number(src, f"{key}.{k}", v, positive=positive)
     return out
 
 
-def load_robot_spec(path: str | Path) -> RobotSpec:
-    """Read and validate one robot config YAML file."""
-    import math
+def _string(src: Path, key: str, v: Any, *, required: bool = False) -> str | None:
+    if v is None and not required:
+        return None
+    if not isinstance(v, str) or not v.strip():
+        want = "a non-empty string"
+        raise _err(src, key, f"expected {want}, got {type(v).__name__} {_show(v)}" if v is not None else
+                   f"required: {want}")
+    try:
+        v.encode("utf-8")
+    except UnicodeEncodeError:  # "\udc80" escapes: PyYAML's pure-Python loader lets them through
+        raise _err(src, key, "expected text of valid Unicode characters (found a lone surrogate)") from None
+    return v
 
+
+def load_robot_spec(path: str | Path) -> RobotSpec:
+    """Read and validate one robot config YAML file (every problem is a :class:`RobotError`
+    naming the file, the key and the bad value)."""
     import yaml
 
     src = Path(path).resolve()
     try:
-        data = yaml.safe_load(src.read_text())
+        data = yaml.safe_load(src.read_text(encoding="utf-8"))
     except FileNotFoundError as exc:
         raise RobotError(f"robot config not found: {src}") from exc
+    except IsADirectoryError as exc:
+        raise RobotError(f"robot config {src} is a directory, expected a YAML file") from exc
+    except UnicodeDecodeError as exc:
+        raise RobotError(f"robot config {src} is not a text (UTF-8) file: {exc}") from exc
+    except OSError as exc:
+        raise RobotError(f"cannot read robot config {src}: {exc}") from exc
     except yaml.YAMLError as exc:
         raise RobotError(f"robot config {src} is not valid YAML: {exc}") from exc
+    except (ValueError, TypeError, RecursionError) as exc:  # PyYAML: a >4300-digit integer, a list as key
+        raise RobotError(f"robot config {src} is not valid YAML: {str(exc)[:160]}") from exc
+    if data is None:
+        raise RobotError(f"robot config {src} is empty; expected a mapping with at least 'urdf'")
     if not isinstance(data, dict):
         raise RobotError(f"robot config {src}: expected a mapping at the top level, got {type(data).__name__}")
-    unknown = set(data) - _ALLOWED_KEYS
+    unknown = {str(k) for k in data if k not in _ALLOWED_KEYS}
     if unknown:
         k = sorted(unknown)[0]
         close = difflib.get_close_matches(k, sorted(_ALLOWED_KEYS), n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise _err(src, k, f"unknown key{hint}; allowed keys: {', '.join(sorted(_ALLOWED_KEYS))}")
-    if "urdf" not in data or not isinstance(data["urdf"], str):
-        raise _err(src, "urdf", "required: a URDF path or package:// URI")
+    if not isinstance(data.get("urdf"), str) or not data["urdf"].strip():
+        raise _err(src, "urdf", "required: a URDF path or package:// URI"
+                   + (f" (got {_show(data['urdf'])})" if data.get("urdf") is not None else ""))
 
     def rel(p: str | None) -> str | None:
         if p is None:
@@ -151,48 +208,64 @@ def load_robot_spec(path: str | Path) -> RobotSpec:
             return p
         return str((src.parent / p).resolve())
 
+    name = data.get("name", src.stem)
+    if isinstance(name, int | float) and not isinstance(name, bool):
+        name = str(name)
+    name = _string(src, "name", name, required=True)
     chain = data.get("chain")
     if chain is not None:
         if not isinstance(chain, dict) or set(chain) != {"base", "tip"}:
-            raise _err(src, "chain", "expected a mapping {base: <link>, tip: <link>}")
-        chain = (str(chain["base"]), str(chain["tip"]))
+            raise _err(src, "chain", f"expected a mapping {{base: <link>, tip: <link>}}, got {_show(chain)}")
+        chain = (_string(src, "chain.base", chain["base"], required=True),
+                 _string(src, "chain.tip", chain["tip"], required=True))
     joints = data.get("joints")
     if joints is not None:
-        if not isinstance(joints, list) or not all(isinstance(j, str) for j in joints) or not joints:
-            raise _err(src, "joints", "expected a non-empty list of joint names")
+        if not isinstance(joints, list) or not joints or not all(isinstance(j, str) and j.strip() for j in joints):
+            raise _err(src, "joints", f"expected a non-empty list of joint names, got {_show(joints)}")
         joints = tuple(joints)
-    accel = _floats(src, "acceleration_limits", data.get("acceleration_limits"))
-    for k, v in accel.items():
-        if not math.isfinite(v) or v <= 0:
-            raise _err(src, f"acceleration_limits.{k}", f"must be a positive number [rad/s^2], got {v}")
-    vel = _floats(src, "velocity_limits", data.get("velocity_limits"))
+    accel = _floats(src, "acceleration_limits", data.get("acceleration_limits"), positive=True)
+    vel = _floats(src, "velocity_limits", data.get("velocity_limits"), positive=True)
     named = data.get("named_states") or {}
     if not isinstance(named, dict):
         raise _err(src, "named_states", "expected a mapping of state name to {joint: value}")
-    named_states = {str(k): _floats(src, f"named_states.{k}", v) for k, v in named.items()}
+    for k in named:
+        if not isinstance(k, str) or not k.strip():
+            raise _err(src, f"named_states.{k}", f"expected a state name (a string), got {_show(k)}")
+    named_states = {k: _floats(src, f"named_states.{k}", v) for k, v in named.items()}
+    for k, v in named_states.items():
+        if not v:
+            raise _err(src, f"named_states.{k}", "expected a mapping {joint: value} with every group joint")
     dis = data.get("disabled_collisions") or []
-    if not isinstance(dis, list) or not all(isinstance(p, list) and len(p) == 2 for p in dis):
-        raise _err(src, "disabled_collisions", "expected a list of [link_a, link_b] pairs")
+    if not isinstance(dis, list) or not all(
+        isinstance(p, list) and len(p) == 2 and all(isinstance(x, str) and x.strip() for x in p) for p in dis
+    ):
+        raise _err(src, "disabled_collisions", f"expected a list of [link_a, link_b] pairs, got {_show(dis)}")
     dacc = data.get("default_acceleration_limit")
-    if dacc is not None and (not isinstance(dacc, int | float) or dacc <= 0):
-        raise _err(src, "default_acceleration_limit", f"must be a positive number, got {dacc!r}")
+    if dacc is not None:
+        dacc = _number(src, "default_acceleration_limit", dacc, positive=True)
+    pkg = data.get("package_dirs") or []
+    if not isinstance(pkg, list) or not all(isinstance(p, str) and p.strip() for p in pkg):
+        raise _err(src, "package_dirs", f"expected a list of folder paths, got {_show(pkg)}")
+    desc = data.get("description", "")
+    if desc is not None and not isinstance(desc, str):
+        raise _err(src, "description", f"expected a string, got {type(desc).__name__} {_show(desc)}")
     return RobotSpec(
-        name=str(data.get("name", src.stem)),
+        name=name or src.stem,
         urdf=rel(data["urdf"]) or "",
-        srdf=rel(data.get("srdf")),
-        group=data.get("group"),
+        srdf=rel(_string(src, "srdf", data.get("srdf"))),
+        group=_string(src, "group", data.get("group")),
         chain=chain,
         joints=joints,
-        tip=data.get("tip"),
+        tip=_string(src, "tip", data.get("tip")),
         fixed_joints=_floats(src, "fixed_joints", data.get("fixed_joints")),
         acceleration_limits=accel,
-        default_acceleration_limit=None if dacc is None else float(dacc),
+        default_acceleration_limit=dacc,
         velocity_limits=vel,
         named_states=named_states,
-        home=data.get("home"),
-        disabled_collisions=tuple((str(a), str(b)) for a, b in dis),
-        package_dirs=tuple(rel(p) or "" for p in data.get("package_dirs", []) or []),
-        description=str(data.get("description", "")),
+        home=_string(src, "home", data.get("home")),
+        disabled_collisions=tuple((a, b) for a, b in dis),
+        package_dirs=tuple(rel(p) or "" for p in pkg),
+        description=desc or "",
         source=str(src),
     )
 
@@ -201,6 +274,10 @@ def load_robot_spec(path: str | Path) -> RobotSpec:
 def get_robot_spec(name: str) -> RobotSpec:
     """The registry entry for ``name`` (a registry name or a path to a robot config YAML)."""
     p = Path(name)
-    if p.suffix in (".yaml", ".yml") and p.is_file():
+    try:
+        is_config = p.suffix in (".yaml", ".yml") and p.is_file()
+    except (OSError, ValueError):  # NUL byte, name too long
+        is_config = False
+    if is_config:
         return load_robot_spec(p)
     return load_robot_spec(find_robot_file(name))

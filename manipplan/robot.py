@@ -17,10 +17,10 @@ import math
 import os
 import sys
 import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
 from functools import cache
 from pathlib import Path
-from collections.abc import Iterator
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -700,10 +700,10 @@ def _load_model_cached(urdf: str, pkg_dirs: tuple[str, ...]) -> tuple[Any, Any]:
     import pinocchio as pin
 
     _urdf_xml(urdf)  # clear messages for files that are not URDF at all
+    err: Exception | None = None
     with _captured_stderr() as said:
         try:
             model = pin.buildModelFromUrdf(urdf)
-            err = None
         except (ValueError, RuntimeError) as exc:
             err = exc
     if err is not None:

@@ -7,6 +7,7 @@ done by :mod:`manipplan.robot`.
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -39,6 +40,8 @@ def parse_srdf(path: str | Path) -> Srdf:
         root = ET.parse(p).getroot()
     except FileNotFoundError as exc:
         raise RobotError(f"SRDF file not found: {p}") from exc
+    except OSError as exc:  # a directory, no permission, ...
+        raise RobotError(f"cannot read SRDF {p}: {exc}") from exc
     except ET.ParseError as exc:
         raise RobotError(f"SRDF {p} is not valid XML: {exc}") from exc
     if root.tag != "robot":
@@ -68,12 +71,17 @@ def parse_srdf(path: str | Path) -> Srdf:
         gname, sname = s.get("group", ""), s.get("name", "")
         values: dict[str, float] = {}
         for j in s.findall("joint"):
+            text = j.get("value")
             try:
-                values[j.get("name", "")] = float(j.get("value", "nan").split()[0])
-            except ValueError as exc:
+                x = float(text.split()[0]) if text and text.split() else math.nan
+            except ValueError:
+                x = math.nan
+            if not math.isfinite(x):
                 raise RobotError(
-                    f"SRDF {p}: group_state {sname!r} joint {j.get('name')!r} has a non-numeric value"
-                ) from exc
+                    f"SRDF {p}: group_state {sname!r} joint {j.get('name')!r} has a non-numeric value "
+                    f"{text!r}; expected value=\"<number>\" [rad or m]"
+                )
+            values[j.get("name", "")] = x
         states.setdefault(gname, {})[sname] = values
 
     ees = {e.get("group", ""): e.get("parent_link", "") for e in root.findall("end_effector")}

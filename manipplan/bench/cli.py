@@ -95,16 +95,65 @@ def _options(args: argparse.Namespace) -> tuple[Any, list[Any], Path | None]:
     kw["resume"] = bool(args.resume)
     kw["quiet"] = bool(args.quiet)
     opts = BenchOptions(**kw)
+    _check_ranges(opts)
     robot = args.robot or (suite.robot if suite else "panda")
     limit = args.limit if args.limit is not None else (suite.limit if suite else 0)
+    if limit < 0:
+        raise BenchError(f"--limit must be >= 0 (0: every problem of each set), got {limit}")
     if args.problems:
-        problems = expand_problems(args.problems, robot=robot, moveit_pairs=args.moveit_pairs, limit=limit)
+        try:
+            problems = expand_problems(args.problems, robot=robot, moveit_pairs=args.moveit_pairs, limit=limit)
+        except (OSError, ValueError) as exc:  # a NUL byte, a name too long for the file system
+            raise BenchError(f"PROBLEMS: not a usable path: {str(exc)[:200]}") from None
     else:
         problems = list(suite.problems) if suite else []
     report = args.report if args.report is not None else (suite.report if suite else None)
     if report is None:
         report = opts.db.with_name(opts.db.stem + "_report")
+    # outputs are written during and after the batch: refuse unwritable places before it starts
+    _check_writable("--db", opts.db, folder=False)
+    _check_writable("--log-dir", opts.logs_path, folder=True)
+    if not args.no_report and not args.summary_only:
+        _check_writable("--report", report, folder=True)
     return opts, problems, (None if args.no_report else report)
+
+
+def _check_ranges(opts: Any) -> None:
+    """Limits the runs themselves enforce, checked before anything starts (run i uses seed + i)."""
+    from ..planning.problem import SEED_MAX, TIME_LIMIT_MAX
+
+    if opts.seed + opts.runs - 1 > SEED_MAX:
+        raise BenchError(f"--seed: run i uses seed + i, which must stay <= {SEED_MAX} (2^32 - 1); got seed "
+                         f"{opts.seed} with {opts.runs} runs")
+    for k in ("time_limit", "simplify_time_limit", "timeout_margin"):
+        if getattr(opts, k) > TIME_LIMIT_MAX:
+            raise BenchError(f"--{k.replace('_', '-')} must be at most {TIME_LIMIT_MAX:g} s, got {getattr(opts, k)!r}")
+
+
+def _check_writable(flag: str, path: Path, *, folder: bool) -> None:
+    """``path`` (a file, or a folder with ``folder``) can be created: it is of the right kind if it
+    exists, and its nearest existing ancestor is a folder we can create files in. Creates nothing."""
+    import os
+    import tempfile
+
+    try:
+        p = Path(path).expanduser().resolve()
+        if p.exists() and p.is_dir() != folder:
+            raise BenchError(f"{flag} {path}: is {'a file' if folder else 'a directory'}; expected "
+                             f"{'a folder' if folder else 'a file path'}")
+        anc = p if (folder and p.is_dir()) else p.parent
+        while not anc.exists() and anc != anc.parent:
+            anc = anc.parent
+    except (OSError, ValueError, RuntimeError) as exc:
+        raise BenchError(f"{flag} {path}: not a usable path: {exc}") from None
+    if not anc.is_dir():
+        raise BenchError(f"{flag} {path}: {anc} is not a folder")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".manipplan-check.", dir=str(anc))
+        os.close(fd)
+        os.unlink(tmp)
+    except OSError as exc:
+        raise BenchError(f"{flag} {path}: cannot create files in {anc}: {exc.strerror or exc}") from None
 
 
 def write_report(db: Path, report: Path, *, title: str = "manipplan benchmark",

@@ -32,6 +32,7 @@ Unknown keys are errors naming the key path and the allowed keys.
 from __future__ import annotations
 
 import difflib
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -75,17 +76,41 @@ class Suite:
 def _unknown(where: str, keys: Any, allowed: tuple[str, ...], src: Path) -> None:
     for k in keys:
         if k not in allowed:
-            close = difflib.get_close_matches(str(k), allowed, n=1)
+            shown = _show(k)
+            close = difflib.get_close_matches(k, allowed, n=1) if isinstance(k, str) else []
             hint = f"; did you mean {close[0]!r}?" if close else ""
-            raise BenchError(f"{src}: {where}{k}: unknown key {k!r}{hint} (allowed: {', '.join(allowed)})")
+            raise BenchError(f"{src}: {where}{k if isinstance(k, str) else shown}: unknown key {shown}{hint} "
+                             f"(allowed: {', '.join(allowed)})")
+
+
+def _show(v: Any) -> str:
+    from ..scene.spec import show_value
+
+    return show_value(v)
 
 
 def _typed(src: Path, key: str, v: Any) -> Any:
     types = _TYPES[key]
     if isinstance(v, bool) and bool not in types or not isinstance(v, types):
         want = " or ".join(t.__name__ for t in types)
-        raise BenchError(f"{src}: {key}: expected {want}, got {type(v).__name__} {v!r}")
+        raise BenchError(f"{src}: {key}: expected {want}, got {type(v).__name__} {_show(v)}")
+    if isinstance(v, float) and not math.isfinite(v):
+        raise BenchError(f"{src}: {key}: expected a finite number, got {_show(v)}")
+    if key == "limit" and v < 0:
+        raise BenchError(f"{src}: {key}: expected a number of problems >= 0 (0: all), got {v}")
+    if isinstance(v, str) and not v.strip():
+        raise BenchError(f"{src}: {key}: expected a non-empty string")
     return v
+
+
+def _problem_fields(item: dict[str, Any]) -> None:
+    """Types of a problem mapping's values (raised as BenchError; the caller adds file and index)."""
+    for k in ("path", "scene", "request", "set", "name", "robot"):
+        if k in item and (not isinstance(item[k], str) or not item[k].strip()):
+            raise BenchError(f"{k}: expected a non-empty string, got {type(item[k]).__name__} {_show(item[k])}")
+    if "limit" in item and (isinstance(item["limit"], bool) or not isinstance(item["limit"], int)
+                            or item["limit"] < 0):
+        raise BenchError(f"limit: expected an integer >= 0 (0: all), got {_show(item['limit'])}")
 
 
 def parse_suite(data: Any, source: str | Path, *, check_planners: bool = True) -> Suite:
@@ -120,6 +145,7 @@ def parse_suite(data: Any, source: str | Path, *, check_planners: bool = True) -
                 problems.extend(expand_path(text, robot=robot, limit=limit))
             elif isinstance(item, dict):
                 _unknown(where + ".", item, PROBLEM_KEYS, src)
+                _problem_fields(item)
                 r = item.get("robot", robot)
                 lim = item.get("limit", limit)
                 if "path" in item and ("scene" in item or "request" in item):
@@ -135,10 +161,12 @@ def parse_suite(data: Any, source: str | Path, *, check_planners: bool = True) -
                 else:
                     raise BenchError("a problem mapping needs path, or scene (and request for MoveIt)")
             else:
-                raise BenchError(f"expected a path or a mapping, got {type(item).__name__} {item!r}")
+                raise BenchError(f"expected a path or a mapping, got {type(item).__name__} {_show(item)}")
         except BenchError as exc:
             msg = str(exc)
             raise BenchError(msg if msg.startswith(str(src)) else f"{src}: {where}: {msg}") from None
+        except (OSError, ValueError) as exc:  # a NUL byte, a name too long for the file system
+            raise BenchError(f"{src}: {where}: not a usable path: {str(exc)[:200]}") from None
 
     planners: list[PlannerConfig] = []
     rawp = data.get("planners") or []
@@ -153,13 +181,17 @@ def parse_suite(data: Any, source: str | Path, *, check_planners: bool = True) -
                 _unknown(where + ".", item, PLANNER_KEYS, src)
                 if "planner" not in item:
                     raise BenchError("a planner mapping needs 'planner' (a registry name)")
+                for k in ("planner", "name"):
+                    if k in item and (not isinstance(item[k], str) or not item[k].strip()):
+                        raise BenchError(f"{k}: expected a non-empty string, got {type(item[k]).__name__} "
+                                         f"{_show(item[k])}")
                 params = item.get("params") or {}
                 if not isinstance(params, dict):
                     raise BenchError(f"params: expected a mapping, got {type(params).__name__}")
                 planners.append(PlannerConfig.make(str(item["planner"]), name=item.get("name"), params=params,
                                                    check=check_planners))
             else:
-                raise BenchError(f"expected a planner name or a mapping, got {type(item).__name__} {item!r}")
+                raise BenchError(f"expected a planner name or a mapping, got {type(item).__name__} {_show(item)}")
         except BenchError as exc:
             raise BenchError(f"{src}: {where}: {exc}") from None
         except PlanningError as exc:  # unknown planner name (with a did-you-mean hint)

@@ -16,6 +16,10 @@ import numpy as np
 
 from ..errors import PlanningError, RobotError
 
+# (the scene schema, manipplan.scene.spec, has the same two bounds; it stays free of planning imports)
+SEED_MAX = 2**32 - 1  # seeds are 32-bit (OMPL adds 1; numpy takes any)
+TIME_LIMIT_MAX = 1e6  # [s]; OMPL's timed termination condition overflows (stops at once) for huge values
+
 if TYPE_CHECKING:
     from ..collision.base import CollisionChecker
     from ..robot import Robot
@@ -63,19 +67,53 @@ class PlannerSettings:
     # timed spline and finer re-checks stay valid. Dropped for a problem whose start or goal is
     # closer than this to an obstacle.
     planning_padding: float = 0.005
+    # how the returned path's segments are checked with the planning backend: "discrete" (states
+    # at validation_resolution) or "certified" (whole segments proven free, collision.certified);
+    # the independent backend's dense check runs either way
+    edge_validation: str = "certified"  # measured: +~20 ms per path, refuses tunnelling the sampled check misses
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise PlanningError(f"planner setting name must be a planner name (a string), got {self.name!r}")
         for k in ("time_limit", "simplify_time_limit", "resolution", "validation_resolution"):
             v = getattr(self, k)
-            if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v) or v <= 0:
-                raise PlanningError(f"planner setting {k} must be a positive number, got {v!r}")
-        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or self.seed < 0:
-            raise PlanningError(f"planner setting seed must be a non-negative integer, got {self.seed!r}")
+            zero_ok = k == "simplify_time_limit"  # 0: no shortcutting time (as scene files allow)
+            if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v) or v < 0 \
+                    or (v == 0 and not zero_ok):
+                raise PlanningError(f"planner setting {k} must be a {'non-negative' if zero_ok else 'positive'} "
+                                    f"number, got {v!r}")
+        for k in ("time_limit", "simplify_time_limit"):
+            if getattr(self, k) > TIME_LIMIT_MAX:
+                raise PlanningError(
+                    f"planner setting {k} must be at most {TIME_LIMIT_MAX:g} s, got {getattr(self, k)!r}"
+                )
+        if not isinstance(self.seed, int) or isinstance(self.seed, bool) or not 0 <= self.seed <= SEED_MAX:
+            raise PlanningError(
+                f"planner setting seed must be an integer in 0 .. {SEED_MAX} (2^32 - 1), got {self.seed!r}"
+            )
+        if not isinstance(self.params, dict) or not all(isinstance(k, str) for k in self.params):
+            raise PlanningError(
+                f"planner setting params must be a mapping {{name: value}} with string names, got {self.params!r}"
+            )
+        for k, v in self.params.items():
+            if not isinstance(v, bool | int | float | str) or (isinstance(v, float) and not math.isfinite(v)):
+                raise PlanningError(
+                    f"planner parameter {k!r}: expected a finite number, a string or true/false, got {v!r}"
+                )
+        for k in ("validation_backend", "backend"):
+            if not isinstance(getattr(self, k), str):
+                raise PlanningError(f"planner setting {k} must be a backend name (coal or fcl), got {getattr(self, k)!r}")
         if not isinstance(self.planning_padding, int | float) or not math.isfinite(self.planning_padding) \
                 or self.planning_padding < 0:
             raise PlanningError(f"planner setting planning_padding must be >= 0 [m], got {self.planning_padding!r}")
         if not isinstance(self.goal_ik_solutions, int) or self.goal_ik_solutions < 1:
             raise PlanningError("planner setting goal_ik_solutions must be a positive integer")
+        if not isinstance(self.simplify, bool):
+            raise PlanningError(f"planner setting simplify must be true or false, got {self.simplify!r}")
+        if self.edge_validation not in ("discrete", "certified"):
+            raise PlanningError(
+                f"planner setting edge_validation must be 'discrete' or 'certified', got {self.edge_validation!r}"
+            )
 
 
 @dataclass
@@ -130,6 +168,13 @@ class PlanResult:
 
 
 def _resolve_joint_spec(robot: Robot, value: Any, what: str) -> np.ndarray:
+    if value is None or isinstance(value, bool):
+        raise RobotError(f"{what}: expected joint values (a named state, {{joint: value}} or a list of "
+                         f"{robot.dof} numbers), got {value!r}")
+    if isinstance(value, dict):
+        bad = [k for k, v in value.items() if isinstance(v, bool) or not isinstance(v, int | float | np.number)]
+        if bad:
+            raise RobotError(f"{what}: joint {bad[0]!r}: expected a number, got {value[bad[0]]!r}")
     if isinstance(value, str):
         return robot.named_state(value)
     if isinstance(value, dict):
@@ -140,11 +185,25 @@ def _resolve_joint_spec(robot: Robot, value: Any, what: str) -> np.ndarray:
         return robot.named_state(value.name)
     if hasattr(value, "values") and isinstance(value.values, tuple | list):  # list-style goal
         value = value.values
-    arr = np.asarray(value, dtype=float)
-    if arr.shape != (robot.dof,):
+    if isinstance(value, bytes | bytearray) or (
+        isinstance(value, list | tuple) and any(isinstance(x, bool | str | bytes) or x is None for x in value)
+    ):
+        raise RobotError(f"{what}: expected {robot.dof} numbers ({', '.join(robot.joint_names)}), got {value!r}")
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError, OverflowError):
         raise RobotError(
-            f"{what}: expected {robot.dof} values ({', '.join(robot.joint_names)}), got {arr.size}"
+            f"{what}: expected a named state, {{joint: value}} or {robot.dof} numbers "
+            f"({', '.join(robot.joint_names)}), got {type(value).__name__} {value!r:.80}"
+        ) from None
+    if arr.shape != (robot.dof,):
+        got = f"{arr.size}" if arr.ndim <= 1 else f"an array of shape {arr.shape}"
+        raise RobotError(
+            f"{what}: expected {robot.dof} values ({', '.join(robot.joint_names)}), got {got}"
         )
+    bad = [f"{n}={x}" for n, x in zip(robot.joint_names, arr, strict=True) if not np.isfinite(x)]
+    if bad:
+        raise RobotError(f"{what}: joint values must be finite numbers; got {', '.join(bad)}")
     return arr
 
 

@@ -40,6 +40,13 @@ def _construct_unique_mapping(loader: Any, node: yaml.MappingNode, deep: bool = 
     seen: dict[Any, Any] = {}
     for key_node, _ in node.value:
         key = loader.construct_object(key_node, deep=deep)
+        try:
+            hash(key)
+        except TypeError:
+            raise yaml.constructor.ConstructorError(
+                "while reading a mapping", node.start_mark,
+                f"found a {type(key).__name__} as a mapping key (keys must be plain names)", key_node.start_mark
+            ) from None
         if key in seen:
             mark = key_node.start_mark
             raise yaml.constructor.ConstructorError(
@@ -85,6 +92,13 @@ def read_yaml(path: str | Path, *, what: str = "scene file", unique_keys: bool =
         raise SceneError(f"{p}: {at}not valid YAML: {problem}") from None
     except yaml.YAMLError as exc:
         raise SceneError(f"{p}: not valid YAML: {exc}") from None
+    except (ValueError, TypeError, OverflowError, RecursionError) as exc:
+        # PyYAML's own constructors: an integer of more than 4300 digits, an unhashable
+        # (list or mapping) key, nesting deeper than the interpreter's recursion limit
+        text = str(exc)
+        if "integer string conversion" in text:
+            text = "a number with more than 4300 digits"
+        raise SceneError(f"{p}: not valid YAML: {text[:200]}") from None
     if len(docs) > 1 and unique_keys:
         raise SceneError(f"{p}: expected one YAML document, found {len(docs)} (separated by ---)")
     return docs[0] if docs else None

@@ -50,6 +50,9 @@ class Pose:
             raise SceneError(f"pose position must be 3 finite numbers, got {self.position!r}")
         if q.shape != (4,) or not np.all(np.isfinite(q)):
             raise SceneError(f"pose quaternion must be 4 finite numbers (x, y, z, w), got {self.quat_xyzw!r}")
+        big = float(np.max(np.abs(q)))
+        if big > 1.0:  # scale first so the norm of huge components does not overflow
+            q = q / big
         n = float(np.linalg.norm(q))
         if n < 1e-9:
             raise SceneError(f"pose quaternion has zero norm: {self.quat_xyzw!r}")

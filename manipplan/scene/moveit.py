@@ -212,7 +212,10 @@ def _list(at: _At, v: Any, what: str) -> list:
 def _num(at: _At, v: Any, what: str = "a finite number") -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise at.error(f"expected {what}", v)
-    x = float(v)
+    try:
+        x = float(v)
+    except OverflowError:  # an integer beyond the float range
+        raise at.error(f"expected {what}; this integer is too large", v) from None
     if not math.isfinite(x):
         raise at.error(f"expected {what}; NaN and infinity are not allowed", v)
     return x
@@ -221,7 +224,7 @@ def _num(at: _At, v: Any, what: str = "a finite number") -> float:
 def _str(at: _At, v: Any, what: str, *, required: bool = False) -> str:
     if v is None:
         v = ""
-    if isinstance(v, (int, float)) and not isinstance(v, bool):
+    if isinstance(v, (int, float)) and not isinstance(v, bool) and abs(v) < 1e300:
         v = str(v)
     if not isinstance(v, str):
         raise at.error(f"expected {what} (a string)", v)
@@ -777,6 +780,9 @@ def motion_plan_request_from_dict(data: Any, source: str | Path | None = None) -
                     _num(jat / "tolerance_above", j.get("tolerance_above", 0.0), "a tolerance"),
                     _num(jat / "tolerance_below", j.get("tolerance_below", 0.0), "a tolerance"),
                 )
+                for k, tol in zip(("tolerance_above", "tolerance_below"), tolerances[name], strict=True):
+                    if tol < 0:
+                        raise (jat / k).error("expected a tolerance >= 0 [rad or m]", tol)
         goal = JointGoal(values)
     else:
         goal = _pose_goal(gat / 0, c)

@@ -97,6 +97,8 @@ def format_key_path(loc: Iterable[str | int]) -> str:
 
 def show_value(value: Any, limit: int = 80) -> str:
     """A short, readable rendering of a bad value for an error message."""
+    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 200:
+        return f"an integer of about {int(value.bit_length() * 0.30103)} digits"
     if isinstance(value, float):
         if math.isnan(value):
             text = ".nan"
@@ -207,7 +209,10 @@ def _number(v: Any, what: str = "a number") -> float:
         if not _FLOAT_RE.fullmatch(v.strip()):
             raise _err("number", f"expected {what}")
         v = float(v)
-    x = float(v)
+    try:
+        x = float(v)
+    except OverflowError:  # an integer beyond the float range (e.g. 10**400)
+        raise _err("finite", "expected a finite number; this integer is too large") from None
     if not math.isfinite(x):
         raise _err("finite", "expected a finite number, not NaN or infinity")
     return x
@@ -240,6 +245,33 @@ def _integer(v: Any) -> int:
     return v
 
 
+SEED_MAX = 2**32 - 1  # same bounds as manipplan.planning.problem (not imported: keeps this module light)
+
+
+def _seed(v: Any) -> int:
+    x = _integer(v)
+    if not 0 <= x <= SEED_MAX:
+        raise _err("seed", f"expected a seed in 0 .. {SEED_MAX} (2^32 - 1)")
+    return x
+
+
+TIME_LIMIT_MAX = 1e6  # [s] ~ 11.6 days; OMPL's timed termination condition overflows for huge values
+
+
+def _time_limit(v: Any) -> float:
+    x = _positive(v)
+    if x > TIME_LIMIT_MAX:
+        raise _err("time_limit", f"expected a time limit in (0, {TIME_LIMIT_MAX:g}] seconds")
+    return x
+
+
+def _simplify_limit(v: Any) -> float:
+    x = _non_negative(v)
+    if x > TIME_LIMIT_MAX:
+        raise _err("time_limit", f"expected a time limit in [0, {TIME_LIMIT_MAX:g}] seconds")
+    return x
+
+
 def _boolean(v: Any) -> bool:
     if not isinstance(v, bool):
         raise _err("boolean", "expected true or false")
@@ -249,6 +281,10 @@ def _boolean(v: Any) -> bool:
 def _name(v: Any) -> str:
     if not isinstance(v, str) or not v.strip():
         raise _err("name", "expected a non-empty string (quote it if it looks like a number)")
+    try:
+        v.encode("utf-8")
+    except UnicodeEncodeError:  # lone surrogates: could not be printed or written to JSON
+        raise _err("name", "expected a string of valid Unicode characters") from None
     return v
 
 
@@ -276,7 +312,7 @@ def _vector(n: int, what: str, *, positive: bool = False):
 
 def _quaternion(v: Any) -> tuple[float, ...]:
     q = _vector(4, "a quaternion [x, y, z, w] of 4 finite numbers")(v)
-    if math.sqrt(sum(c * c for c in q)) < 1e-9:
+    if math.hypot(*q) < 1e-9:
         raise _err("quaternion", "quaternion [x, y, z, w] has zero norm; identity is [0, 0, 0, 1]")
     return q
 
@@ -319,6 +355,9 @@ PosNum = Annotated[float, BeforeValidator(_positive)]
 NonNegNum = Annotated[float, BeforeValidator(_non_negative)]
 Scaling = Annotated[float, BeforeValidator(_scaling)]
 Int = Annotated[int, BeforeValidator(_integer)]
+Seed = Annotated[int, BeforeValidator(_seed)]
+TimeLimit = Annotated[float, BeforeValidator(_time_limit)]
+SimplifyLimit = Annotated[float, BeforeValidator(_simplify_limit)]
 Bool = Annotated[bool, BeforeValidator(_boolean)]
 Name = Annotated[str, BeforeValidator(_name)]
 Position = Annotated[
@@ -368,6 +407,7 @@ class _Strict(BaseModel):
             if key in cls.model_fields:
                 continue
             kind = data.get("type") if "type" in cls.model_fields else None
+            kind = kind if isinstance(kind, str) else None
             hint = _suggest(str(key), allowed)
             if kind in _SHAPE_KEYS:
                 users = [k for k, keys in _SHAPE_KEYS.items() if key in keys]
@@ -546,8 +586,15 @@ def _joint_values_tag(v: Any) -> str | None:
 
 
 def _goal_tag(v: Any) -> str | None:
+    # a pose goal: a pose key, or a list/dict value under a key that looks like a misspelt pose
+    # key ({positon: [...]}); a joint mapping with a bad value ({panda_joint1: [0.1]}) is joints
     if isinstance(v, dict) and (
-        any(k in _POSE_GOAL_KEYS for k in v) or any(isinstance(x, (list, dict)) for x in v.values())
+        any(k in _POSE_GOAL_KEYS for k in v)
+        or any(
+            isinstance(x, (list, dict))
+            and difflib.get_close_matches(str(k), list(_POSE_GOAL_KEYS), n=1, cutoff=0.6)
+            for k, x in v.items()
+        )
     ):
         return "~pose"
     return _joint_values_tag(v)
@@ -584,10 +631,10 @@ GoalIn = Annotated[
 
 class _PlannerIn(_Strict):
     name: Name = "RRTConnect"
-    time_limit: PosNum = 1.0
-    seed: Int = 0
+    time_limit: TimeLimit = 1.0
+    seed: Seed = 0
     simplify: Bool = True
-    simplify_time_limit: NonNegNum = 0.5
+    simplify_time_limit: SimplifyLimit = 0.5
     params: dict[Name, Param] = {}
 
 
@@ -785,11 +832,15 @@ def _format_validation_error(
 
 
 def _resolve_file(path: str, base: Path, source: Path | None, key: str, what: str) -> Path:
-    p = Path(path).expanduser()
-    if not p.is_absolute():
-        p = base / p
-    p = p.resolve()
-    if not p.is_file():
+    try:
+        p = Path(path).expanduser()
+        if not p.is_absolute():
+            p = base / p
+        p = p.resolve()
+        is_file = p.is_file()
+    except (ValueError, OSError, RuntimeError) as exc:  # NUL byte, name too long, unknown ~user
+        raise key_path_error(source, key, f"{what} not a usable file path: {exc}", path) from None
+    if not is_file:
         raise key_path_error(
             source,
             key,
@@ -809,6 +860,11 @@ def _load_mesh_check(path: Path, name: str, source: Path | None, key: str) -> No
             source, key, f"obstacle {name!r}: cannot load mesh {path}: {exc}"
         ) from exc
     faces = getattr(mesh, "faces", None)
+    verts = getattr(mesh, "vertices", None)
+    if faces is not None and len(faces) and (verts is None or not np.all(np.isfinite(verts))):
+        raise key_path_error(
+            source, key, f"obstacle {name!r}: {path} has vertices that are not finite numbers (NaN or infinity)"
+        )
     if faces is None or len(faces) == 0:
         raise key_path_error(
             source,
@@ -830,6 +886,33 @@ def _shape(m: Any, base: Path, source: Path | None, key: str) -> Shape:
     return Shape("mesh", mesh_path=str(path), scale=m.scale)
 
 
+def _unencodable_text(data: Any) -> tuple[str | int, ...] | None:
+    """The key path of the first string (key or value) that is not valid Unicode (lone
+    surrogates, which only Python callers can pass; they would break the validator's messages)."""
+    stack: list[tuple[tuple[str | int, ...], Any]] = [((), data)]
+    while stack:
+        path, v = stack.pop()
+        items: Iterable[tuple[Any, Any]]
+        if isinstance(v, dict):
+            items = v.items()
+        elif isinstance(v, (list, tuple)):
+            items = enumerate(v)
+        else:
+            items = ()
+        for k, x in items:
+            for text in (k, x):
+                if isinstance(text, str):
+                    try:
+                        text.encode("utf-8")
+                    except UnicodeEncodeError:
+                        label = k if isinstance(k, int) else (
+                            k.encode("utf-8", "replace").decode() if isinstance(k, str) else repr(k))
+                        return (*path, label)
+            if isinstance(x, (dict, list, tuple)) and len(path) < 100:
+                stack.append(((*path, k if isinstance(k, (str, int)) else str(k)), x))
+    return None
+
+
 def parse_scene(data: Any, source: str | Path | None = None) -> SceneSpec:
     """Validate the parsed YAML of a ``scene.yaml`` and build a :class:`SceneSpec`.
 
@@ -847,6 +930,9 @@ def parse_scene(data: Any, source: str | Path | None = None) -> SceneSpec:
             f"{where}: expected a mapping of scene keys (robot, start, goal, obstacles, ...) at the top "
             f"level, got {type(data).__name__} {show_value(data, 60)}"
         )
+    bad = _unencodable_text(data)
+    if bad is not None:
+        raise key_path_error(src, bad, "expected text of valid Unicode characters (found a lone surrogate)")
     try:
         m = _SceneFileIn.model_validate(data)
     except ValidationError as exc:
