@@ -212,13 +212,13 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
         from .planning.guard import SingularityGuard
 
         guard = SingularityGuard(problem.planner_checker, opts.min_manipulability)
-        again = _replace(problem, planning_checker=guard)
+        again = _replace(problem, planning_checker=guard)  # type: ignore[arg-type]  # a checker proxy
         again._replanned = True  # type: ignore[attr-defined]
         second = run(again, opts)
         second.warnings.insert(0, f"first trajectory rejected ({sing.message}); re-planned with "
                                   f"manipulability >= {opts.min_manipulability:g} enforced")
-        for k, v in out.timings.items():
-            second.timings[f"first_{k}"] = v
+        for name, val in out.timings.items():
+            second.timings[f"first_{name}"] = val
         if second.status is not Status.SOLVED:
             second.status = Status.REJECTED_SINGULARITY
             second.message = f"re-planning away from the singularity failed ({second.message or second.status.value}); {sing.message}"

@@ -9,3 +9,6 @@ named_states:
   ready: {arm_left_2_joint: 0.5, arm_left_3_joint: 0.0, arm_left_4_joint: -1.0, arm_left_5_joint: 0.0,
           arm_left_6_joint: 0.0, arm_left_7_joint: 0.0}
 home: ready
+# the URDF's collision meshes of these two links overlap in every configuration (300 of 300
+# random samples, home by 0.2 mm): disabled as MoveIt's setup assistant would ("Always")
+disabled_collisions: [[arm_left_5_link, arm_left_7_link]]

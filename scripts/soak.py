@@ -22,9 +22,9 @@ A trajectory failing any of these is *invalid* (must be 0); an exception or a de
 a *crash* (must be 0). Planning failures (timeout, invalid_start, ...) are statuses, not errors.
 
 python-fcl 0.7.0.11 reports false sphere-vs-mesh collisions (depth = the sphere's radius, the
-sphere clearly apart from the mesh); such hits get a second opinion (FCL mesh-mesh against a
-circumscribed icosphere, and a vertex-in-sphere test) and are counted separately when overruled
-(see ``_SphereJudge``). Nothing else is second-guessed.
+sphere clearly apart from the mesh); such hits get a second opinion, which lives in the fcl
+backend itself
+(``FclChecker._confirm``: exact closest-point distance to the triangles).
 
     python scripts/soak.py --runs 300                  # a few minutes on 2 cores
     python scripts/soak.py --runs 5000 --time-limit 1  # the long soak (about 1.5 h on 2 cores)
@@ -154,94 +154,6 @@ def _mbm_problem(task: Task) -> tuple[Any, float, float, str]:
     return problem, mp.velocity_scaling, mp.acceleration_scaling, label
 
 
-class _SphereJudge:
-    """A second opinion on python-fcl's sphere-vs-mesh collisions.
-
-    python-fcl 0.7.0.11 reports false sphere-vs-triangle-mesh collisions (penetration depth equal
-    to the radius, with the sphere 10-70 mm clear of the mesh), more often for a rotated sphere
-    (about 1% of near-contact placements here). For such a pair the hit is re-tested with FCL's
-    mesh-mesh collision against a circumscribed icosphere (a slightly larger sphere) plus a
-    vertex-in-sphere test (a mesh inside the sphere); it counts only if one of those confirms it.
-    Nothing else is second-guessed.
-    """
-
-    def __init__(self, checker: Any, robot: Any, scene: Any) -> None:
-        self.c, self.robot = checker, robot
-        n_robot = robot.collision_model.ngeoms
-        self.shapes: list[tuple[str, Any]] = [("robot", go) for go in robot.collision_model.geometryObjects]
-        self.shapes += [("scene", a.shape) for a in scene.attached] + [("scene", o.shape) for o in scene.obstacles]
-        self.n_robot = n_robot
-        self._mesh: dict[int, tuple[Any, Any]] = {}
-        self._ico: dict[float, Any] = {}
-
-    def _radius(self, k: int) -> float | None:
-        kind, g = self.shapes[k]
-        if kind == "scene":
-            return float(g.radius) if g.kind == "sphere" else None
-        import coal
-
-        return float(g.geometry.radius) if isinstance(g.geometry, coal.Sphere) else None
-
-    def _local_mesh(self, k: int) -> tuple[Any, Any] | None:
-        """(vertices in the body frame, faces) of a mesh body, else None."""
-        import numpy as np
-
-        if k not in self._mesh:
-            kind, g = self.shapes[k]
-            out = None
-            if kind == "scene" and g.kind == "mesh":
-                from manipplan.collision.meshes import mesh_arrays
-
-                out = mesh_arrays(g)
-            elif kind == "robot" and getattr(g, "meshPath", "") and type(g.geometry).__name__.startswith("BVH"):
-                import trimesh
-
-                m = trimesh.load(g.meshPath, force="mesh")
-                out = (np.asarray(m.vertices, dtype=float) * np.asarray(g.meshScale, dtype=float),
-                       np.asarray(m.faces, dtype=np.int64))
-            self._mesh[k] = out
-        return self._mesh[k]
-
-    def _icosphere(self, r: float) -> Any:
-        if r not in self._ico:
-            import numpy as np
-            import trimesh
-
-            ico = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
-            inner = float(np.min(np.abs(np.einsum("ij,ij->i", ico.face_normals, ico.triangles_center))))
-            self._ico[r] = (np.asarray(ico.vertices) * (r / inner), np.asarray(ico.faces, dtype=np.int64))
-        return self._ico[r]
-
-    def real(self, q: Any) -> bool:
-        """True if python-fcl's collision at ``q`` stands."""
-        import fcl
-        import numpy as np
-
-        from manipplan.collision.fcl_backend import _bvh
-
-        c = self.c
-        c._place(q)
-        for i, j, _w in c._pairs:
-            if fcl.collide(c._objs[i], c._objs[j], fcl.CollisionRequest(), fcl.CollisionResult()) == 0:
-                continue
-            ri, rj = self._radius(i), self._radius(j)
-            s, m = (i, j) if ri is not None else (j, i)
-            r = ri if ri is not None else rj
-            mesh = self._local_mesh(m) if r is not None else None
-            if mesh is None:
-                return True  # not a sphere-vs-mesh pair: fcl's answer stands
-            centre = np.asarray(c._objs[s].getTranslation(), dtype=float)
-            R, t = np.asarray(c._objs[m].getRotation()), np.asarray(c._objs[m].getTranslation())
-            V = mesh[0] @ R.T + t
-            if np.min(np.linalg.norm(V - centre, axis=1)) < r:
-                return True
-            iv, jf = self._icosphere(r)
-            ico = fcl.CollisionObject(_bvh(iv, jf), fcl.Transform(np.eye(3), centre))
-            if fcl.collide(c._objs[m], ico, fcl.CollisionRequest(), fcl.CollisionResult()) > 0:
-                return True
-        return False
-
-
 def _recheck(problem: Any, traj: Any, vs: float, acc: float) -> tuple[str, int]:
     """('' when the trajectory is valid, else why not; python-fcl false positives overruled)."""
     import numpy as np
@@ -253,15 +165,12 @@ def _recheck(problem: Any, traj: Any, vs: float, acc: float) -> tuple[str, int]:
     t, qs = collision_samples(traj, max_step=0.01)
     fcl = make_checker(robot, problem.scene, "fcl")
     ok = fcl.is_valid_batch(qs)
-    overruled = 0
+    overruled = 0  # python-fcl's false sphere-vs-mesh hits are now settled inside FclChecker._confirm
     if not ok.all():
-        judge = _SphereJudge(fcl, robot, problem.scene)
-        for k in np.flatnonzero(~ok):
-            if judge.real(qs[k]):
-                coal = make_checker(robot, problem.scene, "coal")
-                other = "free" if coal.is_valid(qs[k]) else coal.explain(qs[k])
-                return f"fcl: collision at t={t[k]:.3f} s: {fcl.explain(qs[k])} (coal: {other})", overruled
-            overruled += 1
+        k = int(np.flatnonzero(~ok)[0])
+        coal = make_checker(robot, problem.scene, "coal")
+        other = "free" if coal.is_valid(qs[k]) else coal.explain(qs[k])
+        return f"fcl: collision at t={t[k]:.3f} s: {fcl.explain(qs[k])} (coal: {other})", overruled
     lower = np.where(robot.continuous, -1e9, robot.lower)
     upper = np.where(robot.continuous, 1e9, robot.upper)
     lim = check_limits(traj, robot.velocity_limits * vs, robot.acceleration_limits * acc, rate_hz=1000.0,
@@ -436,7 +345,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {k}: " + ", ".join(f"{s} {v}" for s, v in c.most_common()))
     print(f"trajectories re-checked (python-fcl collisions at <= 0.01 rad steps, limits at 1 kHz, ends): {checked}")
     fp = [r for r in results if r.get("fcl_false_positives")]
-    print(f"python-fcl sphere-vs-mesh false positives overruled (see _SphereJudge): {sum(r['fcl_false_positives'] for r in fp)} "
+    print(f"python-fcl sphere-vs-mesh false positives overruled (settled in FclChecker): {sum(r['fcl_false_positives'] for r in fp)} "
           f"samples in {len(fp)} trajectories")
     print(f"invalid trajectories: {len(invalid)}")
     for r in invalid[:10]:

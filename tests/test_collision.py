@@ -172,3 +172,37 @@ def test_fast_checker_spheres_cover_meshes(panda):
         C, R = m.b_local[m.g_b0[g]:m.g_b1[g]], m.b_r[m.g_b0[g]:m.g_b1[g]]
         inside = (np.linalg.norm(pj[:, None, :] - C[None], axis=2) <= R[None] + 1e-12).any(axis=1)
         assert inside.all(), go.name
+
+
+def test_every_registered_robot_has_a_free_home_and_no_always_colliding_pair():
+    """MoveIt's setup assistant disables pairs that always collide; a config that misses one
+    makes every problem invalid_start."""
+    from collections import Counter
+
+    from manipplan.registry import available_robots
+
+    for name in available_robots():
+        r = Robot.load(name)
+        c = make_checker(r, Scene())
+        assert c.is_valid(r.home), (name, c.explain(r.home))
+        counts: Counter = Counter()
+        Q = r.random_q(np.random.default_rng(0), 60)
+        for q in Q:
+            for ct in c.contacts(q):
+                counts[(ct.a, ct.b)] += 1
+        always = [k for k, v in counts.items() if v == len(Q)]
+        assert not always, (name, always)
+
+
+def test_fcl_sphere_mesh_second_opinion(panda):
+    """python-fcl's sphere-vs-mesh hits are confirmed exactly (closest point on the triangles)."""
+    f = make_checker(panda, Scene(obstacles=(Obstacle("ball", Shape("sphere", radius=0.05), Pose((0.307, 0, 0.59))),)), "fcl")
+    f._place(panda.home)
+    k_ball = len(f._objs) - 1
+    link7 = next(i for i, b in enumerate(f.bodies) if b.name.startswith("panda_link7"))
+    hand = next(i for i, b in enumerate(f.bodies) if b.name.startswith("panda_hand"))
+    assert f._confirm(hand, k_ball)  # the ball sits in the hand
+    far = make_checker(panda, Scene(obstacles=(Obstacle("ball", Shape("sphere", radius=0.05), Pose((1.5, 0, 0.5))),)), "fcl")
+    far._place(panda.home)
+    assert not far._confirm(link7, len(far._objs) - 1)
+    assert not f.is_valid(panda.home) and far.is_valid(panda.home)

@@ -39,8 +39,9 @@ def fcl_geometry_of_shape(shape):  # noqa: ANN001, ANN201
     return _bvh(*mesh_arrays(shape))
 
 
-def fcl_geometry_of_urdf(go):  # noqa: ANN001, ANN201 - pin.GeometryObject
-    """FCL geometry for a URDF collision geometry: the mesh file via trimesh, or the primitive."""
+def fcl_geometry_of_urdf(go, meshes: dict | None = None):  # noqa: ANN001, ANN201 - pin.GeometryObject
+    """FCL geometry for a URDF collision geometry: the mesh file via trimesh, or the primitive.
+    Loaded meshes are also put in ``meshes[name] = (V, F)``."""
     import coal
     import fcl
 
@@ -59,7 +60,10 @@ def fcl_geometry_of_urdf(go):  # noqa: ANN001, ANN201 - pin.GeometryObject
 
         mesh = trimesh.load(path, force="mesh")
         V = np.asarray(mesh.vertices, dtype=float) * np.asarray(go.meshScale, dtype=float)
-        return _bvh(V, np.asarray(mesh.faces, dtype=np.int64))
+        F = np.asarray(mesh.faces, dtype=np.int64)
+        if meshes is not None:
+            meshes[go.name] = (V, F)
+        return _bvh(V, F)
     raise NotImplementedError(f"python-fcl backend: unsupported geometry {type(g).__name__} for {go.name}")
 
 
@@ -81,7 +85,19 @@ class FclChecker(CollisionChecker):
         self._gd = pin.GeometryData(gm)
         self._data = model.createData()
         self._n_robot = gm.ngeoms
-        self._objs = [fcl.CollisionObject(fcl_geometry_of_urdf(go), fcl.Transform()) for go in gm.geometryObjects]
+        meshes: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self._objs = [fcl.CollisionObject(fcl_geometry_of_urdf(go, meshes), fcl.Transform()) for go in gm.geometryObjects]
+        # for the sphere-vs-mesh second opinion (see _confirm): sphere radii and local triangles
+        import coal
+
+        self._sphere_r: dict[int, float] = {}
+        self._tris: dict[int, np.ndarray] = {}
+        for k, go in enumerate(gm.geometryObjects):
+            if isinstance(go.geometry, coal.Sphere):
+                self._sphere_r[k] = float(go.geometry.radius)
+            elif go.name in meshes:
+                V, F = meshes[go.name]
+                self._tris[k] = V[F]
         # attached: placement in the parent joint frame
         self._attached = []
         for a in scene.attached:
@@ -91,13 +107,47 @@ class FclChecker(CollisionChecker):
             pose[:3, 3] = a.pose.position
             jMo = fr.placement.homogeneous @ pose
             self._attached.append((int(fr.parentJoint), jMo))
+            self._note_shape(len(self._objs), a.shape)
             self._objs.append(fcl.CollisionObject(fcl_geometry_of_shape(a.shape), fcl.Transform()))
         for o in scene.obstacles:
             T = fcl.Transform(o.pose.rotation, np.asarray(o.pose.position))
+            self._note_shape(len(self._objs), o.shape)
             self._objs.append(fcl.CollisionObject(fcl_geometry_of_shape(o.shape), T))
         world = set(self.world_pairs)
         self._pairs = [(i, j, (i, j) in world) for i, j in self.self_pairs + self.world_pairs]
         self._pad = float(scene.padding)
+
+    def _note_shape(self, k: int, shape) -> None:  # noqa: ANN001
+        if shape.kind == "sphere":
+            self._sphere_r[k] = float(shape.radius)
+        elif shape.kind == "mesh":
+            V, F = mesh_arrays(shape)
+            self._tris[k] = V[F]
+
+    def _confirm(self, i: int, j: int, margin: float = 0.0) -> bool:
+        """Second opinion on a python-fcl hit between a sphere and a triangle mesh.
+
+        python-fcl 0.7.0.11 reports false sphere-vs-mesh collisions (penetration depth equal to
+        the radius with the sphere 10-70 mm clear of the mesh; seen by scripts/soak.py in 2 of
+        281 trajectories). For such a pair the exact answer is computed here, independently of
+        coal: the sphere meets the mesh surface iff the closest point of a triangle to its centre
+        is within the radius (the surface semantics of BVH models). Other pairs keep fcl's answer.
+        """
+        if i in self._sphere_r and j in self._tris:
+            s, m = i, j
+        elif j in self._sphere_r and i in self._tris:
+            s, m = j, i
+        else:
+            return True
+        from trimesh.triangles import closest_point
+
+        centre = np.asarray(self._objs[s].getTranslation(), dtype=float)
+        R = np.asarray(self._objs[m].getRotation(), dtype=float)
+        t = np.asarray(self._objs[m].getTranslation(), dtype=float)
+        tris = self._tris[m] @ R.T + t
+        pts = closest_point(tris, np.repeat(centre[None], len(tris), axis=0))
+        d = float(np.min(np.linalg.norm(pts - centre, axis=1)))
+        return d <= self._sphere_r[s] + margin + 1e-9
 
     def _place(self, q: np.ndarray) -> None:
         pin, fcl = self._pin, self._fcl
@@ -116,12 +166,12 @@ class FclChecker(CollisionChecker):
             res = fcl.DistanceResult()
             d = fcl.distance(self._objs[i], self._objs[j], fcl.DistanceRequest(), res)
             if d < 0:  # python-fcl returns -1 when in collision
-                return True, self._pad
-            return d < self._pad, self._pad - d
+                return self._confirm(i, j, self._pad), self._pad
+            return d < self._pad and self._confirm(i, j, self._pad), self._pad - d
         req = fcl.CollisionRequest(num_max_contacts=1, enable_contact=True)
         res = fcl.CollisionResult()
         n = fcl.collide(self._objs[i], self._objs[j], req, res)
-        if n > 0:
+        if n > 0 and self._confirm(i, j):
             depth = float(res.contacts[0].penetration_depth) if res.contacts else 0.0
             return True, abs(depth)
         return False, 0.0
@@ -135,7 +185,7 @@ class FclChecker(CollisionChecker):
             if w and self._pad > 0:
                 if self._pair_collides(i, j, w)[0]:
                     return False
-            elif fcl.collide(self._objs[i], self._objs[j], req, fcl.CollisionResult()) > 0:
+            elif fcl.collide(self._objs[i], self._objs[j], req, fcl.CollisionResult()) > 0 and self._confirm(i, j):
                 return False
         return True
 
