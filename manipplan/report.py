@@ -121,6 +121,7 @@ def build_report(out: Outcome, *, user_planner: bool = False, source: str | None
             "checks": n_checks,
             "check_rate_khz": _f(n_checks / plan_t / 1e3) if plan_t and plan_t > 0 else None,
             "validation": {
+                "edge_validation": prob.settings.edge_validation,
                 "resolution_rad": prob.settings.validation_resolution,
                 "backend": prob.settings.validation_backend,
                 "states": getattr(res.validation, "n_checked", 0),
@@ -354,8 +355,10 @@ def render_terminal(rep: dict[str, Any], console: Any = None) -> None:
                         f"{R['nodes']} nodes")
     K = rep["collision_checking"]
     t.add_row("collision", f"{K['backend']}; {K['collision_objects']} objects, {K['checked_pairs']} pairs; "
-                           f"{K['checks']} checks ({fmt(K['check_rate_khz'], ' kHz', 1)}); validated at "
-                           f"{K['validation']['resolution_rad']} rad ({K['validation']['backend']})")
+                           f"{K['checks']} checks ({fmt(K['check_rate_khz'], ' kHz', 1)}); returned path "
+                           + ("certified free (continuous motion)" if K["validation"].get("edge_validation") == "certified"
+                              else f"checked at {K['validation']['resolution_rad']} rad")
+                           + f" and re-checked by {K['validation']['backend']} at {K['validation']['resolution_rad']} rad")
     S = rep["simplification"]
     t.add_row("simplification", f"{fmt(S['length_before_rad'], ' rad')} → {fmt(S['length_after_rad'], ' rad')} "
                                 f"in {fmt(S['time_s'] and 1e3 * S['time_s'], ' ms', 1)}")

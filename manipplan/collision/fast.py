@@ -184,6 +184,21 @@ def kinematic_arrays(robot) -> tuple[np.ndarray, ...]:  # noqa: ANN001
     return parents, jplace, jtype, jaxis, jq
 
 
+_WARM = {"done": False}
+
+
+def _warm_up(checker: FastCoalChecker) -> None:
+    """Compile (or load from numba's disk cache) the kernels once per process, here rather than
+    inside the first planning call's time budget (a fresh compile takes ~3 s)."""
+    if _WARM["done"]:
+        return
+    q = np.ascontiguousarray(checker.robot.home, dtype=float)
+    checker._k.flag_states(q[None], *checker._args)
+    order = _segment_order(2)
+    checker._k.segment_first_flag(q, np.zeros_like(q), 2.0, order, 0, *checker._args, checker._pair_buf)
+    _WARM["done"] = True
+
+
 @functools.cache
 def _segment_order(n: int) -> np.ndarray:
     """Interior indices 1..n-1 coarse to fine, then the end n and the start 0."""
@@ -217,6 +232,7 @@ class FastCoalChecker(CoalChecker):
         self.n_broadphase_free = 0
         self.record: list[np.ndarray] | None = None  # set to [] to keep every checked state
         self._pair_buf = np.empty(max(1, len(self.model.wp_g) + len(self.model.sp_a)), dtype=np.int64)
+        _warm_up(self)
 
     # ------------------------------------------------------------------ construction
     def _build(self) -> SphereModel:
