@@ -15,6 +15,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .errors import RobotError, SceneError
+from .mbm import mbm_pairs  # noqa: F401  (re-exported: manipplan.problems.mbm_pairs)
 from .planning.problem import PlannerSettings, PlanningProblem, build_problem
 from .robot import Robot
 
@@ -258,14 +259,3 @@ def check_planner_params(name: str, params: dict[str, Any], *, where: str = "par
         except (TypeError, ValueError, OverflowError):
             raise PlanningError(f"{where}: planner {spec.name} parameter {k!r}: expected {want}"
                                 + (f" (default {default})" if default != "" else "") + f", got {v!r}") from None
-
-
-def mbm_pairs(directory: str | Path) -> list[tuple[Path, Path]]:
-    """(scene, request) file pairs of a MotionBenchMaker-style folder (sceneNNNN/requestNNNN)."""
-    d = Path(directory)
-    out = []
-    for req in sorted(d.glob("request*.yaml")):
-        sc = d / req.name.replace("request", "scene", 1)
-        if sc.is_file():
-            out.append((sc, req))
-    return out

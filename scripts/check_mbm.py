@@ -18,17 +18,8 @@ import time
 from pathlib import Path
 
 from manipplan.errors import ManipplanError
+from manipplan.mbm import mbm_pairs
 from manipplan.scene import load_moveit
-
-
-def pairs(directory: Path) -> list[tuple[Path, Path]]:
-    """(sceneNNNN.yaml, requestNNNN.yaml) pairs of one problem set."""
-    out = []
-    for req in sorted(directory.glob("request*.yaml")):
-        sc = directory / req.name.replace("request", "scene", 1)
-        if sc.is_file():
-            out.append((sc, req))
-    return out
 
 
 def main() -> int:
@@ -58,7 +49,7 @@ def main() -> int:
     failures = 0
     print(f"{'set':<18} {'n':>4} {'objects':>9} {'kinds':<28} {'load ms':>8} {'valid':>6}")
     for name in sets:
-        ps = pairs(root / name)
+        ps = mbm_pairs(root / name)
         kinds: collections.Counter[str] = collections.Counter()
         n_obj: list[int] = []
         n_valid = 0

@@ -61,24 +61,6 @@ def test_jacobian_matches_finite_differences(name):
         assert np.abs(J - Jfd).max() < 1e-6, (name, np.abs(J - Jfd).max())
 
 
-def test_jacobian_fd_tight_panda(panda):
-    """Central differences: agreement to 1e-6."""
-    import pinocchio as pin
-
-    rng = np.random.default_rng(3)
-    q = panda.random_q(rng)
-    J = panda.jacobian(q)
-    h = 1e-5
-    Jfd = np.zeros_like(J)
-    for i in range(panda.dof):
-        dq = np.zeros(panda.dof)
-        dq[i] = h
-        Tp, Tm = panda.fk_se3(q + dq), panda.fk_se3(q - dq)
-        Jfd[:3, i] = (Tp.translation - Tm.translation) / (2 * h)
-        Jfd[3:, i] = pin.log3(Tp.rotation @ Tm.rotation.T) / (2 * h)
-    assert np.abs(J - Jfd).max() < 1e-6
-
-
 def test_manipulability_measures(panda):
     q = panda.home
     J = panda.jacobian(q)

@@ -17,6 +17,7 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from ..mbm import mbm_pairs
 from .errors import BenchError
 
 _TOKEN_RE = re.compile(r"[^A-Za-z0-9_.+\-]+")
@@ -49,15 +50,6 @@ def token(text: str) -> str:
     return _TOKEN_RE.sub("_", text).strip("_") or "problem"
 
 
-def _pairs(d: Path) -> list[tuple[Path, Path]]:
-    out = []
-    for req in sorted(d.glob("request*.yaml")):
-        sc = d / req.name.replace("request", "scene", 1)
-        if sc.is_file():
-            out.append((sc, req))
-    return out
-
-
 def _moveit(sc: Path, rq: Path, set_name: str | None, robot: str, name: str | None = None) -> ProblemRef:
     for p, what in ((sc, "PlanningScene"), (rq, "MotionPlanRequest")):
         if not p.is_file():
@@ -87,15 +79,15 @@ def expand_path(spec: str | Path, *, robot: str = "panda", set_name: str | None 
         return [_scene(p, set_name, name)]
     if not p.is_dir():
         raise BenchError(f"problem {text!r}: no such file or folder (a MoveIt pair is written scene.yaml:request.yaml)")
-    pairs = _pairs(p)
+    pairs = mbm_pairs(p)
     if pairs:
         pairs = pairs[:limit] if limit else pairs
         return [_moveit(sc, rq, set_name or p.resolve().name, robot) for sc, rq in pairs]
-    sets = [d for d in sorted(p.iterdir()) if d.is_dir() and _pairs(d)]
+    sets = [d for d in sorted(p.iterdir()) if d.is_dir() and mbm_pairs(d)]
     if sets:
         out: list[ProblemRef] = []
         for d in sets:
-            ps = _pairs(d)
+            ps = mbm_pairs(d)
             ps = ps[:limit] if limit else ps
             out.extend(_moveit(sc, rq, d.name, robot) for sc, rq in ps)
         return out
