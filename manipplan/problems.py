@@ -32,6 +32,8 @@ def robot_for_spec(spec: SceneSpec) -> Robot:
         overrides["srdf"] = str(ref.srdf)
     if ref.group is not None:
         overrides.update(group=ref.group, joints=None, chain=None)
+    if getattr(ref, "joints", None):
+        overrides.update(joints=list(ref.joints), group=None, chain=None)
     if ref.tip is not None:
         overrides["tip"] = ref.tip
     if ref.fixed_joints:

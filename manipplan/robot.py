@@ -230,8 +230,13 @@ class Robot:
                     q_ref[jm.idx_q] = 0.5 * (lo + hi)
         self._q_ref = q_ref
         self.fixed_values: dict[str, float] = {}
-        # a config's fixed values for joints that a chosen group moves do not apply
-        self.set_fixed_joints({k: v for k, v in spec.fixed_joints.items() if k not in self.joint_names})
+        # Joints the config's home state names but this group does not move (a sub-group chosen
+        # with joints=[...]) are held at their home values; the config's fixed values come on top.
+        # A config's fixed values for joints that a chosen group moves do not apply.
+        home_values = spec.named_states.get(spec.home, {}) if spec.home else {}
+        held = {k: v for k, v in home_values.items() if k in self.fixed_joint_names}
+        held.update({k: v for k, v in spec.fixed_joints.items() if k not in self.joint_names})
+        self.set_fixed_joints(held)
 
         # frames
         tip = spec.tip or self._default_tip(srdf, spec)

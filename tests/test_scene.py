@@ -574,3 +574,30 @@ def test_docs_worked_example_parses() -> None:
         "panda_rightfinger",
     )
     assert spec.scene.is_allowed("panda_link0", "table_top")
+
+
+def test_robot_joints_subset(tmp_path: Path) -> None:
+    """`robot.joints` plans a subset of joints; the others are held at the config's home values."""
+    import numpy as np
+
+    from manipplan.problems import problem_from_spec, robot_for_spec
+
+    p = write(tmp_path, """\
+        robot: {name: panda, joints: [panda_joint1, panda_joint2]}
+        start: ready
+        goal: {panda_joint1: 1.0, panda_joint2: 0.3}
+        """)
+    spec = load_scene(p)
+    assert spec.robot.joints == ("panda_joint1", "panda_joint2")
+    robot = robot_for_spec(spec)
+    assert robot.joint_names == ["panda_joint1", "panda_joint2"]
+    assert robot.fixed_values["panda_joint4"] == pytest.approx(-2.356)  # from the 'ready' home state
+    prob = problem_from_spec(spec)
+    np.testing.assert_allclose(prob.q_start, [0.0, -0.785])
+    bad = write(tmp_path, """\
+        robot: {name: panda, joints: [panda_joint1], group: arm}
+        start: ready
+        goal: ready
+        """)
+    with pytest.raises(SceneError, match="either 'group' or 'joints'"):
+        load_scene(bad)

@@ -515,6 +515,7 @@ class _RobotIn(_Strict):
     urdf: Name | None = None
     srdf: Name | None = None
     group: Name | None = None
+    joints: list[Name] | None = None
     tip: Name | None = None
     fixed_joints: dict[Name, Num] = {}
 
@@ -522,6 +523,10 @@ class _RobotIn(_Strict):
     def _name_or_urdf(self) -> _RobotIn:
         if self.name is None and self.urdf is None:
             raise _err("robot", "a robot needs a registry 'name' or a 'urdf' file")
+        if self.joints is not None and self.group is not None:
+            raise _err("robot", "give either 'group' or 'joints' (the joints to plan), not both")
+        if self.joints is not None and not self.joints:
+            raise _err("robot.joints", "expected a non-empty list of joint names")
         if self.srdf is not None and self.urdf is None:
             raise _err("robot", "'srdf' needs a 'urdf' beside it (a registry robot brings its own)")
         return self
@@ -698,6 +703,7 @@ class RobotRef:
     group: str | None = None
     tip: str | None = None
     fixed_joints: dict[str, float] = field(default_factory=dict)
+    joints: tuple[str, ...] | None = None  # plan only these joints; the others stay fixed
 
 
 @dataclass(frozen=True)
@@ -947,6 +953,7 @@ def parse_scene(data: Any, source: str | Path | None = None) -> SceneSpec:
         group=r.group,
         tip=r.tip,
         fixed_joints=dict(r.fixed_joints),
+        joints=tuple(r.joints) if r.joints else None,
     )
 
     seen: dict[str, str] = {}
