@@ -184,6 +184,15 @@ def _state_flags(q, parents, jplace, jtype, jaxis, jq,
 
 
 @njit(cache=True)
+def _scratch(parents, g_joint, b_joint, r_joint, otype):
+    """Work buffers of _state_flags: joint placements, FK temporaries, sphere centres, and the
+    rigid-group-vs-obstacle table."""
+    return (np.empty((parents.shape[0], 4, 4)), np.empty((4, 4)), np.empty((4, 4)),
+            np.empty((g_joint.shape[0], 3)), np.empty((b_joint.shape[0], 3)),
+            np.empty((r_joint.shape[0], 3)), np.empty((r_joint.shape[0], otype.shape[0]), dtype=np.bool_))
+
+
+@njit(cache=True)
 def flag_states(Q, parents, jplace, jtype, jaxis, jq,
                 g_joint, g_local, g_r, b_joint, b_local, b_r, g_b0, g_b1,
                 otype, oinv, oparam, wp_g, wp_k, wp_pad, sp_a, sp_b,
@@ -193,13 +202,7 @@ def flag_states(Q, parents, jplace, jtype, jaxis, jq,
     npairs = wp_g.shape[0] + sp_a.shape[0]
     counts = np.zeros(M, dtype=np.int64)
     pairs = np.empty((M, max(npairs, 1)), dtype=np.int64)
-    oMi = np.empty((parents.shape[0], 4, 4))
-    Ms = np.empty((4, 4))
-    Ls = np.empty((4, 4))
-    gc = np.empty((g_joint.shape[0], 3))
-    bc = np.empty((b_joint.shape[0], 3))
-    rc = np.empty((r_joint.shape[0], 3))
-    rclear = np.empty((r_joint.shape[0], otype.shape[0]), dtype=np.bool_)
+    oMi, Ms, Ls, gc, bc, rc, rclear = _scratch(parents, g_joint, b_joint, r_joint, otype)
     for m in range(M):
         counts[m] = _state_flags(Q[m], parents, jplace, jtype, jaxis, jq,
                                  g_joint, g_local, g_r, b_joint, b_local, b_r, g_b0, g_b1,
@@ -226,13 +229,7 @@ def segment_first_flag(a, d, n, order, start, parents, jplace, jtype, jaxis, jq,
     spheres cannot clear. Returns (i, count) with its flagged pair ids in out_pairs, or
     (len(order), 0) when every remaining state is cleared."""
     q = np.empty(a.shape[0])
-    oMi = np.empty((parents.shape[0], 4, 4))
-    Ms = np.empty((4, 4))
-    Ls = np.empty((4, 4))
-    gc = np.empty((g_joint.shape[0], 3))
-    bc = np.empty((b_joint.shape[0], 3))
-    rc = np.empty((r_joint.shape[0], 3))
-    rclear = np.empty((r_joint.shape[0], otype.shape[0]), dtype=np.bool_)
+    oMi, Ms, Ls, gc, bc, rc, rclear = _scratch(parents, g_joint, b_joint, r_joint, otype)
     for i in range(start, order.shape[0]):
         s = order[i] / n
         for k in range(a.shape[0]):

@@ -25,7 +25,7 @@ from ..errors import SceneError
 
 if TYPE_CHECKING:
     from ..robot import Robot
-    from ..scene.model import Scene, Shape
+    from ..scene.model import Scene
 
 BodyKind = Literal["robot", "attached", "world"]
 
@@ -203,17 +203,3 @@ class CollisionChecker(ABC):
     @property
     def n_pairs(self) -> int:
         return len(self.self_pairs) + len(self.world_pairs)
-
-
-def check_padding(scene: Scene) -> float:
-    return float(scene.padding)
-
-
-def shape_summary(shape: Shape) -> str:
-    if shape.kind == "box":
-        return f"box {shape.size}"
-    if shape.kind == "sphere":
-        return f"sphere r={shape.radius}"
-    if shape.kind in ("cylinder", "capsule"):
-        return f"{shape.kind} r={shape.radius} l={shape.length}"
-    return f"mesh {shape.mesh_path}"

@@ -412,24 +412,6 @@ class FastCoalChecker(CoalChecker):
             out[m] = self._exact(Q[m], pairs[m, : counts[m]])
         return out
 
-    def states_valid_in_order(self, Q: np.ndarray) -> bool:
-        """True iff every row of Q is valid; rows are tried in the given order, stopping at the
-        first collision (put coarse-to-fine bisection order in for segments)."""
-        Q = np.ascontiguousarray(Q, dtype=float)
-        start, size = 0, 8
-        while start < len(Q):  # growing chunks: a collision early in the order costs little
-            chunk = Q[start : start + size]
-            self.n_checks += len(chunk)
-            counts, pairs = self.flags(chunk)
-            flagged = np.flatnonzero(counts)
-            self.n_broadphase_free += len(chunk) - len(flagged)
-            for m in flagged:
-                if not self._exact(chunk[m], pairs[m, : counts[m]]):
-                    return False
-            start += size
-            size *= 4
-        return True
-
     def segment_valid(self, a: np.ndarray, b: np.ndarray, resolution: float) -> bool:
         """Every configuration on a→b at ``resolution`` (both ends included) is valid.
 

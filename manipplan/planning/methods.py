@@ -28,14 +28,11 @@ def method(name: str) -> Callable[[Callable[[PlanningProblem], MethodOutput]], C
 
 def run_method(spec: PlannerSpec, problem: PlanningProblem) -> MethodOutput:
     fn = METHODS.get(spec.name)
-    if fn is None:
-        _load_all()
-        fn = METHODS[spec.name]
+    if fn is None:  # a registry entry without an implementation below
+        from ..errors import PlanningError
+
+        raise PlanningError(f"planner {spec.name!r} is registered but has no implementation")
     return fn(problem)
-
-
-def _load_all() -> None:
-    from . import methods  # noqa: F401  (LIN is below)
 
 
 @method("LIN")
