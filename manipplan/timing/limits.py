@@ -1,0 +1,264 @@
+"""Limit checking of timed trajectories: peak utilisation per joint and the worst violation."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from manipplan.errors import TimingError
+from manipplan.timing.options import TorqueFn
+from manipplan.timing.trajectory import TimedPath, Trajectory, _uniform_times
+
+_UNITS = {"velocity": "rad/s", "acceleration": "rad/s^2", "torque": "N m", "position": "rad"}
+
+
+@dataclass(frozen=True)
+class LimitPeak:
+    """The peak of one quantity on one joint.
+
+    ``excess`` is relative (``|value| / limit - 1``) for velocity, acceleration and torque, and
+    absolute [rad] beyond the bound for position; it is a violation when ``excess > tolerance``.
+    """
+
+    quantity: str  # "velocity" | "acceleration" | "torque" | "position"
+    joint: str
+    joint_index: int
+    time: float  # [s]
+    value: float  # signed value at that time
+    limit: float  # the bound it is compared with
+    excess: float
+    tolerance: float
+
+    @property
+    def violated(self) -> bool:
+        """True when ``excess > tolerance``."""
+        return self.excess > self.tolerance
+
+    @property
+    def severity(self) -> float:
+        """``excess - tolerance``: positive for a violation."""
+        return self.excess - self.tolerance
+
+    def describe(self) -> str:
+        """One human-readable line with the evidence."""
+        unit = _UNITS.get(self.quantity, "")
+        if self.quantity == "position":
+            return (
+                f"position of joint '{self.joint}' reaches {self.value:.6g} {unit} at t={self.time:.4f} s, "
+                f"beyond its limit {self.limit:.6g} {unit} by {self.excess:.3g} {unit} "
+                f"(tolerance {self.tolerance:.3g} {unit})"
+            )
+        return (
+            f"{self.quantity} of joint '{self.joint}' reaches {abs(self.value):.6g} {unit} at "
+            f"t={self.time:.4f} s, limit {self.limit:.6g} {unit} ({100 * self.excess:+.3f} %, "
+            f"tolerance {100 * self.tolerance:.3g} %)"
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class LimitReport:
+    """Peak utilisations of a timed trajectory, sampled at ``rate_hz``."""
+
+    joint_names: tuple[str, ...]
+    rate_hz: float
+    n_samples: int
+    duration: float  # [s]
+    velocity_utilisation: np.ndarray  # (n,) peak |qd| / vmax
+    acceleration_utilisation: np.ndarray  # (n,) peak |qdd| / amax
+    torque_utilisation: np.ndarray | None  # (n,) peak |tau| / effort_max, if torque was checked
+    peaks: tuple[LimitPeak, ...]  # one per (quantity, joint) checked
+    start_speed: float  # [rad/s] max |qd| at t = 0
+    end_speed: float  # [rad/s] max |qd| at t = duration
+
+    @property
+    def violations(self) -> tuple[LimitPeak, ...]:
+        """Violated peaks, worst first."""
+        bad = [p for p in self.peaks if p.violated]
+        return tuple(sorted(bad, key=lambda p: (p.quantity != "position", -p.severity)))
+
+    @property
+    def worst(self) -> LimitPeak | None:
+        """The worst violation, or the peak closest to its limit when nothing is violated."""
+        v = self.violations
+        if v:
+            return v[0]
+        ratio_peaks = [p for p in self.peaks if p.quantity != "position"]
+        if not ratio_peaks:
+            return None
+        return max(ratio_peaks, key=lambda p: p.severity)
+
+    @property
+    def ok(self) -> bool:
+        """True when no limit is exceeded beyond its tolerance."""
+        return not self.violations
+
+    @property
+    def at_rest(self) -> bool:
+        """True when the trajectory starts and ends with zero velocity (< 1e-9 rad/s)."""
+        return self.start_speed < 1e-9 and self.end_speed < 1e-9
+
+    def summary(self) -> str:
+        """A short text summary."""
+        parts = [
+            f"duration {self.duration:.4f} s, {self.n_samples} samples at {self.rate_hz:g} Hz",
+            f"peak velocity {100 * float(np.max(self.velocity_utilisation)):.2f} %",
+            f"peak acceleration {100 * float(np.max(self.acceleration_utilisation)):.2f} %",
+        ]
+        if self.torque_utilisation is not None:
+            parts.append(f"peak torque {100 * float(np.max(self.torque_utilisation)):.2f} %")
+        if not self.ok:
+            parts.append("VIOLATION: " + self.violations[0].describe())
+        return "; ".join(parts)
+
+
+def _vector(x: Any, n: int, name: str, *, positive: bool) -> np.ndarray:
+    try:
+        a = np.asarray(x, dtype=float).reshape(-1)
+    except (TypeError, ValueError) as exc:
+        raise TimingError(f"{name} must be an array of {n} numbers, got {x!r}") from exc
+    if a.shape != (n,):
+        raise TimingError(f"{name} must have shape ({n},), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise TimingError(f"{name} must be finite, got {a.tolist()}")
+    if positive and np.any(a <= 0):
+        bad = int(np.flatnonzero(a <= 0)[0])
+        raise TimingError(f"{name} must be > 0 for every joint; joint index {bad} has {a[bad]!r}")
+    return a
+
+
+def _peak(
+    quantity: str,
+    values: np.ndarray,
+    limits: np.ndarray,
+    t: np.ndarray,
+    names: Sequence[str],
+    tol: float,
+) -> tuple[np.ndarray, list[LimitPeak]]:
+    ratio = np.abs(values) / limits[None, :]
+    imax = np.argmax(ratio, axis=0)
+    util = ratio[imax, np.arange(ratio.shape[1])]
+    peaks = [
+        LimitPeak(
+            quantity=quantity,
+            joint=names[j],
+            joint_index=j,
+            time=float(t[imax[j]]),
+            value=float(values[imax[j], j]),
+            limit=float(limits[j]),
+            excess=float(util[j] - 1.0),
+            tolerance=tol,
+        )
+        for j in range(ratio.shape[1])
+    ]
+    return util, peaks
+
+
+def _torques(torque_fn: TorqueFn, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+    """(M, n) torques, one ``torque_fn`` call per sample (~2 us each for Pinocchio's RNEA)."""
+    n = q.shape[1]
+    try:
+        tau = np.array(
+            [torque_fn(a, b, c) for a, b, c in zip(q, qd, qdd, strict=True)], dtype=float
+        )
+    except Exception as exc:
+        raise TimingError(f"torque_fn(q, qd, qdd) failed: {exc}") from exc
+    if tau.shape != q.shape:
+        raise TimingError(
+            f"torque_fn(q, qd, qdd) must return shape ({n},), got {tau.shape[1:] or 'a scalar'}"
+        )
+    if not np.all(np.isfinite(tau)):
+        raise TimingError("torque_fn(q, qd, qdd) returned non-finite torques")
+    return tau
+
+
+def check_limits(
+    traj: TimedPath,
+    vmax: np.ndarray,
+    amax: np.ndarray,
+    *,
+    rate_hz: float = 1000.0,
+    torque_fn: TorqueFn | None = None,
+    effort_max: np.ndarray | None = None,
+    position_lower: np.ndarray | None = None,
+    position_upper: np.ndarray | None = None,
+    velocity_tolerance: float = 1e-3,
+    acceleration_tolerance: float = 1e-2,
+    torque_tolerance: float = 1e-2,
+    position_tolerance: float = 1e-9,
+) -> LimitReport:
+    """Sample ``traj`` at ``rate_hz`` and measure its limit utilisation.
+
+    ``ok`` holds when ``|qd| <= vmax (1 + velocity_tolerance)``, ``|qdd| <= amax (1 +
+    acceleration_tolerance)``, ``|tau| <= effort_max (1 + torque_tolerance)`` (when ``torque_fn``
+    and ``effort_max`` are given) and the positions stay within the given bounds.
+    """
+    names = tuple(traj.joint_names)
+    n = len(names)
+    vmax = _vector(vmax, n, "vmax", positive=True)
+    amax = _vector(amax, n, "amax", positive=True)
+    need_q = torque_fn is not None or position_lower is not None or position_upper is not None
+    if isinstance(traj, Trajectory) and not need_q:
+        t = _uniform_times(traj.duration, rate_hz)
+        _, qd, qdd = traj._sample(t, positions=False)
+        q = None
+    else:
+        t, q, qd, qdd = traj.sample_uniform(rate_hz)
+    v_util, peaks = _peak("velocity", qd, vmax, t, names, velocity_tolerance)
+    a_util, a_peaks = _peak("acceleration", qdd, amax, t, names, acceleration_tolerance)
+    peaks += a_peaks
+    tau_util = None
+    if (torque_fn is None) != (effort_max is None):
+        raise TimingError("check_limits: give both torque_fn and effort_max, or neither")
+    if torque_fn is not None:
+        emax = _vector(effort_max, n, "effort_max", positive=True)
+        assert q is not None
+        tau = _torques(torque_fn, q, qd, qdd)
+        tau_util, t_peaks = _peak("torque", tau, emax, t, names, torque_tolerance)
+        peaks += t_peaks
+    for bound, sign in ((position_lower, -1.0), (position_upper, 1.0)):
+        if bound is None:
+            continue
+        b = _vector(bound, n, "position_lower" if sign < 0 else "position_upper", positive=False)
+        assert q is not None
+        over = sign * (q - b[None, :])  # > 0 beyond the bound
+        imax = np.argmax(over, axis=0)
+        for j in range(n):
+            peaks.append(
+                LimitPeak(
+                    quantity="position",
+                    joint=names[j],
+                    joint_index=j,
+                    time=float(t[imax[j]]),
+                    value=float(q[imax[j], j]),
+                    limit=float(b[j]),
+                    excess=float(over[imax[j], j]),
+                    tolerance=position_tolerance,
+                )
+            )
+    return LimitReport(
+        joint_names=names,
+        rate_hz=float(rate_hz),
+        n_samples=len(t),
+        duration=float(traj.duration),
+        velocity_utilisation=v_util,
+        acceleration_utilisation=a_util,
+        torque_utilisation=tau_util,
+        peaks=tuple(peaks),
+        start_speed=float(np.max(np.abs(qd[0]))),
+        end_speed=float(np.max(np.abs(qd[-1]))),
+    )
+
+
+def peak_torque_utilisation(
+    traj: TimedPath, torque_fn: TorqueFn, effort_max: np.ndarray, *, rate_hz: float = 1000.0
+) -> np.ndarray:
+    """(n,) peak ``|tau| / effort_max`` per joint over samples at ``rate_hz``."""
+    n = len(traj.joint_names)
+    emax = _vector(effort_max, n, "effort_max", positive=True)
+    _, q, qd, qdd = traj.sample_uniform(rate_hz)
+    tau = _torques(torque_fn, q, qd, qdd)
+    return np.max(np.abs(tau), axis=0) / emax
+

@@ -1,0 +1,480 @@
+"""TOPP-RA retiming: the toppra problem per rest-to-rest piece, validation and bounded repairs.
+
+toppra and scipy are imported lazily (``import toppra`` takes ~0.8 s, it imports matplotlib).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import time
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from manipplan.errors import TimingError
+from manipplan.timing.limits import LimitReport, _torques, check_limits
+from manipplan.timing.options import TimingOptions, TorqueFn
+from manipplan.timing.prepare import (
+    _make_grid,
+    _pieces,
+    _prepare,
+    _Problem,
+    _refine_grid,
+    _source_location,
+)
+from manipplan.timing.trajectory import Trajectory
+from manipplan.timing.trapezoid import trapezoidal
+
+_VEL_INTERIOR = tuple(np.arange(1, 8) / 8.0)  # interior fractions for the velocity rows
+_ACC_INTERIOR = (1.0 / 3.0, 2.0 / 3.0)  # interior fractions for the acceleration rows
+
+
+@functools.cache
+def _interval_constraint_class() -> type:
+    """A toppra LinearConstraint enforcing vel/acc limits at interior points of each interval."""
+    from toppra.constraint.linear_constraint import LinearConstraint
+
+    class _IntervalKinematicConstraint(LinearConstraint):
+        """Velocity and acceleration limits at interior points of every grid interval.
+
+        With constant path acceleration u_i on [s_i, s_i+1], x(s) = x_i + 2 (s - s_i) u_i, so
+        q'(s)^2 x(s) <= vmax^2 and |q'(s) u_i + q''(s) x(s)| <= amax are linear in (u_i, x_i).
+        """
+
+        def __init__(self, vmax: np.ndarray, amax: np.ndarray) -> None:
+            super().__init__()
+            self.vmax = np.asarray(vmax, dtype=float)
+            self.amax = np.asarray(amax, dtype=float)
+            self.dof = len(self.vmax)
+            self.identical = True
+            self._format_string = "    Interior velocity/acceleration limits\n"
+
+        def compute_constraint_params(
+            self, path: Any, gridpoints: np.ndarray, *args: Any, **kwargs: Any
+        ):  # noqa: ANN202
+            g = np.asarray(gridpoints, dtype=float)
+            n_int = len(g) - 1
+            n = self.dof
+            d = np.diff(g)
+            fv = np.asarray(_VEL_INTERIOR)
+            fa = np.asarray(_ACC_INTERIOR)
+            sv = g[:-1, None] + d[:, None] * fv[None, :]
+            dq2 = path(sv.ravel(), 1).reshape(n_int, len(fv), n) ** 2
+            hv = 2.0 * (sv - g[:-1, None])
+            a_v = (dq2 * hv[:, :, None]).reshape(n_int, -1)
+            b_v = dq2.reshape(n_int, -1)
+            sa = g[:-1, None] + d[:, None] * fa[None, :]
+            dq = path(sa.ravel(), 1).reshape(n_int, len(fa), n)
+            ddq = path(sa.ravel(), 2).reshape(n_int, len(fa), n)
+            ha = 2.0 * (sa - g[:-1, None])
+            a_a = (dq + ddq * ha[:, :, None]).reshape(n_int, -1)
+            b_a = ddq.reshape(n_int, -1)
+            a = np.hstack([a_v, a_a, -a_a])
+            b = np.hstack([b_v, b_a, -b_a])
+            a = np.vstack([a, np.zeros((1, a.shape[1]))])  # the last grid point has no interval
+            b = np.vstack([b, np.zeros((1, b.shape[1]))])
+            c = np.zeros_like(a)
+            gvec = np.concatenate(
+                [
+                    np.tile(self.vmax**2, len(fv)),
+                    np.tile(self.amax, len(fa)),
+                    np.tile(self.amax, len(fa)),
+                ]
+            )
+            F = np.eye(len(gvec))
+            return a, b, c, F, gvec, None, None
+
+    return _IntervalKinematicConstraint
+
+
+
+def _trivial(prob: _Problem) -> Trajectory:
+    return Trajectory(
+        joint_names=prob.names,
+        waypoints=prob.knots[:1],
+        source_waypoints=prob.source,
+        waypoint_s=np.zeros(1),
+        waypoint_source_index=prob.knot_source_index[:1],
+        waypoint_stops=np.ones(1, dtype=bool),
+        gridpoints=np.zeros(1),
+        sd=np.zeros(1),
+        velocity_limits=prob.vlim,
+        acceleration_limits=prob.alim,
+        effort_limits=prob.effort,
+    )
+
+
+
+def _static_torque_check(prob: _Problem, grid: np.ndarray) -> None:
+    """Raise if some pose on the path cannot even be held at rest under the effort limits."""
+    assert prob.torque_fn is not None and prob.effort is not None
+    from scipy.interpolate import CubicSpline
+
+    q = np.empty((len(grid), prob.knots.shape[1]))
+    for a, b in _pieces(prob.knot_stop):
+        sel = (grid >= prob.s_knots[a]) & (grid <= prob.s_knots[b])
+        q[sel] = CubicSpline(prob.s_knots[a : b + 1], prob.knots[a : b + 1])(grid[sel])
+    z = np.zeros_like(q)
+    tau = _torques(prob.torque_fn, q, z, z)
+    ratio = np.abs(tau) / prob.effort[None, :]
+    if np.any(ratio > 1.0):
+        k, j = np.unravel_index(np.argmax(ratio), ratio.shape)
+        raise TimingError(
+            f"joint '{prob.names[j]}' needs |tau|={abs(tau[k, j]):.4g} N m just to hold the pose "
+            f"{_source_location(prob, float(grid[k]))} (s={grid[k]:.4f} rad), above its effort limit "
+            f"{prob.effort[j]:.4g} N m; no timing can satisfy the torque limits"
+        )
+
+
+def _kinematic_constraints(prob: _Problem) -> list[Any]:
+    """toppra's velocity + acceleration constraints and the interior-point constraint.
+
+    They depend only on the limits (the path and grid come in ``compute_constraint_params``),
+    so they are cached per limit set: a robot's limits rarely change between calls, and each
+    toppra constraint formats its limits into a string on construction (~0.7 ms for the two).
+    """
+    return list(
+        _cached_kinematic_constraints(prob.vlim.tobytes(), prob.alim.tobytes(), len(prob.vlim))
+    )
+
+
+@functools.lru_cache(maxsize=32)
+def _cached_kinematic_constraints(vbytes: bytes, abytes: bytes, n: int) -> tuple[Any, ...]:
+    import toppra.constraint as tcon
+
+    vlim = np.frombuffer(vbytes, dtype=float, count=n).copy()
+    alim = np.frombuffer(abytes, dtype=float, count=n).copy()
+    return (
+        tcon.JointVelocityConstraint(vlim),
+        tcon.JointAccelerationConstraint(
+            alim, discretization_scheme=tcon.DiscretizationType.Interpolation
+        ),
+        _interval_constraint_class()(vlim, alim),
+    )
+
+
+def _solve_piece(
+    prob: _Problem,
+    a: int,
+    b: int,
+    grid: np.ndarray,
+    effort_scale: float,
+    kinematic: list[Any],
+) -> tuple[np.ndarray, Any, float]:
+    """TOPP-RA from rest to rest over knots a..b on ``grid``: (sd at grid, spline, wall time)."""
+    import toppra
+    import toppra.algorithm as talgo
+    import toppra.constraint as tcon
+
+    t0 = time.perf_counter()
+    try:
+        path = toppra.SplineInterpolator(prob.s_knots[a : b + 1], prob.knots[a : b + 1])
+        constraints = list(kinematic)
+        if prob.torque_fn is not None and prob.effort is not None:
+            e = prob.effort * effort_scale
+            fn = prob.torque_fn
+            constraints.append(
+                tcon.JointTorqueConstraint(
+                    lambda q, qd, qdd: np.asarray(fn(q, qd, qdd), dtype=float).reshape(-1),
+                    np.column_stack([-e, e]),
+                    np.zeros(len(e)),
+                    discretization_scheme=tcon.DiscretizationType.Interpolation,
+                )
+            )
+        inst = talgo.TOPPRA(
+            constraints,
+            path,
+            gridpoints=grid,
+            solver_wrapper="seidel",
+            parametrizer="ParametrizeConstAccel",
+        )
+        _, sd, _, K = inst.compute_parameterization(0.0, 0.0, return_data=True)
+    except TimingError:
+        raise
+    except Exception as exc:
+        raise TimingError(
+            f"TOPP-RA failed on the path {_source_location(prob, float(prob.s_knots[a]))} .. "
+            f"{_source_location(prob, float(prob.s_knots[b]))}: {exc}"
+        ) from exc
+    elapsed = time.perf_counter() - t0
+    code = inst.problem_data.return_code
+    if sd is None or not np.all(np.isfinite(sd)) or code.name != "Ok":
+        where = ""
+        if K is not None and np.isnan(K).any():
+            i = min(int(np.flatnonzero(np.isnan(K).any(axis=1)).max()), len(grid) - 1)
+            where = f"; no feasible path velocity at s={grid[i]:.4f} rad, " + _source_location(
+                prob, float(grid[i])
+            )
+        raise TimingError(
+            f"TOPP-RA could not parameterize the path ({code}){where}. Check that the limits are "
+            "positive and, with torque limits, that the robot can hold and move every pose"
+        )
+    sd = np.asarray(sd, dtype=float)
+    if np.any(sd < -1e-9):
+        raise TimingError(f"TOPP-RA returned negative path velocities (min {sd.min():.3g})")
+    sd = np.maximum(sd, 0.0)
+    sd[0] = 0.0
+    sd[-1] = 0.0
+    return sd, path.cspl, elapsed
+
+
+def _check(prob: _Problem, traj: Trajectory) -> LimitReport:
+    o = prob.opts
+    return check_limits(
+        traj,
+        prob.vlim,
+        prob.alim,
+        rate_hz=o.sample_rate_hz,
+        torque_fn=prob.torque_fn,
+        effort_max=prob.effort,
+        velocity_tolerance=o.velocity_tolerance,
+        acceleration_tolerance=o.acceleration_tolerance,
+        torque_tolerance=o.torque_tolerance,
+    )
+
+
+def _assemble(
+    prob: _Problem,
+    grids: list[np.ndarray],
+    sds: list[np.ndarray],
+    splines: list[Any],
+    **extra: Any,
+) -> Trajectory:
+    """One Trajectory from rest-to-rest pieces (shared grid point, sd = 0, at each stop)."""
+    from scipy.interpolate import PPoly
+
+    grid = np.concatenate([grids[0]] + [g[1:] for g in grids[1:]])
+    sd = np.concatenate([sds[0]] + [v[1:] for v in sds[1:]])
+    if len(splines) == 1:
+        spline = splines[0]
+    else:
+        x = np.concatenate([splines[0].x] + [sp.x[1:] for sp in splines[1:]])
+        c = np.concatenate([sp.c for sp in splines], axis=1)
+        spline = PPoly(c, x, extrapolate=True)
+    return Trajectory(
+        joint_names=prob.names,
+        waypoints=prob.knots,
+        source_waypoints=prob.source,
+        waypoint_s=prob.s_knots,
+        waypoint_source_index=prob.knot_source_index,
+        waypoint_stops=prob.knot_stop,
+        gridpoints=grid,
+        sd=sd,
+        velocity_limits=prob.vlim,
+        acceleration_limits=prob.alim,
+        effort_limits=prob.effort,
+        _spline=spline,
+        **extra,
+    )
+
+
+def _piece_ratios(
+    prob: _Problem, traj: Trajectory, piece_end_s: np.ndarray, with_torque: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-piece peak velocity, acceleration and torque utilisation at the validation rate."""
+    t, q, qd, qdd = traj.sample_uniform(prob.opts.sample_rate_hz)
+    s, _, _ = traj.path_state(t)
+    piece = np.clip(np.searchsorted(piece_end_s, s, side="left"), 0, len(piece_end_s) - 1)
+    vr = np.max(np.abs(qd) / prob.vlim[None, :], axis=1)
+    ar = np.max(np.abs(qdd) / prob.alim[None, :], axis=1)
+    if with_torque and prob.torque_fn is not None and prob.effort is not None:
+        tr = np.max(np.abs(_torques(prob.torque_fn, q, qd, qdd)) / prob.effort[None, :], axis=1)
+    else:
+        tr = np.zeros(len(t))
+    P = len(piece_end_s)
+    out = np.zeros((3, P))
+    for k, r in enumerate((vr, ar, tr)):
+        np.maximum.at(out[k], piece, r)
+    return out[0], out[1], out[2]
+
+
+def _retime_problem(prob: _Problem) -> Trajectory:
+    """Retime; where a piece loses to stop-and-go, also time it stopping at its waypoints.
+
+    A piece whose TOPP-RA time exceeds the trapezoidal baseline on its waypoints is a candidate;
+    it is re-solved as straight rest-to-rest segments (with the same constraints, torque
+    included) and the faster of the two versions is kept, piece by piece.
+    """
+    memo: dict[tuple[int, int], tuple[Any, ...]] = {}
+    traj = _retime_once(prob, memo)
+    if not prob.opts.trapezoidal_fallback or len(prob.knots) < 2:
+        return traj
+    src = prob.knot_source_index
+    on_waypoint = np.isclose(src, np.round(src), rtol=0.0, atol=1e-9)
+    t1 = traj.waypoint_times
+    candidates = []
+    for a, b in _pieces(prob.knot_stop):
+        if not (on_waypoint[a + 1 : b] & ~prob.knot_stop[a + 1 : b]).any():
+            continue
+        i0, i1 = int(round(src[a])), int(round(src[b]))
+        if t1[b] - t1[a] > trapezoidal(prob.source[i0 : i1 + 1], prob.vlim, prob.alim).duration:
+            candidates.append((a, b))
+    if not candidates:
+        return traj
+    split = prob.knot_stop.copy()
+    for a, b in candidates:
+        split[a + 1 : b] |= on_waypoint[a + 1 : b]
+    again = _retime_once(dataclasses.replace(prob, knot_stop=split), memo)  # reuses other pieces
+    t2 = again.waypoint_times
+    keep = [(a, b) for a, b in candidates if t2[b] - t2[a] < t1[b] - t1[a]]
+    if len(keep) == len(candidates):
+        best = again
+    elif not keep:
+        return traj
+    else:
+        chosen = prob.knot_stop.copy()
+        for a, b in keep:
+            chosen[a + 1 : b] |= on_waypoint[a + 1 : b]
+        best = _retime_once(dataclasses.replace(prob, knot_stop=chosen), memo)  # all cached
+    return dataclasses.replace(
+        best,
+        limit_repairs=best.limit_repairs + traj.limit_repairs,
+        solve_time_s=best.solve_time_s + traj.solve_time_s,
+    )
+
+
+def _stall(sd: np.ndarray) -> int | None:
+    """Index of a grid point inside a piece where TOPP-RA all but stops (a coarse-grid artefact:
+    e.g. a 1 m long last interval it can only enter at 1e-4 1/s, which takes hours), or None."""
+    inner = sd[1:-1]
+    if len(inner) == 0:
+        return None
+    bad = np.flatnonzero(inner < 1e-2 * float(np.median(inner)))
+    return int(bad[0]) + 1 if len(bad) else None
+
+
+def _retime_once(
+    prob: _Problem, memo: dict[tuple[int, int], tuple[Any, ...]] | None = None
+) -> Trajectory:
+    """Solve every rest-to-rest piece, validate the whole, and (boundedly) repair violations.
+
+    ``memo`` maps a piece's knot range to its final (grid, solution, scale, effort scale); pieces
+    found there are reused, and the pieces of a successful result are stored.
+    """
+    if len(prob.knots) < 2:
+        return _trivial(prob)
+    opts = prob.opts
+    pieces = _pieces(prob.knot_stop)
+    total_len = float(prob.s_knots[-1])
+    grids: list[np.ndarray] = []
+    for a, b in pieces:
+        want = None
+        if opts.grid_points is not None:
+            frac = (prob.s_knots[b] - prob.s_knots[a]) / total_len
+            want = max(1, int(round((opts.grid_points - 1) * frac)))
+        grids.append(_make_grid(prob.s_knots[a : b + 1], opts, want))
+    if prob.torque_fn is not None:
+        _static_torque_check(prob, np.concatenate(grids))
+    P = len(pieces)
+    piece_end_s = np.array([prob.s_knots[b] for _, b in pieces])
+    sols: list[tuple[np.ndarray, Any] | None] = [None] * P
+    scales = np.ones(P)
+    effort_scales = np.ones(P)
+    memo = {} if memo is None else memo
+    for p, key in enumerate(pieces):
+        if key in memo:
+            grids[p], sols[p], scales[p], effort_scales[p] = memo[key]
+    solve_time = 0.0
+    repairs = 0
+    tol_v, tol_a, tol_t = (
+        opts.velocity_tolerance,
+        opts.acceleration_tolerance,
+        opts.torque_tolerance,
+    )
+    kinematic = _kinematic_constraints(prob)
+    while True:
+        for p, (a, b) in enumerate(pieces):
+            if sols[p] is None:
+                sd, spline, dt = _solve_piece(
+                    prob, a, b, grids[p], float(effort_scales[p]), kinematic
+                )
+                solve_time += dt
+                sols[p] = (sd, spline)
+                scales[p] = 1.0
+        stalled = [
+            (p, k)
+            for p, sol in enumerate(sols)
+            if sol is not None and (k := _stall(sol[0])) is not None
+        ]
+        if stalled:
+            p, k = stalled[0]
+            if repairs >= opts.max_limit_repairs:
+                s_k = float(grids[p][k])
+                sol = sols[p]
+                sd_k = float(sol[0][k]) if sol is not None else float("nan")
+                raise TimingError(
+                    f"TOPP-RA nearly stops inside the path at s={s_k:.4f} rad, {_source_location(prob, s_k)} "
+                    f"(path velocity {sd_k:.3g} 1/s), still after {repairs} grid refinements; "
+                    "use more grid_points"
+                )
+            repairs += 1
+            for p, _ in stalled:
+                grids[p] = _refine_grid(grids[p])
+                sols[p] = None
+            continue
+        done = [s for s in sols if s is not None]
+        traj = _assemble(
+            prob,
+            grids,
+            [sd / scales[p] for p, (sd, _) in enumerate(done)],
+            [sp for _, sp in done],
+            limit_repairs=repairs,
+            solve_time_s=solve_time,
+        )
+        report = _check(prob, traj)
+        if report.ok:
+            for p, key in enumerate(pieces):
+                memo[key] = (grids[p], sols[p], scales[p], effort_scales[p])
+            return dataclasses.replace(traj, limits=report)
+        if repairs >= opts.max_limit_repairs:
+            raise TimingError(
+                f"timed trajectory still violates a limit after {repairs} repair attempts: "
+                f"{report.violations[0].describe()}"
+            )
+        repairs += 1
+        last = repairs == opts.max_limit_repairs
+        torque_bad = any(v.quantity == "torque" for v in report.violations)
+        vr, ar, tr = _piece_ratios(prob, traj, piece_end_s, torque_bad)
+        for p in range(P):
+            v_bad, a_bad, t_bad = vr[p] > 1 + tol_v, ar[p] > 1 + tol_a, tr[p] > 1 + tol_t
+            if not (v_bad or a_bad or t_bad):
+                continue
+            if not t_bad and (last or (vr[p] <= 1.02 and ar[p] <= 1.05)):
+                # exact repair: slow this piece down by its excess (qd ~ 1/k, qdd ~ 1/k^2)
+                scales[p] *= max(1.0, vr[p], math.sqrt(ar[p])) * (1.0 + 1e-6)
+                continue
+            grids[p] = _refine_grid(grids[p])  # re-solve on a finer grid
+            if t_bad:
+                effort_scales[p] *= max(0.5, 1.0 - 1.5 * (tr[p] - 1.0) - 0.002)
+            sols[p] = None
+
+
+def retime(
+    path: np.ndarray,
+    vmax: np.ndarray,
+    amax: np.ndarray,
+    *,
+    joint_names: Sequence[str],
+    options: TimingOptions | None = None,
+    torque_fn: TorqueFn | None = None,
+    effort_max: np.ndarray | None = None,
+) -> Trajectory:
+    """Time-optimal trajectory through ``path`` (N, n) [rad] that starts and ends at rest.
+
+    ``vmax`` [rad/s] and ``amax`` [rad/s^2] are per-joint (n,) limits (scaled by the options).
+    With ``options.use_torque``, ``torque_fn(q, qd, qdd) -> tau`` (inverse dynamics, e.g. RNEA)
+    and ``effort_max`` [N m] (n,) add ``|tau| <= effort_max``.
+
+    The path is resampled (``options.max_knot_spacing``), split into rest-to-rest pieces at
+    sharp corners (``options.stop_angle_deg``), and each piece timed with TOPP-RA. The result is
+    validated at ``options.sample_rate_hz`` and repaired up to ``options.max_limit_repairs`` times;
+    ``Trajectory.limit_repairs`` says how many were needed. A path of a single waypoint (or only
+    duplicates of one) gives a trajectory of duration 0. Raises :class:`TimingError` on bad
+    input, TOPP-RA failure or an unrepairable violation.
+    """
+    opts = TimingOptions() if options is None else options
+    prob = _prepare(path, vmax, amax, joint_names, opts, torque_fn, effort_max)
+    return _retime_problem(prob)

@@ -1,0 +1,233 @@
+"""Collision-aware retiming: check the *timed* trajectory and densify the path where it strays."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from manipplan.errors import TimingError
+from manipplan.timing.limits import _vector
+from manipplan.timing.options import CollisionFreeFn, TimingOptions, TorqueFn
+from manipplan.timing.prepare import _arc_length, _prepare, _Problem, _source_location
+from manipplan.timing.topp import _retime_problem
+from manipplan.timing.trajectory import TimedPath, Trajectory, _uniform_times
+
+
+def collision_samples(
+    traj: TimedPath, *, max_step: float = 0.005, rate_hz: float = 1000.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Times and positions ``(t (M,), q (M, n))`` with at most ``max_step`` [rad] joint-space
+    (Euclidean) motion between consecutive samples (and at least ``rate_hz`` samples per second)."""
+    if not (math.isfinite(max_step) and max_step > 0):
+        raise TimingError(f"max_step must be > 0, got {max_step!r}")
+    t = _uniform_times(traj.duration, rate_hz)
+    q = traj.sample(t)[0]
+    if len(t) < 2:
+        return t, q
+    step = np.linalg.norm(np.diff(q, axis=0), axis=1)
+    m = np.ceil(step / max_step).astype(int)
+    if np.all(m <= 1):
+        return t, q
+    extra = [np.linspace(t[i], t[i + 1], m[i] + 1)[1:-1] for i in np.flatnonzero(m > 1)]
+    t = np.sort(np.concatenate([t, *extra]))
+    return t, traj.sample(t)[0]
+
+
+def polyline_deviation(
+    traj: TimedPath,
+    *,
+    rate_hz: float = 1000.0,
+    polyline: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, d)``: joint-space distance [rad] from each sample to the polyline.
+
+    The polyline defaults to ``traj.source_waypoints`` (the straight segments a planner checked);
+    the distance is to the nearest point of any of its segments.
+    """
+    if polyline is None:
+        polyline = getattr(traj, "source_waypoints", None)
+        if polyline is None:
+            polyline = traj.waypoints  # type: ignore[attr-defined]
+    poly = np.asarray(polyline, dtype=float)
+    t = _uniform_times(traj.duration, rate_hz)
+    q = traj.sample(t)[0]
+    return t, _distance_to_polyline(q, poly)
+
+
+def _distance_to_polyline(q: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    if len(poly) == 1:
+        return np.linalg.norm(q - poly[0], axis=1)
+    best = np.full(len(q), np.inf)
+    for a, b in zip(poly[:-1], poly[1:], strict=True):
+        d = b - a
+        dd = float(d @ d)
+        if dd == 0.0:
+            dist = np.linalg.norm(q - a, axis=1)
+        else:
+            lam = np.clip((q - a) @ d / dd, 0.0, 1.0)
+            dist = np.linalg.norm(q - a - lam[:, None] * d[None, :], axis=1)
+        np.minimum(best, dist, out=best)
+    return best
+
+
+def max_deviation_from_polyline(
+    traj: TimedPath, rate_hz: float = 1000.0, polyline: np.ndarray | None = None
+) -> float:
+    """Largest joint-space distance [rad] of the trajectory from its source polyline."""
+    _, d = polyline_deviation(traj, rate_hz=rate_hz, polyline=polyline)
+    return float(np.max(d)) if len(d) else 0.0
+
+
+def _invalid_mask(
+    q: np.ndarray,
+    is_collision_free: CollisionFreeFn | None,
+    lower: np.ndarray | None,
+    upper: np.ndarray | None,
+    tol: float,
+) -> np.ndarray:
+    bad = np.zeros(len(q), dtype=bool)
+    if is_collision_free is not None:
+        try:
+            free = np.asarray(is_collision_free(q), dtype=bool).reshape(-1)
+        except Exception as exc:
+            raise TimingError(f"is_collision_free(q (M, n)) raised: {exc}") from exc
+        if free.shape != (len(q),):
+            raise TimingError(
+                f"is_collision_free must return a bool array of shape ({len(q)},), got {free.shape}"
+            )
+        bad |= ~free
+    if lower is not None:
+        bad |= np.any(q < lower[None, :] - tol, axis=1)
+    if upper is not None:
+        bad |= np.any(q > upper[None, :] + tol, axis=1)
+    return bad
+
+
+def _densify(prob: _Problem, bad_segments: np.ndarray) -> tuple[_Problem, int]:
+    """Bisect the marked knot segments; knots stay on the polyline.
+
+    Then bisect neighbours until adjacent segments differ in length by at most 2x: a cubic
+    spline through unevenly spaced knots rings (measured: up to 20 rad off the polyline when a
+    long segment sits between two short ones).
+    """
+    knots, src, stop = prob.knots, prob.knot_source_index, prob.knot_stop
+    marked = {int(i) for i in bad_segments}
+    inserted = 0
+    while marked:
+        new_k: list[np.ndarray] = [knots[0]]
+        new_src: list[float] = [float(src[0])]
+        new_stop: list[bool] = [bool(stop[0])]
+        for i in range(len(knots) - 1):
+            if i in marked:
+                new_k.append(0.5 * (knots[i] + knots[i + 1]))
+                new_src.append(0.5 * (src[i] + src[i + 1]))
+                new_stop.append(False)
+                inserted += 1
+            new_k.append(knots[i + 1])
+            new_src.append(float(src[i + 1]))
+            new_stop.append(bool(stop[i + 1]))
+        knots, src, stop = np.array(new_k), np.array(new_src), np.array(new_stop)
+        seg = np.linalg.norm(np.diff(knots, axis=0), axis=1)
+        across = stop[1:-1]  # no grading needed across a stop (separate splines)
+        left_long = (seg[:-1] > 2.0001 * seg[1:]) & ~across
+        right_long = (seg[1:] > 2.0001 * seg[:-1]) & ~across
+        marked = {int(i) for i in np.flatnonzero(left_long)} | {
+            int(i) + 1 for i in np.flatnonzero(right_long)
+        }
+    return (
+        dataclasses.replace(
+            prob, knots=knots, knot_source_index=src, knot_stop=stop, s_knots=_arc_length(knots)
+        ),
+        inserted,
+    )
+
+
+def retime_validated(
+    path: np.ndarray,
+    vmax: np.ndarray,
+    amax: np.ndarray,
+    *,
+    joint_names: Sequence[str],
+    options: TimingOptions | None = None,
+    torque_fn: TorqueFn | None = None,
+    effort_max: np.ndarray | None = None,
+    is_collision_free: CollisionFreeFn | None = None,
+    position_lower: np.ndarray | None = None,
+    position_upper: np.ndarray | None = None,
+) -> Trajectory:
+    """:func:`retime`, then check the *timed* trajectory, not just the waypoints.
+
+    The trajectory is sampled with at most ``options.collision_step`` [rad] of joint-space motion
+    between samples (and at least at ``options.sample_rate_hz``); ``is_collision_free(q (M, n)) ->
+    bool (M,)`` is called on the samples, and samples outside ``[position_lower,
+    position_upper]`` also count as invalid. If any sample is invalid, the knot segments around it
+    (and their neighbours) are bisected so the spline hugs the straight polyline, and the path is
+    retimed; at most ``options.max_path_repairs`` passes. ``Trajectory.path_repairs`` and
+    ``inserted_waypoints`` report what was done. Raises :class:`TimingError` naming the time and
+    waypoint index of the first invalid sample if it cannot be repaired, or if an input waypoint
+    itself is invalid.
+    """
+    opts = TimingOptions() if options is None else options
+    prob = _prepare(path, vmax, amax, joint_names, opts, torque_fn, effort_max)
+    n = len(prob.names)
+    lo = (
+        None
+        if position_lower is None
+        else _vector(position_lower, n, "position_lower", positive=False)
+    )
+    hi = (
+        None
+        if position_upper is None
+        else _vector(position_upper, n, "position_upper", positive=False)
+    )
+    bad_wp = _invalid_mask(prob.source, is_collision_free, lo, hi, opts.position_tolerance)
+    if bad_wp.any():
+        i = int(np.flatnonzero(bad_wp)[0])
+        raise TimingError(
+            f"input waypoint {i} is itself invalid (in collision or outside the position limits): "
+            f"q={np.round(prob.source[i], 6).tolist()}; the path must be valid before retiming"
+        )
+    inserted = 0
+    passes = 0
+    while True:
+        traj = _retime_problem(prob)
+        if traj.duration == 0.0:
+            return traj
+        t, q = collision_samples(traj, max_step=opts.collision_step, rate_hz=opts.sample_rate_hz)
+        bad = _invalid_mask(q, is_collision_free, lo, hi, opts.position_tolerance)
+        if not bad.any():
+            return dataclasses.replace(traj, path_repairs=passes, inserted_waypoints=inserted)
+        s_bad, _, _ = traj.path_state(t[bad])
+        seg = np.clip(
+            np.searchsorted(prob.s_knots, s_bad, side="right") - 1, 0, len(prob.knots) - 2
+        )
+        if passes >= opts.max_path_repairs:
+            t0 = float(t[bad][0])
+            where = _source_location(prob, float(s_bad[0]))
+            # is the straight segment itself invalid there? (then no timing can help)
+            f = float(np.interp(s_bad[0], prob.s_knots, prob.knot_source_index))
+            i = min(int(math.floor(f)), len(prob.source) - 2)
+            q_poly = prob.source[i] + (f - i) * (prob.source[i + 1] - prob.source[i])
+            own = bool(
+                _invalid_mask(q_poly[None, :], is_collision_free, lo, hi, opts.position_tolerance)[
+                    0
+                ]
+            )
+            hint = (
+                "the straight segment of the input path is itself invalid there: re-plan it"
+                if own
+                else "give the planner's path more clearance or more waypoints"
+            )
+            raise TimingError(
+                f"the timed trajectory leaves the valid region at t={t0:.4f} s, {where} of the input "
+                f"path ({int(bad.sum())} invalid samples) and {passes} densification passes "
+                f"({inserted} inserted waypoints) did not fix it; {hint}"
+            )
+        marked = np.unique(np.concatenate([seg - 1, seg, seg + 1]))
+        marked = marked[(marked >= 0) & (marked < len(prob.knots) - 1)]
+        prob, k = _densify(prob, marked)
+        inserted += k
+        passes += 1
