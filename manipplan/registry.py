@@ -15,7 +15,8 @@ A robot config is one small YAML file::
 
 Paths are ``package://`` URIs (example-robot-data is always resolvable), absolute paths, or
 paths relative to the YAML file. Search order for ``<name>.yaml``: the folders listed in the
-``MANIPPLAN_ROBOT_PATH`` environment variable (``:``-separated), then the bundled ``robots/``.
+``MANIPPLAN_ROBOT_PATH`` environment variable (``:``-separated), then the bundled robots (the
+repository's ``robots/``; installed wheels carry a copy as ``manipplan/_robots/``).
 """
 
 from __future__ import annotations
@@ -29,7 +30,17 @@ from typing import Any
 
 from .errors import RobotError
 
-BUNDLED_ROBOTS = Path(__file__).resolve().parent.parent / "robots"
+
+def _bundled_robots() -> Path:
+    """The registry's own robot folder: ``manipplan/_robots`` in an installed wheel (a build step
+    copies the repository's ``robots/`` there, see setup.py), else the repository's ``robots/``
+    (a source checkout or an editable install; the place to edit robot configs)."""
+    here = Path(__file__).resolve().parent
+    packaged = here / "_robots"
+    return packaged if packaged.is_dir() else here.parent / "robots"
+
+
+BUNDLED_ROBOTS = _bundled_robots()
 
 _ALLOWED_KEYS = {
     "name",

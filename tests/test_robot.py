@@ -157,3 +157,18 @@ def test_srdf_groups_and_choosing_another_group():
     both = Robot.load("panda", group="arm_and_hand")
     assert both.dof == 8 and "panda_finger_joint1" in both.joint_names
     assert both.within_limits(both.home)
+
+
+def test_registry_prefers_the_packaged_robot_folder(tmp_path, monkeypatch):
+    """A wheel carries the robots as manipplan/_robots (setup.py copies robots/ there); a source
+    checkout has none and reads the repository's robots/."""
+    from pathlib import Path
+
+    import manipplan.registry as reg
+
+    repo_robots = Path(reg.__file__).resolve().parent.parent / "robots"
+    assert reg.BUNDLED_ROBOTS == repo_robots and (repo_robots / "panda.yaml").is_file()
+    fake = tmp_path / "manipplan"
+    (fake / "_robots").mkdir(parents=True)
+    monkeypatch.setattr(reg, "__file__", str(fake / "registry.py"))
+    assert reg._bundled_robots() == (fake / "_robots").resolve()
