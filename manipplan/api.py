@@ -29,9 +29,13 @@ def plan(
     acceleration_scaling: float | None = None,
     torque_limits: bool | None = None,
     singularity_policy: str = "warn",
-    independent_check: bool = True,
+    independent_check: bool = False,
 ) -> Outcome:
     """Plan, time-parameterize and validate one motion; returns a :class:`~manipplan.pipeline.Outcome`.
+
+    ``independent_check=True`` adds python-fcl's second opinion: the returned path and the timed
+    trajectory re-checked at 0.01 rad by an independent narrowphase (tens to hundreds of ms);
+    without it, both are certified free by the default (coal + sphere bounds) checks.
 
     Give one of: ``scene`` (a scene.yaml path or a loaded SceneSpec); ``moveit_scene`` +
     ``moveit_request`` (+ ``robot`` registry name, default panda); or ``robot`` + ``start`` +
@@ -49,6 +53,8 @@ def plan(
     if params is not None:
         overrides["params"] = dict(params)
     overrides = {k: v for k, v in overrides.items() if v is not None}
+    if independent_check:
+        overrides["validation_backend"] = "fcl"
     vel = acc = 1.0
     torque = False
     where = "params (--param)"

@@ -59,8 +59,11 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="CSV/JSON sample rate (default 100)")
     p.add_argument("--torque", action="store_true", default=None, help="enforce joint torque limits")
     p.add_argument("--singularity-policy", choices=["warn", "reject", "replan"], default="warn")
+    p.add_argument("--independent-check", action="store_true",
+                   help="also re-check the path and the timed trajectory with python-fcl at 0.01 rad "
+                        "(a second, independent narrowphase; slower)")
     p.add_argument("--no-independent-check", action="store_true",
-                   help="skip the python-fcl re-check of the timed trajectory")
+                   help="no python-fcl re-check (the default; kept for old scripts)")
     p.add_argument("--quiet", action="store_true", help="print only the status line")
     p.set_defaults(func=cmd_plan)
 
@@ -216,7 +219,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         params=params or None,
         torque_limits=args.torque,
         singularity_policy=args.singularity_policy,
-        independent_check=not args.no_independent_check,
+        independent_check=bool(args.independent_check) and not args.no_independent_check,
     )
     rep = build_report(out, user_planner=args.planner is not None, source=args.scene or args.moveit_request)
     if args.quiet:

@@ -31,7 +31,10 @@ class PipelineOptions:
     singularity_policy: str = "warn"  # warn | reject | replan
     min_manipulability: float = 1e-3
     min_sigma: float = 1e-2
-    independent_check: bool = True  # re-check the timed trajectory with the other backend
+    # python-fcl (an independent narrowphase) re-checks the timed trajectory at independent_step:
+    # a second opinion for tests, benchmarks and the cautious (`--independent-check`); the default
+    # guarantee is the certified check of the timed spline (continuous motion, coal + spheres)
+    independent_check: bool = False
     independent_step: float = 0.01  # [rad] max joint motion between independently checked samples
     clearance_samples: int = 60
     analysis_rate_hz: float = 100.0
@@ -69,7 +72,10 @@ class Outcome:
     clearance: np.ndarray | None = None
     min_clearance: float = math.nan  # [m]
     min_clearance_time: float = math.nan  # [s]
+    min_clearance_pair: tuple[str, str] = ("", "")  # owners (link / object) of the closest pair
+    clearance_pairs: list[tuple[str, str]] = field(default_factory=list)  # closest pair per sample
     independent_samples: int = 0
+    checks: list[str] = field(default_factory=list)  # the collision checks the answer passed
     timings: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
 
@@ -162,6 +168,20 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
     if lim.torque_utilisation is not None:
         out.torque_per_joint_pct = {n: 100.0 * float(u) for n, u in zip(robot.joint_names, lim.torque_utilisation, strict=True)}
         out.peak_torque_pct = max(out.torque_per_joint_pct.values())
+    out.checks.extend(_path_checks(problem, res))
+    # the timed spline, certified free as a continuous motion (it leaves the checked polyline)
+    certified = _certified(problem)
+    if certified is not None:
+        tc = certified.validate_trajectory(traj)
+        if not tc.ok:
+            out.status = Status.INVALID_PATH
+            out.message = f"the timed trajectory failed the certified check on spline piece {tc.segment}: {tc.evidence}"
+            out.timings["total"] = time.perf_counter() - t_start
+            return out
+        out.checks.append("timed trajectory: certified free (continuous motion, coal + sphere bounds)")
+    else:
+        out.checks.append(f"timed trajectory: {checker.backend} at {TimingOptions().collision_step:g} rad "
+                          "(during retiming)")
     # independent collision check along the timed spline
     if opts.independent_check:
         indep = _validator(problem)
@@ -175,6 +195,8 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
                            f"t={_t[k]:.3f} s: {indep.explain(qs[k])}")
             out.timings["total"] = time.perf_counter() - t_start
             return out
+        out.checks.append(f"timed trajectory: independent {indep.backend} check at {opts.independent_step:g} rad "
+                          f"({len(qs)} samples)")
     out.timings["check"] = time.perf_counter() - t1
 
     # analysis: trapezoidal baseline, singularities, clearance
@@ -197,11 +219,7 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
     n = max(2, opts.clearance_samples)
     ts = np.linspace(0.0, traj.duration, n)
     qs, _, _ = traj.sample(ts)
-    d = np.array([checker.min_distance(q) for q in qs])
-    out.clearance_t, out.clearance = ts, d
-    if np.isfinite(d).any():
-        k = int(np.nanargmin(d))
-        out.min_clearance, out.min_clearance_time = float(d[k]), float(ts[k])
+    _clearance(out, problem, ts, qs, certified)
     out.timings["analysis"] = time.perf_counter() - t2
     out.trajectory = traj
     if sing.status is SingularityStatus.REJECTED and opts.singularity_policy == "replan" \
@@ -230,6 +248,55 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
         out.warnings.append(sing.message)
     out.timings["total"] = time.perf_counter() - t_start
     return out
+
+
+def _certified(problem: PlanningProblem) -> Any:  # noqa: ANN401 - CertifiedValidator | None
+    """The problem's certified validator (built once), or None when it cannot be built for this
+    robot (e.g. helical joints) or the problem asks for discrete edge validation."""
+    if problem.settings.edge_validation != "certified":
+        return None
+    from .errors import BackendNotFound
+
+    try:
+        from .collision.certified import certified_validator
+
+        return certified_validator(problem)
+    except (BackendNotFound, ImportError):  # pragma: no cover - no numba / unsupported joints
+        return None
+
+
+def _path_checks(problem: PlanningProblem, res: PlanResult) -> list[str]:
+    """What the returned path was checked with (solve's validate_for_return)."""
+    s = problem.settings
+    v = res.validation
+    first = (f"path: certified free (continuous motion, {problem.checker.backend} + sphere bounds)"
+             if getattr(v, "method", "") == "certified"
+             else f"path: {problem.checker.backend} at {s.validation_resolution:g} rad")
+    out = [first]
+    if s.validation_backend != problem.checker.backend:
+        out.append(f"path: independent {s.validation_backend} check at {s.validation_resolution:g} rad")
+    return out
+
+
+def _clearance(out: Outcome, problem: PlanningProblem, ts: np.ndarray, qs: np.ndarray, certified: Any) -> None:  # noqa: ANN401
+    """The clearance profile, its minimum and the closest pair: computed once, here (the report
+    reads these fields). From the sphere model's distance bounds, with coal's exact distance
+    only for the pairs that can be the closest; the plain coal query per state otherwise."""
+    if certified is not None:
+        d, arg = certified.clearance_profile(qs)
+        out.clearance_pairs = [certified.pair_names(int(a)) if a >= 0 else ("", "") for a in arg]
+    elif hasattr(problem.checker, "closest"):
+        rows = [problem.checker.closest(q) for q in qs]
+        d = np.array([r[0] for r in rows])
+        out.clearance_pairs = [(r[1], r[2]) for r in rows]
+    else:
+        d = np.array([problem.checker.min_distance(q) for q in qs])
+        out.clearance_pairs = [("", "")] * len(d)
+    out.clearance_t, out.clearance = ts, d
+    if np.isfinite(d).any():
+        k = int(np.nanargmin(d))
+        out.min_clearance, out.min_clearance_time = float(d[k]), float(ts[k])
+        out.min_clearance_pair = out.clearance_pairs[k]
 
 
 def _kinematic_ok(lim: Any) -> bool:

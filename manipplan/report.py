@@ -126,6 +126,7 @@ def build_report(out: Outcome, *, user_planner: bool = False, source: str | None
                 "backend": prob.settings.validation_backend,
                 "states": getattr(res.validation, "n_checked", 0),
                 "independent_trajectory_samples": out.independent_samples,
+                "checks": list(out.checks),
             },
         },
         "simplification": {
@@ -176,13 +177,10 @@ def build_report(out: Outcome, *, user_planner: bool = False, source: str | None
             "mitigation": _mitigation(out),
         }
     if out.clearance is not None and np.isfinite(out.min_clearance):
-        k = int(np.nanargmin(out.clearance))
-        q = traj.sample(float(out.clearance_t[k]))[0] if traj is not None else None
-        pair = checker.closest(q) if q is not None and hasattr(checker, "closest") else (out.min_clearance, "", "")
-        rep["clearance"] = {
+        rep["clearance"] = {  # computed once, by the pipeline (pipeline._clearance)
             "min_m": _f(out.min_clearance),
             "at_time_s": _f(out.min_clearance_time),
-            "between": [pair[1], pair[2]],
+            "between": list(out.min_clearance_pair),
         }
         rep["cspace"]["key_obstacles"] = _key_obstacles(out)
     return rep
@@ -217,19 +215,16 @@ def _mitigation(out: Outcome) -> str:
 
 
 def _key_obstacles(out: Outcome, k: int = 3) -> list[dict[str, Any]]:
-    """The obstacles that come closest to the robot along the trajectory."""
-    checker = out.problem.checker
-    traj = out.trajectory
-    if traj is None or not hasattr(checker, "closest"):
+    """The obstacles that come closest to the robot along the trajectory (from the pipeline's
+    clearance profile: the closest pair of each sample)."""
+    if out.trajectory is None or out.clearance is None or not out.clearance_pairs:
         return []
+    world = {bb.owner for bb in out.problem.checker.bodies if bb.kind == "world"}
     best: dict[str, float] = {}
-    ts = np.linspace(0, traj.duration, 12)
-    for t in ts:
-        d, a, b = checker.closest(traj.sample(float(t))[0])
-        world = {bb.owner for bb in checker.bodies if bb.kind == "world"}
+    for d, (a, b) in zip(out.clearance, out.clearance_pairs, strict=True):
         name = a if a in world else b
-        if name:
-            best[name] = min(best.get(name, math.inf), d)
+        if name and np.isfinite(d):
+            best[name] = min(best.get(name, math.inf), float(d))
     return [{"name": n, "min_distance_m": _f(d)} for n, d in sorted(best.items(), key=lambda x: x[1])[:k]]
 
 
@@ -355,10 +350,9 @@ def render_terminal(rep: dict[str, Any], console: Any = None) -> None:
                         f"{R['nodes']} nodes")
     K = rep["collision_checking"]
     t.add_row("collision", f"{K['backend']}; {K['collision_objects']} objects, {K['checked_pairs']} pairs; "
-                           f"{K['checks']} checks ({fmt(K['check_rate_khz'], ' kHz', 1)}); returned path "
-                           + ("certified free (continuous motion)" if K["validation"].get("edge_validation") == "certified"
-                              else f"checked at {K['validation']['resolution_rad']} rad")
-                           + f" and re-checked by {K['validation']['backend']} at {K['validation']['resolution_rad']} rad")
+                           f"{K['checks']} checks ({fmt(K['check_rate_khz'], ' kHz', 1)})")
+    if K["validation"].get("checks"):
+        t.add_row("checks passed", "; ".join(K["validation"]["checks"]))
     S = rep["simplification"]
     t.add_row("simplification", f"{fmt(S['length_before_rad'], ' rad')} → {fmt(S['length_after_rad'], ' rad')} "
                                 f"in {fmt(S['time_s'] and 1e3 * S['time_s'], ' ms', 1)}")

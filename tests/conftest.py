@@ -9,7 +9,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def _find_mbm() -> Path | None:
-    for p in (REPO.parent / "shared" / "mbm", REPO / "shared" / "mbm"):
+    for p in (REPO.parent / "shared" / "mbm", REPO / "shared" / "mbm", REPO.parent.parent / "shared" / "mbm"):
         if (p / "panda").is_dir():
             return p
     return None

@@ -226,3 +226,69 @@ def test_planning_with_certified_edges(wall):
     res = solve(prob)
     assert res.solved, res.message
     assert cert.validate_path(robot, res.path).ok
+
+
+def test_max_abs_quadratic_is_exact():
+    from manipplan.collision.certified import _max_abs_quadratic
+
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        a, b, c = rng.normal(size=(3, 4))
+        h = float(rng.uniform(0.01, 2.0))
+        u = np.linspace(0.0, h, 20001)[:, None]
+        dense = np.abs(a * u * u + b * u + c).max(axis=0)
+        got = _max_abs_quadratic(a, b, c, h)
+        assert np.all(got >= dense - 1e-12) and np.allclose(got, dense, rtol=1e-6, atol=1e-9)
+
+
+def _timed(robot, path):
+    from manipplan.timing import retime
+
+    return retime(np.asarray(path, dtype=float), robot.velocity_limits, robot.acceleration_limits,
+                  joint_names=robot.joint_names)
+
+
+def test_timed_spline_is_certified_or_refused(wall):
+    """The timed trajectory through the thin wall is refused (fine sampling confirms it collides);
+    a free one is certified, and fine sampling with both backends agrees."""
+    from manipplan.timing import collision_samples
+
+    robot, scene, checker, cert, qa, qb = wall
+    through = _timed(robot, [qa, qb])
+    fcl = make_checker(robot, scene, "fcl")
+    _t, fine = collision_samples(through, max_step=0.0005)
+    assert not checker.is_valid_batch(fine).all()
+    chk = cert.validate_trajectory(through)
+    assert not chk.ok and chk.segment is not None and "thin_wall" in chk.evidence
+    assert chk.first_invalid_q is not None
+    assert not checker.is_valid(chk.first_invalid_q) or checker.min_distance(chk.first_invalid_q) <= 1e-3
+    qc = qa.copy()
+    qc[0] = -0.1
+    free = _timed(robot, [qa, qc, robot.home])
+    ok = cert.validate_trajectory(free)
+    assert ok.ok and ok.n_checked > 0, ok.evidence
+    _t, fine = collision_samples(free, max_step=0.002)
+    assert checker.is_valid_batch(fine).all() and fcl.is_valid_batch(fine).all()
+    # a trajectory at rest (one waypoint)
+    assert cert.validate_trajectory(_timed(robot, [qa])).ok
+
+
+def test_clearance_profile_is_coal_where_it_matters(wall):
+    """Below 2 cm (and at the minimum) the profile is coal's exact distance; above, a lower bound
+    of it (convex hulls); the closest pair is named."""
+    from manipplan.collision.certified import CLEARANCE_EXACT_WITHIN
+
+    robot, _scene, checker, cert, qa, qb = wall
+    Q = np.vstack([qa + s * (qb - qa) for s in np.linspace(0, 1, 60)]
+                  + [robot.home + s * (qa - robot.home) for s in np.linspace(0, 1, 10)])
+    ref = np.array([checker.min_distance(q) for q in Q])
+    Q, ref = Q[ref > 1e-3], ref[ref > 1e-3]  # free states, some close to the sheet
+    d, arg = cert.clearance_profile(Q)
+    near = ref < CLEARANCE_EXACT_WITHIN
+    assert near.any() and (~near).any()
+    assert np.allclose(d[near], ref[near], atol=1e-6)
+    assert np.all(d <= ref + 1e-6) and np.all(d > 0)
+    k = int(np.argmin(d))
+    assert abs(d[k] - ref.min()) < 1e-6 and np.argmin(ref) == k
+    dist, a, b = checker.closest(Q[k])
+    assert set(cert.pair_names(int(arg[k]))) == {a, b}

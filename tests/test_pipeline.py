@@ -84,3 +84,36 @@ def test_replan_policy_avoids_an_avoidable_singularity():
               PipelineOptions(singularity_policy="replan", min_manipulability=0.01))
     assert out.status is Status.SOLVED
     assert not out.singularity.report.below_threshold
+
+
+def test_checks_that_ran_are_reported_and_clearance_is_computed_once():
+    """Default: the path and the timed spline certified (no python-fcl); with independent_check the
+    python-fcl re-checks run too and say so. The clearance minimum is coal's, with its pair."""
+    from manipplan.report import build_report
+
+    robot = Robot.load("panda")
+    T = robot.fk(robot.home)
+    ball = Obstacle("ball", Shape("sphere", radius=0.06), Pose(tuple(T[:3, 3] + [0.0, 0.0, 0.35])))
+    scene = Scene(obstacles=(ball,))
+    goal = robot.home.copy()
+    goal[0] += 1.2
+    prob = build_problem(robot, scene, robot.home, goal, PlannerSettings(seed=2))
+    out = run(prob)
+    assert out.status is Status.SOLVED, out.message
+    assert any("timed trajectory: certified" in c for c in out.checks)
+    assert any(c.startswith("path: certified") for c in out.checks)
+    assert not any("fcl" in c for c in out.checks) and out.independent_samples == 0
+    q_min = out.trajectory.sample(out.min_clearance_time)[0]
+    d, a, b = prob.checker.closest(q_min)
+    assert abs(d - out.min_clearance) < 1e-6 and set(out.min_clearance_pair) == {a, b}
+    assert np.nanmin(out.clearance) == out.min_clearance and len(out.clearance_pairs) == len(out.clearance)
+    rep = build_report(out)
+    assert rep["collision_checking"]["validation"]["checks"] == out.checks
+    assert rep["clearance"]["between"] == list(out.min_clearance_pair)
+
+    prob2 = build_problem(robot, scene, robot.home, goal, PlannerSettings(seed=2, validation_backend="fcl"))
+    out2 = run(prob2, PipelineOptions(independent_check=True))
+    assert out2.status is Status.SOLVED, out2.message
+    assert out2.independent_samples > 0
+    assert any("independent fcl" in c and c.startswith("path") for c in out2.checks)
+    assert any("independent fcl" in c and c.startswith("timed trajectory") for c in out2.checks)

@@ -46,6 +46,8 @@ if TYPE_CHECKING:
 TOUCH_TOLERANCE = 1e-4  # [m] clearance at or below which a configuration counts as touching
 MAX_CONFIGS = 50_000  # per segment: past this budget the segment is refused as "not certified"
 _EXACT_TOL = 1e-5  # [m] subtracted from coal's distances (GJK tolerance, round-off)
+_HULL_NEAR = 0.005  # [m] below this convex-hull distance, a mesh pair's exact distance is computed
+CLEARANCE_EXACT_WITHIN = 0.02  # [m] clearance profile: exact (mesh) distances below this
 
 # the compiled helpers of the sphere broadphase, bound on first use (keeps import light)
 _fk = _place = _obstacle_sd = None
@@ -170,6 +172,18 @@ def _body_points(go) -> tuple[np.ndarray, float]:  # noqa: ANN001
         return c + signs * h, 0.0
     signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], dtype=float)
     return signs * h, 0.0
+
+
+def _max_abs_quadratic(a: np.ndarray, b: np.ndarray, c: np.ndarray, h: float) -> np.ndarray:
+    """max over u ∈ [0, h] of |a u² + b u + c|, per component (exact: ends and the vertex)."""
+    f0 = np.abs(c)
+    fh = np.abs((a * h + b) * h + c)
+    best = np.maximum(f0, fh)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        uv = np.where(a != 0.0, -b / (2.0 * a), -1.0)
+    inside = (uv > 0.0) & (uv < h)
+    fv = np.abs((a * uv + b) * uv + c)
+    return np.where(inside, np.maximum(best, fv), best)
 
 
 @dataclass(frozen=True)
@@ -299,6 +313,36 @@ class CertifiedValidator:
             req.rel_err = 0.0
             req.abs_err = 0.0
         self._gm = gm
+        # the same model with every mesh replaced by its convex hull: a mesh lies inside its hull,
+        # so GJK on the hulls (~2 µs) bounds coal's mesh distance (10-400 µs) from below; the mesh
+        # distance is computed only where the hull bound is near contact (see _exact)
+        from .coal_backend import _deterministic_gjk
+
+        gm_h = gm.copy()
+        hull_exact = np.ones(gm.ngeoms, dtype=bool)
+        import coal
+
+        for k, go in enumerate(gm_h.geometryObjects):
+            g = go.geometry
+            if isinstance(g, coal.BVHModelBase):
+                try:
+                    g.buildConvexRepresentation(False)
+                    go.geometry = g.convex
+                    hull_exact[k] = False
+                except Exception:  # noqa: BLE001 - degenerate mesh: keep the mesh itself (exact)
+                    pass
+        self._gm_hull = gm_h
+        self._gdata_hull = pin.GeometryData(gm_h)
+        for gd in (self._gdata, self._gdata_hull):
+            _deterministic_gjk(gd)
+        for req in self._gdata_hull.distanceRequests:
+            req.rel_err = 0.0
+            req.abs_err = 0.0
+        cps = gm.collisionPairs
+        self._pair_hull_exact = np.array(
+            [bool(hull_exact[int(cps[int(k)].first)] and hull_exact[int(cps[int(k)].second)]) for k in self._pin_idx],
+            dtype=bool)
+        self.n_hull = 0  # convex-hull pair distances
 
     def _r_max(self, src: Any, side: list[int], gj: np.ndarray, jgroup: dict[int, int],  # noqa: ANN401
                anc: np.ndarray) -> np.ndarray:
@@ -371,9 +415,31 @@ class CertifiedValidator:
             out[n] = float(pin.computeDistance(self._gm, self._gdata, int(self._pin_idx[p])).min_distance)
         return out
 
+    def _hull_raw(self, q: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+        """coal's distance of the convex hulls of each listed pair at q [m]: a lower bound on the
+        pair's distance (exact for pairs of primitives)."""
+        pin = self._pin
+        pin.updateGeometryPlacements(self.robot.model, self._data, self._gm_hull, self._gdata_hull, self.robot.to_pin(q))
+        out = np.empty(len(pairs))
+        for n, p in enumerate(pairs):
+            self.n_hull += 1
+            out[n] = float(pin.computeDistance(self._gm_hull, self._gdata_hull, int(self._pin_idx[p])).min_distance)
+        return out
+
+    def _distances(self, q: np.ndarray, pairs: np.ndarray, near: float) -> np.ndarray:
+        """Per listed pair at q [m]: coal's exact distance where the convex-hull distance is below
+        ``near`` (or the pair has no mesh), else the hull distance (a lower bound)."""
+        pairs = np.asarray(pairs, dtype=np.int64)
+        d = self._hull_raw(q, pairs)
+        mesh = ~self._pair_hull_exact[pairs] & (d < near)
+        if mesh.any():
+            d[mesh] = self._exact_raw(q, pairs[mesh])
+        return d
+
     def _exact(self, q: np.ndarray, pairs: np.ndarray) -> np.ndarray:
-        """coal's distance of each listed pair at q, minus a small tolerance [m] (a lower bound)."""
-        d = self._exact_raw(q, pairs)
+        """A lower bound on each listed pair's distance at q [m]: convex hulls first, the meshes
+        where the hulls come within ``_HULL_NEAR`` of contact, minus a small tolerance."""
+        d = self._distances(q, pairs, _HULL_NEAR)
         return d - _EXACT_TOL - 1e-6 * np.abs(d)
 
     @staticmethod
@@ -404,12 +470,16 @@ class CertifiedValidator:
         """Segment direction d = b - a and, per pair, the motion-bound coefficients that depend
         on the segment only: L (constant bound) and B (quadratic term), plus the kernel weights."""
         d = self.robot.distance(a, b)
-        absd = np.abs(d)
+        return (d, *self._coefs_abs(np.abs(d)))
+
+    def _coefs_abs(self, absd: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Motion-bound coefficients (L, B, w_a, w_b) of a curve whose joint i moves at most
+        ``absd[i] * |Δs|`` when its parameter moves by Δs."""
         L = self._Wmax @ absd
         Bq = np.einsum("pij,i,j->p", self._Qm, absd, absd)
         w_a = np.ascontiguousarray(self._mask_a * absd)
         w_b = np.ascontiguousarray(self._mask_b * absd)
-        return d, L, Bq, w_a, w_b
+        return L, Bq, w_a, w_b
 
     def _evaluate(self, Q: np.ndarray, w_a: np.ndarray, w_b: np.ndarray) -> tuple[np.ndarray, ...]:
         """Sphere lower and upper bounds on the pair distances and the linear motion-bound
@@ -433,9 +503,20 @@ class CertifiedValidator:
         return np.minimum(L * x, A[0] * x + 0.5 * Bq * x * x)
 
     def _check(self, a: np.ndarray, b: np.ndarray) -> tuple[bool, np.ndarray | None, int, dict]:
-        robot = self.robot
         a = np.asarray(a, dtype=float)
-        d, L, Bq, w_a, w_b = self._coefs(a, np.asarray(b, dtype=float))
+        d = self.robot.distance(a, np.asarray(b, dtype=float))
+
+        def line(s: np.ndarray) -> np.ndarray:
+            return np.ascontiguousarray(a[None, :] + s[:, None] * d[None, :])
+
+        return self._check_curve(line, np.abs(d))
+
+    def _check_curve(self, curve: Any, absd: np.ndarray) -> tuple[bool, np.ndarray | None, int, dict]:  # noqa: ANN401
+        """Certify the curve ``curve(s (M,)) -> (M, dof)``, s ∈ [0, 1], whose joint i moves at
+        most ``absd[i] * |Δs|`` between any two parameters Δs apart (a straight segment: |b - a|;
+        a spline piece: its largest |q'| times the piece length)."""
+        robot = self.robot
+        L, Bq, w_a, w_b = self._coefs_abs(np.asarray(absd, dtype=float))
         self.n_segments += 1
         P = len(self._pa)
         tol = self.touch_tolerance
@@ -449,12 +530,12 @@ class CertifiedValidator:
         while len(U):
             if n_eval + len(U) > self.max_configs:
                 info["reason"] = f"not certified within {self.max_configs} configurations"
-                q = worst[1] if worst[1] is not None else a + 0.5 * (U[0] + V[0]) * d
+                q = worst[1] if worst[1] is not None else curve(np.array([0.5 * (U[0] + V[0])]))[0]
                 info["pair"] = worst[2]
                 return False, robot.wrap(q), n_eval, info
             mids = 0.5 * (U + V)
             half = 0.5 * (V - U)
-            Q = np.ascontiguousarray(a[None, :] + mids[:, None] * d[None, :])
+            Q = curve(mids)
             lb, ub_all, Acoef = self._evaluate(Q, w_a, w_b)
             n_eval += len(Q)
             self.n_queries += len(Q)
@@ -569,6 +650,78 @@ class CertifiedValidator:
                 return CertifiedPathCheck(False, self.n_queries - n0, 0.0, None, q_bad, s, evidence=evidence,
                                           n_exact=self.n_exact - x0, min_clearance=worst)
         return CertifiedPathCheck(True, self.n_queries - n0, 0.0, n_exact=self.n_exact - x0, min_clearance=worst)
+
+    def validate_trajectory(self, traj: Any) -> CertifiedPathCheck:  # noqa: ANN401 - timing.Trajectory
+        """Certify the *timed* trajectory's geometric path: every cubic piece of its spline q(s)
+        proven free as a continuous motion (the same bounds as :meth:`validate_path`, with each
+        joint's motion over a piece bounded by its largest |q'(s)| there, computed exactly from
+        the cubic's coefficients). ``segment`` of a failure is the spline piece; ``first_invalid_q``
+        the configuration found touching (or least clear)."""
+        sp = getattr(traj, "_spline", None)
+        n0, x0 = self.n_queries, self.n_exact
+        if sp is None or getattr(traj, "duration", 0.0) == 0.0:
+            q = np.asarray(traj.waypoints[0], dtype=float)
+            ok, q_bad, _n, info = self._check(q, q)
+            return CertifiedPathCheck(ok, self.n_queries - n0, 0.0, None, q_bad, 0 if not ok else None,
+                                      evidence="" if ok else self._evidence(info),
+                                      n_exact=self.n_exact - x0, min_clearance=info.get("min_clearance", math.inf))
+        x = np.asarray(sp.x, dtype=float)
+        c = np.asarray(sp.c, dtype=float)  # (4, pieces, dof): c0 u^3 + c1 u^2 + c2 u + c3
+        worst = math.inf
+        for k in range(len(x) - 1):
+            h = float(x[k + 1] - x[k])
+            if not h > 0:
+                continue
+            c0, c1, c2, c3 = c[0, k], c[1, k], c[2, k], c[3, k]
+            absd = _max_abs_quadratic(3.0 * c0, 2.0 * c1, c2, h) * h
+            absd = absd * (1.0 + 1e-9) + 1e-12
+
+            def piece(sv: np.ndarray, c0=c0, c1=c1, c2=c2, c3=c3, h=h) -> np.ndarray:  # noqa: ANN001
+                u = (sv * h)[:, None]
+                return np.ascontiguousarray(((c0[None] * u + c1[None]) * u + c2[None]) * u + c3[None])
+
+            ok, q_bad, _n, info = self._check_curve(piece, absd)
+            worst = min(worst, info.get("min_clearance", math.inf))
+            if not ok:
+                return CertifiedPathCheck(False, self.n_queries - n0, 0.0, None, q_bad, k,
+                                          evidence=self._evidence(info), n_exact=self.n_exact - x0,
+                                          min_clearance=worst)
+        return CertifiedPathCheck(True, self.n_queries - n0, 0.0, n_exact=self.n_exact - x0, min_clearance=worst)
+
+    def clearance_profile(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Clearance of each row of ``Q`` [m] (robot and attached objects vs the world, no
+        padding: what ``CoalChecker.min_distance`` returns) and the index of the closest pair
+        (-1 if there is no world pair; :meth:`pair_names` names it).
+
+        One kernel call gives sphere lower and upper bounds on every pair's distance; coal is asked
+        only about the pairs whose lower bound is below the best upper bound of that state (the
+        pairs that can be the closest one): on convex hulls, and on the meshes where the hull
+        distance is below ``CLEARANCE_EXACT_WITHIN`` (2 cm). Entries above that are the hull
+        distance (a lower bound, within the hull's gap of coal's); the profile's minimum is
+        always coal's exact mesh distance."""
+        Q = np.ascontiguousarray(np.atleast_2d(np.asarray(Q, dtype=float)))
+        M = len(Q)
+        out = np.full(M, np.inf)
+        arg = np.full(M, -1, dtype=np.int64)
+        world = np.flatnonzero(self._pw)
+        if not len(world) or not M:
+            return out, arg
+        z = np.zeros((len(self._pa), self.robot.dof))
+        lb, ub, _A = self._evaluate(Q, z, z)
+        lbw, ubw = lb[:, world], ub[:, world]
+        best_ub = ubw.min(axis=1)
+        for m in range(M):
+            cand = world[lbw[m] <= best_ub[m]]
+            d = self._distances(Q[m], cand, CLEARANCE_EXACT_WITHIN)
+            k = int(np.argmin(d))
+            out[m], arg[m] = float(d[k]), int(cand[k])
+        if M:  # the minimum itself is always coal's exact mesh distance
+            m = int(np.argmin(out))
+            cand = world[lbw[m] <= best_ub[m]]
+            d = self._exact_raw(Q[m], cand)
+            k = int(np.argmin(d))
+            out[m], arg[m] = float(d[k]), int(cand[k])
+        return out, arg
 
     def _evidence(self, info: dict) -> str:
         p = info.get("pair", -1)

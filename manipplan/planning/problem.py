@@ -49,7 +49,8 @@ class Status(enum.StrEnum):
 class PlannerSettings:
     """How to plan. ``resolution`` [rad] is the motion validator's largest joint-space step
     (Euclidean norm over the group) between checked states while planning; returned paths are
-    always re-checked at ``validation_resolution`` with the independent backend."""
+    always re-checked (certified, or at ``validation_resolution``), and with ``validation_backend``
+    too when it differs from ``backend``."""
 
     name: str = "RRTConnect"
     time_limit: float = 1.0  # [s] planning only
@@ -59,7 +60,10 @@ class PlannerSettings:
     simplify_time_limit: float = 0.5  # [s] separate budget
     resolution: float = 0.03  # [rad] planning; returned paths are re-checked at validation_resolution
     validation_resolution: float = 0.01  # [rad]
-    validation_backend: str = "fcl"
+    # the backend of a second, independent dense check of the returned path; the same name as
+    # `backend` (the default) means none: the certified check is the guarantee, python-fcl ("fcl")
+    # a second opinion on request (`--independent-check`), ~0.3 ms per state
+    validation_backend: str = "coal"
     goal_ik_solutions: int = 8  # size of the goal set for pose goals
     backend: str = "coal"
     # [m] extra robot-world clearance the planner and simplifier keep (not required of the
