@@ -28,7 +28,7 @@ def plan(
     velocity_scaling: float | None = None,
     acceleration_scaling: float | None = None,
     torque_limits: bool | None = None,
-    singularity_policy: str = "warn",
+    singularity_policy: str = "warn",  # warn | reject | replan (or a SingularityPolicy)
     independent_check: bool = False,
 ) -> Outcome:
     """Plan, time-parameterize and validate one motion; returns a :class:`~manipplan.pipeline.Outcome`.
@@ -93,7 +93,7 @@ def plan(
         velocity_scaling=velocity_scaling if velocity_scaling is not None else vel,
         acceleration_scaling=acceleration_scaling if acceleration_scaling is not None else acc,
         torque_limits=torque_limits if torque_limits is not None else torque,
-        singularity_policy=singularity_policy,
+        singularity_policy=singularity_policy,  # type: ignore[arg-type]  # a string is accepted (converted)
         independent_check=independent_check,
     )
     return run(problem, opts)

@@ -17,8 +17,10 @@ from typing import Any
 import numpy as np
 
 from .errors import TimingError
+from .planning.context import PlanningContext
 from .planning.problem import PlanningProblem, PlanResult, Status
-from .planning.solve import _validator, solve
+from .planning.solve import solve
+from .singularity import SingularityPolicy
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -28,7 +30,7 @@ class PipelineOptions:
     velocity_scaling: float = 1.0
     acceleration_scaling: float = 1.0
     torque_limits: bool = False  # add joint-torque limits (URDF efforts, Pinocchio RNEA)
-    singularity_policy: str = "warn"  # warn | reject | replan
+    singularity_policy: SingularityPolicy = SingularityPolicy.WARN  # the strings warn/reject/replan are accepted
     min_manipulability: float = 1e-3
     min_sigma: float = 1e-2
     # python-fcl (an independent narrowphase) re-checks the timed trajectory at independent_step:
@@ -46,10 +48,12 @@ class PipelineOptions:
             v = getattr(self, k)
             if not (isinstance(v, int | float) and 0 < v <= 1):
                 raise PlanningError(f"{k} must be in (0, 1], got {v!r}")
-        if self.singularity_policy not in ("warn", "reject", "replan"):
+        try:
+            object.__setattr__(self, "singularity_policy", SingularityPolicy(self.singularity_policy))
+        except ValueError:
             raise PlanningError(
                 f"singularity_policy must be warn, reject or replan, got {self.singularity_policy!r}"
-            )
+            ) from None
 
 
 @dataclass
@@ -78,6 +82,7 @@ class Outcome:
     checks: list[str] = field(default_factory=list)  # the collision checks the answer passed
     timings: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    replanned: bool = False  # planned again away from a singularity (the singularity "replan" policy)
 
     @property
     def ok(self) -> bool:
@@ -90,12 +95,15 @@ class Outcome:
         return 100.0 * (1.0 - self.trajectory.duration / self.trapezoidal_duration)
 
 
-def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Outcome:
-    """Plan and time-parameterize ``problem``; see the module docstring for the checks."""
+def run(problem: PlanningProblem, options: PipelineOptions | None = None, *,
+        context: PlanningContext | None = None) -> Outcome:
+    """Plan and time-parameterize ``problem``; see the module docstring for the checks.
+    ``context``: what is derived from the problem (built here when not given)."""
     opts = options or PipelineOptions()
+    context = context or PlanningContext(problem)
     t_start = time.perf_counter()
-    res = solve(problem)
-    out = Outcome(res.status, res.message, problem, res, opts)
+    res = solve(problem, context)
+    out = Outcome(res.status, res.message, problem, res, opts, replanned=context.replan_round > 0)
     out.timings.update(res.timings)
     if not res.solved:
         out.timings["total"] = time.perf_counter() - t_start
@@ -170,7 +178,7 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
         out.peak_torque_pct = max(out.torque_per_joint_pct.values())
     out.checks.extend(_path_checks(problem, res))
     # the timed spline, certified free as a continuous motion (it leaves the checked polyline)
-    certified = _certified(problem)
+    certified = _certified(problem, context)
     if certified is not None:
         tc = certified.validate_trajectory(traj)
         if not tc.ok:
@@ -184,7 +192,7 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
                           "(during retiming)")
     # independent collision check along the timed spline
     if opts.independent_check:
-        indep = _validator(problem)
+        indep = context.validator
         _t, qs = collision_samples(traj, max_step=opts.independent_step, rate_hz=100.0)
         ok = indep.is_valid_batch(qs)
         out.independent_samples = len(qs)
@@ -205,14 +213,9 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
         out.trapezoidal_duration = float(trapezoidal(path, scaled_v, scaled_a).duration)
     except TimingError as exc:  # pragma: no cover - same inputs as retime
         out.warnings.append(f"trapezoidal baseline failed: {exc}")
-    from .singularity import (
-        SingularityOptions,
-        SingularityPolicy,
-        SingularityStatus,
-        filter_trajectory,
-    )
+    from .singularity import SingularityOptions, SingularityStatus, filter_trajectory
 
-    sopts = SingularityOptions(policy=SingularityPolicy(opts.singularity_policy),
+    sopts = SingularityOptions(policy=opts.singularity_policy,
                                min_manipulability=opts.min_manipulability, min_sigma=opts.min_sigma)
     sing = filter_trajectory(traj, robot.jacobian, options=sopts, rate_hz=opts.analysis_rate_hz)
     out.singularity = sing
@@ -222,8 +225,8 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
     _clearance(out, problem, ts, qs, certified)
     out.timings["analysis"] = time.perf_counter() - t2
     out.trajectory = traj
-    if sing.status is SingularityStatus.REJECTED and opts.singularity_policy == "replan" \
-            and not getattr(problem, "_replanned", False):
+    if sing.status is SingularityStatus.REJECTED and opts.singularity_policy is SingularityPolicy.REPLAN \
+            and context.replan_round == 0:
         # mitigation: plan again with near-singular configurations treated as invalid
         from dataclasses import replace as _replace
 
@@ -231,8 +234,9 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
 
         guard = SingularityGuard(problem.planner_checker, opts.min_manipulability)
         again = _replace(problem, planning_checker=guard)  # type: ignore[arg-type]  # a checker proxy
-        again._replanned = True  # type: ignore[attr-defined]
-        second = run(again, opts)
+        again_context = context.for_problem(again)
+        again_context.replan_round = context.replan_round + 1
+        second = run(again, opts, context=again_context)
         second.warnings.insert(0, f"first trajectory rejected ({sing.message}); re-planned with "
                                   f"manipulability >= {opts.min_manipulability:g} enforced")
         for name, val in out.timings.items():
@@ -250,17 +254,16 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None) -> Out
     return out
 
 
-def _certified(problem: PlanningProblem) -> Any:  # noqa: ANN401 - CertifiedValidator | None
-    """The problem's certified validator (built once), or None when it cannot be built for this
-    robot (e.g. helical joints) or the problem asks for discrete edge validation."""
+def _certified(problem: PlanningProblem, context: PlanningContext) -> Any:  # noqa: ANN401
+    """The problem's certified validator (a CertifiedValidator, built once in ``context``), or None
+    when it cannot be built for this robot (e.g. helical joints) or the problem asks for discrete
+    edge validation."""
     if problem.settings.edge_validation != "certified":
         return None
     from .errors import BackendNotFound
 
     try:
-        from .collision.certified import certified_validator
-
-        return certified_validator(problem)
+        return context.certified_validator
     except (BackendNotFound, ImportError):  # pragma: no cover - no numba / unsupported joints
         return None
 

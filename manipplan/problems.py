@@ -7,7 +7,6 @@ the robot (unknown joint, wrong length, out-of-limit values) name the file and k
 
 from __future__ import annotations
 
-import re
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -188,76 +187,10 @@ def check_planner_params(name: str, params: dict[str, Any], *, where: str = "par
 
     ``where`` says where they came from (``"scene.yaml: planner.params"``, ``"--param"``); the
     error names it, the parameter, the value and the planner's parameters (with a "did you mean").
+    Each planner checks its own (:meth:`manipplan.planning.protocol.Planner.check_params`).
     """
-    import difflib
-    import math
+    from .planning.registry import get_planner
 
-    from .errors import PlanningError
-    from .planning.registry import get_planner_spec
-
-    spec = get_planner_spec(name)
-    if not params:
-        return
-
-    def unknown(k: str, known: list[str]) -> PlanningError:
-        close = difflib.get_close_matches(k, known, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        return PlanningError(f"{where}: planner {spec.name} has no parameter {k!r}{hint} "
-                             f"(its parameters: {', '.join(sorted(known)) or 'none'})")
-
-    if spec.family != "ompl":
-        # manipplan's methods check their own parameters (CHOMP, APF, the grid planners raise a
-        # PlanningError naming them), except LIN, which reads its three step sizes with float():
-        # check those here (its parameters are exactly the registry's defaults)
-        if spec.name != "LIN":
-            return
-        for k, v in params.items():
-            if k not in spec.defaults:
-                raise unknown(k, list(spec.defaults))
-            default = spec.defaults[k]
-            if isinstance(default, int | float) and not isinstance(default, bool):
-                try:
-                    x = float(v) if not isinstance(v, bool) else math.nan
-                except (TypeError, ValueError, OverflowError):
-                    x = math.nan
-                if not math.isfinite(x) or x <= 0:
-                    raise PlanningError(f"{where}: planner {spec.name} parameter {k!r}: expected a number > 0 "
-                                        f"(default {default}), got {v!r}")
-        return
-    from .planning import ompl_bridge as ob_
-
-    try:
-        ob, og, _ = ob_._ompl()
-    except ImportError:  # pragma: no cover - no ompl: solve() says so
-        return
-    cls = getattr(og, spec.ompl_class, None)
-    if cls is None:
-        return  # solve() reports the planner as not bound
-    space = ob.RealVectorStateSpace(1)
-    bounds = ob.RealVectorBounds(1)
-    bounds.setLow(-1.0)
-    bounds.setHigh(1.0)
-    space.setBounds(bounds)
-    planner = cls(ob.SpaceInformation(space))
-    current = ob_.planner_parameters(planner)
-    known = sorted(set(current) | set(spec.defaults) | {"optimize_full_time"})
-    for k, v in params.items():
-        if k == "optimize_full_time":
-            continue
-        setter = ob_._setter_for(planner, k)
-        if setter is None:
-            raise unknown(k, known)
-        value = ob_._coerce(v, current.get(k))
-        cur = current.get(k, "")
-        numeric = bool(re.fullmatch(r"[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?", cur.strip()))
-        want = ("a number or true/false" if cur.strip() in ("0", "1") else "a number") if numeric else "a value"
-        default = spec.defaults.get(k, cur)
-        if isinstance(default, int | float) and not isinstance(default, bool):
-            want = "a number"
-        if isinstance(value, float) and not math.isfinite(value):
-            raise PlanningError(f"{where}: planner {spec.name} parameter {k!r}: expected a finite number, got {v!r}")
-        try:
-            setter(value)
-        except (TypeError, ValueError, OverflowError):
-            raise PlanningError(f"{where}: planner {spec.name} parameter {k!r}: expected {want}"
-                                + (f" (default {default})" if default != "" else "") + f", got {v!r}") from None
+    planner = get_planner(name)
+    if params:
+        planner.check_params(params, where=where)

@@ -86,7 +86,7 @@ def build_report(out: Outcome, *, user_planner: bool = False, source: str | None
             "goal_set_size": len(prob.q_goals),
             "obstacles": obstacles,
             "attached": [a.name for a in prob.scene.attached],
-            "notes": list(prob.notes),
+            "notes": [*prob.notes, *res.notes],
         },
         "algorithm": {
             "planner": res.planner,
@@ -202,7 +202,7 @@ def _goal_json(out: Outcome) -> dict[str, Any]:
 
 def _mitigation(out: Outcome) -> str:
     sing = out.singularity
-    if getattr(out.problem, "_replanned", False):
+    if out.replanned:
         return (f"re-planned with manipulability >= {out.options.min_manipulability:g} enforced"
                 + ("" if sing is None or not sing.report.below_threshold else " (still below: rejected)"))
     if sing is None or not sing.report.below_threshold:

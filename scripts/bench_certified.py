@@ -22,6 +22,7 @@ import argparse
 import importlib
 import statistics
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +30,7 @@ import numpy as np
 from manipplan.collision import make_checker
 from manipplan.collision.certified import CertifiedValidator, make_certified_checker
 from manipplan.paths import validate_path
+from manipplan.planning.context import PlanningContext
 from manipplan.problems import mbm_pairs, problem_from_moveit
 from manipplan.robot import Robot
 from manipplan.scene import load_moveit
@@ -52,9 +54,9 @@ def final_check(root: Path, sets: list[str], per_set: int, time_limit: float, se
     recorded: list[np.ndarray] = []
     original = solve_mod.validate_for_return
 
-    def recording(problem, path):  # noqa: ANN001, ANN202
+    def recording(problem, path, *args, **kw):  # noqa: ANN001, ANN002, ANN003, ANN202
         recorded.append(np.array(path, dtype=float))
-        return original(problem, path)
+        return original(problem, path, *args, **kw)
 
     solve_mod.validate_for_return = recording
     print(f"Part 1: final check of candidate paths (times per path; planning padding {padding * 1000:g} mm)")
@@ -79,7 +81,7 @@ def final_check(root: Path, sets: list[str], per_set: int, time_limit: float, se
                     continue
                 cert, t_build = timed(CertifiedValidator, prob.checker)
                 builds.append(t_build)
-                fcl = solve_mod._validator(prob)
+                fcl = PlanningContext(prob).validator
                 if fcl is prob.checker:
                     fcl = make_checker(prob.robot, prob.scene, "fcl")
                 cert.validate_path(prob.robot, recorded[0][:2])  # warm-up (kernel load)
@@ -158,7 +160,7 @@ def planning(root: Path, sets: list[str], per_set: int, time_limit: float, seed:
                 if prob.issue is not None:
                     break
                 if mode == "certified":
-                    prob.planning_checker = make_certified_checker(prob.planner_checker)
+                    prob = replace(prob, planning_checker=make_certified_checker(prob.planner_checker))
                 out, t_total = timed(solve_mod.solve, prob)
                 res[mode].append((out.solved, out.timings.get("plan", 0.0), t_total,
                                   out.timings.get("simplify", 0.0), out.n_motion_checks))

@@ -3,6 +3,7 @@ conservativeness of the motion bound, and no false "free" on random MBM segments
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -222,7 +223,7 @@ def test_planning_with_certified_edges(wall):
     assert segment_valid(robot, checker.is_valid, qa, qb, 0.01)  # the discrete check tunnels
     prob = build_problem(robot, scene, qa, qb, PlannerSettings(planning_padding=0.0, seed=3,
                                                                 edge_validation="certified"))
-    prob.planning_checker = make_certified_checker(prob.planner_checker)
+    prob = replace(prob, planning_checker=make_certified_checker(prob.planner_checker))
     res = solve(prob)
     assert res.solved, res.message
     assert cert.validate_path(robot, res.path).ok

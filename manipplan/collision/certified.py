@@ -761,18 +761,16 @@ class CertifiedChecker:
 
 
 def make_certified_checker(checker: CollisionChecker) -> CertifiedChecker:
-    """``checker`` with certified segment checks; e.g. ``problem.planning_checker =
-    make_certified_checker(problem.planner_checker)`` plans with certified edges."""
+    """``checker`` with certified segment checks; e.g. ``dataclasses.replace(problem,
+    planning_checker=make_certified_checker(problem.planner_checker))`` plans with certified edges."""
     return CertifiedChecker(checker)
 
 
 def certified_validator(problem: Any) -> CertifiedValidator:  # noqa: ANN401
-    """The certified validator of a planning problem's (unpadded) checker, built once and cached."""
-    v = getattr(problem, "_certified_validator", None)
-    if v is None or v.checker is not problem.checker:
-        v = CertifiedValidator(problem.checker)
-        problem._certified_validator = v
-    return v
+    """The certified validator of a planning problem's (unpadded) checker, built anew; a
+    :class:`~manipplan.planning.context.PlanningContext` keeps one per problem
+    (``context.certified_validator``)."""
+    return CertifiedValidator(problem.checker)
 
 
 __all__ = ["CertifiedChecker", "CertifiedPathCheck", "CertifiedValidator", "MAX_CONFIGS", "TOUCH_TOLERANCE",

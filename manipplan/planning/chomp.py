@@ -40,14 +40,16 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import PlanningError
+from .problem import Status
+from .protocol import PlannerOutput
 
 if TYPE_CHECKING:
     from ..collision.base import CollisionChecker
     from ..paths import PathCheck
     from ..robot import Robot
+    from .context import PlanningContext
     from .problem import PlanningProblem
 
-MethodOutput = tuple[np.ndarray | None, str, str, dict[str, Any]]
 
 OB_BOX, OB_SPHERE, OB_CYLINDER, OB_CAPSULE = 0, 1, 2, 3  # as in collision._kernels
 # Dense checks of iterates (the optimiser's objective never decides validity). The objective
@@ -462,10 +464,8 @@ class ControlPoints:
 
 def control_points(problem: PlanningProblem) -> ControlPoints:
     """The control points of ``problem`` against its planning checker's scene (with its
-    padding); cached on the problem."""
-    cp = getattr(problem, "_control_points", None)
-    if cp is not None:
-        return cp
+    padding). Built anew on each call: a :class:`~manipplan.planning.context.PlanningContext`
+    keeps one per problem (``context.control_points``)."""
     from ..collision.fast import FastCoalChecker
 
     pc = problem.planner_checker
@@ -474,9 +474,7 @@ def control_points(problem: PlanningProblem) -> ControlPoints:
         src = pc if has else FastCoalChecker(problem.robot, pc.scene)
     except Exception as exc:  # numba missing, or an unsupported joint type
         raise PlanningError(f"the control-point spheres need the fast coal checker: {exc}") from exc
-    cp = ControlPoints(problem.robot, src)
-    problem._control_points = cp  # type: ignore[attr-defined]
-    return cp
+    return ControlPoints(problem.robot, src)
 
 
 # --------------------------------------------------------------------------- objective
@@ -786,7 +784,11 @@ def _evidence(check: PathCheck | None, n_segments: int) -> str:
 
 
 # --------------------------------------------------------------------------- planner / smoother
-def plan_chomp(problem: PlanningProblem) -> MethodOutput:
+def _points(problem: PlanningProblem, context: PlanningContext | None) -> ControlPoints:
+    return context.control_points if context is not None else control_points(problem)
+
+
+def plan_chomp(problem: PlanningProblem, context: PlanningContext | None = None) -> PlannerOutput:
     """The "CHOMP" planner: optimise from the straight joint-space line to the nearest goal."""
     if problem.constraints:
         raise PlanningError("planner CHOMP does not handle path constraints; use an OMPL planner")
@@ -797,7 +799,7 @@ def plan_chomp(problem: PlanningProblem) -> MethodOutput:
     q0 = problem.q_start
     qg = min(problem.q_goals, key=lambda g: float(np.linalg.norm(robot.distance(q0, g))))
     qg_unwrapped = q0 + robot.distance(q0, qg)
-    pts = control_points(problem)
+    pts = _points(problem, context)
     obj = ChompObjective(pts, q0, qg_unwrapped, p["waypoints"], epsilon=p["epsilon"],
                          weight=p["obstacle_weight"], velocity_weighting=p["velocity_weighting"])
     xi0 = obj.line.copy()
@@ -806,9 +808,8 @@ def plan_chomp(problem: PlanningProblem) -> MethodOutput:
     run = optimise(obj, xi0, validate=_validator(problem, problem.planner_checker, q0, qg), lower=lo, upper=hi,
                    learning_rate=p["learning_rate"], max_step=p["max_step"], iterations=p["iterations"],
                    t_end=t0 + s.time_limit, restarts=p["restarts"], rng=np.random.default_rng(s.seed))
+    params = {k: str(v) for k, v in p.items()}
     extra: dict[str, Any] = {
-        "params": {k: str(v) for k, v in p.items()},
-        "vertices": obj.K + 2,
         "objective_before": U0,
         "objective_after": run.objective,
         "iterations": run.iterations,
@@ -816,13 +817,14 @@ def plan_chomp(problem: PlanningProblem) -> MethodOutput:
         "min_sphere_clearance": run.stats.min_clearance if run.stats else math.nan,
     }
     if run.valid:
-        return _assemble(robot, q0, run.xi, qg), "solved", "", extra
-    status = "timeout" if run.timed_out else "approximate"
+        return PlannerOutput(status=Status.SOLVED, path=_assemble(robot, q0, run.xi, qg), params=params,
+                             vertices=obj.K + 2, extra=extra)
+    status = Status.TIMEOUT if run.timed_out else Status.APPROXIMATE
     why = (f"time limit {s.time_limit:g} s reached" if run.timed_out
            else f"converged in collision ({run.attempts} attempt(s))")
     msg = (f"CHOMP: the optimised trajectory still collides after {run.iterations} iterations, {why}: "
            f"{_evidence(run.check, obj.K + 1)}")
-    return None, status, msg, extra
+    return PlannerOutput(status=status, message=msg, params=params, vertices=obj.K + 2, extra=extra)
 
 
 @dataclass(frozen=True)
@@ -845,6 +847,7 @@ def chomp_smooth(
     params: dict[str, Any] | None = None,
     time_limit: float | None = None,
     checker: CollisionChecker | None = None,
+    context: PlanningContext | None = None,
 ) -> SmoothResult:
     """CHOMP-optimise a (valid) path between its ends; keep the result only if it passes the
     dense check with ``checker`` (default: the problem's planning checker) at
@@ -867,7 +870,7 @@ def chomp_smooth(
     un = _unwrap(robot, path)
     dense = resample_keep_vertices(un, p["waypoints"] + 1)
     q0, qg = path[0], path[-1]
-    obj = ChompObjective(control_points(problem), un[0], un[-1], len(dense) - 2, epsilon=p["epsilon"],
+    obj = ChompObjective(_points(problem, context), un[0], un[-1], len(dense) - 2, epsilon=p["epsilon"],
                          weight=p["obstacle_weight"], velocity_weighting=p["velocity_weighting"])
     U0 = obj.value(dense[1:-1])  # the input path itself
     validate = _validator(problem, checker, q0, qg)
@@ -884,24 +887,27 @@ def chomp_smooth(
     return SmoothResult(path, False, U0, U0, run.iterations, why)
 
 
-def plan_rrtconnect_chomp(problem: PlanningProblem) -> MethodOutput:
+def plan_rrtconnect_chomp(problem: PlanningProblem, context: PlanningContext | None = None) -> PlannerOutput:
     """The "RRTConnect+CHOMP" planner: OMPL RRTConnect, shortcutting, then CHOMP smoothing."""
     if problem.constraints:
         raise PlanningError("planner RRTConnect+CHOMP does not handle path constraints; use an OMPL planner")
     from ..paths import shortcut
     from .ompl_bridge import OmplBridge
+    from .registry import get_planner_spec
 
     s = problem.settings
     name = "RRTConnect+CHOMP"
     p = resolve_params(name, spec_defaults(name), s.params)
     bridge = OmplBridge(problem)
     try:
-        out = bridge.solve("RRTConnect", {"range": p["range"]}, s.time_limit, s.seed)
+        out = bridge.solve(get_planner_spec("RRTConnect"), {"range": p["range"]}, s.time_limit, s.seed)
     finally:
         bridge.close()
-    extra: dict[str, Any] = {"params": {k: str(v) for k, v in p.items()}, "vertices": out.vertices}
-    if out.status != "solved" or out.path is None:
-        return None, out.status, f"RRTConnect+CHOMP: {out.message or 'RRTConnect found no path'}", extra
+    params = {k: str(v) for k, v in p.items()}
+    if out.path is None:
+        return PlannerOutput(status=out.status, params=params, vertices=out.vertices,
+                             message=f"RRTConnect+CHOMP: {out.message or 'RRTConnect found no path'}")
+    extra: dict[str, Any] = {}
     raw = np.asarray(out.path, dtype=float)
     budget = s.simplify_time_limit
     t0 = time.perf_counter()
@@ -912,7 +918,7 @@ def plan_rrtconnect_chomp(problem: PlanningProblem) -> MethodOutput:
                        rng=np.random.default_rng(s.seed))
     chomp_p = {k: v for k, v in p.items() if k not in ("range", "shortcut")}
     left = max(0.05, budget - (time.perf_counter() - t0))
-    sm = chomp_smooth(problem, src, params=chomp_p, time_limit=left)
+    sm = chomp_smooth(problem, src, params=chomp_p, time_limit=left, context=context)
     extra.update({
         "objective_before": sm.objective_before,
         "objective_after": sm.objective_after,
@@ -922,4 +928,4 @@ def plan_rrtconnect_chomp(problem: PlanningProblem) -> MethodOutput:
     })
     if not sm.improved and sm.message:
         extra["smoothing_note"] = sm.message
-    return sm.path, "solved", "", extra
+    return PlannerOutput(status=Status.SOLVED, path=sm.path, params=params, vertices=out.vertices, extra=extra)

@@ -38,6 +38,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import PlanningError
+from .problem import Status
+from .protocol import PlannerOutput
 
 if TYPE_CHECKING:
     from collections.abc import Callable, Sequence
@@ -513,7 +515,7 @@ class GridSearchResult:
     """What :func:`grid_search` found. ``status``: solved, approximate (no path in the grid),
     or timeout. ``path`` (group configurations, start and goal included) only when solved."""
 
-    status: str
+    status: Status
     message: str = ""
     path: np.ndarray | None = None
     cells: list[int] = field(default_factory=list)  # grid path, flat cell indices
@@ -577,7 +579,7 @@ def grid_search(
     if algorithm not in ALGORITHMS:
         raise PlanningError(f"grid: algorithm must be one of {ALGORITHMS}, got {algorithm!r}")
     t0 = time.perf_counter()
-    res = GridSearchResult(status="approximate")
+    res = GridSearchResult(status=Status.APPROXIMATE)
     shape = grid.shape
     s_cell, s_cost, n = _connect(grid, checker, q_start, resolution)
     res.states_checked += n
@@ -610,12 +612,12 @@ def grid_search(
     q_start_sub = grid.project(q_start)[0]
     while True:
         if time.perf_counter() - t0 > time_limit:
-            res.status = "timeout"
+            res.status = Status.TIMEOUT
             res.message = (f"grid search: time limit {time_limit:g} s reached after {res.searches} searches "
                            f"({res.edges_rejected} colliding edges removed)")
             break
         if res.searches >= max_searches:
-            res.status = "timeout"
+            res.status = Status.TIMEOUT
             res.message = (f"grid search: gave up after max_searches={max_searches} rounds of lazy edge checks "
                            f"({res.edges_rejected} colliding edges removed); raise max_searches or use more cells")
             break
@@ -692,7 +694,7 @@ def grid_search(
         res.path = path
         res.cells = cells
         res.cost = float(s_cost + total)
-        res.status = "solved"
+        res.status = Status.SOLVED
         res.message = ""
         break
     res.search_time_s = time.perf_counter() - t0
@@ -702,8 +704,8 @@ def grid_search(
 # --------------------------------------------------------------------------------- the planner
 
 
-def plan_grid(problem: PlanningProblem, algorithm: str = "astar") -> tuple[np.ndarray | None, str, str, dict[str, Any]]:
-    """The registered GridAstar / GridDijkstra method: ``(path | None, status, message, extra)``.
+def plan_grid(problem: PlanningProblem, algorithm: str = "astar") -> PlannerOutput:
+    """The registered GridAstar / GridDijkstra planners.
 
     Parameters (``settings.params``): ``cells_per_joint`` (auto: 128 for 2 joints, 48 for 3;
     or ``N`` or ``N,M[,L]``), ``joints`` (comma-separated group joints to search; default all,
@@ -729,23 +731,21 @@ def plan_grid(problem: PlanningProblem, algorithm: str = "astar") -> tuple[np.nd
              np.abs(robot.distance(problem.q_start, q)[others]).max() <= 1e-9]
     if not goals:
         j = int(others[np.argmax(np.abs(robot.distance(problem.q_start, problem.q_goals[0])[others]))])
-        return None, "invalid_goal", (
+        return PlannerOutput(status=Status.INVALID_GOAL, params=used, message=(
             f"{spec.name} searches joints {used['joints']} with the others held at the start values, but the goal "
             f"moves {robot.joint_names[j]} ({problem.q_start[j]:.4f} -> {problem.q_goals[0][j]:.4f}); include it in "
-            "joints or use a sampling planner"), {"params": used}
+            "joints or use a sampling planner"))
     try:
         grid = build_grid(robot, checker, joints=[robot.joint_names[i] for i in idx], q_base=problem.q_start,
                           cells_per_joint=opts.cells_per_joint, max_dof=opts.max_dof, max_cells=opts.max_cells,
                           time_limit=s.time_limit)
     except _Timeout as exc:
-        return None, "timeout", f"{spec.name}: {exc}", {"params": used}
+        return PlannerOutput(status=Status.TIMEOUT, message=f"{spec.name}: {exc}", params=used)
     used["cells_per_joint"] = ",".join(map(str, grid.shape))  # what "auto" became
     left = max(1e-3, s.time_limit - (time.perf_counter() - t0))
     r = grid_search(grid, checker, problem.q_start, goals, algorithm=algorithm, resolution=s.resolution,
                     time_limit=left, max_searches=opts.max_searches)
     extra: dict[str, Any] = {
-        "params": used,
-        "vertices": r.expanded,
         "grid_shape": list(grid.shape),
         "grid_cells": grid.n_cells,
         "grid_free_fraction": round(float(grid.free.mean()), 4),
@@ -757,7 +757,8 @@ def plan_grid(problem: PlanningProblem, algorithm: str = "astar") -> tuple[np.nd
         "edges_checked": r.edges_checked,
         "edges_rejected": r.edges_rejected,
     }
-    if r.status == "solved":
+    if r.status is Status.SOLVED:
         extra["grid_cost"] = round(r.cost, 6)
-        return r.path, "solved", "", extra
-    return None, r.status, f"{spec.name}: {r.message}", extra
+        return PlannerOutput(status=Status.SOLVED, path=r.path, params=used, vertices=r.expanded, extra=extra)
+    return PlannerOutput(status=r.status, message=f"{spec.name}: {r.message}", params=used, vertices=r.expanded,
+                         extra=extra)

@@ -15,14 +15,17 @@ from __future__ import annotations
 import math
 import re
 import time
-from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from ..errors import PlanningError
 from ..paths import bisection_order, segment_points
-from .problem import PlanningProblem
+from .problem import PlanningProblem, Status
+from .protocol import PlannerOutput, unknown_parameter
+
+if TYPE_CHECKING:
+    from .registry import PlannerSpec
 
 _ob = _og = _ou = None
 
@@ -108,18 +111,6 @@ def _coerce(value: Any, current: str | None) -> Any:
     if current is not None and current.strip() in ("0", "1") and isinstance(value, int):
         return value
     return value
-
-
-@dataclass
-class SolveOutput:
-    status: str  # a Status value
-    path: np.ndarray | None
-    vertices: int
-    params: dict[str, str]
-    plan_time: float
-    n_valid_calls: int
-    n_motion_calls: int
-    message: str = ""
 
 
 class OmplBridge:
@@ -287,10 +278,8 @@ class OmplBridge:
         return s
 
     # -- solving ---------------------------------------------------------------------------
-    def make_planner(self, name: str, params: dict[str, Any]) -> tuple[Any, dict[str, str]]:
-        from .registry import get_planner_spec
-
-        spec = get_planner_spec(name)
+    def make_planner(self, spec: PlannerSpec, params: dict[str, Any]) -> tuple[Any, dict[str, str]]:
+        name = spec.name
         cls = getattr(self.og, spec.ompl_class, None)
         if cls is None:
             raise PlanningError(f"planner {name!r} is not bound by the installed ompl wheel")
@@ -310,11 +299,9 @@ class OmplBridge:
                 raise PlanningError(f"planner {name}: bad value {v!r} for parameter {k!r}: {exc}") from exc
         return planner, current
 
-    def solve(self, name: str, params: dict[str, Any], time_limit: float, seed: int) -> SolveOutput:
+    def solve(self, spec: PlannerSpec, params: dict[str, Any], time_limit: float, seed: int) -> PlannerOutput:
+        """Plan from the problem's start to its goal set with the OMPL planner of ``spec``."""
         ob, ou = self.ob, self.ou
-        from .registry import get_planner_spec
-
-        spec = get_planner_spec(name)
         # seed before anything samples; OMPL complains (harmlessly) when re-seeding a process
         level = ou.getLogLevel()
         ou.setLogLevel(ou.LOG_NONE)
@@ -339,7 +326,7 @@ class OmplBridge:
                 obj.setCostThreshold(ob.Cost(float("inf")))
             pdef.setOptimizationObjective(obj)
         params = {k: v for k, v in params.items() if k != "optimize_full_time"}
-        planner, _ = self.make_planner(name, params)
+        planner, _ = self.make_planner(spec, params)
         planner.setProblemDefinition(pdef)
         planner.setup()
         used = planner_parameters(planner)
@@ -347,8 +334,8 @@ class OmplBridge:
         try:
             st = planner.solve(ob.timedPlannerTerminationCondition(float(time_limit)))
         except Exception as exc:  # a validity callback raised, or OMPL threw
-            return SolveOutput("crashed", None, 0, used, time.perf_counter() - t0, self.n_valid, self.n_motion,
-                               f"{type(exc).__name__}: {exc}")
+            return PlannerOutput(status=Status.CRASHED, params=used, plan_time=time.perf_counter() - t0,
+                                 n_motion_checks=self.n_motion, message=f"{type(exc).__name__}: {exc}")
         dt = time.perf_counter() - t0
         pd = ob.PlannerData(self.si)
         try:
@@ -364,16 +351,59 @@ class OmplBridge:
             if self.constrained:  # states along the manifold, at most delta apart
                 p.interpolate()
             path = np.array([self.to_np(s) for s in p.getStates()])
-            status = "solved"
+            status = Status.SOLVED
         elif pdef.hasApproximateSolution() or code == PS.APPROXIMATE_SOLUTION:
-            status = "approximate"
+            status = Status.APPROXIMATE
         elif code == PS.INVALID_START:
-            status = "invalid_start"
+            status = Status.INVALID_START
         elif code == PS.INVALID_GOAL:
-            status = "invalid_goal"
+            status = Status.INVALID_GOAL
         elif code == PS.CRASH:
-            status = "crashed"
+            status = Status.CRASHED
         else:
-            status = "timeout"
-        msg = "" if status == "solved" else f"OMPL: {st.asString() if hasattr(st, 'asString') else st}"
-        return SolveOutput(status, path, nv, used, dt, self.n_valid, self.n_motion, msg)
+            status = Status.TIMEOUT
+        msg = "" if path is not None else f"OMPL: {st.asString() if hasattr(st, 'asString') else st}"
+        return PlannerOutput(status=status, path=path, vertices=nv, params=used, plan_time=dt,
+                             n_motion_checks=self.n_motion, message=msg)
+
+
+def check_params(spec: PlannerSpec, params: dict[str, Any], *, where: str = "params") -> None:
+    """Refuse parameters the OMPL planner of ``spec`` does not have, and values its setters refuse,
+    on a throw-away 1-D space (no problem needed). ``where`` prefixes the error."""
+    if not params:
+        return
+    try:
+        ob, og, _ = _ompl()
+    except ImportError:  # pragma: no cover - no ompl: solve() says so
+        return
+    cls = getattr(og, spec.ompl_class, None)
+    if cls is None:
+        return  # solve() reports the planner as not bound
+    space = ob.RealVectorStateSpace(1)
+    bounds = ob.RealVectorBounds(1)
+    bounds.setLow(-1.0)
+    bounds.setHigh(1.0)
+    space.setBounds(bounds)
+    planner = cls(ob.SpaceInformation(space))
+    current = planner_parameters(planner)
+    known = sorted(set(current) | set(spec.defaults) | {"optimize_full_time"})
+    for k, v in params.items():
+        if k == "optimize_full_time":
+            continue
+        setter = _setter_for(planner, k)
+        if setter is None:
+            raise unknown_parameter(where, spec.name, k, known)
+        value = _coerce(v, current.get(k))
+        cur = current.get(k, "")
+        numeric = bool(re.fullmatch(r"[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?", cur.strip()))
+        want = ("a number or true/false" if cur.strip() in ("0", "1") else "a number") if numeric else "a value"
+        default = spec.defaults.get(k, cur)
+        if isinstance(default, int | float) and not isinstance(default, bool):
+            want = "a number"
+        if isinstance(value, float) and not math.isfinite(value):
+            raise PlanningError(f"{where}: planner {spec.name} parameter {k!r}: expected a finite number, got {v!r}")
+        try:
+            setter(value)
+        except (TypeError, ValueError, OverflowError):
+            raise PlanningError(f"{where}: planner {spec.name} parameter {k!r}: expected {want}"
+                                + (f" (default {default})" if default != "" else "") + f", got {v!r}") from None

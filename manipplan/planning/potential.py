@@ -49,12 +49,14 @@ import numpy as np
 
 from ..errors import PlanningError
 from .chomp import ControlPoints, control_points, joint_box, resolve_params, spec_defaults
+from .problem import Status
+from .protocol import PlannerOutput
 
 if TYPE_CHECKING:
     from ..robot import Robot
+    from .context import PlanningContext
     from .problem import PlanningProblem
 
-MethodOutput = tuple[np.ndarray | None, str, str, dict[str, Any]]
 
 RHO_MIN = 0.01  # [m] below this the repulsive potential continues linearly
 
@@ -152,8 +154,8 @@ def _fmt_q(q: np.ndarray) -> str:
     return "[" + ", ".join(f"{v:.3f}" for v in q) + "]"
 
 
-def plan_apf(problem: PlanningProblem) -> MethodOutput:
-    """The "APF" planner (see the module docstring)."""
+def plan_apf(problem: PlanningProblem, context: PlanningContext | None = None) -> PlannerOutput:
+    """The "APF" planner (see the module docstring); ``context`` supplies the control points."""
     if problem.constraints:
         raise PlanningError("planner APF does not handle path constraints; use an OMPL planner")
     from ..paths import segment_valid
@@ -169,7 +171,8 @@ def plan_apf(problem: PlanningProblem) -> MethodOutput:
     goal = problem.goal
     frame = goal.frame if isinstance(goal, PoseGoal) else None
     T_goal = robot.fk(qg, frame)
-    field = PotentialField(robot, control_points(problem), qg, T_goal, frame, k_position=p["k_position"],
+    points = context.control_points if context is not None else control_points(problem)
+    field = PotentialField(robot, points, qg, T_goal, frame, k_position=p["k_position"],
                            k_orientation=p["k_orientation"], k_joint=p["k_joint"], eta=p["eta"], rho0=p["rho0"],
                            goal_fade=p["goal_fade"])
     # limits shrunk by a margin (widened to the goal): a step never moves closer to a limit
@@ -229,8 +232,8 @@ def plan_apf(problem: PlanningProblem) -> MethodOutput:
     else:
         status, why = "timeout", f"max_iterations ({p['max_iterations']}) reached"
 
+    params = {k: str(val) for k, val in p.items()}
     extra: dict[str, Any] = {
-        "params": {k: str(val) for k, val in p.items()},
         "iterations": it,
         "random_walks_used": walks,
         "potential_start": v0.U,
@@ -240,8 +243,8 @@ def plan_apf(problem: PlanningProblem) -> MethodOutput:
         if segment_valid(robot, pc.is_valid, q, qg, res) and pc.is_valid(qg):
             path.append(qg.copy())
             out = np.array(path)
-            extra.update(potential_end=field.evaluate(qg).U, vertices=len(out))
-            return out, "solved", "", extra
+            extra.update(potential_end=field.evaluate(qg).U)
+            return PlannerOutput(status=Status.SOLVED, path=out, params=params, vertices=len(out), extra=extra)
         status, why = "stuck", "the last segment to the goal collides"
     v = field.evaluate(q)
     extra.update(potential_end=v.U, tip_error=v.tip_error, joint_distance=dist_q)
@@ -254,7 +257,7 @@ def plan_apf(problem: PlanningProblem) -> MethodOutput:
         msg = f"APF: potential field stuck in a local minimum at {where}{esc} ({cause}; {it} iterations)"
     else:
         msg = f"APF: {why} at {where}"
-    return None, "timeout", msg, extra
+    return PlannerOutput(status=Status.TIMEOUT, message=msg, params=params, extra=extra)
 
 
 def _nearest(problem: PlanningProblem, points: ControlPoints, q: np.ndarray) -> str:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -45,6 +45,31 @@ class Status(enum.StrEnum):
         return self is Status.SOLVED
 
 
+class Backend(enum.StrEnum):
+    """A collision backend (``manipplan.collision.make_checker`` builds it)."""
+
+    COAL = "coal"
+    FCL = "fcl"
+
+
+class EdgeValidation(enum.StrEnum):
+    """How the returned path's segments are checked with the planning backend."""
+
+    DISCRETE = "discrete"  # states at validation_resolution
+    CERTIFIED = "certified"  # whole segments proven free (collision.certified)
+
+
+def _enum_value(cls: type[enum.StrEnum], value: Any, what: str) -> Any:
+    """``value`` (a member or its string) as a member of ``cls``, or a PlanningError naming ``what``."""
+    if isinstance(value, cls):
+        return value
+    try:
+        return cls(value) if isinstance(value, str) else None
+    except ValueError:
+        pass
+    raise PlanningError(f"planner setting {what} must be one of {', '.join(m.value for m in cls)}, got {value!r}")
+
+
 @dataclass(frozen=True, kw_only=True)
 class PlannerSettings:
     """How to plan. ``resolution`` [rad] is the motion validator's largest joint-space step
@@ -63,9 +88,9 @@ class PlannerSettings:
     # the backend of a second, independent dense check of the returned path; the same name as
     # `backend` (the default) means none: the certified check is the guarantee, python-fcl ("fcl")
     # a second opinion on request (`--independent-check`), ~0.3 ms per state
-    validation_backend: str = "coal"
+    validation_backend: Backend = Backend.COAL  # the strings "coal"/"fcl" are accepted
     goal_ik_solutions: int = 8  # size of the goal set for pose goals
-    backend: str = "coal"
+    backend: Backend = Backend.COAL
     # [m] extra robot-world clearance the planner and simplifier keep (not required of the
     # returned path): paths that graze obstacles between checked states are avoided, so the
     # timed spline and finer re-checks stay valid. Dropped for a problem whose start or goal is
@@ -74,7 +99,7 @@ class PlannerSettings:
     # how the returned path's segments are checked with the planning backend: "discrete" (states
     # at validation_resolution) or "certified" (whole segments proven free, collision.certified);
     # the independent backend's dense check runs either way
-    edge_validation: str = "certified"  # measured: +~20 ms per path, refuses tunnelling the sampled check misses
+    edge_validation: EdgeValidation = EdgeValidation.CERTIFIED  # measured: +~20 ms per path, refuses tunnelling the sampled check misses
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -105,8 +130,7 @@ class PlannerSettings:
                     f"planner parameter {k!r}: expected a finite number, a string or true/false, got {v!r}"
                 )
         for k in ("validation_backend", "backend"):
-            if not isinstance(getattr(self, k), str):
-                raise PlanningError(f"planner setting {k} must be a backend name (coal or fcl), got {getattr(self, k)!r}")
+            object.__setattr__(self, k, _enum_value(Backend, getattr(self, k), k))
         if not isinstance(self.planning_padding, int | float) or not math.isfinite(self.planning_padding) \
                 or self.planning_padding < 0:
             raise PlanningError(f"planner setting planning_padding must be >= 0 [m], got {self.planning_padding!r}")
@@ -114,29 +138,37 @@ class PlannerSettings:
             raise PlanningError("planner setting goal_ik_solutions must be a positive integer")
         if not isinstance(self.simplify, bool):
             raise PlanningError(f"planner setting simplify must be true or false, got {self.simplify!r}")
-        if self.edge_validation not in ("discrete", "certified"):
-            raise PlanningError(
-                f"planner setting edge_validation must be 'discrete' or 'certified', got {self.edge_validation!r}"
-            )
+        object.__setattr__(self, "edge_validation", _enum_value(EdgeValidation, self.edge_validation,
+                                                                 "edge_validation"))
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class PlanningProblem:
-    """Everything a planner needs; built by :func:`build_problem`, checked by tests without OMPL."""
+    """Everything a planner needs; built by :func:`build_problem`, checked by tests without OMPL.
+
+    Immutable: derive variants with :func:`dataclasses.replace`. What is computed from a problem
+    while solving it (validators, control points, the replan round) lives in a
+    :class:`~manipplan.planning.context.PlanningContext`, never on the problem.
+    """
 
     robot: Robot
     scene: Scene
     checker: CollisionChecker
     q_start: np.ndarray
     goal: Goal | None
-    q_goals: list[np.ndarray]  # the goal set (one entry for joint goals)
+    q_goals: tuple[np.ndarray, ...]  # the goal set (one entry for joint goals)
     settings: PlannerSettings
     issue: Status | None = None  # set when start/goal are infeasible
     evidence: str = ""
     ik_time_s: float = 0.0
     planning_checker: CollisionChecker | None = None  # padded checker the planner uses (None: checker)
-    notes: list[str] = field(default_factory=list)
+    notes: tuple[str, ...] = ()
     constraints: tuple[Any, ...] = ()  # planning.constraints.OrientationConstraint, ...
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "q_goals", tuple(self.q_goals))
+        object.__setattr__(self, "notes", tuple(self.notes))
+        object.__setattr__(self, "constraints", tuple(self.constraints))
 
     @property
     def planner_checker(self) -> CollisionChecker:
@@ -165,6 +197,7 @@ class PlanResult:
     q_start: np.ndarray | None = None
     q_goal: np.ndarray | None = None  # the goal-set member reached
     extra: dict[str, Any] = field(default_factory=dict)  # method-specific figures (e.g. CHOMP objective)
+    notes: list[str] = field(default_factory=list)  # found while solving (e.g. a non-certifiable touch)
 
     @property
     def solved(self) -> bool:
@@ -231,21 +264,18 @@ def build_problem(
                           constraints=tuple(constraints))
     pad = prob.settings.planning_padding
     if prob.issue is None and pad > 0 and (scene.obstacles or scene.attached):
-        from dataclasses import replace as _replace
-
         from ..collision import make_checker
 
-        padded = make_checker(robot, _replace(scene, padding=scene.padding + pad), prob.settings.backend)
+        padded = make_checker(robot, replace(scene, padding=scene.padding + pad), prob.settings.backend)
         if padded.is_valid(prob.q_start):
-            goals = [g for g in prob.q_goals if padded.is_valid(g)]
+            goals = tuple(g for g in prob.q_goals if padded.is_valid(g))
             if goals:
-                prob.q_goals = goals
-                prob.planning_checker = padded
-        if prob.planning_checker is None:
-            prob.notes.append(
-                f"start or goal is closer than the planning padding ({pad * 1000:.1f} mm) to an obstacle; "
-                "planned without padding"
-            )
+                return replace(prob, q_goals=goals, planning_checker=padded)
+        return replace(prob, notes=(
+            *prob.notes,
+            f"start or goal is closer than the planning padding ({pad * 1000:.1f} mm) to an obstacle; "
+            "planned without padding",
+        ))
     return prob
 
 
@@ -261,8 +291,6 @@ def _build_problem(
 ) -> PlanningProblem:
     """Resolve and check start and goal; make the collision checker. Raises only on bad input
     (unknown joints, wrong lengths, NaN); an infeasible start/goal is recorded in ``issue``."""
-    import time
-
     from ..collision import make_checker
     from ..scene.model import PoseGoal
 
@@ -272,7 +300,7 @@ def _build_problem(
     if not np.all(np.isfinite(q_start)):
         raise RobotError(f"start has non-finite values: {q_start.tolist()}")
     q_start = robot.wrap(q_start)
-    prob = PlanningProblem(robot, scene, checker, q_start, goal, [], settings, constraints=constraints)
+    prob = PlanningProblem(robot, scene, checker, q_start, goal, (), settings, constraints=constraints)
 
     def breaks(q: np.ndarray) -> str:
         for c in constraints:
@@ -281,70 +309,71 @@ def _build_problem(
                 return f"breaks '{c.describe()}' (angle {a:.4f} rad)"
         return ""
 
+    def infeasible(status: Status, evidence: str, **kw: Any) -> PlanningProblem:
+        return replace(prob, issue=status, evidence=evidence, **kw)
+
     v = robot.limit_violations(q_start, tol=1e-6)
     if v:
-        prob.issue, prob.evidence = Status.INVALID_START, "start outside joint limits: " + "; ".join(v)
-        return prob
+        return infeasible(Status.INVALID_START, "start outside joint limits: " + "; ".join(v))
     if not checker.is_valid(q_start):
-        prob.issue = Status.INVALID_START
-        prob.evidence = "start state collides: " + checker.explain(q_start)
-        return prob
+        return infeasible(Status.INVALID_START, "start state collides: " + checker.explain(q_start))
     if breaks(q_start):
-        prob.issue, prob.evidence = Status.INVALID_START, "start state " + breaks(q_start)
-        return prob
+        return infeasible(Status.INVALID_START, "start state " + breaks(q_start))
 
     if isinstance(goal, PoseGoal):
-        from ..ik import IKOptions, solve_ik_many
-
-        T = goal.pose.matrix()
-        t0 = time.perf_counter()
-        res = solve_ik_many(
-            robot,
-            T,
-            count=settings.goal_ik_solutions,
-            frame=goal.frame,
-            q_seed=q_start,
-            rng=np.random.default_rng(settings.seed),
-            options=IKOptions(
-                position_tolerance=goal.position_tolerance,
-                orientation_tolerance=goal.orientation_tolerance,
-                max_attempts=60,
-                time_limit=max(0.2, 0.5 * settings.time_limit),
-            ),
-            accept=(lambda q: checker.is_valid(q) and not breaks(q)) if constraints else checker.is_valid,
-        )
-        prob.ik_time_s = time.perf_counter() - t0
-        if not res.success:
-            # distinguish unreachable from reachable-but-colliding
-            free = solve_ik_many(robot, T, count=1, frame=goal.frame, rng=np.random.default_rng(settings.seed),
-                                 options=IKOptions(position_tolerance=goal.position_tolerance,
-                                                   orientation_tolerance=goal.orientation_tolerance, max_attempts=30))
-            prob.issue = Status.NO_IK_SOLUTION
-            if free.success and free.q is not None:
-                prob.evidence = (
-                    f"pose goal reachable only in collision: {checker.explain(free.q)}"
-                )
-            else:
-                prob.evidence = (
-                    f"no IK solution for the pose goal of {goal.frame or robot.tip_frame}: best position error "
-                    f"{res.position_error * 1000:.1f} mm (tolerance {goal.position_tolerance * 1000:.2f} mm), "
-                    f"orientation error {res.orientation_error:.4f} rad (tolerance {goal.orientation_tolerance:.4f})"
-                )
-            return prob
-        prob.q_goals = list(res.solutions)
-        return prob
+        return _pose_goal_problem(prob, goal, breaks)
 
     q_goal = robot.wrap(_resolve_joint_spec(robot, goal, "goal"))
     if not np.all(np.isfinite(q_goal)):
         raise RobotError(f"goal has non-finite values: {q_goal.tolist()}")
-    prob.q_goals = [q_goal]
+    prob = replace(prob, q_goals=(q_goal,))
     v = robot.limit_violations(q_goal, tol=1e-6)
     if v:
-        prob.issue, prob.evidence = Status.INVALID_GOAL, "goal outside joint limits: " + "; ".join(v)
-        return prob
+        return infeasible(Status.INVALID_GOAL, "goal outside joint limits: " + "; ".join(v))
     if not checker.is_valid(q_goal):
-        prob.issue = Status.INVALID_GOAL
-        prob.evidence = "goal state collides: " + checker.explain(q_goal)
-    elif breaks(q_goal):
-        prob.issue, prob.evidence = Status.INVALID_GOAL, "goal state " + breaks(q_goal)
+        return infeasible(Status.INVALID_GOAL, "goal state collides: " + checker.explain(q_goal))
+    if breaks(q_goal):
+        return infeasible(Status.INVALID_GOAL, "goal state " + breaks(q_goal))
     return prob
+
+
+def _pose_goal_problem(prob: PlanningProblem, goal: Any, breaks: Any) -> PlanningProblem:
+    """``prob`` with the IK goal set of a pose goal, or with NO_IK_SOLUTION and the evidence."""
+    import time
+
+    from ..ik import IKOptions, solve_ik_many
+
+    robot, checker, settings, constraints = prob.robot, prob.checker, prob.settings, prob.constraints
+    T = goal.pose.matrix()
+    t0 = time.perf_counter()
+    res = solve_ik_many(
+        robot,
+        T,
+        count=settings.goal_ik_solutions,
+        frame=goal.frame,
+        q_seed=prob.q_start,
+        rng=np.random.default_rng(settings.seed),
+        options=IKOptions(
+            position_tolerance=goal.position_tolerance,
+            orientation_tolerance=goal.orientation_tolerance,
+            max_attempts=60,
+            time_limit=max(0.2, 0.5 * settings.time_limit),
+        ),
+        accept=(lambda q: checker.is_valid(q) and not breaks(q)) if constraints else checker.is_valid,
+    )
+    ik_time = time.perf_counter() - t0
+    if res.success:
+        return replace(prob, q_goals=tuple(res.solutions), ik_time_s=ik_time)
+    # distinguish unreachable from reachable-but-colliding
+    free = solve_ik_many(robot, T, count=1, frame=goal.frame, rng=np.random.default_rng(settings.seed),
+                         options=IKOptions(position_tolerance=goal.position_tolerance,
+                                           orientation_tolerance=goal.orientation_tolerance, max_attempts=30))
+    if free.success and free.q is not None:
+        evidence = f"pose goal reachable only in collision: {checker.explain(free.q)}"
+    else:
+        evidence = (
+            f"no IK solution for the pose goal of {goal.frame or robot.tip_frame}: best position error "
+            f"{res.position_error * 1000:.1f} mm (tolerance {goal.position_tolerance * 1000:.2f} mm), "
+            f"orientation error {res.orientation_error:.4f} rad (tolerance {goal.orientation_tolerance:.4f})"
+        )
+    return replace(prob, issue=Status.NO_IK_SOLUTION, evidence=evidence, ik_time_s=ik_time)

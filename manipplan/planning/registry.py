@@ -1,23 +1,50 @@
 """The planner registry: name → frozen :class:`PlannerSpec` (data, not code).
 
 Every geometric planner the ``ompl`` wheel binds is here, with defaults for arms, plus
-manipplan's own methods as they are added. Parameter names are OMPL's (``range``,
-``goal_bias``, ``max_nearest_neighbors``, ...); see ``manipplan planners``.
+manipplan's own methods. Parameter names are OMPL's (``range``, ``goal_bias``,
+``max_nearest_neighbors``, ...); see ``manipplan planners``. Each spec names its
+implementation (``impl``, "module:class" of a :class:`~manipplan.planning.protocol.Planner`),
+imported on first use; :func:`get_planner` returns the planner object. Add a planner with
+:func:`register_planner` (or a new entry below plus a Planner class in
+:mod:`manipplan.planning.planners`).
 """
 
 from __future__ import annotations
 
 import difflib
+import enum
+import importlib
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ..errors import PlanningError
+
+if TYPE_CHECKING:
+    from .protocol import Planner
+
+
+class PlannerFamily(enum.StrEnum):
+    """Where a planner comes from (shown by ``manipplan planners``)."""
+
+    OMPL = "ompl"
+    MANIPPLAN = "manipplan"
+
+
+_IMPLS = {
+    "ompl": "manipplan.planning.planners:OmplPlanner",
+    "LIN": "manipplan.planning.planners:LinPlanner",
+    "CHOMP": "manipplan.planning.planners:ChompPlanner",
+    "RRTConnect+CHOMP": "manipplan.planning.planners:RrtConnectChompPlanner",
+    "APF": "manipplan.planning.planners:ApfPlanner",
+    "GridAstar": "manipplan.planning.planners:GridPlanner",
+    "GridDijkstra": "manipplan.planning.planners:GridPlanner",
+}
 
 
 @dataclass(frozen=True)
 class PlannerSpec:
     name: str
-    family: str  # "ompl" or "manipplan"
+    family: PlannerFamily  # the strings "ompl" / "manipplan" are accepted
     ompl_class: str = ""
     optimizing: bool = False  # asymptotically optimal: gets a path-length objective
     stop_at_first: bool = True  # optimizing planners stop at the first solution unless optimize_full_time
@@ -25,6 +52,13 @@ class PlannerSpec:
     description: str = ""
     suits: str = ""  # why one would pick it (goes into the report)
     simplify: bool = True  # False: the method's path shape matters (e.g. LIN's straight line)
+    impl: str = ""  # "module:class" of its Planner ("" = the family's / the name's default)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "family", PlannerFamily(self.family))
+        if not self.impl:
+            default = _IMPLS.get(self.name) or (_IMPLS["ompl"] if self.family is PlannerFamily.OMPL else "")
+            object.__setattr__(self, "impl", default)
 
 
 _ARM_RANGE = 0.6  # [rad] extension step for tree planners on 6-7 DOF arms (OMPL default: 0.2 x extent);
@@ -101,15 +135,53 @@ PLANNERS: dict[str, PlannerSpec] = {
 }
 
 
+_PLANNER_OBJECTS: dict[str, Planner] = {}
+
+
+def register_planner(spec: PlannerSpec, planner: Planner | None = None) -> None:
+    """Add (or replace) a planner: its spec, and its implementation (default: ``spec.impl``).
+    It is then reached like any other (``solve``, the CLI, bench). ``spec.name`` must be new or
+    replace an entry registered the same way."""
+    if not isinstance(spec, PlannerSpec):
+        raise PlanningError(f"register_planner: expected a PlannerSpec, got {spec!r}")
+    if planner is None and not spec.impl:
+        raise PlanningError(f"register_planner: planner {spec.name!r} needs an implementation (impl or planner)")
+    PLANNERS[spec.name] = spec
+    _PLANNER_OBJECTS.pop(spec.name, None)
+    if planner is not None:
+        _PLANNER_OBJECTS[spec.name] = planner
+
+
+def unregister_planner(name: str) -> None:
+    """Remove a planner added with :func:`register_planner`."""
+    PLANNERS.pop(name, None)
+    _PLANNER_OBJECTS.pop(name, None)
+
+
+def get_planner(name: str) -> Planner:
+    """The :class:`~manipplan.planning.protocol.Planner` registered as ``name`` (case-insensitive,
+    with a did-you-mean hint on a typo)."""
+    spec = get_planner_spec(name)
+    obj = _PLANNER_OBJECTS.get(spec.name)
+    if obj is None:
+        if not spec.impl:
+            raise PlanningError(f"planner {spec.name!r} is registered but has no implementation")
+        module, _, cls = spec.impl.partition(":")
+        obj = getattr(importlib.import_module(module), cls)(spec)
+        _PLANNER_OBJECTS[spec.name] = obj
+    return obj
+
+
 def available_planners() -> list[str]:
     """Registered planner names that can run here (OMPL ones the wheel binds)."""
-    try:
-        from .ompl_bridge import bound_planners
-
-        bound = set(bound_planners())
-    except ImportError:  # pragma: no cover - no ompl
-        bound = set()
-    return [n for n, p in PLANNERS.items() if p.family != "ompl" or p.ompl_class in bound]
+    out = []
+    for n in list(PLANNERS):
+        try:
+            if get_planner(n).available():
+                out.append(n)
+        except ImportError:  # pragma: no cover - an optional dependency missing
+            continue
+    return out
 
 
 def get_planner_spec(name: str) -> PlannerSpec:

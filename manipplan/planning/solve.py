@@ -12,35 +12,27 @@ import time
 
 import numpy as np
 
-from ..collision import make_checker
 from ..paths import path_length, shortcut, validate_path
-from .problem import PlanningProblem, PlanResult, Status
-from .registry import get_planner_spec
+from .context import PlanningContext
+from .problem import EdgeValidation, PlanningProblem, PlanResult, Status
+from .protocol import PlannerOutput
+from .registry import get_planner, get_planner_spec
 
 
-def _validator(problem: PlanningProblem):  # noqa: ANN202
-    """The independent checker, built once per problem and cached on it."""
-    v = getattr(problem, "_validator", None)
-    if v is None:
-        name = problem.settings.validation_backend
-        v = problem.checker if name == problem.checker.backend else make_checker(problem.robot, problem.scene, name)
-        problem._validator = v  # type: ignore[attr-defined]
-    return v
-
-
-def validate_for_return(problem: PlanningProblem, path: np.ndarray):  # noqa: ANN201
+def validate_for_return(problem: PlanningProblem, path: np.ndarray,  # noqa: ANN201
+                        context: PlanningContext | None = None, notes: list[str] | None = None):
     """Dense check with the planning backend, then with the independent backend.
 
     With ``settings.edge_validation == "certified"`` the planning backend's check is the
     certified one (every segment proven free as a continuous motion, see
     :mod:`manipplan.collision.certified`) instead of states at ``validation_resolution``; the
-    independent backend's dense check follows either way.
+    independent backend's dense check follows either way. ``notes`` collects what the report
+    should say (a path too close to certify).
     """
+    context = context or PlanningContext(problem)
     res = problem.settings.validation_resolution
-    if problem.settings.edge_validation == "certified":
-        from ..collision.certified import certified_validator
-
-        first = certified_validator(problem).validate_path(problem.robot, path)
+    if problem.settings.edge_validation is EdgeValidation.CERTIFIED:
+        first = context.certified_validator.validate_path(problem.robot, path)
         clearance = getattr(first, "min_clearance", -1.0)
         if not first.ok and not first.limit_violation and clearance is not None and clearance > 0:
             # the path touches an obstacle within the certificate's tolerance (0.1 mm) without a
@@ -49,14 +41,14 @@ def validate_for_return(problem: PlanningProblem, path: np.ndarray):  # noqa: AN
             if dense.ok:
                 note = (f"path passes within {1000 * clearance:.3f} mm of an obstacle: not certifiable, "
                         f"checked densely at {res} rad instead")
-                if note not in problem.notes:
-                    problem.notes.append(note)
+                if notes is not None and note not in notes:
+                    notes.append(note)
                 first = dense
     else:
         first = validate_path(problem.robot, problem.checker, path, res)
     if not first.ok:
         return first
-    indep = _validator(problem)
+    indep = context.validator
     if indep is problem.checker:
         return first
     return validate_path(problem.robot, indep, path, res)
@@ -73,24 +65,30 @@ def _replan_segment(problem: PlanningProblem, path: np.ndarray, k: int, deadline
     budget = deadline - time.perf_counter()
     if budget <= 0.01:
         return None
-    sub = replace(problem, q_start=path[k], q_goals=[path[k + 1]],
+    sub = replace(problem, q_start=path[k], q_goals=(path[k + 1],),
                   settings=replace(s, resolution=min(s.resolution, s.validation_resolution), time_limit=budget))
     if not (sub.planner_checker.is_valid(path[k]) and sub.planner_checker.is_valid(path[k + 1])):
         return None
     bridge = OmplBridge(sub)
     try:
-        out = bridge.solve("RRTConnect", {}, budget, s.seed + 7919 * (k + 1))
+        out = bridge.solve(get_planner_spec("RRTConnect"), {}, budget, s.seed + 7919 * (k + 1))
     finally:
         bridge.close()
-    if out.status != "solved" or out.path is None:
+    if out.path is None:
         return None
     return np.vstack([path[:k], out.path, path[k + 2 :]])
 
 
-def solve(problem: PlanningProblem) -> PlanResult:
-    """Plan with ``problem.settings.name``; never raises for planning failures (see Status)."""
+def solve(problem: PlanningProblem, context: PlanningContext | None = None) -> PlanResult:
+    """Plan with ``problem.settings.name``; never raises for planning failures (see Status).
+
+    ``context`` holds what is derived from the problem (validators, control points); built here
+    when not given (:func:`manipplan.pipeline.run` passes its own, shared with the later checks).
+    """
     s = problem.settings
-    spec = get_planner_spec(s.name)
+    context = context or PlanningContext(problem)
+    planner = get_planner(s.name)
+    spec = planner.spec
     result = PlanResult(status=Status.TIMEOUT, planner=spec.name, params=dict(s.params), seed=s.seed,
                         q_start=problem.q_start)
     result.timings["ik"] = problem.ik_time_s
@@ -101,39 +99,29 @@ def solve(problem: PlanningProblem) -> PlanResult:
     t0 = time.perf_counter()
     pchecker = problem.planner_checker
     checks0 = pchecker.n_checks
-    if spec.family == "ompl":
-        from .ompl_bridge import OmplBridge
-
-        bridge = OmplBridge(problem)
-        try:
-            out = bridge.solve(spec.name, s.params, s.time_limit, s.seed)
-        finally:
-            bridge.close()
-        result.params = out.params
-        result.planner_data_vertices = out.vertices
-        result.n_motion_checks = out.n_motion_calls
-        result.timings["plan"] = out.plan_time
-        raw, status, msg = out.path, out.status, out.message
-    else:  # manipplan's own methods register a callable
-        from .methods import run_method
-
-        raw, status, msg, extra = run_method(spec, problem)
-        result.timings["plan"] = time.perf_counter() - t0
-        result.params = extra.get("params", result.params)
-        result.planner_data_vertices = extra.get("vertices", 0)
-        result.extra = {k: v for k, v in extra.items() if k not in ("params", "vertices")}
+    out = planner.solve(problem, context)
+    if not isinstance(out, PlannerOutput):
+        raise TypeError(f"planner {spec.name}: solve() must return a PlannerOutput, got {type(out).__name__}")
+    result.timings["plan"] = out.plan_time if out.plan_time is not None else time.perf_counter() - t0
+    if out.params is not None:
+        result.params = dict(out.params)
+    result.planner_data_vertices = out.vertices
+    result.n_motion_checks = out.n_motion_checks
+    result.extra = dict(out.extra)
     result.n_checks = pchecker.n_checks - checks0
     result.timings["setup"] = time.perf_counter() - t0 - result.timings["plan"]
-    if status != "solved" or raw is None:
-        result.status = Status(status)
-        result.message = msg or f"{spec.name} found no path within {s.time_limit:g} s"
+    if out.path is None:
+        result.status = out.status
+        result.message = out.message or f"{spec.name} found no path within {s.time_limit:g} s"
         return result
+    raw = out.path
+    q_goals = (out.q_goal,) if out.q_goal is not None else problem.q_goals
 
     raw = np.asarray(raw, dtype=float)
     result.raw_path = raw
     robot = problem.robot
     d_start = float(np.linalg.norm(robot.distance(raw[0], problem.q_start)))
-    d_goal = min(float(np.linalg.norm(robot.distance(raw[-1], g))) for g in problem.q_goals)
+    d_goal = min(float(np.linalg.norm(robot.distance(raw[-1], g))) for g in q_goals)
     if d_start > 1e-6 or d_goal > 1e-6:
         # planners must connect the given start to a goal-set member; e.g. AORRTC in the ompl 2.0.1
         # wheel can return a zero-length goal-to-goal path
@@ -145,8 +133,8 @@ def solve(problem: PlanningProblem) -> PlanResult:
         return result
     result.length_raw = path_length(problem.robot, raw)
     # which goal-set member was reached
-    d = [np.linalg.norm(problem.robot.distance(raw[-1], g)) for g in problem.q_goals]
-    result.q_goal = problem.q_goals[int(np.argmin(d))]
+    d = [np.linalg.norm(problem.robot.distance(raw[-1], g)) for g in q_goals]
+    result.q_goal = q_goals[int(np.argmin(d))]
 
     path = raw
     t1 = time.perf_counter()
@@ -174,11 +162,11 @@ def solve(problem: PlanningProblem) -> PlanResult:
     result.timings["simplify"] = time.perf_counter() - t1
 
     t2 = time.perf_counter()
-    check = validate_for_return(problem, path)
+    check = validate_for_return(problem, path, context, result.notes)
     repairs = 0
     deadline = t2 + max(0.5 * s.time_limit, 0.2)
     while not check.ok and check.segment is not None and not check.limit_violation and repairs < 4 \
-            and spec.family == "ompl" and not problem.constraints and time.perf_counter() < deadline:
+            and planner.repairs_segments and not problem.constraints and time.perf_counter() < deadline:
         # a segment planned at `resolution` grazes an obstacle between its checked states:
         # re-plan just that segment at the validation resolution and splice it in
         fixed = _replan_segment(problem, path, check.segment, deadline)
@@ -186,10 +174,10 @@ def solve(problem: PlanningProblem) -> PlanResult:
         if fixed is None:
             break
         path = fixed
-        check = validate_for_return(problem, path)
+        check = validate_for_return(problem, path, context, result.notes)
     result.extra["segment_repairs"] = repairs
     if not check.ok and path is not raw:
-        check_raw = validate_for_return(problem, raw)
+        check_raw = validate_for_return(problem, raw, context, result.notes)
         if check_raw.ok:
             path, check = raw, check_raw
     result.timings["validate"] = time.perf_counter() - t2
