@@ -162,9 +162,11 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None, *,
     # final checks of the timed trajectory: limits at 1 kHz (torque too when enabled)
     t1 = time.perf_counter()
     scaled_v, scaled_a = vmax * opts.velocity_scaling, amax * opts.acceleration_scaling
+    # torque is a limit only with torque_limits (then checked at 1 kHz); otherwise a figure for
+    # the report, sampled at analysis_rate_hz
     lim = check_limits(traj, scaled_v, scaled_a, rate_hz=1000.0,
-                       torque_fn=robot.inverse_dynamics if robot.model.nv else None,
-                       effort_max=robot.effort_limits,
+                       torque_fn=robot.inverse_dynamics if opts.torque_limits and robot.model.nv else None,
+                       effort_max=robot.effort_limits if opts.torque_limits else None,
                        position_lower=lower, position_upper=upper)
     out.limit_report = lim
     kinematic_ok = _kinematic_ok(lim)
@@ -173,8 +175,14 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None, *,
         out.message = f"the timed trajectory violates a limit: {lim.summary()}"
         out.timings["total"] = time.perf_counter() - t_start
         return out
-    if lim.torque_utilisation is not None:
-        out.torque_per_joint_pct = {n: 100.0 * float(u) for n, u in zip(robot.joint_names, lim.torque_utilisation, strict=True)}
+    util = lim.torque_utilisation
+    if util is None and robot.model.nv and np.all(np.asarray(robot.effort_limits) > 0):
+        from .timing import peak_torque_utilisation
+
+        util = peak_torque_utilisation(traj, robot.inverse_dynamics, robot.effort_limits,
+                                       rate_hz=opts.analysis_rate_hz)
+    if util is not None:
+        out.torque_per_joint_pct = {n: 100.0 * float(u) for n, u in zip(robot.joint_names, util, strict=True)}
         out.peak_torque_pct = max(out.torque_per_joint_pct.values())
     out.checks.extend(_path_checks(problem, res))
     # the timed spline, certified free as a continuous motion (it leaves the checked polyline)

@@ -14,14 +14,35 @@ Planner Arena SQLite database and OMPL benchmark logs, summarized as tables, plo
 
 from __future__ import annotations
 
-from .arena import RUN_PROPERTIES, STATUS_ENUM, ArenaDB, write_logs
-from .errors import BenchError
-from .options import BenchOptions, PlannerConfig, parse_planners
-from .problems import ProblemRef, expand_path, expand_problems
-from .runner import BatchResult, plan_tasks, run_batch
-from .suite import Suite, load_suite, parse_suite
-from .summary import SummaryRow, summarize
-from .worker import RunTask, execute_run
+import importlib
+from typing import Any
+
+# name -> submodule; imported on first use (PEP 562) so that `manipplan bench --help` and the
+# CLI's parser do not pay for sqlite, the runner and the suite schema at start-up
+_WHERE = {
+    "RUN_PROPERTIES": "arena", "STATUS_ENUM": "arena", "ArenaDB": "arena", "write_logs": "arena",
+    "BenchError": "errors",
+    "BenchOptions": "options", "PlannerConfig": "options", "parse_planners": "options",
+    "ProblemRef": "problems", "expand_path": "problems", "expand_problems": "problems",
+    "BatchResult": "runner", "plan_tasks": "runner", "run_batch": "runner",
+    "Suite": "suite", "load_suite": "suite", "parse_suite": "suite",
+    "SummaryRow": "summary", "summarize": "summary",
+    "RunTask": "worker", "execute_run": "worker",
+}
+
+
+def __getattr__(name: str) -> Any:  # noqa: ANN401
+    mod = _WHERE.get(name)
+    if mod is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f".{mod}", __name__), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_WHERE))
+
 
 __all__ = [
     "RUN_PROPERTIES",

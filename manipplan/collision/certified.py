@@ -49,6 +49,8 @@ _EXACT_TOL = 1e-5  # [m] subtracted from coal's distances (GJK tolerance, round-
 _HULL_NEAR = 0.005  # [m] below this convex-hull distance, a mesh pair's exact distance is computed
 CLEARANCE_EXACT_WITHIN = 0.02  # [m] clearance profile: exact (mesh) distances below this
 
+_R_MAX_CACHE: dict[tuple, np.ndarray] = {}  # per kinematic tables and side bodies
+
 # the compiled helpers of the sphere broadphase, bound on first use (keeps import light)
 _fk = _place = _obstacle_sd = None
 _KERNEL = None
@@ -248,7 +250,18 @@ class CertifiedValidator:
                 if j in jgroup:
                     anc[n, jgroup[j]] = True
                 j = int(parents[j])
-        r_max = self._r_max(src, side, gj, jgroup, anc)
+        # r_max depends on the kinematic tables and the side bodies only: shared by every problem
+        # of the same robot (and attached objects)
+        key = (m.parents.tobytes(), m.jplace.tobytes(), m.jtype.tobytes(), m.jaxis.tobytes(),
+               tuple(float(x) for x in robot.lower) + tuple(float(x) for x in robot.upper),
+               tuple((bodies[g].name, bodies[g].kind, bodies[g].moving_joint) for g in side),
+               np.array([np.asarray(gm.geometryObjects[g].placement.homogeneous) for g in side]).tobytes())
+        r_max = _R_MAX_CACHE.get(key)
+        if r_max is None:
+            r_max = self._r_max(src, side, gj, jgroup, anc)
+            if len(_R_MAX_CACHE) > 64:
+                _R_MAX_CACHE.clear()
+            _R_MAX_CACHE[key] = r_max
         # descendant relation between group joints on each body's chain (for the quadratic bound)
         depth = np.zeros(model.njoints, dtype=int)
         for j in range(1, model.njoints):
@@ -326,7 +339,8 @@ class CertifiedValidator:
             g = go.geometry
             if isinstance(g, coal.BVHModelBase):
                 try:
-                    g.buildConvexRepresentation(False)
+                    if g.convex is None:  # built once per mesh (robot meshes are shared)
+                        g.buildConvexRepresentation(False)
                     go.geometry = g.convex
                     hull_exact[k] = False
                 except Exception:  # noqa: BLE001 - degenerate mesh: keep the mesh itself (exact)

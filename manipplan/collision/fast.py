@@ -359,6 +359,18 @@ class FastCoalChecker(CoalChecker):
             hit = _BALL_CACHE.get(key)
             if hit is not None:
                 return hit
+        disk = None
+        if key is not None:  # robot meshes: on disk too, keyed by the mesh file's content
+            from .. import _cache
+
+            digest = _cache.file_digest(key[2]) if key[2] else None
+            if digest is not None:
+                disk = _cache.key("balls", digest, key[3], _BALL_SPACING, _MAX_BALLS,
+                                  getattr(go.geometry, "num_tris", 0))
+                hit_d = _cache.load_arrays("balls", disk)
+                if hit_d is not None and "C" in hit_d and "R" in hit_d:
+                    _BALL_CACHE[key] = (hit_d["C"], hit_d["R"])
+                    return _BALL_CACHE[key]
         mesh = _coal_mesh(go.geometry)
         if mesh is None and self.bodies[g].kind == "attached":
             att = next(a for a in self.scene.attached if a.name == self.bodies[g].name)
@@ -373,6 +385,10 @@ class FastCoalChecker(CoalChecker):
             C, R = c[None], np.array([r])
         if key is not None:
             _BALL_CACHE[key] = (C, R)
+            if disk is not None:
+                from .. import _cache
+
+                _cache.save_arrays("balls", disk, C=np.asarray(C, dtype=float), R=np.asarray(R, dtype=float))
         return C, R
 
     # ------------------------------------------------------------------ queries

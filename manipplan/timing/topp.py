@@ -35,6 +35,9 @@ _ACC_INTERIOR = (1.0 / 3.0, 2.0 / 3.0)  # interior fractions for the acceleratio
 @functools.cache
 def _interval_constraint_class() -> type:
     """A toppra LinearConstraint enforcing vel/acc limits at interior points of each interval."""
+    from .._lazy import import_toppra
+
+    import_toppra()  # without matplotlib (start-up time)
     from toppra.constraint.linear_constraint import LinearConstraint
 
     class _IntervalKinematicConstraint(LinearConstraint):
@@ -143,6 +146,9 @@ def _kinematic_constraints(prob: _Problem) -> list[Any]:
 
 @functools.lru_cache(maxsize=32)
 def _cached_kinematic_constraints(vbytes: bytes, abytes: bytes, n: int) -> tuple[Any, ...]:
+    from .._lazy import import_toppra
+
+    import_toppra()  # without matplotlib (start-up time)
     import toppra.constraint as tcon
 
     vlim = np.frombuffer(vbytes, dtype=float, count=n).copy()
@@ -165,7 +171,9 @@ def _solve_piece(
     kinematic: list[Any],
 ) -> tuple[np.ndarray, Any, float]:
     """TOPP-RA from rest to rest over knots a..b on ``grid``: (sd at grid, spline, wall time)."""
-    import toppra
+    from .._lazy import import_toppra
+
+    toppra = import_toppra()  # without matplotlib (start-up time)
     import toppra.algorithm as talgo
     import toppra.constraint as tcon
 

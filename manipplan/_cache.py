@@ -1,0 +1,75 @@
+"""A small on-disk cache for derived data that is slow to recompute (e.g. the covering balls of a
+robot's collision meshes), keyed by content hashes, in the user's cache folder.
+
+Folder: ``$MANIPPLAN_CACHE_DIR``, else ``$XDG_CACHE_HOME/manipplan``, else ``~/.cache/manipplan``.
+The cache is an optimization only: unreadable, unwritable or corrupt entries are ignored (and
+recomputed). ``MANIPPLAN_CACHE_DIR=off`` turns it off.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+VERSION = "1"  # bump when the meaning of cached entries changes
+
+
+def cache_dir() -> Path | None:
+    """The cache folder (not created), or None when caching is off."""
+    env = os.environ.get("MANIPPLAN_CACHE_DIR")
+    if env:
+        return None if env.lower() in ("off", "0", "none") else Path(env).expanduser()
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
+    return base / "manipplan"
+
+
+def key(*parts: object) -> str:
+    """A hex key from the parts (bytes as they are, everything else by ``repr``)."""
+    h = hashlib.sha256(VERSION.encode())
+    for p in parts:
+        h.update(p if isinstance(p, bytes) else repr(p).encode())
+        h.update(b"\0")
+    return h.hexdigest()[:40]
+
+
+def file_digest(path: str | os.PathLike[str]) -> str | None:
+    """sha256 of a file's bytes, or None if it cannot be read."""
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return None
+
+
+def load_arrays(kind: str, k: str) -> dict[str, np.ndarray] | None:
+    d = cache_dir()
+    if d is None:
+        return None
+    p = d / kind / f"{k}.npz"
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            return {n: z[n] for n in z.files}
+    except (OSError, ValueError, KeyError, EOFError):
+        return None
+
+
+def save_arrays(kind: str, k: str, **arrays: np.ndarray) -> None:
+    d = cache_dir()
+    if d is None:
+        return
+    folder = d / kind
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".tmp")
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, **arrays)
+        os.replace(tmp, folder / f"{k}.npz")  # atomic: readers see the old entry or the new one
+    except OSError:
+        try:
+            os.unlink(tmp)  # type: ignore[possibly-undefined]
+        except (OSError, NameError):
+            pass
