@@ -42,61 +42,21 @@ def plan(
     ``goal`` (+ ``world``). Keyword settings override the file's. Bad input raises a
     :class:`~manipplan.errors.ManipplanError`; planning failures are ``outcome.status``.
     """
-    from .errors import PlanningError
-    from .pipeline import PipelineOptions, run
-    from .planning.problem import PlannerSettings, build_problem
-    from .problems import check_planner_params
+    from .loader import load
+    from .pipeline import run
 
     _check_args(scene=scene, robot=robot, world=world, moveit_scene=moveit_scene, moveit_request=moveit_request,
                 planner=planner, params=params, torque_limits=torque_limits, independent_check=independent_check)
-    overrides: dict[str, Any] = {"name": planner, "time_limit": time_limit, "seed": seed}
-    if params is not None:
-        overrides["params"] = dict(params)
-    overrides = {k: v for k, v in overrides.items() if v is not None}
+    settings: dict[str, Any] = {"name": planner, "time_limit": time_limit, "seed": seed,
+                                "params": None if params is None else dict(params)}
     if independent_check:
-        overrides["validation_backend"] = "fcl"
-    vel = acc = 1.0
-    torque = False
-    where = "params (--param)"
-    if scene is not None:
-        from .problems import problem_from_spec
-        from .scene import load_scene
-
-        spec = load_scene(scene) if isinstance(scene, str | Path) else scene
-        if params is None:
-            where = f"{spec.source or '<scene>'}: planner.params"
-        check_planner_params(overrides.get("name", spec.planner.name),
-                             overrides.get("params", spec.planner.params), where=where)
-        problem = problem_from_spec(spec, **overrides)
-        vel, acc, torque = spec.limits.velocity_scaling, spec.limits.acceleration_scaling, spec.limits.torque
-    elif moveit_scene is not None or moveit_request is not None:
-        if moveit_scene is None or moveit_request is None:
-            raise PlanningError("give both moveit_scene and moveit_request")
-        from .problems import problem_from_moveit
-        from .scene import load_moveit
-
-        mp = load_moveit(moveit_scene, moveit_request)
-        check_planner_params(overrides.get("name", "RRTConnect"), overrides.get("params", {}), where=where)
-        problem = problem_from_moveit(mp, robot or "panda", **overrides)
-        vel, acc = mp.velocity_scaling, mp.acceleration_scaling
-    else:
-        if robot is None or start is None or goal is None:
-            raise PlanningError("give a scene file, a MoveIt scene/request pair, or robot + start + goal")
-        from .robot import Robot as _Robot
-        from .scene.model import Scene as _Scene
-
-        settings = PlannerSettings(**overrides)
-        check_planner_params(settings.name, settings.params, where=where)
-        r = _Robot.load(robot) if isinstance(robot, str | Path) else robot
-        problem = build_problem(r, world or _Scene(), start, goal, settings)
-    opts = PipelineOptions(
-        velocity_scaling=velocity_scaling if velocity_scaling is not None else vel,
-        acceleration_scaling=acceleration_scaling if acceleration_scaling is not None else acc,
-        torque_limits=torque_limits if torque_limits is not None else torque,
-        singularity_policy=singularity_policy,  # type: ignore[arg-type]  # a string is accepted (converted)
-        independent_check=independent_check,
-    )
-    return run(problem, opts)
+        settings["validation_backend"] = "fcl"
+    loaded = load(scene, moveit_scene=moveit_scene, moveit_request=moveit_request,
+                  robot=robot if scene is None else None, start=start, goal=goal, world=world, settings=settings,
+                  pipeline={"velocity_scaling": velocity_scaling, "acceleration_scaling": acceleration_scaling,
+                            "torque_limits": torque_limits, "singularity_policy": singularity_policy,
+                            "independent_check": independent_check})
+    return run(loaded.problem, loaded.options)
 
 
 def _check_args(**kw: Any) -> None:

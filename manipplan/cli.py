@@ -246,19 +246,11 @@ def cmd_check(args: argparse.Namespace) -> int:
     _check_problem_args(args)
     from rich.console import Console
 
-    if args.scene:
-        from .problems import problem_from_spec
-        from .scene import load_scene
+    from .loader import load
 
-        spec = load_scene(args.scene)
-        prob = problem_from_spec(spec)
-        src = args.scene
-    else:
-        from .problems import problem_from_moveit
-        from .scene import load_moveit
-
-        prob = problem_from_moveit(load_moveit(args.moveit_scene, args.moveit_request), args.robot or "panda")
-        src = args.moveit_request
+    prob = load(args.scene, moveit_scene=args.moveit_scene, moveit_request=args.moveit_request,
+                robot=args.robot, check_params=False).problem
+    src = args.scene or args.moveit_request
     con = Console()
     r = prob.robot
     con.print(f"[bold]{src}[/bold]: robot {r.name} ({r.dof} DOF), {len(prob.scene.obstacles)} obstacles, "

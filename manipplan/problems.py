@@ -91,11 +91,9 @@ def _resolve_joint_values(robot: Robot, spec: SceneSpec, value: Any, key: str) -
 
 
 def settings_from_spec(spec: SceneSpec, **overrides: Any) -> PlannerSettings:
-    p = spec.planner
-    s = PlannerSettings(name=p.name, time_limit=p.time_limit, seed=p.seed, params=dict(p.params),
-                        simplify=p.simplify, simplify_time_limit=p.simplify_time_limit)
+    """The scene's planner block with ``overrides`` (None values ignored)."""
     overrides = {k: v for k, v in overrides.items() if v is not None}
-    return replace(s, **overrides) if overrides else s
+    return replace(spec.planner, **overrides) if overrides else spec.planner
 
 
 def problem_from_spec(spec: SceneSpec, *, robot: Robot | None = None, **settings: Any) -> PlanningProblem:

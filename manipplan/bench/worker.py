@@ -116,26 +116,16 @@ def _source(ref: ProblemRef) -> Any:
 
 
 def build(task: RunTask) -> tuple[Any, Any]:
-    """The planning problem and pipeline options of a run."""
-    from ..pipeline import PipelineOptions
-    from ..problems import problem_from_moveit, problem_from_spec
+    """The planning problem and pipeline options of a run (through :func:`manipplan.loader.load`)."""
+    from ..loader import load
 
     ref = task.problem
     settings = dict(name=task.planner.planner, time_limit=task.time_limit, seed=task.seed,
                     params=task.planner.params_dict, simplify_time_limit=task.simplify_time_limit,
                     validation_backend=task.validation_backend, backend=task.collision_backend)
-    src = _source(ref)
-    if ref.kind == "moveit":
-        problem = problem_from_moveit(src, _robot(ref.robot), **settings)
-        vs, acc = src.velocity_scaling, src.acceleration_scaling
-        torque = False
-    else:
-        problem = problem_from_spec(src, **settings)
-        lim = src.limits
-        vs, acc, torque = lim.velocity_scaling, lim.acceleration_scaling, lim.torque
-    opts = PipelineOptions(velocity_scaling=vs, acceleration_scaling=acc, torque_limits=torque,
-                           independent_check=task.independent_check)
-    return problem, opts
+    loaded = load(_source(ref), robot=_robot(ref.robot) if ref.kind == "moveit" else None, settings=settings,
+                  pipeline={"independent_check": task.independent_check}, check_params=False)
+    return loaded.problem, loaded.options
 
 
 def _num(v: Any) -> float | None:

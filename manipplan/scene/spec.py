@@ -40,6 +40,7 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 from ..errors import SceneError
+from ..settings import SEED_MAX, TIME_LIMIT_MAX, PlannerSettings
 from .model import (
     AttachedObject,
     JointGoal,
@@ -245,17 +246,11 @@ def _integer(v: Any) -> int:
     return v
 
 
-SEED_MAX = 2**32 - 1  # same bounds as manipplan.planning.problem (not imported: keeps this module light)
-
-
 def _seed(v: Any) -> int:
     x = _integer(v)
     if not 0 <= x <= SEED_MAX:
         raise _err("seed", f"expected a seed in 0 .. {SEED_MAX} (2^32 - 1)")
     return x
-
-
-TIME_LIMIT_MAX = 1e6  # [s] ~ 11.6 days; OMPL's timed termination condition overflows for huge values
 
 
 def _time_limit(v: Any) -> float:
@@ -742,18 +737,6 @@ def joint_values_from_list(
 
 
 @dataclass(frozen=True)
-class PlannerSettings:
-    """Planner choice and budget: ``time_limit`` [s], ``seed``, path simplification."""
-
-    name: str = "RRTConnect"
-    time_limit: float = 1.0  # [s]
-    seed: int = 0
-    simplify: bool = True
-    simplify_time_limit: float = 0.5  # [s]
-    params: dict[str, bool | int | float | str] = field(default_factory=dict)
-
-
-@dataclass(frozen=True)
 class LimitSettings:
     """Scaling of the robot's velocity/acceleration limits, each in (0, 1]; torque limits on/off."""
 
@@ -1017,14 +1000,7 @@ def parse_scene(data: Any, source: str | Path | None = None) -> SceneSpec:
         start=start,
         goal=goal,
         scene=scene,
-        planner=PlannerSettings(
-            name=p.name,
-            time_limit=p.time_limit,
-            seed=p.seed,
-            simplify=p.simplify,
-            simplify_time_limit=p.simplify_time_limit,
-            params=dict(p.params),
-        ),
+        planner=_planner_settings(p, src),
         limits=LimitSettings(
             velocity_scaling=m.limits.velocity_scaling,
             acceleration_scaling=m.limits.acceleration_scaling,
@@ -1034,3 +1010,14 @@ def parse_scene(data: Any, source: str | Path | None = None) -> SceneSpec:
             ConstraintSpec(c.type, c.frame, c.axis, c.direction, c.tolerance) for c in m.constraints
         ),
     )
+
+
+def _planner_settings(p: Any, src: Path | None) -> PlannerSettings:
+    """The ``planner:`` block as the one :class:`~manipplan.settings.PlannerSettings`."""
+    from ..errors import PlanningError
+
+    try:
+        return PlannerSettings(name=p.name, time_limit=p.time_limit, seed=p.seed, simplify=p.simplify,
+                               simplify_time_limit=p.simplify_time_limit, params=dict(p.params))
+    except PlanningError as exc:
+        raise SceneError(f"{src or '<scene>'}: planner: {exc}") from None

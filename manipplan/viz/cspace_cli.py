@@ -45,7 +45,7 @@ def cmd_cspace(args: argparse.Namespace) -> int:  # noqa: C901, PLR0912, PLR0915
     import numpy as np
 
     from ..errors import ManipplanError
-    from ..problems import problem_from_spec, robot_for_spec
+    from ..loader import load, robot_of
     from ..scene import load_scene
     from .cspace import cspace_slice, render_png
 
@@ -62,7 +62,7 @@ def cmd_cspace(args: argparse.Namespace) -> int:  # noqa: C901, PLR0912, PLR0915
         k, v = it.split("=", 1)
         params[k.strip()] = v.strip()
     spec = load_scene(args.scene)
-    robot = robot_for_spec(spec)
+    robot = robot_of(spec)
     if args.joints:
         joints = [j.strip() for j in args.joints.split(",") if j.strip()]
     elif robot.dof == 2:
@@ -88,7 +88,7 @@ def cmd_cspace(args: argparse.Namespace) -> int:  # noqa: C901, PLR0912, PLR0915
         from ..planning.registry import get_planner_spec
 
         overrides["name"] = get_planner_spec(planner).name
-    problem = problem_from_spec(spec, robot=robot, **overrides)
+    problem = load(spec, robot=robot, settings=overrides, check_params=False).problem
     sl = cspace_slice(robot, problem.scene, joints, problem.q_start, cells_per_joint=args.resolution,
                       backend=problem.settings.backend, label=not args.no_labels)
     idx = sl.grid.joint_indices
