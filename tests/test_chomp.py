@@ -171,12 +171,15 @@ def test_rrtconnect_chomp_planner(panda, ball_problem_fcl):
 
 
 def test_same_seed_same_result(panda):
-    a = solve(_problem(panda, BALL, name="RRTConnect+CHOMP", seed=5))
-    b = solve(_problem(panda, BALL, name="RRTConnect+CHOMP", seed=5))
+    # budgets far above what the runs need: the iteration caps end them, not the clock (a loaded
+    # machine would otherwise cut the smoothing at different iterations)
+    budget = {"time_limit": 60.0, "simplify_time_limit": 60.0}
+    a = solve(_problem(panda, BALL, name="RRTConnect+CHOMP", seed=5, **budget))
+    b = solve(_problem(panda, BALL, name="RRTConnect+CHOMP", seed=5, **budget))
     assert a.solved and b.solved
     np.testing.assert_array_equal(a.path, b.path)
-    c = solve(_problem(panda, BALL, seed=2, params={"iterations": 30}))
-    d = solve(_problem(panda, BALL, seed=2, params={"iterations": 30}))
+    c = solve(_problem(panda, BALL, seed=2, params={"iterations": 30}, **budget))
+    d = solve(_problem(panda, BALL, seed=2, params={"iterations": 30}, **budget))
     assert c.status == d.status
     if c.solved:
         np.testing.assert_array_equal(c.path, d.path)
