@@ -136,10 +136,12 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None, *,
     checker = problem.checker
     valid_fn = checker.is_valid_batch
     if problem.constraints:
+        from .planning.constraints import path_angles
+
         def valid_fn(Q: np.ndarray) -> np.ndarray:  # collision-free and on the constraint
             ok = checker.is_valid_batch(Q)
             for c in problem.constraints:
-                ok &= np.array([c.angle(robot, q) <= c.tolerance + 1e-9 for q in Q])
+                ok &= path_angles(robot, c, Q) <= c.tolerance + 1e-9
             return ok
     try:
         traj = retime_validated(

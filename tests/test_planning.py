@@ -205,3 +205,46 @@ def test_lin_blocked_by_obstacle_reports_where(panda):
                               PlannerSettings(name="LIN", planning_padding=0.0)))
     assert res.status is Status.INVALID_PATH
     assert "LIN: the line collides" in res.message and "wall" in res.message
+
+
+def test_compiled_constraint_matches_pinocchio(panda):
+    """The compiled f, J, angle and Newton projection agree with the Pinocchio-based ones."""
+    from manipplan.planning.constraints import OrientationConstraint
+
+    rng = np.random.default_rng(4)
+    for c in (OrientationConstraint(axis=(0, 1, 0), direction=(0, 0.6, 0.8)),
+              OrientationConstraint(axis=(0, 0, 1), direction=(0, 0, -1), frame="panda_hand", tolerance=0.05)):
+        fc = c.compiled(panda)
+        Q = np.array([panda.random_q(rng) for _ in range(20)])
+        for q in Q:
+            assert np.allclose(fc.function(q), c.function(panda, q), atol=1e-12)
+            assert np.allclose(fc.jacobian(q), c.jacobian(panda, q), atol=1e-12)
+        assert np.allclose(fc.angles(Q), [c.angle(panda, q) for q in Q], atol=1e-9)
+        for q in Q[:10]:
+            x = q.copy()
+            if fc.project(x, 1e-6, 50):  # converged: on the constraint (to the tolerance)
+                assert np.linalg.norm(c.function(panda, x)) <= 1e-6
+                a = c.angle(panda, x)  # f = 0 holds on the axis and on its opposite
+                assert a < 1e-5 or a > np.pi - 1e-5
+
+
+def test_upright_cup_scene_solves_with_the_cup_upright_at_every_sample():
+    """scenes/panda_upright_cup.yaml at its own budget: the timed trajectory keeps the hand axis
+    within the tolerance at every 1 kHz sample, and is collision-free under python-fcl."""
+    from pathlib import Path
+
+    from manipplan.pipeline import run
+    from manipplan.problems import problem_from_spec
+    from manipplan.scene import load_scene
+    from manipplan.timing import collision_samples
+
+    spec = load_scene(Path(__file__).resolve().parents[1] / "scenes" / "panda_upright_cup.yaml")
+    for seed in (0, 7):
+        prob = problem_from_spec(spec, seed=seed)
+        out = run(prob)
+        assert out.status is Status.SOLVED, out.message
+        (c,) = prob.constraints
+        _t, q, _qd, _qdd = out.trajectory.sample_uniform(1000.0)
+        assert max(c.angle(prob.robot, x) for x in q) <= c.tolerance + 1e-9
+        _t, qs = collision_samples(out.trajectory, max_step=0.01)
+        assert make_checker(prob.robot, prob.scene, "fcl").is_valid_batch(qs).all()

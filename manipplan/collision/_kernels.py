@@ -242,3 +242,108 @@ def segment_first_flag(a, d, n, order, start, parents, jplace, jtype, jaxis, jq,
         if c > 0:
             return i, c
     return order.shape[0], 0
+
+
+@njit(cache=True)
+def axis_eval(q, parents, jplace, jtype, jaxis, jq, frame_joint, frame_rot, axis, basis, gj, anc,
+              oMi, out_a, out_f, out_J, want_j):
+    """A frame's axis in the world, its projections on ``basis`` and their Jacobian.
+
+    ``out_a`` = R_world_frame(q) @ axis, with R from the kernel FK (``frame_joint``'s placement
+    times the frame's constant rotation ``frame_rot``); ``out_f`` = basis @ out_a; if ``want_j``,
+    ``out_J[:, i]`` = basis @ (ω_i × out_a), ω_i the world axis of group joint i when it moves the
+    frame (``anc[i]``, revolute), else 0. ``oMi`` is an (njoints, 4, 4) scratch buffer."""
+    M = np.empty((4, 4))
+    L = np.empty((4, 4))
+    _fk(q, parents, jplace, jtype, jaxis, jq, oMi, M, L)
+    j = frame_joint
+    for r in range(3):
+        acc = 0.0
+        for c in range(3):
+            rr = 0.0
+            for k in range(3):
+                rr += oMi[j, r, k] * frame_rot[k, c]
+            acc += rr * axis[c]
+        out_a[r] = acc
+    for m in range(basis.shape[0]):
+        out_f[m] = basis[m, 0] * out_a[0] + basis[m, 1] * out_a[1] + basis[m, 2] * out_a[2]
+    if not want_j:
+        return
+    for i in range(gj.shape[0]):
+        g = gj[i]
+        if not anc[i] or jtype[g] != JT_REVOLUTE:
+            for m in range(basis.shape[0]):
+                out_J[m, i] = 0.0
+            continue
+        wx = oMi[g, 0, 0] * jaxis[g, 0] + oMi[g, 0, 1] * jaxis[g, 1] + oMi[g, 0, 2] * jaxis[g, 2]
+        wy = oMi[g, 1, 0] * jaxis[g, 0] + oMi[g, 1, 1] * jaxis[g, 1] + oMi[g, 1, 2] * jaxis[g, 2]
+        wz = oMi[g, 2, 0] * jaxis[g, 0] + oMi[g, 2, 1] * jaxis[g, 1] + oMi[g, 2, 2] * jaxis[g, 2]
+        cx = wy * out_a[2] - wz * out_a[1]
+        cy = wz * out_a[0] - wx * out_a[2]
+        cz = wx * out_a[1] - wy * out_a[0]
+        for m in range(basis.shape[0]):
+            out_J[m, i] = basis[m, 0] * cx + basis[m, 1] * cy + basis[m, 2] * cz
+
+
+@njit(cache=True)
+def axis_angles(Q, parents, jplace, jtype, jaxis, jq, frame_joint, frame_rot, axis, direction):
+    """Angle [rad] between a frame's axis (in the world) and ``direction``, per row of Q."""
+    n = Q.shape[0]
+    out = np.empty(n)
+    oMi = np.empty((parents.shape[0], 4, 4))
+    M = np.empty((4, 4))
+    L = np.empty((4, 4))
+    for m in range(n):
+        _fk(Q[m], parents, jplace, jtype, jaxis, jq, oMi, M, L)
+        c = 0.0
+        for r in range(3):
+            acc = 0.0
+            for cc in range(3):
+                rr = 0.0
+                for k in range(3):
+                    rr += oMi[frame_joint, r, k] * frame_rot[k, cc]
+                acc += rr * axis[cc]
+            c += acc * direction[r]
+        out[m] = math.acos(min(1.0, max(-1.0, c)))
+    return out
+
+
+@njit(cache=True)
+def axis_project(x, parents, jplace, jtype, jaxis, jq, frame_joint, frame_rot, axis, basis, gj, anc,
+                 oMi, a, f, J, tol, max_iter):
+    """Newton projection of ``x`` (in place) onto ``basis @ axis_world(x) = 0`` as OMPL's
+    ``Constraint::project`` does it (x -= J⁺ f until |f| <= tol, at most ``max_iter`` steps), with the
+    minimum-norm step J^T (J J^T)^-1 f of a 2-row Jacobian. True iff it converged."""
+    m = basis.shape[0]
+    axis_eval(x, parents, jplace, jtype, jaxis, jq, frame_joint, frame_rot, axis, basis, gj, anc,
+              oMi, a, f, J, False)
+    it = 0
+    tol2 = tol * tol
+    while True:
+        nrm = 0.0
+        for r in range(m):
+            nrm += f[r] * f[r]
+        if nrm <= tol2:
+            return True
+        if it >= max_iter:
+            return False
+        it += 1
+        axis_eval(x, parents, jplace, jtype, jaxis, jq, frame_joint, frame_rot, axis, basis, gj, anc,
+                  oMi, a, f, J, True)
+        # A = J J^T (2x2), y = A^-1 f
+        a00 = 0.0
+        a01 = 0.0
+        a11 = 0.0
+        for i in range(J.shape[1]):
+            a00 += J[0, i] * J[0, i]
+            a01 += J[0, i] * J[1, i]
+            a11 += J[1, i] * J[1, i]
+        det = a00 * a11 - a01 * a01
+        if not det > 1e-18 * max(1.0, a00 * a11):
+            return False
+        y0 = (a11 * f[0] - a01 * f[1]) / det
+        y1 = (a00 * f[1] - a01 * f[0]) / det
+        for i in range(J.shape[1]):
+            x[i] -= J[0, i] * y0 + J[1, i] * y1
+        axis_eval(x, parents, jplace, jtype, jaxis, jq, frame_joint, frame_rot, axis, basis, gj, anc,
+                  oMi, a, f, J, False)

@@ -54,6 +54,11 @@ class OrientationConstraint:
         b1 /= np.linalg.norm(b1)
         return np.array([b1, np.cross(d, b1)])
 
+    def compiled(self, robot: Robot) -> CompiledOrientation:
+        """The same function, Jacobian and angle on the compiled FK of the collision kernels (no
+        Python per evaluation besides the call): what the planner's callbacks use."""
+        return CompiledOrientation(self, robot)
+
     def world_axis(self, robot: Robot, q: np.ndarray) -> np.ndarray:
         T = robot.fk(q, self.frame)
         return T[:3, :3] @ _unit(self.axis, "axis")
@@ -79,13 +84,139 @@ class OrientationConstraint:
                 f"{tuple(round(v, 3) for v in self.direction)} within {self.tolerance:g} rad")
 
 
+class CompiledOrientation:
+    """:class:`OrientationConstraint` evaluated by a numba kernel on the collision kernels' FK
+    tables (``collision._kernels.axis_eval``): ``function``/``jacobian`` write into the given
+    output arrays (OMPL's callbacks), ``angles`` takes a batch. Falls back to Pinocchio (the
+    constraint's own methods) when the kernels cannot be built for this robot."""
+
+    def __init__(self, constraint: OrientationConstraint, robot: Robot) -> None:
+        from ..collision._kernels import axis_angles, axis_eval
+        from ..collision.fast import kinematic_arrays
+
+        self.constraint, self.robot = constraint, robot
+        self._tables = kinematic_arrays(robot)
+        model = robot.model
+        fid = robot.frame_id(constraint.frame) if constraint.frame else robot.frame_id(robot.tip_frame)
+        fr = model.frames[fid]
+        self._joint = int(fr.parentJoint)
+        self._rot = np.ascontiguousarray(np.asarray(fr.placement.rotation, dtype=float))
+        self._axis = _unit(constraint.axis, "axis")
+        self._dir = _unit(constraint.direction, "direction")
+        self._basis = np.ascontiguousarray(constraint.basis())
+        gj = np.array([model.getJointId(n) for n in robot.joint_names], dtype=np.int64)
+        anc = np.zeros(len(gj), dtype=np.bool_)
+        chain = set()
+        j = self._joint
+        while j > 0:
+            chain.add(j)
+            j = int(model.parents[j])
+        for i, g in enumerate(gj):
+            anc[i] = int(g) in chain
+        self._gj, self._anc = gj, anc
+        self._oMi = np.empty((model.njoints, 4, 4))
+        self._a = np.empty(3)
+        self._f = np.empty(2)
+        self._J = np.empty((2, robot.dof))
+        self._eval, self._angles = axis_eval, axis_angles
+        from ..collision._kernels import axis_project
+
+        self._project = axis_project
+        # compile (or load from numba's disk cache) here, not inside the first planning budget
+        q0 = np.ascontiguousarray(robot.home, dtype=float)
+        self.function(q0)
+        self.jacobian(q0)
+        self.angles(q0[None])
+        self.project(q0.copy(), 1e-3, 1)
+
+    def project(self, x: np.ndarray, tol: float, max_iter: int) -> bool:
+        """Newton-project ``x`` (contiguous float64, modified in place) onto the constraint's zero
+        set within ``tol`` (OMPL's Constraint::project, compiled). True iff it converged."""
+        return bool(self._project(x, *self._tables, self._joint, self._rot, self._axis, self._basis, self._gj,
+                                  self._anc, self._oMi, self._a, self._f, self._J, float(tol), int(max_iter)))
+
+    def _run(self, q: np.ndarray, want_j: bool) -> None:
+        self._eval(np.ascontiguousarray(q, dtype=float), *self._tables, self._joint, self._rot, self._axis,
+                   self._basis, self._gj, self._anc, self._oMi, self._a, self._f, self._J, want_j)
+
+    def function(self, q: np.ndarray) -> np.ndarray:
+        """(2,) as :meth:`OrientationConstraint.function` (a view of an internal buffer)."""
+        self._run(q, False)
+        return self._f
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """(2, dof) as :meth:`OrientationConstraint.jacobian` (a view of an internal buffer)."""
+        self._run(q, True)
+        return self._J
+
+    def angles(self, Q: np.ndarray) -> np.ndarray:
+        """Angle [rad] of each row of Q, as :meth:`OrientationConstraint.angle`."""
+        Q = np.ascontiguousarray(np.atleast_2d(np.asarray(Q, dtype=float)))
+        return self._angles(Q, *self._tables, self._joint, self._rot, self._axis, self._dir)
+
+
+def path_angles(robot: Robot, constraint: OrientationConstraint, Q: np.ndarray) -> np.ndarray:
+    """Angle [rad] of each row of Q (compiled when possible, else state by state)."""
+    from ..errors import BackendNotFound
+
+    Q = np.atleast_2d(np.asarray(Q, dtype=float))
+    try:
+        return _compiled(robot, constraint).angles(Q)
+    except (BackendNotFound, ImportError):  # pragma: no cover - no numba / helical joints
+        return np.array([constraint.angle(robot, q) for q in Q])
+
+
+_COMPILED: dict[tuple[int, int], tuple[Robot, OrientationConstraint, CompiledOrientation]] = {}
+
+
+def _compiled(robot: Robot, constraint: OrientationConstraint) -> CompiledOrientation:
+    k = (id(robot), id(constraint))
+    hit = _COMPILED.get(k)
+    if hit is not None and hit[0] is robot and hit[1] is constraint:
+        return hit[2]
+    c = constraint.compiled(robot)
+    if len(_COMPILED) > 32:
+        _COMPILED.clear()
+    _COMPILED[k] = (robot, constraint, c)
+    return c
+
+
+class _Stack:
+    """Several constraints' functions and Jacobians, stacked (compiled where possible)."""
+
+    def __init__(self, robot: Robot, cons: list[OrientationConstraint]) -> None:
+        from ..errors import BackendNotFound
+
+        self.robot, self.cons = robot, cons
+        try:
+            self.parts: list[CompiledOrientation] | None = [_compiled(robot, c) for c in cons]
+        except (BackendNotFound, ImportError):  # pragma: no cover - no numba / helical joints
+            self.parts = None
+
+    def function(self, q: np.ndarray) -> np.ndarray:
+        if self.parts is None:  # pragma: no cover
+            return np.concatenate([c.function(self.robot, q) for c in self.cons])
+        if len(self.parts) == 1:
+            return self.parts[0].function(q)
+        return np.concatenate([p.function(q) for p in self.parts])
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        if self.parts is None:  # pragma: no cover
+            return np.vstack([c.jacobian(self.robot, q) for c in self.cons])
+        if len(self.parts) == 1:
+            return self.parts[0].jacobian(q)
+        return np.vstack([p.jacobian(q) for p in self.parts])
+
+
+def compiled_stack(robot: Robot, cons: list[OrientationConstraint]) -> _Stack:
+    """``function(q)`` (2k,) and ``jacobian(q)`` (2k, dof) of the k constraints, compiled."""
+    return _Stack(robot, list(cons))
+
+
 def check_path(robot: Robot, constraint: OrientationConstraint, path: np.ndarray) -> tuple[bool, int, float]:
     """(ok, first bad index or -1, worst angle [rad]) over the states of ``path``."""
-    worst, bad = 0.0, -1
-    for k, q in enumerate(np.atleast_2d(path)):
-        a = constraint.angle(robot, q)
-        if a > worst:
-            worst = a
-        if bad < 0 and a > constraint.tolerance + 1e-9:
-            bad = k
-    return bad < 0, bad, worst
+    ang = path_angles(robot, constraint, path)
+    if not len(ang):
+        return True, -1, 0.0
+    bad = np.flatnonzero(ang > constraint.tolerance + 1e-9)
+    return not len(bad), int(bad[0]) if len(bad) else -1, float(max(0.0, ang.max()))

@@ -197,14 +197,24 @@ class OmplBridge:
         co_dim = 2 * len(cons)
         tol = max(1e-4, min(math.sin(c.tolerance) for c in cons) * 0.5)
 
+        from .constraints import compiled_stack
+
+        fj = compiled_stack(robot, cons)  # compiled f(q), J(q) of all constraints, stacked
+        one = fj.parts[0] if fj.parts is not None and len(fj.parts) == 1 else None
+
         class _Con(ob.Constraint):  # type: ignore[misc, name-defined]
             def function(self, x: Any, out: Any) -> None:
-                q = np.asarray(x, dtype=float)
-                out[:] = np.concatenate([c.function(robot, q) for c in cons])
+                out[:] = fj.function(np.asarray(x, dtype=float))
 
             def jacobian(self, x: Any, out: Any) -> None:
-                q = np.asarray(x, dtype=float)
-                out[:, :] = np.vstack([c.jacobian(robot, q) for c in cons])
+                out[:, :] = fj.jacobian(np.asarray(x, dtype=float))
+
+            if one is not None:  # one compiled constraint: the whole Newton projection in one call
+                def project(self, x: Any) -> bool:
+                    q = np.array(x, dtype=float)
+                    ok = one.project(q, self.getTolerance(), self.getMaxIterations())
+                    x[:] = q
+                    return ok
 
         self._con = _Con(n, co_dim, tol)
         css = ob.ProjectedStateSpace(ambient, self._con)
