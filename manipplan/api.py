@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -28,6 +29,7 @@ def plan(
     velocity_scaling: float | None = None,
     acceleration_scaling: float | None = None,
     torque_limits: bool | None = None,
+    jerk: bool | float | None = None,
     singularity_policy: str = "warn",  # warn | reject | replan (or a SingularityPolicy)
     independent_check: bool = False,
 ) -> Outcome:
@@ -46,7 +48,8 @@ def plan(
     from .pipeline import run
 
     _check_args(scene=scene, robot=robot, world=world, moveit_scene=moveit_scene, moveit_request=moveit_request,
-                planner=planner, params=params, torque_limits=torque_limits, independent_check=independent_check)
+                planner=planner, params=params, torque_limits=torque_limits, jerk=jerk,
+                independent_check=independent_check)
     settings: dict[str, Any] = {"name": planner, "time_limit": time_limit, "seed": seed,
                                 "params": None if params is None else dict(params)}
     if independent_check:
@@ -54,9 +57,14 @@ def plan(
     loaded = load(scene, moveit_scene=moveit_scene, moveit_request=moveit_request,
                   robot=robot if scene is None else None, start=start, goal=goal, world=world, settings=settings,
                   pipeline={"velocity_scaling": velocity_scaling, "acceleration_scaling": acceleration_scaling,
-                            "torque_limits": torque_limits, "singularity_policy": singularity_policy,
+                            "torque_limits": torque_limits,
+                            "jerk_scaling": None if isinstance(jerk, bool) or jerk is None else float(jerk),
+                            "singularity_policy": singularity_policy,
                             "independent_check": independent_check})
-    return run(loaded.problem, loaded.options)
+    options = loaded.options
+    if isinstance(jerk, bool):  # True: the robot's jerk limits; False: no jerk limit (whatever the file says)
+        options = dataclasses.replace(options, jerk_scaling=1.0 if jerk else None)
+    return run(loaded.problem, options)
 
 
 def _check_args(**kw: Any) -> None:
@@ -84,6 +92,9 @@ def _check_args(**kw: Any) -> None:
         raise bad("planner", "a planner name (see `manipplan planners`)")
     if kw["torque_limits"] is not None and not isinstance(kw["torque_limits"], bool):
         raise bad("torque_limits", "True, False or None")
+    j = kw.get("jerk")
+    if j is not None and not isinstance(j, bool) and not (isinstance(j, int | float) and 0 < j <= 1):
+        raise bad("jerk", "True, False, None or a jerk-limit scaling in (0, 1]")
     if not isinstance(kw["independent_check"], bool):
         raise bad("independent_check", "True or False")
     p = kw["params"]

@@ -56,8 +56,16 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", help="write the result as JSON (docs/json-schema.md)")
     p.add_argument("--csv", metavar="PATH", help="write the trajectory as CSV (t, q, qd, qdd)")
     p.add_argument("--html", metavar="PATH", help="write a self-contained HTML viewer with plots")
-    p.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="CSV/JSON sample rate (default 100)")
-    p.add_argument("--torque", action="store_true", default=None, help="enforce joint torque limits")
+    p.add_argument("--ros-trajectory", metavar="PATH",
+                   help="write the trajectory as a moveit_msgs/RobotTrajectory YAML (see docs/ros.md)")
+    p.add_argument("--rate", type=float, default=100.0, metavar="HZ",
+                   help="CSV/JSON/ROS-trajectory sample rate (default 100)")
+    p.add_argument("--torque", action="store_true", default=None,
+                   help="always time under joint torque limits (without it, torque is checked on robots "
+                        "with effort limits and the path re-timed under them only when exceeded)")
+    p.add_argument("--jerk", nargs="?", type=float, const=1.0, default=None, metavar="SCALING",
+                   help="jerk-limited trajectory: at rest with zero acceleration at both ends, jerk within "
+                        "the robot's jerk limits (times SCALING in (0, 1], default 1)")
     p.add_argument("--singularity-policy", choices=["warn", "reject", "replan"], default="warn")
     p.add_argument("--independent-check", action="store_true",
                    help="also re-check the path and the timed trajectory with python-fcl at 0.01 rad "
@@ -135,36 +143,37 @@ def _check_outputs(args: argparse.Namespace) -> None:
             except (OSError, ValueError, RuntimeError):
                 pass
     outputs: dict[Path, str] = {}
-    for opt in ("json", "csv", "html"):
-        path = getattr(args, opt)
+    for opt in ("json", "csv", "html", "ros_trajectory"):
+        path = getattr(args, opt, None)
         if path is None:
             continue
+        flag = opt.replace("_", "-")
         if not path.strip():
-            raise ManipplanError(f"--{opt}: expected a file path, got an empty string")
+            raise ManipplanError(f"--{opt.replace('_', '-')}: expected a file path, got an empty string")
         try:
             p = Path(path).expanduser().resolve()
             parent = p.parent
             is_dir, parent_exists, parent_is_dir = p.is_dir(), parent.exists(), parent.is_dir()
         except (OSError, ValueError, RuntimeError) as exc:
-            raise ManipplanError(f"--{opt} {path}: not a usable file path: {exc}") from None
+            raise ManipplanError(f"--{flag} {path}: not a usable file path: {exc}") from None
         if is_dir:
-            raise ManipplanError(f"--{opt} {path}: is a directory; give a file path")
+            raise ManipplanError(f"--{flag} {path}: is a directory; give a file path")
         if not parent_exists:
-            raise ManipplanError(f"--{opt} {path}: the folder {parent} does not exist; create it first "
+            raise ManipplanError(f"--{flag} {path}: the folder {parent} does not exist; create it first "
                                  "(nothing was planned)")
         if not parent_is_dir:
-            raise ManipplanError(f"--{opt} {path}: {parent} is not a folder")
+            raise ManipplanError(f"--{flag} {path}: {parent} is not a folder")
         try:  # the real test (os.access says yes to root even on read-only file systems)
             fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=str(parent))
             os.close(fd)
             os.unlink(tmp)
         except OSError as exc:
-            raise ManipplanError(f"--{opt} {path}: cannot create a file in {parent}: {exc.strerror or exc} "
+            raise ManipplanError(f"--{flag} {path}: cannot create a file in {parent}: {exc.strerror or exc} "
                                  "(nothing was planned)") from None
         if p in inputs:
-            raise ManipplanError(f"--{opt} {path}: is {inputs[p]}; writing it would overwrite the input")
+            raise ManipplanError(f"--{flag} {path}: is {inputs[p]}; writing it would overwrite the input")
         if p in outputs:
-            raise ManipplanError(f"--{opt} {path}: same file as --{outputs[p]}; give each output its own path")
+            raise ManipplanError(f"--{flag} {path}: same file as --{outputs[p].replace('_', '-')}; give each output its own path")
         outputs[p] = opt
 
 
@@ -199,6 +208,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
     if args.time_limit is not None and not 0 < args.time_limit <= TIME_LIMIT_MAX:
         raise ManipplanError(f"--time-limit must be > 0 and <= {TIME_LIMIT_MAX:g} s, got {args.time_limit}")
+    if args.jerk is not None and not 0 < args.jerk <= 1:
+        raise ManipplanError(f"--jerk takes a scaling in (0, 1] of the robot's jerk limits, got {args.jerk}")
     if not 0 < args.rate <= MAX_RATE_HZ:
         raise ManipplanError(f"--rate must be > 0 and <= {MAX_RATE_HZ:g} Hz, got {args.rate}")
     if args.seed is not None and not 0 <= args.seed <= SEED_MAX:
@@ -218,6 +229,7 @@ def cmd_plan(args: argparse.Namespace) -> int:
         seed=args.seed,
         params=params or None,
         torque_limits=args.torque,
+        jerk=args.jerk,
         singularity_policy=args.singularity_policy,
         independent_check=bool(args.independent_check) and not args.no_independent_check,
     )
@@ -228,6 +240,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
         render_terminal(rep)
     if args.json:
         _write("json", args.json, write_json, out, rep, args.json, rate_hz=args.rate)
+    if out.ok and getattr(args, "ros_trajectory", None):
+        from .timing.ros import write_ros_trajectory
+
+        _write("ros-trajectory", args.ros_trajectory, write_ros_trajectory, out, args.ros_trajectory, rate_hz=args.rate)
     if out.ok and args.csv:
         _write("csv", args.csv, write_csv, out, args.csv, rate_hz=args.rate)
     if args.html:

@@ -27,8 +27,8 @@ if TYPE_CHECKING:
     from .scene.spec import SceneSpec
 
 #: pipeline options a caller may override (None = the source's value, else the default)
-PIPELINE_KEYS = ("velocity_scaling", "acceleration_scaling", "torque_limits", "singularity_policy",
-                 "independent_check")
+PIPELINE_KEYS = ("velocity_scaling", "acceleration_scaling", "torque_limits", "jerk_scaling",
+                 "singularity_policy", "independent_check")
 
 
 @dataclass(frozen=True)
@@ -133,7 +133,7 @@ def _from_spec(spec: SceneSpec, overrides: dict[str, Any], pipeline: dict[str, A
     problem = problem_from_spec(spec, robot=robot if isinstance(robot, Robot) else None, **overrides)
     lim = spec.limits
     opts = _options({"velocity_scaling": lim.velocity_scaling, "acceleration_scaling": lim.acceleration_scaling,
-                     "torque_limits": lim.torque}, pipeline)
+                     "torque_limits": lim.torque, "jerk_scaling": lim.jerk}, pipeline)
     return Loaded(problem, opts, str(spec.source or ""), spec)
 
 

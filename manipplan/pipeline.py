@@ -29,7 +29,9 @@ class PipelineOptions:
 
     velocity_scaling: float = 1.0
     acceleration_scaling: float = 1.0
-    torque_limits: bool = False  # add joint-torque limits (URDF efforts, Pinocchio RNEA)
+    torque_limits: bool = False  # always time under joint-torque limits (URDF efforts, RNEA);
+    # without it torque is still checked (robots with effort limits) and re-timed when exceeded
+    jerk_scaling: float | None = None  # jerk-limited trajectory at this fraction of the jerk limits
     singularity_policy: SingularityPolicy = SingularityPolicy.WARN  # the strings warn/reject/replan are accepted
     min_manipulability: float = 1e-3
     min_sigma: float = 1e-2
@@ -48,6 +50,9 @@ class PipelineOptions:
             v = getattr(self, k)
             if not (isinstance(v, int | float) and 0 < v <= 1):
                 raise PlanningError(f"{k} must be in (0, 1], got {v!r}")
+        j = self.jerk_scaling
+        if j is not None and not (isinstance(j, int | float) and not isinstance(j, bool) and 0 < j <= 1):
+            raise PlanningError(f"jerk_scaling must be None or in (0, 1], got {j!r}")
         try:
             object.__setattr__(self, "singularity_policy", SingularityPolicy(self.singularity_policy))
         except ValueError:
@@ -69,6 +74,7 @@ class Outcome:
     trajectory: Any = None  # timing.Trajectory
     trapezoidal_duration: float = math.nan  # [s]
     limit_report: Any = None  # timing.LimitReport
+    timing: Any = None  # timing.checked.TimedResult (torque handling, jerk cost)
     peak_torque_pct: float = math.nan
     torque_per_joint_pct: dict[str, float] = field(default_factory=dict)
     singularity: Any = None  # singularity.SingularityResult
@@ -116,23 +122,10 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None, *,
         path[:, robot.continuous] = np.unwrap(path[:, robot.continuous], axis=0)
     lower = np.where(robot.continuous, -1e9, robot.lower)  # continuous joints: no position limit
     upper = np.where(robot.continuous, 1e9, robot.upper)
-    from .timing import (
-        TimingOptions,
-        check_limits,
-        collision_samples,
-        retime_validated,
-        trapezoidal,
-    )
+    from .timing import TimingOptions, collision_samples, trapezoidal
+    from .timing.checked import time_path
 
-    vmax, amax = robot.velocity_limits, robot.acceleration_limits
     t0 = time.perf_counter()
-    topts = TimingOptions(
-        velocity_scaling=opts.velocity_scaling,
-        acceleration_scaling=opts.acceleration_scaling,
-        use_torque=opts.torque_limits,
-    )
-    torque_fn = robot.inverse_dynamics if opts.torque_limits else None
-    effort = robot.effort_limits if opts.torque_limits else None
     checker = problem.checker
     valid_fn = checker.is_valid_batch
     if problem.constraints:
@@ -143,10 +136,11 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None, *,
             for c in problem.constraints:
                 ok &= path_angles(robot, c, Q) <= c.tolerance + 1e-9
             return ok
-    try:
-        traj = retime_validated(
-            path, vmax, amax, joint_names=robot.joint_names, options=topts, torque_fn=torque_fn,
-            effort_max=effort, is_collision_free=valid_fn,
+    try:  # TOPP-RA, then limits at 1 kHz (torque whenever the robot has effort limits), jerk
+        timed = time_path(
+            robot, path, velocity_scaling=opts.velocity_scaling,
+            acceleration_scaling=opts.acceleration_scaling, torque=opts.torque_limits,
+            jerk=opts.jerk_scaling, is_collision_free=valid_fn,
             position_lower=lower, position_upper=upper,
         )
     except TimingError as exc:
@@ -154,35 +148,24 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None, *,
         out.timings["retime"] = time.perf_counter() - t0
         out.timings["total"] = time.perf_counter() - t_start
         return out
-    out.timings["retime"] = time.perf_counter() - t0
+    out.timing = timed
+    traj, lim = timed.trajectory, timed.limits
+    out.timings["retime"] = time.perf_counter() - t0 - timed.timings.get("check", 0.0)
     if traj.path_repairs:
         out.warnings.append(
             f"the timed spline cut a corner into collision; repaired by densifying the path "
             f"({traj.path_repairs} passes, {traj.inserted_waypoints} waypoints inserted)"
         )
-
-    # final checks of the timed trajectory: limits at 1 kHz (torque too when enabled)
-    t1 = time.perf_counter()
-    scaled_v, scaled_a = vmax * opts.velocity_scaling, amax * opts.acceleration_scaling
-    # torque is a limit only with torque_limits (then checked at 1 kHz); otherwise a figure for
-    # the report, sampled at analysis_rate_hz
-    lim = check_limits(traj, scaled_v, scaled_a, rate_hz=1000.0,
-                       torque_fn=robot.inverse_dynamics if opts.torque_limits and robot.model.nv else None,
-                       effort_max=robot.effort_limits if opts.torque_limits else None,
-                       position_lower=lower, position_upper=upper)
+    t1 = time.perf_counter() - timed.timings.get("check", 0.0)
+    scaled_v = robot.velocity_limits * opts.velocity_scaling
+    scaled_a = robot.acceleration_limits * opts.acceleration_scaling
     out.limit_report = lim
-    kinematic_ok = _kinematic_ok(lim)
-    if not kinematic_ok or (opts.torque_limits and not lim.ok):
+    if not lim.ok or not lim.at_rest:
         out.status = Status.TIMING_FAILED
         out.message = f"the timed trajectory violates a limit: {lim.summary()}"
         out.timings["total"] = time.perf_counter() - t_start
         return out
-    util = lim.torque_utilisation
-    if util is None and robot.model.nv and np.all(np.asarray(robot.effort_limits) > 0):
-        from .timing import peak_torque_utilisation
-
-        util = peak_torque_utilisation(traj, robot.inverse_dynamics, robot.effort_limits,
-                                       rate_hz=opts.analysis_rate_hz)
+    util = lim.torque_utilisation  # checked at 1 kHz whenever the robot has effort limits
     if util is not None:
         out.torque_per_joint_pct = {n: 100.0 * float(u) for n, u in zip(robot.joint_names, util, strict=True)}
         out.peak_torque_pct = max(out.torque_per_joint_pct.values())
@@ -310,8 +293,3 @@ def _clearance(out: Outcome, problem: PlanningProblem, ts: np.ndarray, qs: np.nd
         k = int(np.nanargmin(d))
         out.min_clearance, out.min_clearance_time = float(d[k]), float(ts[k])
         out.min_clearance_pair = out.clearance_pairs[k]
-
-
-def _kinematic_ok(lim: Any) -> bool:
-    """Position/velocity/acceleration limits hold (torque is judged only when enabled)."""
-    return not any(p.violated for p in lim.peaks if p.quantity != "torque") and lim.at_rest

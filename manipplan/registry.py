@@ -10,6 +10,7 @@ A robot config is one small YAML file::
     tip: panda_hand            # the frame for pose goals, FK and manipulability
     fixed_joints: {panda_finger_joint1: 0.04}
     acceleration_limits: {panda_joint1: 15.0, ...}   # [rad/s^2]; URDFs carry none
+    jerk_limits: {panda_joint1: 7500.0, ...}         # [rad/s^3] for --jerk; default 5000 (timing.jerk)
     named_states: {ready: {panda_joint1: 0.0, ...}}  # in addition to the SRDF's group states
     home: ready
 
@@ -54,6 +55,7 @@ _ALLOWED_KEYS = {
     "fixed_joints",
     "acceleration_limits",
     "default_acceleration_limit",
+    "jerk_limits",
     "velocity_limits",
     "named_states",
     "home",
@@ -77,6 +79,7 @@ class RobotSpec:
     fixed_joints: dict[str, float] = field(default_factory=dict)
     acceleration_limits: dict[str, float] = field(default_factory=dict)
     default_acceleration_limit: float | None = None
+    jerk_limits: dict[str, float] = field(default_factory=dict)  # [rad/s^3]
     velocity_limits: dict[str, float] = field(default_factory=dict)
     named_states: dict[str, dict[str, float]] = field(default_factory=dict)
     home: str | None = None
@@ -236,6 +239,7 @@ def load_robot_spec(path: str | Path) -> RobotSpec:
         joints = tuple(joints)
     accel = _floats(src, "acceleration_limits", data.get("acceleration_limits"), positive=True)
     vel = _floats(src, "velocity_limits", data.get("velocity_limits"), positive=True)
+    jerk = _floats(src, "jerk_limits", data.get("jerk_limits"), positive=True)
     named = data.get("named_states") or {}
     if not isinstance(named, dict):
         raise _err(src, "named_states", "expected a mapping of state name to {joint: value}")
@@ -271,6 +275,7 @@ def load_robot_spec(path: str | Path) -> RobotSpec:
         fixed_joints=_floats(src, "fixed_joints", data.get("fixed_joints")),
         acceleration_limits=accel,
         default_acceleration_limit=dacc,
+        jerk_limits=jerk,
         velocity_limits=vel,
         named_states=named_states,
         home=_string(src, "home", data.get("home")),

@@ -11,14 +11,15 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .fileio import atomic_write
 from .pipeline import Outcome
+
+__all__ = ["atomic_write", "build_report", "render_terminal", "to_json_document", "write_csv", "write_json"]
 
 SCHEMA_VERSION = 1
 REFERENCES = [
@@ -144,23 +145,7 @@ def build_report(out: Outcome, *, user_planner: bool = False, source: str | None
     }
     traj = out.trajectory
     if traj is not None:
-        lim = out.limit_report
-        rep["time_parameterization"] = {
-            "method": "TOPP-RA (velocity, acceleration" + (", torque" if out.options.torque_limits else "") + " limits)",
-            "duration_s": _f(traj.duration),
-            "trapezoidal_duration_s": _f(out.trapezoidal_duration),
-            "saving_pct": _f(out.saving_pct),
-            "peak_velocity_pct": _f(100 * float(np.max(lim.velocity_utilisation))) if lim else None,
-            "peak_acceleration_pct": _f(100 * float(np.max(lim.acceleration_utilisation))) if lim else None,
-            "peak_torque_pct": _f(out.peak_torque_pct),
-            "torque_pct_per_joint": {k: _f(v) for k, v in out.torque_per_joint_pct.items()},
-            "velocity_scaling": out.options.velocity_scaling,
-            "acceleration_scaling": out.options.acceleration_scaling,
-            "torque_limits": out.options.torque_limits,
-            "repairs": {"limit": traj.limit_repairs, "path_passes": traj.path_repairs,
-                        "inserted_waypoints": traj.inserted_waypoints},
-            "time_s": _f(out.timings.get("retime")),
-        }
+        rep["time_parameterization"] = _timing_json(out)
     sing = out.singularity
     if sing is not None:
         r = sing.report
@@ -184,6 +169,53 @@ def build_report(out: Outcome, *, user_planner: bool = False, source: str | None
         }
         rep["cspace"]["key_obstacles"] = _key_obstacles(out)
     return rep
+
+
+def _timing_json(out: Outcome) -> dict[str, Any]:
+    """The time-parameterization section: what was enforced, the peaks and what they are of."""
+    traj, lim, timed = out.trajectory, out.limit_report, getattr(out, "timing", None)
+    jerk_limited = hasattr(traj, "sample_with_jerk")
+    torque_mode = getattr(timed, "torque", "constrained" if out.options.torque_limits else "not_checked")
+    enforced = ["velocity", "acceleration"]
+    if torque_mode in ("constrained", "retimed"):
+        enforced.append("torque")
+    if jerk_limited:
+        enforced.append("jerk")
+    peak = lambda u: _f(100 * float(np.max(u))) if u is not None else None  # noqa: E731
+    return {
+        "method": "TOPP-RA (" + ", ".join(enforced) + " limits)"
+        + (" + jerk-bounded time law on the same path" if jerk_limited else ""),
+        "duration_s": _f(traj.duration),
+        "trapezoidal_duration_s": _f(out.trapezoidal_duration),
+        "saving_pct": _f(out.saving_pct),
+        "peak_velocity_pct": peak(lim.velocity_utilisation) if lim else None,
+        "peak_acceleration_pct": peak(lim.acceleration_utilisation) if lim else None,
+        "peak_jerk_pct": peak(lim.jerk_utilisation) if lim else None,
+        "peak_torque_pct": _f(out.peak_torque_pct),
+        "torque_pct_per_joint": {k: _f(v) for k, v in out.torque_per_joint_pct.items()},
+        "percent_of": {
+            "velocity": "the scaled velocity limit (velocity_scaling x URDF/config limit)",
+            "acceleration": "the scaled acceleration limit (acceleration_scaling x config limit)",
+            "jerk": "the scaled jerk limit (limits.jerk)",
+            "torque": "the URDF effort limit",
+        },
+        "torque": torque_mode,
+        "torque_before_retime_pct": _f(getattr(timed, "torque_before_pct", math.nan)),
+        "jerk_limited": jerk_limited,
+        "unlimited_jerk_duration_s": _f(getattr(timed, "unlimited_jerk_duration", math.nan)),
+        "jerk_cost_pct": _f(getattr(timed, "jerk_cost_pct", math.nan)) if timed is not None else None,
+        "start_acceleration_max": _f(float(np.max(np.abs(lim.start_acceleration))))
+        if lim is not None and lim.start_acceleration is not None else None,
+        "end_acceleration_max": _f(float(np.max(np.abs(lim.end_acceleration))))
+        if lim is not None and lim.end_acceleration is not None else None,
+        "velocity_scaling": out.options.velocity_scaling,
+        "acceleration_scaling": out.options.acceleration_scaling,
+        "jerk_scaling": out.options.jerk_scaling,
+        "torque_limits": out.options.torque_limits,
+        "repairs": {"limit": traj.limit_repairs, "path_passes": traj.path_repairs,
+                    "inserted_waypoints": traj.inserted_waypoints},
+        "time_s": _f(out.timings.get("retime")),
+    }
 
 
 def _goal_json(out: Outcome) -> dict[str, Any]:
@@ -252,6 +284,8 @@ def to_json_document(out: Outcome, report: dict[str, Any], *, rate_hz: float = 1
             "velocity": [float(v) for v in robot.velocity_limits * out.options.velocity_scaling],
             "acceleration": [float(v) for v in robot.acceleration_limits * out.options.acceleration_scaling],
             "effort": [float(v) for v in robot.effort_limits],
+            "jerk": None if out.options.jerk_scaling is None
+            else [float(v) for v in robot.jerk_limits * out.options.jerk_scaling],
             "position_lower": [_f(v) for v in np.where(robot.continuous, -np.inf, robot.lower)],
             "position_upper": [_f(v) for v in np.where(robot.continuous, np.inf, robot.upper)],
         },
@@ -266,25 +300,6 @@ def to_json_document(out: Outcome, report: dict[str, Any], *, rate_hz: float = 1
         }
     _ = prob
     return doc
-
-
-def atomic_write(path: str | Path, data: str | bytes) -> Path:
-    """Write a file whole or not at all (temp file in the same folder, then rename)."""
-    p = Path(path)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    mode = "wb" if isinstance(data, bytes) else "w"
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", dir=str(p.parent))
-    try:
-        with os.fdopen(fd, mode) as fh:
-            fh.write(data)
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes it 0600; give it normal file permissions
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return p
 
 
 def write_json(out: Outcome, report: dict[str, Any], path: str | Path, *, rate_hz: float = 100.0) -> Path:
@@ -362,9 +377,7 @@ def render_terminal(rep: dict[str, Any], console: Any = None) -> None:
                                   + (f" in {opt['iterations']} iterations" if "iterations" in opt else ""))
     T = rep["time_parameterization"]
     if T:
-        t.add_row("timing", f"TOPP-RA {fmt(T['duration_s'], ' s')} vs trapezoidal {fmt(T['trapezoidal_duration_s'], ' s')} "
-                            f"(saving {fmt(T['saving_pct'], ' %', 1)}); peak velocity {fmt(T['peak_velocity_pct'], ' %', 0)}, "
-                            f"acceleration {fmt(T['peak_acceleration_pct'], ' %', 0)}, torque {fmt(T['peak_torque_pct'], ' %', 0)}")
+        t.add_row("timing", _timing_row(T, fmt))
     G = rep["singularity"]
     if G:
         joints = ", ".join(G["implicated_joints"]) or "none"
@@ -379,3 +392,32 @@ def render_terminal(rep: dict[str, Any], console: Any = None) -> None:
     for n in P.get("notes", []):
         t.add_row("note", n)
     con.print(t)
+
+
+def _timing_row(T: dict[str, Any], fmt: Any) -> str:
+    """The terminal's timing row: durations, then every peak with what it is a percentage of."""
+    if T["jerk_limited"]:
+        head = (f"TOPP-RA + jerk limit {fmt(T['duration_s'], ' s')} (unlimited jerk "
+                f"{fmt(T['unlimited_jerk_duration_s'], ' s')}, +{fmt(T['jerk_cost_pct'], ' %', 1)}); "
+                f"trapezoidal {fmt(T['trapezoidal_duration_s'], ' s')}")
+    else:
+        head = (f"TOPP-RA {fmt(T['duration_s'], ' s')} vs trapezoidal {fmt(T['trapezoidal_duration_s'], ' s')} "
+                f"(saving {fmt(T['saving_pct'], ' %', 1)})")
+    scaled_v = "" if T["velocity_scaling"] == 1 else " scaled"
+    scaled_a = "" if T["acceleration_scaling"] == 1 else " scaled"
+    peaks = [f"velocity {fmt(T['peak_velocity_pct'], ' %', 0)} of the{scaled_v} velocity limit",
+             f"acceleration {fmt(T['peak_acceleration_pct'], ' %', 0)} of the{scaled_a} acceleration limit"]
+    if T["peak_jerk_pct"] is not None:
+        peaks.append(f"jerk {fmt(T['peak_jerk_pct'], ' %', 0)} of the jerk limit")
+    mode = T["torque"]
+    if mode == "not_checked":
+        peaks.append("torque not checked (the robot declares no effort limits)")
+    else:
+        peaks.append(f"torque {fmt(T['peak_torque_pct'], ' %', 0)} of the URDF effort limit")
+    text = head + "; peaks: " + ", ".join(peaks)
+    if mode == "retimed":
+        text += (f"; re-timed under torque limits (the velocity/acceleration-only timing reached "
+                 f"{fmt(T['torque_before_retime_pct'], ' %', 0)})")
+    elif mode == "constrained":
+        text += "; timed under torque limits (--torque)"
+    return text

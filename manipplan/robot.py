@@ -34,6 +34,7 @@ if TYPE_CHECKING:
 
 PACKAGE_PREFIX = "package://"
 DEFAULT_ACCELERATION_LIMIT = 5.0  # [rad/s^2 or m/s^2], used only when the config gives none
+DEFAULT_JERK_LIMIT = 5000.0  # [rad/s^3 or m/s^3], used only when the config gives none
 
 
 @cache
@@ -212,6 +213,14 @@ class Robot:
         self.velocity_limits = np.array([j.velocity for j in infos])  # [rad/s]
         self.acceleration_limits = np.array([j.acceleration for j in infos])  # [rad/s^2]
         self.effort_limits = np.array([j.effort for j in infos])  # [N m]
+        unknown_jerk = set(spec.jerk_limits) - set(movable)
+        if unknown_jerk:
+            j = sorted(unknown_jerk)[0]
+            raise RobotError(
+                f"robot {self.name!r}: jerk_limits names {j!r}, not a movable joint." + _choices(j, movable)
+            )
+        # [rad/s^3] for jerk-limited timing; joints the config does not name get the default
+        self.jerk_limits = np.array([spec.jerk_limits.get(j.name, DEFAULT_JERK_LIMIT) for j in infos])
         self._idx_v = np.array([j.idx_v for j in infos], dtype=int)
         self._scalar = np.array([not j.continuous or model.joints[model.getJointId(j.name)].nq == 1 for j in infos])
         self._iq_scalar = np.array([j.idx_q for j, s in zip(infos, self._scalar, strict=True) if s], dtype=int)
@@ -582,6 +591,26 @@ class Robot:
         a[self._idx_v] = qdd
         tau = pin.rnea(self.model, self.data, self.to_pin(np.asarray(q, dtype=float)), v, a)
         return np.asarray(tau)[self._idx_v]
+
+    def inverse_dynamics_batch(self, Q: np.ndarray, QD: np.ndarray, QDD: np.ndarray) -> np.ndarray:
+        """(M, dof) torques [N m] of the group joints for (M, dof) q, qd, qdd: one call of
+        Pinocchio's ``rneaInParallel`` (~2 us per sample on a Panda against ~12 us per Python call)."""
+        pin = self._pin
+        Q = np.atleast_2d(np.asarray(Q, dtype=float))
+        M, nv = len(Q), self.model.nv
+        if M == 0:
+            return np.zeros((0, self.dof))
+        V = np.zeros((nv, M))
+        A = np.zeros((nv, M))
+        V[self._idx_v] = np.asarray(QD, dtype=float).T
+        A[self._idx_v] = np.asarray(QDD, dtype=float).T
+        pool = getattr(self, "_rnea_pool", None)
+        if pool is None:
+            pool = pin.ModelPool(self.model, 1)
+            self._rnea_pool = pool
+        tau = np.zeros((nv, M))
+        pin.rneaInParallel(1, pool, np.ascontiguousarray(self.to_pin_batch(Q).T), V, A, tau)
+        return tau[self._idx_v].T
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, dof={self.dof}, tip={self.tip_frame!r})"

@@ -1,5 +1,6 @@
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -9,7 +10,9 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def _find_mbm() -> Path | None:
-    for p in (REPO.parent / "shared" / "mbm", REPO / "shared" / "mbm", REPO.parent.parent / "shared" / "mbm"):
+    env = os.environ.get("MANIPPLAN_MBM")  # e.g. a worktree outside the main checkout's folder
+    for p in ([Path(env)] if env else []) + [REPO.parent / "shared" / "mbm", REPO / "shared" / "mbm",
+                                             REPO.parent.parent / "shared" / "mbm"]:
         if (p / "panda").is_dir():
             return p
     return None

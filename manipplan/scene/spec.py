@@ -240,6 +240,18 @@ def _scaling(v: Any) -> float:
     return x
 
 
+def _jerk(v: Any) -> float | None:
+    """``limits.jerk``: true (the robot's jerk limits), false/absent (none) or a scaling in (0, 1]."""
+    if v is None or v is False:
+        return None
+    if v is True:
+        return 1.0
+    try:
+        return _scaling(v)
+    except PydanticCustomError:
+        raise _err("jerk", "expected true, false or a jerk-limit scaling factor in (0, 1]") from None
+
+
 def _integer(v: Any) -> int:
     if isinstance(v, bool) or not isinstance(v, int):
         raise _err("integer", "expected an integer")
@@ -642,6 +654,7 @@ class _LimitsIn(_Strict):
     velocity_scaling: Scaling = 1.0
     acceleration_scaling: Scaling = 1.0
     torque: Bool = False
+    jerk: Annotated[float | None, BeforeValidator(_jerk)] = None
 
 
 class _OrientationConstraintIn(_Strict):
@@ -743,6 +756,7 @@ class LimitSettings:
     velocity_scaling: float = 1.0
     acceleration_scaling: float = 1.0
     torque: bool = False
+    jerk: float | None = None  # jerk-limited timing at this fraction of the robot's jerk limits
 
 
 @dataclass(frozen=True)
@@ -1005,6 +1019,7 @@ def parse_scene(data: Any, source: str | Path | None = None) -> SceneSpec:
             velocity_scaling=m.limits.velocity_scaling,
             acceleration_scaling=m.limits.acceleration_scaling,
             torque=m.limits.torque,
+            jerk=m.limits.jerk,
         ),
         constraints=tuple(
             ConstraintSpec(c.type, c.frame, c.axis, c.direction, c.tolerance) for c in m.constraints

@@ -12,7 +12,13 @@ from manipplan.errors import TimingError
 from manipplan.timing.options import TorqueFn
 from manipplan.timing.trajectory import TimedPath, Trajectory, _uniform_times
 
-_UNITS = {"velocity": "rad/s", "acceleration": "rad/s^2", "torque": "N m", "position": "rad"}
+_UNITS = {
+    "velocity": "rad/s",
+    "acceleration": "rad/s^2",
+    "jerk": "rad/s^3",
+    "torque": "N m",
+    "position": "rad",
+}
 
 
 @dataclass(frozen=True)
@@ -23,7 +29,7 @@ class LimitPeak:
     absolute [rad] beyond the bound for position; it is a violation when ``excess > tolerance``.
     """
 
-    quantity: str  # "velocity" | "acceleration" | "torque" | "position"
+    quantity: str  # "velocity" | "acceleration" | "jerk" | "torque" | "position"
     joint: str
     joint_index: int
     time: float  # [s]
@@ -72,6 +78,9 @@ class LimitReport:
     peaks: tuple[LimitPeak, ...]  # one per (quantity, joint) checked
     start_speed: float  # [rad/s] max |qd| at t = 0
     end_speed: float  # [rad/s] max |qd| at t = duration
+    jerk_utilisation: np.ndarray | None = None  # (n,) peak |qddd| / jmax, if jerk was checked
+    start_acceleration: np.ndarray | None = None  # (n,) [rad/s^2] qdd at t = 0
+    end_acceleration: np.ndarray | None = None  # (n,) [rad/s^2] qdd at t = duration
 
     @property
     def violations(self) -> tuple[LimitPeak, ...]:
@@ -107,6 +116,8 @@ class LimitReport:
             f"peak velocity {100 * float(np.max(self.velocity_utilisation)):.2f} %",
             f"peak acceleration {100 * float(np.max(self.acceleration_utilisation)):.2f} %",
         ]
+        if self.jerk_utilisation is not None:
+            parts.append(f"peak jerk {100 * float(np.max(self.jerk_utilisation)):.2f} %")
         if self.torque_utilisation is not None:
             parts.append(f"peak torque {100 * float(np.max(self.torque_utilisation)):.2f} %")
         if not self.ok:
@@ -157,12 +168,17 @@ def _peak(
 
 
 def _torques(torque_fn: TorqueFn, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-    """(M, n) torques, one ``torque_fn`` call per sample (~2 us each for Pinocchio's RNEA)."""
+    """(M, n) torques: one ``torque_fn.batch(Q, QD, QDD)`` call when it has one (see
+    :class:`~manipplan.timing.checked.RobotTorque`), else one ``torque_fn`` call per sample."""
     n = q.shape[1]
+    batch = getattr(torque_fn, "batch", None)
     try:
-        tau = np.array(
-            [torque_fn(a, b, c) for a, b, c in zip(q, qd, qdd, strict=True)], dtype=float
-        )
+        if batch is not None:
+            tau = np.asarray(batch(q, qd, qdd), dtype=float)
+        else:
+            tau = np.array(
+                [torque_fn(a, b, c) for a, b, c in zip(q, qd, qdd, strict=True)], dtype=float
+            )
     except Exception as exc:
         raise TimingError(f"torque_fn(q, qd, qdd) failed: {exc}") from exc
     if tau.shape != q.shape:
@@ -188,12 +204,17 @@ def check_limits(
     acceleration_tolerance: float = 1e-2,
     torque_tolerance: float = 1e-2,
     position_tolerance: float = 1e-9,
+    jerk_max: np.ndarray | None = None,
+    jerk_tolerance: float = 1e-3,
 ) -> LimitReport:
     """Sample ``traj`` at ``rate_hz`` and measure its limit utilisation.
 
     ``ok`` holds when ``|qd| <= vmax (1 + velocity_tolerance)``, ``|qdd| <= amax (1 +
     acceleration_tolerance)``, ``|tau| <= effort_max (1 + torque_tolerance)`` (when ``torque_fn``
-    and ``effort_max`` are given) and the positions stay within the given bounds.
+    and ``effort_max`` are given), ``|qddd| <= jerk_max (1 + jerk_tolerance)`` (when ``jerk_max``
+    is given; the jerk is the larger of the 1/rate finite difference of the sampled ``qdd`` and,
+    for trajectories with ``sample_with_jerk``, the analytic jerk at the samples) and the positions
+    stay within the given bounds.
     """
     names = tuple(traj.joint_names)
     n = len(names)
@@ -209,6 +230,18 @@ def check_limits(
     v_util, peaks = _peak("velocity", qd, vmax, t, names, velocity_tolerance)
     a_util, a_peaks = _peak("acceleration", qdd, amax, t, names, acceleration_tolerance)
     peaks += a_peaks
+    j_util = None
+    if jerk_max is not None:
+        jmax = _vector(jerk_max, n, "jerk_max", positive=True)
+        jerk = np.zeros_like(qdd)
+        if len(t) > 1:
+            jerk[1:] = np.diff(qdd, axis=0) / np.maximum(np.diff(t), 1e-12)[:, None]
+        exact = getattr(traj, "sample_with_jerk", None)
+        if exact is not None:
+            analytic = exact(t)[3]
+            jerk = np.where(np.abs(analytic) > np.abs(jerk), analytic, jerk)
+        j_util, j_peaks = _peak("jerk", jerk, jmax, t, names, jerk_tolerance)
+        peaks += j_peaks
     tau_util = None
     if (torque_fn is None) != (effort_max is None):
         raise TimingError("check_limits: give both torque_fn and effort_max, or neither")
@@ -249,6 +282,9 @@ def check_limits(
         peaks=tuple(peaks),
         start_speed=float(np.max(np.abs(qd[0]))),
         end_speed=float(np.max(np.abs(qd[-1]))),
+        jerk_utilisation=j_util,
+        start_acceleration=np.array(qdd[0], dtype=float),
+        end_acceleration=np.array(qdd[-1], dtype=float),
     )
 
 
