@@ -193,6 +193,9 @@ def test_scene_limits_jerk_scaling(tmp_path: Path) -> None:
     p.write_text(yaml.safe_dump(src))
     out = plan(p)
     assert out.ok and out.options.jerk_scaling == 0.5
+    # the jerk-limited trajectory is re-validated like any other: its spline is certified
+    assert "timed trajectory: certified free (continuous motion, coal + sphere bounds)" in out.checks
+    assert out.trajectory._spline is out.trajectory.base._spline
     from manipplan.report import build_report, to_json_document
 
     doc = to_json_document(out, build_report(out), rate_hz=1000.0)
