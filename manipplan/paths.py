@@ -81,13 +81,15 @@ def segment_valid(
 ) -> bool:
     """True iff every configuration on a→b at ``resolution`` is valid (ends not re-checked).
 
-    ``is_valid`` may be a checker's bound ``is_valid``; when that checker has a compiled
-    ``segment_valid`` (the fast coal checker), the whole segment is checked in one call.
+    ``is_valid`` may be a checker's bound ``is_valid``; when that checker declares a native
+    segment check (``capabilities.segment``: the sphere broadphase, the certified checker), the
+    whole segment is checked in one call.
     """
     owner = getattr(is_valid, "__self__", None)
-    fast = getattr(owner, "segment_valid", None)
-    if fast is not None:
-        return bool(fast(a, b, resolution))
+    caps = getattr(owner, "capabilities", None)
+    native = caps.segment if caps is not None else hasattr(owner, "segment_valid")
+    if native:
+        return bool(owner.segment_valid(a, b, resolution))  # type: ignore[union-attr]
     pts = segment_points(robot, a, b, resolution)
     for i in bisection_order(len(pts) - 1):
         if not is_valid(pts[i]):
@@ -124,7 +126,8 @@ def validate_path(
         if v:
             return PathCheck(False, 0, resolution, k, q, k, limit_violation="; ".join(v))
     n = 0
-    batch = getattr(checker, "broadphase", None) is not None
+    caps = getattr(checker, "capabilities", None)
+    batch = bool(caps.batch) if caps is not None else False
     for s in range(max(1, len(path) - 1)):
         pts = path[s : s + 1] if len(path) == 1 else segment_points(robot, path[s], path[s + 1], resolution)
         pts = pts if s == 0 else pts[1:]

@@ -113,7 +113,7 @@ def test_mesh_obstacle(tmp_path, panda):
 
 
 def test_unknown_backend(panda):
-    with pytest.raises(BackendNotFound, match="available: coal, fcl"):
+    with pytest.raises(BackendNotFound, match="available: coal, coal-plain, fcl"):
         make_checker(panda, Scene(), "bullet")
 
 
@@ -139,7 +139,7 @@ def test_fast_checker_fk_matches_pinocchio():
     import pinocchio as pin
 
     from manipplan.collision import _kernels
-    from manipplan.collision.fast import kinematic_arrays
+    from manipplan.collision.broadphase import kinematic_arrays
     from manipplan.registry import available_robots
 
     for name in available_robots():
@@ -157,7 +157,7 @@ def test_fast_checker_fk_matches_pinocchio():
 
 def test_fast_checker_spheres_cover_meshes(panda):
     """Every mesh vertex (and triangle centroid) lies inside a covering ball of its geometry."""
-    from manipplan.collision.fast import FastCoalChecker, _coal_mesh
+    from manipplan.collision.broadphase import FastCoalChecker, _coal_mesh
 
     f = FastCoalChecker(panda, Scene())
     m = f.model

@@ -26,8 +26,8 @@ def test_cache_roundtrip_and_off(tmp_path, monkeypatch):
 
 
 def test_cached_balls_are_the_computed_ones(tmp_path, monkeypatch, panda):
-    from manipplan.collision import fast
-    from manipplan.collision.fast import FastCoalChecker
+    from manipplan.collision import broadphase as fast
+    from manipplan.collision.broadphase import FastCoalChecker
     from manipplan.scene.model import Scene
 
     monkeypatch.setenv("MANIPPLAN_CACHE_DIR", str(tmp_path))

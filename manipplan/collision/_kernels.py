@@ -1,4 +1,4 @@
-"""Numba kernels of the sphere broadphase (see :mod:`manipplan.collision.fast`).
+"""Numba kernels of the sphere broadphase (see :mod:`manipplan.collision.broadphase`).
 
 Only plain arrays go in and out. ``flag_states`` computes, for each configuration, the list of
 collision pairs that the conservative sphere test cannot clear; everything it clears is

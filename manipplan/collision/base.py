@@ -155,10 +155,99 @@ def select_pairs(robot: Robot, scene: Scene, bodies: list[Body]) -> tuple[list[t
     return self_pairs, world_pairs
 
 
-class CollisionChecker(ABC):
-    """One interface, several backends. ``q`` is always a group configuration (robot.dof,)."""
+@dataclass(frozen=True)
+class Capabilities:
+    """What a checker does natively (beyond the base class's generic defaults).
+
+    ``segment``: ``segment_valid`` walks a whole straight segment in one call (compiled or
+    certified) instead of the base class's state-by-state walk; ``batch``: ``is_valid_batch`` checks
+    many states in one call; ``distance``: ``min_distance`` / ``closest`` give clearances;
+    ``contacts``: ``contacts`` / ``explain`` name the colliding pairs; ``exact``: answers are the
+    exact geometry's (not a model of it)."""
+
+    segment: bool = False
+    batch: bool = False
+    distance: bool = False
+    contacts: bool = False
+    exact: bool = True
+
+
+class CheckerProtocol(ABC):
+    """The queries every checker answers. ``q`` is always a group configuration (dof,).
+
+    Subclasses implement :meth:`is_valid` and declare :attr:`capabilities`; the base class gives
+    generic defaults for the batch and segment checks (one :meth:`is_valid` per state, the segment
+    walked coarse to fine) and refuses distance and contact queries a backend does not declare."""
 
     backend: str = "?"
+    capabilities: Capabilities = Capabilities()
+    n_checks: int = 0
+
+    @abstractmethod
+    def is_valid(self, q: np.ndarray) -> bool:
+        """True iff ``q`` is collision-free (self and world, with padding). Joint limits not checked."""
+
+    def is_valid_batch(self, Q: np.ndarray) -> np.ndarray:
+        """Validity of each row of ``Q`` (M, dof)."""
+        Q = np.atleast_2d(np.asarray(Q, dtype=float))
+        return np.fromiter((self.is_valid(q) for q in Q), dtype=bool, count=len(Q))
+
+    def segment_valid(self, a: np.ndarray, b: np.ndarray, resolution: float) -> bool:
+        """Every state on the straight segment a→b at ``resolution`` [rad] (Euclidean joint-space
+        step; both ends included) is valid. Default: states walked coarse to fine (bisection
+        order), the end b, then a; the first invalid one stops the walk."""
+        import math
+
+        from ..paths import bisection_order
+
+        a = np.asarray(a, dtype=float)
+        d = self._segment_delta(a, np.asarray(b, dtype=float))
+        n = max(1, math.ceil(float(np.linalg.norm(d)) / resolution))
+        for i in (*bisection_order(n), n, 0):
+            if not self.is_valid(self._segment_point(a, d, i / n)):
+                return False
+        return True
+
+    def _segment_delta(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return b - a
+
+    def _segment_point(self, a: np.ndarray, d: np.ndarray, s: float) -> np.ndarray:
+        return a + s * d
+
+    def contacts(self, q: np.ndarray) -> list[Contact]:
+        """Every colliding pair at ``q``, deepest first."""
+        raise NotImplementedError(f"the {self.backend} checker does not name contacts (capabilities.contacts)")
+
+    def min_distance(self, q: np.ndarray, *, include_self: bool = False) -> float:
+        """Clearance [m]: smallest distance between the robot (and attached objects) and the
+        world (and between robot bodies if ``include_self``); <= 0 when in collision."""
+        raise NotImplementedError(f"the {self.backend} checker gives no distances (capabilities.distance)")
+
+    def explain(self, q: np.ndarray, limit: int = 3) -> str:
+        """``"panda_link5 vs obstacle 'Shelf2' (depth 3.1 mm)"``-style evidence, or ``""``."""
+        if not self.capabilities.contacts:
+            return "" if self.is_valid(q) else f"in collision ({self.backend} checker)"
+        cs = self.contacts(q)
+        if not cs:
+            return ""
+        world = self._world_owners()
+
+        def name(s: str) -> str:
+            return f"obstacle {s!r}" if s in world else s
+
+        parts = [f"{name(c.a)} vs {name(c.b)} (depth {c.depth * 1000:.1f} mm)" for c in cs[:limit]]
+        more = f" and {len(cs) - limit} more" if len(cs) > limit else ""
+        return "; ".join(parts) + more
+
+    def _world_owners(self) -> set[str]:
+        return set()
+
+
+class CollisionChecker(CheckerProtocol):
+    """A robot in a scene: bodies, checked pairs, and the queries of :class:`CheckerProtocol`."""
+
+    backend: str = "?"
+    capabilities = Capabilities(distance=True, contacts=True)
 
     def __init__(self, robot: Robot, scene: Scene) -> None:
         self.robot = robot
@@ -167,11 +256,7 @@ class CollisionChecker(ABC):
         self.self_pairs, self.world_pairs = select_pairs(robot, scene, self.bodies)
         self.n_checks = 0  # number of configurations checked (is_valid / batch entries)
 
-    # --- the queries -------------------------------------------------------------------
-    @abstractmethod
-    def is_valid(self, q: np.ndarray) -> bool:
-        """True iff ``q`` is collision-free (self and world, with padding). Joint limits not checked."""
-
+    # --- the queries (see CheckerProtocol) ----------------------------------------------
     @abstractmethod
     def contacts(self, q: np.ndarray) -> list[Contact]:
         """Every colliding pair at ``q``, deepest first."""
@@ -181,24 +266,15 @@ class CollisionChecker(ABC):
         """Clearance [m]: smallest distance between the robot (and attached objects) and the
         world (and between robot bodies if ``include_self``); <= 0 when in collision."""
 
-    def is_valid_batch(self, Q: np.ndarray) -> np.ndarray:
-        """Validity of each row of ``Q`` (M, dof)."""
-        Q = np.atleast_2d(np.asarray(Q, dtype=float))
-        return np.fromiter((self.is_valid(q) for q in Q), dtype=bool, count=len(Q))
+    def _segment_delta(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return self.robot.distance(a, b)  # the short way round continuous joints
 
-    def explain(self, q: np.ndarray, limit: int = 3) -> str:
-        """``"panda_link5 vs obstacle 'Shelf2' (depth 3.1 mm)"``-style evidence, or ``""``."""
-        cs = self.contacts(q)
-        if not cs:
-            return ""
-        world = {b.owner for b in self.bodies if b.kind == "world"}
+    def _segment_point(self, a: np.ndarray, d: np.ndarray, s: float) -> np.ndarray:
+        q = a + s * d
+        return self.robot.wrap(q) if self.robot.continuous.any() else q
 
-        def name(s: str) -> str:
-            return f"obstacle {s!r}" if s in world else s
-
-        parts = [f"{name(c.a)} vs {name(c.b)} (depth {c.depth * 1000:.1f} mm)" for c in cs[:limit]]
-        more = f" and {len(cs) - limit} more" if len(cs) > limit else ""
-        return "; ".join(parts) + more
+    def _world_owners(self) -> set[str]:
+        return {b.owner for b in self.bodies if b.kind == "world"}
 
     @property
     def n_pairs(self) -> int:

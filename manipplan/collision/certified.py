@@ -211,11 +211,11 @@ class CertifiedValidator:
                  max_configs: int = MAX_CONFIGS) -> None:
         import pinocchio as pin
 
-        from .fast import FastCoalChecker
+        from .broadphase import SphereBroadphaseChecker
 
         if not (touch_tolerance > 0 and math.isfinite(touch_tolerance)):
             raise ValueError(f"touch_tolerance must be a positive number [m], got {touch_tolerance!r}")
-        src = checker if isinstance(checker, FastCoalChecker) else FastCoalChecker(checker.robot, checker.scene)
+        src = checker if isinstance(checker, SphereBroadphaseChecker) else SphereBroadphaseChecker(checker.robot, checker.scene)
         self.checker = checker
         self.source = src
         self.robot: Robot = checker.robot
@@ -755,8 +755,11 @@ class CertifiedChecker:
     a :class:`CertifiedValidator`: the OMPL motion validator and the shortcutter pick it up."""
 
     def __init__(self, inner: CollisionChecker, validator: CertifiedValidator | None = None) -> None:
+        from dataclasses import replace
+
         self.inner = inner
         self.certified = validator if validator is not None else CertifiedValidator(inner)
+        self.capabilities = replace(inner.capabilities, segment=True)
 
     def is_valid(self, q: np.ndarray) -> bool:
         return self.inner.is_valid(q)

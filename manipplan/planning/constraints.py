@@ -92,7 +92,7 @@ class CompiledOrientation:
 
     def __init__(self, constraint: OrientationConstraint, robot: Robot) -> None:
         from ..collision._kernels import axis_angles, axis_eval
-        from ..collision.fast import kinematic_arrays
+        from ..collision.broadphase import kinematic_arrays
 
         self.constraint, self.robot = constraint, robot
         self._tables = kinematic_arrays(robot)
