@@ -600,6 +600,9 @@ class Robot:
         M, nv = len(Q), self.model.nv
         if M == 0:
             return np.zeros((0, self.dof))
+        if nv == 1:  # rneaInParallel segfaults on (1, M) arrays (pin 4.1.0, seen with M = 1000)
+            return np.array([self.inverse_dynamics(q, qd, qdd) for q, qd, qdd in zip(
+                Q, np.atleast_2d(np.asarray(QD, dtype=float)), np.atleast_2d(np.asarray(QDD, dtype=float)), strict=True)])
         V = np.zeros((nv, M))
         A = np.zeros((nv, M))
         V[self._idx_v] = np.asarray(QD, dtype=float).T
