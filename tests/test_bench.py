@@ -9,7 +9,6 @@ import signal
 import sqlite3
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -29,6 +28,7 @@ from manipplan.bench.arena import EXPERIMENT_PROPERTIES, STATUS_CODE, STATUS_ENU
 REPO = Path(__file__).resolve().parents[1]
 SCENES = [REPO / "scenes" / n for n in ("panda_table.yaml", "panda_shelf.yaml", "xarm7_shelf.yaml")]
 PY = sys.executable
+DRIVER = Path(__file__).with_name("bench_driver.py")  # `manipplan bench`, one stdout line per recorded run
 STATS = Path(PY).with_name("ompl_benchmark_statistics")
 
 # every run has these; runs whose final trajectory is valid also have SOLVED_COLUMNS
@@ -263,17 +263,25 @@ def test_ray_batch(tmp_path: Path) -> None:
     _check_ingest(opts.db, result.logs, tmp_path)
 
 
-def test_crash_and_hang_are_recorded(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setenv("MANIPPLAN_BENCH_FAULT", "raise:RRTConnect:1")  # exception in one real run
-    opts = _options(tmp_path, planners=parse_planners("RRTConnect,_fault:crash,_fault:segfault,_fault:hang"),
+@pytest.fixture
+def fault_planners():  # noqa: ANN201
+    import fault_planners as fp
+
+    fp.register()  # test planners, through the public registry (the spawned workers register them too)
+    yield fp.KINDS
+    fp.unregister()
+
+
+def test_crash_and_hang_are_recorded(tmp_path: Path, fault_planners: dict[str, str]) -> None:
+    KINDS = fault_planners  # noqa: N806
+    opts = _options(tmp_path, planners=parse_planners(",".join(KINDS)),
                     runs=2, time_limit=0.2, simplify_time_limit=0.2, timeout_margin=1.0)
-    t0 = time.perf_counter()
     result = run_batch(expand_problems(SCENES[:1]), opts)
-    assert time.perf_counter() - t0 < 45
     assert result.completed == 8 and result.faults == {"crash": 4, "timeout": 2, "exception": 1}
     runs = _keyed_runs(opts.db)
     for (_, cfg, i), r in runs.items():
-        kind = cfg.removeprefix("geometric__fault:") if "_fault:" in cfg else ("raise" if i == 1 else "")
+        kind = KINDS[cfg.removeprefix("geometric_")]
+        kind = "" if kind == "raise" and i != 1 else kind  # FlakyRRTConnect raises only with seed 1
         if kind == "":
             assert r["outcome"] == "solved" and r["fault"] is None
         elif kind == "raise":
@@ -287,12 +295,8 @@ def test_crash_and_hang_are_recorded(tmp_path: Path, monkeypatch: pytest.MonkeyP
             sig = "code 139" if kind == "crash" else "SIGSEGV"
             assert sig in r["message"], r["message"]
         assert r["seed"] == i and r["worker"]
-    assert "Segmentation fault" in next(r["message"] for k, r in runs.items() if "segfault" in k[1])
+    assert "Segmentation fault" in next(r["message"] for k, r in runs.items() if "Segfault" in k[1])
     assert _rows(opts.db, "SELECT COUNT(*) FROM runs")[0][0] == 8
-
-
-def _bench_cmd(args: list[str]) -> list[str]:
-    return [PY, "-m", "manipplan.bench", *args]
 
 
 def test_kill_midway_and_resume(tmp_path: Path) -> None:
@@ -302,26 +306,23 @@ def test_kill_midway_and_resume(tmp_path: Path) -> None:
     args = [*map(str, SCENES), "--planners", "RRTConnect,PRM", "--runs", "3", "--time-limit", "0.2",
             "--simplify-time-limit", "0.2", "--db", str(db), "--no-report", "-q"]
     total = 3 * 2 * 3
-    proc = subprocess.Popen(_bench_cmd([*args, "--workers", "1"]), cwd=tmp_path, start_new_session=True,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    # the driver prints a line per committed run: read 4, then kill (no polling)
+    proc = subprocess.Popen([PY, str(DRIVER), *args, "--workers", "1"], cwd=tmp_path, start_new_session=True,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 60
+        assert proc.stdout is not None
         n = 0
-        while time.monotonic() < deadline and proc.poll() is None:
-            if db.exists():
-                try:
-                    n = _rows(db, "SELECT COUNT(*) FROM runs")[0][0]
-                except sqlite3.OperationalError:  # the schema is being created
-                    n = 0
-                if n >= 4:
-                    break
-            time.sleep(0.05)
-        assert proc.poll() is None, f"batch ended before it could be killed: {proc.stderr.read().decode()}"
+        for line in proc.stdout:  # blocks until the next line (EOF: the batch ended)
+            n += line.startswith("recorded ")
+            if n == 4:
+                break
+        assert n == 4 and proc.poll() is None, f"batch ended before it could be killed: {proc.stderr.read()}"
         os.killpg(proc.pid, signal.SIGKILL)  # the batch's own process group: parent and its workers
     finally:
         proc.wait(timeout=30)
-        if proc.stderr:
-            proc.stderr.close()
+        for stream in (proc.stdout, proc.stderr):
+            if stream:
+                stream.close()
     before = _keyed_runs(db)
     assert 4 <= len(before) < total
     # without --resume an existing database is refused

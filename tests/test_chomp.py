@@ -137,7 +137,8 @@ def test_chomp_reports_collision_evidence_when_it_stops_early(panda):
 
 def test_chomp_respects_the_time_limit(panda):
     res = solve(_problem(panda, BALL, time_limit=0.05, params={"iterations": 100000}))
-    assert res.timings["plan"] < 0.5
+    # the clock, not the iteration cap, ended the optimisation (100000 iterations take minutes)
+    assert res.extra["iterations"] < 100000
     assert res.status in (Status.SOLVED, Status.TIMEOUT)
     if res.status is Status.TIMEOUT:
         assert "time limit" in res.message

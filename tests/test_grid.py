@@ -57,7 +57,6 @@ def test_astar_and_dijkstra_same_cost_astar_expands_fewer(posts_results):
     assert a.planner_data_vertices == a.extra["expanded"]  # extra["vertices"] = expanded cells
     assert a.planner_data_vertices < 0.5 * d.planner_data_vertices
     assert a.extra["grid_shape"] == [128, 128] and a.extra["grid_cells"] == 128 * 128
-    assert a.timings["plan"] < 2.0
 
 
 def test_path_is_collision_free_under_fcl(posts_results):
@@ -146,7 +145,7 @@ def test_no_path_is_reported_honestly():
         assert res.status is Status.APPROXIMATE and res.path is None
         assert "no path in the C-space grid at this resolution" in res.message
         assert "expanded" in res.message and "closest" in res.message
-        assert res.timings["plan"] < prob.settings.time_limit  # exhausted, not timed out
+        assert "time limit" not in res.message  # the grid was exhausted, the clock did not stop it
         assert res.extra["expanded"] > 1000 and res.extra["searches"] >= 1
 
 

@@ -14,7 +14,6 @@ import signal
 import sqlite3
 import subprocess
 import sys
-import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -417,18 +416,17 @@ def test_interrupted_bench_keeps_every_finished_run(tmp_path: Path) -> None:
     scene = REPO / "scenes" / "panda_table.yaml"
     args = [PY, "-m", "manipplan.bench", str(scene), "--planners", "RRTConnect", "--runs", "8", "--time-limit",
             "0.2", "--simplify-time-limit", "0.1", "--db", str(db), "--no-report", "--workers", "1"]
-    proc = subprocess.Popen(args, cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    # tests/bench_driver.py: the same command, printing a line per committed run (read 2, no polling)
+    driver = [PY, str(Path(__file__).with_name("bench_driver.py")), *args[3:]]
+    proc = subprocess.Popen(driver, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and proc.poll() is None:
-            try:
-                n = sqlite3.connect(str(db)).execute("SELECT COUNT(*) FROM runs").fetchone()[0] if db.exists() else 0
-            except sqlite3.OperationalError:
-                n = 0
-            if n >= 2:
+        assert proc.stdout is not None
+        n = 0
+        for line in proc.stdout:  # blocks until the next line (EOF: the batch ended)
+            n += line.startswith("recorded ")
+            if n == 2:
                 break
-            time.sleep(0.05)
-        assert proc.poll() is None, "the batch ended before it could be interrupted"
+        assert n == 2 and proc.poll() is None, "the batch ended before it could be interrupted"
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=60)
     finally:

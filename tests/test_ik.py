@@ -49,6 +49,8 @@ def test_ik_deterministic_with_seed(panda):
     T = panda.fk(np.array([0.3, -0.2, 0.1, -2.0, 0.2, 1.9, 0.4]))
     a = solve_ik(panda, T, rng=42)
     b = solve_ik(panda, T, rng=42)
+    assert a.success and b.success and a.q is not None  # else None == None would pass
+    np.testing.assert_allclose(panda.fk(a.q)[:3, 3], T[:3, 3], atol=1e-3)
     np.testing.assert_array_equal(a.q, b.q)
 
 

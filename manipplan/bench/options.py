@@ -14,21 +14,9 @@ from typing import Any
 
 from .errors import BenchError
 
-#: Hidden planner names that make a worker misbehave, for testing crash/timeout recording.
-#: They are not planners: they are never listed by :func:`manipplan.planning.available_planners`.
-FAULT_PREFIX = "_fault:"
-FAULT_KINDS = ("crash", "segfault", "hang", "raise")
-#: ``MANIPPLAN_BENCH_FAULT=<kind>[:<config name>[:<run index>]]`` injects a fault into matching runs.
-FAULT_ENV = "MANIPPLAN_BENCH_FAULT"
-
 BACKENDS = ("local", "ray")
 COLLISION_BACKENDS = ("coal", "fcl")
 _NAME_RE = re.compile(r"^[A-Za-z0-9_.:+\-]+$")
-
-
-def is_fault_planner(name: str) -> bool:
-    """True for the hidden fault-injection planner names (``_fault:crash`` ...)."""
-    return name.startswith(FAULT_PREFIX)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -48,10 +36,6 @@ class PlannerConfig:
                 f"planner configuration name {self.name!r}: use letters, digits and _ . : + - only "
                 "(it becomes a log-file token)"
             )
-        if is_fault_planner(self.planner):
-            kind = self.planner[len(FAULT_PREFIX):]
-            if kind not in FAULT_KINDS:
-                raise BenchError(f"unknown fault {kind!r}; faults: {', '.join(FAULT_KINDS)}")
 
     @property
     def params_dict(self) -> dict[str, Any]:
@@ -62,7 +46,7 @@ class PlannerConfig:
              check: bool = True) -> PlannerConfig:
         """Build a configuration; ``check`` resolves ``planner`` in the planner registry
         (case-insensitive, with a did-you-mean hint on a typo)."""
-        if check and not is_fault_planner(planner):
+        if check:
             from ..planning.registry import get_planner_spec  # numpy only
 
             planner = get_planner_spec(planner).name
@@ -164,10 +148,9 @@ class BenchOptions:
     def planner_settings(self, cfg: PlannerConfig) -> dict[str, str]:
         """The ``common properties`` of a configuration (its ``plannerConfigs.settings``)."""
         out: dict[str, str] = {}
-        if not is_fault_planner(cfg.planner):
-            from ..planning.registry import get_planner_spec
+        from ..planning.registry import get_planner_spec
 
-            out.update({k: _fmt(v) for k, v in get_planner_spec(cfg.planner).defaults.items()})
+        out.update({k: _fmt(v) for k, v in get_planner_spec(cfg.planner).defaults.items()})
         out.update({k: _fmt(v) for k, v in cfg.params})
         out.update({
             "planner": cfg.planner,

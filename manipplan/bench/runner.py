@@ -56,11 +56,16 @@ class BatchResult:
 
 
 def plan_tasks(problems: Sequence[ProblemRef], options: BenchOptions) -> list[RunTask]:
-    """Every run of the batch, problem-major, planners interleaved within a run index."""
+    """Every run of the batch, problem-major, planners interleaved within a run index. Each task
+    carries its planner's registry entry, so planners registered at run time reach the workers."""
+    from ..planning.registry import get_planner_spec
+
+    specs = {cfg.planner: get_planner_spec(cfg.planner) for cfg in options.planners}
     return [
         RunTask(problem=p, planner=cfg, run_index=i, seed=options.seed + i, time_limit=options.time_limit,
                 simplify_time_limit=options.simplify_time_limit, collision_backend=options.collision_backend,
-                validation_backend=options.validation_backend, independent_check=options.independent_check)
+                validation_backend=options.validation_backend, independent_check=options.independent_check,
+                planner_spec=specs[cfg.planner])
         for p in problems for i in range(options.runs) for cfg in options.planners
     ]
 

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from .arena import STATUS_CODE
-from .options import FAULT_ENV, FAULT_PREFIX, PlannerConfig, is_fault_planner
+from .options import PlannerConfig
 from .problems import ProblemRef
 
 _ROBOTS: dict[str, Any] = {}
@@ -37,6 +37,7 @@ class RunTask:
     collision_backend: str = "coal"
     validation_backend: str = "coal"
     independent_check: bool = False
+    planner_spec: Any = None  # the PlannerSpec of planner.planner (registered in the worker if missing)
 
     @property
     def key(self) -> tuple[str, str, int]:
@@ -67,29 +68,15 @@ def fault_record(task: RunTask, fault: str, message: str, elapsed: float | None,
     return rec
 
 
-def _inject(task: RunTask) -> None:
-    """Fault injection (tests only): hidden ``_fault:<kind>`` planners and $MANIPPLAN_BENCH_FAULT."""
-    kind = task.planner.planner[len(FAULT_PREFIX):] if is_fault_planner(task.planner.planner) else ""
-    env = os.environ.get(FAULT_ENV, "")
-    if not kind and env:
-        k, _, rest = env.partition(":")
-        cfg, _, idx = rest.partition(":")
-        if (not cfg or cfg == task.planner.name) and (not idx or int(idx) == task.run_index):
-            kind = k
-    if not kind:
+def _ensure_planner(spec: Any) -> None:  # noqa: ANN401 - a PlannerSpec or None
+    """Register in this worker a planner the batch's process registered at run time
+    (:func:`manipplan.planning.register_planner` with an importable ``impl``)."""
+    if spec is None:
         return
-    if kind == "crash":
-        os._exit(139)
-    if kind == "segfault":
-        import ctypes
+    from ..planning.registry import PLANNERS, register_planner
 
-        ctypes.string_at(0)  # SIGSEGV
-    if kind == "hang":
-        while True:
-            time.sleep(3600)
-    if kind == "raise":
-        raise RuntimeError("injected fault (raise)")
-    raise ValueError(f"unknown fault kind {kind!r}")
+    if PLANNERS.get(spec.name) != spec:
+        register_planner(spec)
 
 
 def _robot(name: str) -> Any:
@@ -180,7 +167,7 @@ def execute_run(task: RunTask) -> dict[str, Any]:
     """Run one benchmark run; never raises (exceptions become ``fault = "exception"`` records)."""
     t0 = time.perf_counter()
     try:
-        _inject(task)
+        _ensure_planner(task.planner_spec)
         from ..pipeline import run
 
         problem, opts = build(task)
