@@ -16,9 +16,11 @@ TIME_LIMIT_MAX = 1e6  # [s]; OMPL's timed termination condition overflows (stops
 
 
 class Backend(enum.StrEnum):
-    """A collision backend (``manipplan.collision.make_checker`` builds it)."""
+    """The built-in collision backends (names in ``manipplan.collision.BACKENDS``, the backend
+    registry; a backend registered there at run time is accepted by name too)."""
 
     COAL = "coal"
+    COAL_PLAIN = "coal-plain"
     FCL = "fcl"
 
 
@@ -27,6 +29,16 @@ class EdgeValidation(enum.StrEnum):
 
     DISCRETE = "discrete"  # states at validation_resolution
     CERTIFIED = "certified"  # whole segments proven free (collision.certified)
+
+
+def _backend_name(value: Any, what: str) -> Backend | str:  # noqa: ANN401
+    """``value`` checked against the collision backend registry (a Backend member when built in)."""
+    from .collision import BACKENDS  # the registry is the one list of backends
+
+    if not isinstance(value, str) or value not in BACKENDS:
+        raise PlanningError(f"planner setting {what} must be a collision backend ({', '.join(BACKENDS)}), "
+                            f"got {value!r}")
+    return Backend(value) if value in Backend._value2member_map_ else value
 
 
 def _enum_value(cls: type[enum.StrEnum], value: Any, what: str) -> Any:
@@ -58,9 +70,9 @@ class PlannerSettings:
     # the backend of a second, independent dense check of the returned path; the same name as
     # `backend` (the default) means none: the certified check is the guarantee, python-fcl ("fcl")
     # a second opinion on request (`--independent-check`), ~0.3 ms per state
-    validation_backend: Backend = Backend.COAL  # the strings "coal"/"fcl" are accepted
+    validation_backend: Backend | str = Backend.COAL  # a name in manipplan.collision.BACKENDS
     goal_ik_solutions: int = 8  # size of the goal set for pose goals
-    backend: Backend = Backend.COAL
+    backend: Backend | str = Backend.COAL  # a name in manipplan.collision.BACKENDS
     # [m] extra robot-world clearance the planner and simplifier keep (not required of the
     # returned path): paths that graze obstacles between checked states are avoided, so the
     # timed spline and finer re-checks stay valid. Dropped for a problem whose start or goal is
@@ -100,7 +112,7 @@ class PlannerSettings:
                     f"planner parameter {k!r}: expected a finite number, a string or true/false, got {v!r}"
                 )
         for k in ("validation_backend", "backend"):
-            object.__setattr__(self, k, _enum_value(Backend, getattr(self, k), k))
+            object.__setattr__(self, k, _backend_name(getattr(self, k), k))
         if not isinstance(self.planning_padding, int | float) or not math.isfinite(self.planning_padding) \
                 or self.planning_padding < 0:
             raise PlanningError(f"planner setting planning_padding must be >= 0 [m], got {self.planning_padding!r}")

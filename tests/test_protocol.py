@@ -100,8 +100,9 @@ def test_settings_enums_accept_the_old_strings():
     assert s.edge_validation is EdgeValidation.DISCRETE and s.edge_validation == "discrete"
     with pytest.raises(PlanningError, match="edge_validation must be one of discrete, certified"):
         PlannerSettings(edge_validation="continuous")
-    with pytest.raises(PlanningError, match="backend must be one of coal, fcl"):
+    with pytest.raises(PlanningError, match=r"backend must be a collision backend \(coal, coal-plain, fcl"):
         PlannerSettings(backend="bullet")
+    assert PlannerSettings(backend="coal-plain").backend is Backend.COAL_PLAIN
 
 
 def test_context_builds_derived_objects_once(panda):  # noqa: ANN001
