@@ -216,6 +216,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
         raise ManipplanError(f"--seed must be an integer in 0 .. {SEED_MAX} (2^32 - 1), got {args.seed}")
     params = _params(args.param)
     _check_outputs(args)
+    if args.quiet:  # OMPL's own C++ console messages too (warnings about planner options, ...)
+        from .planning.ompl_bridge import set_log_level
+
+        set_log_level("none")
     from .api import plan
     from .report import build_report, render_terminal, write_csv, write_json
 
@@ -322,7 +326,13 @@ def cmd_planners(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     ap = _parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    # --debug works anywhere on the command line (before a "--" that ends the options)
+    end = argv.index("--") if "--" in argv else len(argv)
+    debug = "--debug" in argv[:end]
+    argv = [a for i, a in enumerate(argv) if not (i < end and a == "--debug")]
     args = ap.parse_args(argv)
+    args.debug = debug
     if not getattr(args, "command", None):
         ap.print_help()
         return EXIT_BAD_INPUT

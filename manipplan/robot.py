@@ -600,17 +600,15 @@ class Robot:
         M, nv = len(Q), self.model.nv
         if M == 0:
             return np.zeros((0, self.dof))
-        if nv == 1:  # rneaInParallel segfaults on (1, M) arrays (pin 4.1.0, seen with M = 1000)
-            return np.array([self.inverse_dynamics(q, qd, qdd) for q, qd, qdd in zip(
-                Q, np.atleast_2d(np.asarray(QD, dtype=float)), np.atleast_2d(np.asarray(QDD, dtype=float)), strict=True)])
+        if M < 2 or nv < 2 or self.model.nq < 2:
+            # eigenpy reads a (1, M) or (n, 1) array as a vector: rneaInParallel would then write
+            # out of bounds (it segfaulted on a 1-DOF arm, pin 4.1.0). Per sample instead.
+            return np.array([self.inverse_dynamics(a, b, c) for a, b, c in zip(Q, QD, QDD, strict=True)]).reshape(M, -1)
         V = np.zeros((nv, M))
         A = np.zeros((nv, M))
         V[self._idx_v] = np.asarray(QD, dtype=float).T
         A[self._idx_v] = np.asarray(QDD, dtype=float).T
-        pool = getattr(self, "_rnea_pool", None)
-        if pool is None:
-            pool = pin.ModelPool(self.model, 1)
-            self._rnea_pool = pool
+        pool = pin.ModelPool(self.model, 1)  # per call (~80 us): it copies the model, which must not go stale
         tau = np.zeros((nv, M))
         pin.rneaInParallel(1, pool, np.ascontiguousarray(self.to_pin_batch(Q).T), V, A, tau)
         return tau[self._idx_v].T

@@ -142,7 +142,7 @@ def test_no_path_is_reported_honestly():
         prob = _problem(BLOCKED, name=name)
         assert prob.issue is None  # start and goal are valid
         res = solve(prob)
-        assert res.status is Status.APPROXIMATE and res.path is None
+        assert res.status is Status.NO_PATH and res.path is None  # proven, not "approximate"
         assert "no path in the C-space grid at this resolution" in res.message
         assert "expanded" in res.message and "closest" in res.message
         assert "time limit" not in res.message  # the grid was exhausted, the clock did not stop it

@@ -25,9 +25,6 @@ SCENES = sorted(
     p for p in (REPO / "scenes").glob("*.yaml") if p.name.startswith(("panda_", "ur5_"))
 )
 
-# the orientation-constrained scene is not solved within its budget on main (status approximate)
-UNSOLVED_TODAY = {"panda_upright_cup"}
-
 
 class IndependentDynamics:
     """RNEA from a fresh Pinocchio model of the robot's URDF; effort limits read from the XML."""
@@ -81,11 +78,7 @@ def _check_torque(out) -> None:
 
 @pytest.mark.parametrize("scene", SCENES, ids=lambda p: p.stem)
 def test_bundled_scenes_torque_within_urdf_effort(scene: Path) -> None:
-    out = plan(scene)
-    if not out.ok and scene.stem in UNSOLVED_TODAY:
-        assert out.trajectory is None  # nothing is handed back, so nothing to exceed a limit
-        pytest.skip(f"{scene.stem}: {out.status.value} (the planner finds no path today)")
-    _check_torque(out)
+    _check_torque(plan(scene))
 
 
 def test_thin_wall_retimed_under_torque_and_report_says_so() -> None:
@@ -93,7 +86,8 @@ def test_thin_wall_retimed_under_torque_and_report_says_so() -> None:
     _check_torque(out)
     assert out.timing.torque == "retimed"
     assert out.timing.torque_before_pct > 100.0
-    from manipplan.report import _timing_row, build_report
+    from manipplan.report import build_report
+    from manipplan.report.terminal import _timing_row
 
     rep = build_report(out)
     T = rep["time_parameterization"]
@@ -131,7 +125,8 @@ def test_robot_without_effort_limits_reports_torque_not_checked(tmp_path: Path) 
     out = plan(robot=robot, start=[-0.3, 0.4], goal=[0.5, 1.0])
     assert out.ok, out.message
     assert out.timing.torque == "not_checked" and out.limit_report.torque_utilisation is None
-    from manipplan.report import _timing_row, build_report
+    from manipplan.report import build_report
+    from manipplan.report.terminal import _timing_row
 
     T = build_report(out)["time_parameterization"]
     assert T["torque"] == "not_checked" and T["peak_torque_pct"] is None

@@ -79,11 +79,12 @@ _MISSING = "-"  # OMPL's log grammar has no empty experiment property values
 STATUS_ENUM: tuple[str, ...] = (
     "Unknown status", "Invalid start", "Invalid goal", "Unrecognized goal type", "Timeout",
     "Approximate solution", "Exact solution", "Crash", "Abort", "No IK solution", "Invalid path",
-    "Timing failed", "Rejected singularity",
+    "Timing failed", "Rejected singularity", "No path",
 )
 STATUS_CODE: dict[str, int] = {
     "solved": 6, "approximate": 5, "timeout": 4, "invalid_start": 1, "invalid_goal": 2, "crashed": 7,
     "no_ik_solution": 9, "invalid_path": 10, "timing_failed": 11, "rejected_singularity": 12,
+    "no_path": 13,
 }
 
 _TABLES = """

@@ -20,9 +20,9 @@ of the same cost and A* expands fewer cells. The start and goal are snapped to t
 cells whose connecting segment passes the same check.
 
 No path in the grid is *not* a timeout: the search was exhaustive. It is reported as
-``approximate`` (the planner got only as close as the nearest reachable cell; no path is
-returned) with the message "no path in the C-space grid at this resolution" and the closest
-distance reached. A finer grid may find a narrow gap the grid misses.
+``no_path`` (proven: no path in the grid) with the message "no path in the C-space grid at
+this resolution" and the closest distance reached. A finer grid may find a gap narrower than a
+cell, which the message says.
 """
 
 from __future__ import annotations
@@ -579,7 +579,7 @@ def grid_search(
     if algorithm not in ALGORITHMS:
         raise PlanningError(f"grid: algorithm must be one of {ALGORITHMS}, got {algorithm!r}")
     t0 = time.perf_counter()
-    res = GridSearchResult(status=Status.APPROXIMATE)
+    res = GridSearchResult(status=Status.NO_PATH)  # until found: every exit below is exhaustive
     shape = grid.shape
     s_cell, s_cost, n = _connect(grid, checker, q_start, resolution)
     res.states_checked += n

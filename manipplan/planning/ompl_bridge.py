@@ -28,6 +28,19 @@ if TYPE_CHECKING:
     from .registry import PlannerSpec
 
 _ob = _og = _ou = None
+_LOG_LEVELS = ("debug", "info", "warn", "error", "none")
+_log_level = "warn"  # OMPL's console messages at this level and above are printed
+
+
+def set_log_level(level: str) -> None:
+    """OMPL's C++ console logging: ``debug``, ``info``, ``warn`` (the default), ``error`` or
+    ``none`` (``manipplan plan --quiet``). Applied now if ompl is loaded, else when it is."""
+    global _log_level
+    if level not in _LOG_LEVELS:
+        raise PlanningError(f"OMPL log level must be one of {', '.join(_LOG_LEVELS)}, got {level!r}")
+    _log_level = level
+    if _ou is not None:
+        _ou.setLogLevel(getattr(_ou, f"LOG_{level.upper()}"))
 
 
 def _ompl():  # noqa: ANN202
@@ -37,7 +50,7 @@ def _ompl():  # noqa: ANN202
         from ompl import geometric as og
         from ompl import util as ou
 
-        ou.setLogLevel(ou.LOG_WARN)
+        ou.setLogLevel(getattr(ou, f"LOG_{_log_level.upper()}"))
         _ob, _og, _ou = ob, og, ou
     return _ob, _og, _ou
 

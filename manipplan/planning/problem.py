@@ -32,6 +32,7 @@ class Status(enum.StrEnum):
     SOLVED = "solved"
     APPROXIMATE = "approximate"  # the planner only got close; no valid path is returned
     TIMEOUT = "timeout"
+    NO_PATH = "no_path"  # the planner proved there is no path (e.g. an exhaustive grid search)
     INVALID_START = "invalid_start"
     INVALID_GOAL = "invalid_goal"
     NO_IK_SOLUTION = "no_ik_solution"

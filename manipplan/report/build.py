@@ -1,25 +1,13 @@
-"""The planning report: one plain dict (:func:`build_report`) rendered as terminal tables
-(:func:`render_terminal`, rich) or written as JSON (:func:`to_json_document`).
-
-The fields follow the "Output" section of the planning seed notes: the problem, the algorithm
-and why it suits, C-space dimension, the result, collision checking, simplification, time
-parameterization against the trapezoidal baseline, singularity analysis and clearance.
-JSON schema: docs/json-schema.md.
-"""
+"""The report as plain data: every figure computed here, from the pipeline's Outcome, once."""
 
 from __future__ import annotations
 
-import json
 import math
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .fileio import atomic_write
-from .pipeline import Outcome
-
-__all__ = ["atomic_write", "build_report", "render_terminal", "to_json_document", "write_csv", "write_json"]
+from manipplan.pipeline import Outcome
 
 SCHEMA_VERSION = 1
 REFERENCES = [
@@ -40,7 +28,7 @@ def _f(x: Any) -> Any:
 
 
 def _why(planner: str, user_choice: bool) -> str:
-    from .planning.registry import get_planner_spec
+    from manipplan.planning.registry import get_planner_spec
 
     spec = get_planner_spec(planner)
     base = spec.suits or spec.description
@@ -69,13 +57,16 @@ def build_report(out: Outcome, *, user_planner: bool = False, source: str | None
         obstacles.append({"name": o.name, **dims, "position": list(o.pose.position)})
     plan_t = res.timings.get("plan", math.nan)
     n_checks = res.n_checks
+    planned, held = _planned_joints(out)
     rep: dict[str, Any] = {
         "problem": {
             "source": source,
             "robot": robot.name,
-            "dof": robot.dof,
+            "dof": len(planned),  # the joints actually planned (see held_joints)
             "tip_frame": robot.tip_frame,
-            "joint_names": robot.joint_names,
+            "joint_names": planned,
+            "group_joint_names": list(robot.joint_names),  # the column order of every vector
+            "held_joints": held,  # group joints the planner kept still {name: value}
             "joint_limits": {
                 "lower": [_f(v) for v in robot.lower],
                 "upper": [_f(v) for v in robot.upper],
@@ -99,8 +90,9 @@ def build_report(out: Outcome, *, user_planner: bool = False, source: str | None
             "planning_padding_m": prob.settings.planning_padding if prob.planning_checker is not None else 0.0,
         },
         "cspace": {
-            "dimension": robot.dof,
-            "continuous_joints": [n for n, c in zip(robot.joint_names, robot.continuous, strict=True) if c],
+            "dimension": len(planned),
+            "continuous_joints": [n for n, c in zip(robot.joint_names, robot.continuous, strict=True)
+                                  if c and n in planned],
             "key_obstacles": [],
         },
         "result": {
@@ -160,6 +152,7 @@ def build_report(out: Outcome, *, user_planner: bool = False, source: str | None
             "policy": sing.policy.value,
             "status": sing.status.value,
             "mitigation": _mitigation(out),
+            "configuration": _singular_configuration(robot, r.q_at_min),
         }
     if out.clearance is not None and np.isfinite(out.min_clearance):
         rep["clearance"] = {  # computed once, by the pipeline (pipeline._clearance)
@@ -179,8 +172,6 @@ def _timing_json(out: Outcome) -> dict[str, Any]:
     enforced = ["velocity", "acceleration"]
     if torque_mode in ("constrained", "retimed"):
         enforced.append("torque")
-    if jerk_limited:
-        enforced.append("jerk")
     peak = lambda u: _f(100 * float(np.max(u))) if u is not None else None  # noqa: E731
     return {
         "method": "TOPP-RA (" + ", ".join(enforced) + " limits)"
@@ -218,18 +209,76 @@ def _timing_json(out: Outcome) -> dict[str, Any]:
     }
 
 
+def _planned_joints(out: Outcome) -> tuple[list[str], dict[str, float]]:
+    """The group joints the planner searched (a grid planner's ``joints`` parameter may name a
+    subset: the others are held at the start values) and the held ones with their values."""
+    robot, prob = out.problem.robot, out.problem
+    names = list(robot.joint_names)
+    chosen = (out.plan.params or {}).get("joints")
+    if isinstance(chosen, str):
+        sub = [j.strip() for j in chosen.split(",") if j.strip()]
+        if sub and set(sub) <= set(names):
+            held = {n: _f(v) for n, v in zip(names, prob.q_start, strict=True) if n not in sub}
+            return [n for n in names if n in sub], held
+    return names, {}
+
+
+def _singular_configuration(robot: Any, q: Any) -> list[dict[str, Any]]:
+    """The joints that put the arm in its singular configuration at the manipulability minimum:
+    revolute joints between the first and the last (the Jacobian's rank does not depend on
+    those two) within 0.15 rad of 0 or ±pi (a straight elbow, aligned wrist axes, ...)."""
+    if q is None or len(q) < 3:
+        return []
+    out = []
+    for i in range(1, len(q) - 1):
+        if robot.joints[i].kind == "prismatic":
+            continue
+        v = float(q[i])
+        w = (v + math.pi) % (2 * math.pi) - math.pi
+        for near, ref in (("0", 0.0), ("π", math.pi), ("-π", -math.pi)):
+            if abs(w - ref) < 0.15:
+                out.append({"joint": robot.joint_names[i], "value": _f(v), "near": near})
+                break
+    return out
+
+
 def _goal_json(out: Outcome) -> dict[str, Any]:
-    from .scene.model import PoseGoal
+    from manipplan.scene.model import PoseGoal
 
     g = out.problem.goal
     reached = out.plan.q_goal
     if isinstance(g, PoseGoal):
-        return {"type": "pose", "frame": g.frame or out.problem.robot.tip_frame,
-                "position": list(g.pose.position), "quat_xyzw": list(g.pose.quat_xyzw),
-                "position_tolerance": g.position_tolerance, "orientation_tolerance": g.orientation_tolerance,
-                "ik_solution": None if reached is None else [_f(v) for v in reached]}
+        robot = out.problem.robot
+        frame = g.frame or robot.tip_frame
+        doc = {"type": "pose", "frame": frame,
+               "position": list(g.pose.position), "quat_xyzw": list(g.pose.quat_xyzw),
+               "position_tolerance": g.position_tolerance, "orientation_tolerance": g.orientation_tolerance,
+               "ik_solution": None if reached is None else [_f(v) for v in reached],
+               "ik_solution_index": None, "position_error_m": None, "orientation_error_rad": None}
+        if reached is not None:
+            goals = out.problem.q_goals
+            if len(goals):
+                d = [float(np.max(np.abs(robot.distance(reached, qg)))) for qg in goals]
+                doc["ik_solution_index"] = int(np.argmin(d))
+            q_end = out.trajectory.sample(out.trajectory.duration)[0] if out.trajectory is not None else reached
+            doc["position_error_m"], doc["orientation_error_rad"] = _pose_error(robot, q_end, frame, g)
+        return doc
     q = out.problem.q_goals[0] if out.problem.q_goals else None
     return {"type": "joint", "values": None if q is None else [_f(v) for v in q]}
+
+
+def _pose_error(robot: Any, q: Any, frame: str, goal: Any) -> tuple[float | None, float | None]:
+    """Position [m] and orientation [rad] error of ``frame`` at ``q`` against the goal pose."""
+    from scipy.spatial.transform import Rotation
+
+    try:
+        T = robot.fk_se3(np.asarray(q, dtype=float), frame)
+    except Exception:  # noqa: BLE001 - a report figure, never a failure
+        return None, None
+    p_err = float(np.linalg.norm(np.asarray(T.translation) - np.asarray(goal.pose.position)))
+    R_goal = Rotation.from_quat(list(goal.pose.quat_xyzw))
+    R = Rotation.from_matrix(np.asarray(T.rotation))
+    return _f(p_err), _f(float((R_goal.inv() * R).magnitude()))
 
 
 def _mitigation(out: Outcome) -> str:
@@ -300,124 +349,3 @@ def to_json_document(out: Outcome, report: dict[str, Any], *, rate_hz: float = 1
         }
     _ = prob
     return doc
-
-
-def write_json(out: Outcome, report: dict[str, Any], path: str | Path, *, rate_hz: float = 100.0) -> Path:
-    return atomic_write(path, json.dumps(to_json_document(out, report, rate_hz=rate_hz), indent=1))
-
-
-def write_csv(out: Outcome, path: str | Path, *, rate_hz: float = 100.0) -> Path:
-    """CSV: ``t, q_<joint>..., qd_<joint>..., qdd_<joint>...`` at ``rate_hz``."""
-    traj = out.trajectory
-    names = traj.joint_names
-    t, q, qd, qdd = traj.sample_uniform(rate_hz)
-    header = ["t"] + [f"q_{n}" for n in names] + [f"qd_{n}" for n in names] + [f"qdd_{n}" for n in names]
-    rows = np.column_stack([t, q, qd, qdd])
-    lines = [",".join(header)] + [",".join(f"{v:.9g}" for v in r) for r in rows]
-    return atomic_write(path, "\n".join(lines) + "\n")
-
-
-def render_terminal(rep: dict[str, Any], console: Any = None) -> None:
-    """Concise rich tables of the report."""
-    from rich.console import Console
-    from rich.table import Table
-
-    con = console or Console()
-    P, A, R = rep["problem"], rep["algorithm"], rep["result"]
-
-    def fmt(x: Any, unit: str = "", nd: int = 3) -> str:
-        if x is None:
-            return "—"
-        if isinstance(x, float):
-            return f"{x:.{nd}f}{unit}"
-        return f"{x}{unit}"
-
-    def vec(v: list | None) -> str:
-        return "—" if v is None else "[" + ", ".join(f"{x:.3f}" for x in v) + "]"
-
-    t = Table(title=f"manipplan — {P['robot']} ({P['dof']} DOF)", show_header=False, title_justify="left")
-    t.add_column(style="bold cyan")
-    t.add_column()
-    status = R["status"]
-    color = "green" if status == "solved" else "red"
-    t.add_row("status", f"[{color}]{status}[/{color}]" + (f" — {R['message']}" if R["message"] else ""))
-    if P.get("source"):
-        t.add_row("scene", str(P["source"]))
-    t.add_row("joints", ", ".join(P["joint_names"]))
-    lim = P["joint_limits"]
-    t.add_row("limits [rad]", " ".join(
-        f"{'∞' if c else f'[{lo:.2f},{hi:.2f}]'}" for lo, hi, c in zip(lim["lower"], lim["upper"], lim["continuous"], strict=True)))
-    t.add_row("start", vec(P["start"]))
-    g = P["goal"]
-    if g["type"] == "pose":
-        t.add_row("goal", f"pose of {g['frame']} at {vec(g['position'])} (quat xyzw {vec(g['quat_xyzw'])}), "
-                          f"goal set of {P['goal_set_size']} IK solutions")
-    else:
-        t.add_row("goal", vec(g["values"]))
-    obs = P["obstacles"]
-    t.add_row("obstacles", f"{len(obs)}: " + ", ".join(o["name"] for o in obs[:8]) + (" …" if len(obs) > 8 else ""))
-    t.add_row("planner", f"{A['planner']} (seed {A['seed']}, {A['time_limit_s']:g} s budget) — {A['why']}")
-    C = rep["cspace"]
-    t.add_row("C-space", f"{C['dimension']}-D" + (f", continuous: {', '.join(C['continuous_joints'])}" if C["continuous_joints"] else "")
-              + ("; closest obstacles: " + ", ".join(f"{k['name']} ({1000 * k['min_distance_m']:.0f} mm)" for k in C["key_obstacles"] if k["min_distance_m"] is not None) if C["key_obstacles"] else ""))
-    t.add_row("result", f"found: {'yes' if R['found'] else 'no'}; path {fmt(R['path_length_rad'], ' rad')} "
-                        f"({R['waypoints']} waypoints); planning {fmt(R['planning_time_s'] and 1e3 * R['planning_time_s'], ' ms', 1)}; "
-                        f"{R['nodes']} nodes")
-    K = rep["collision_checking"]
-    t.add_row("collision", f"{K['backend']}; {K['collision_objects']} objects, {K['checked_pairs']} pairs; "
-                           f"{K['checks']} checks ({fmt(K['check_rate_khz'], ' kHz', 1)})")
-    if K["validation"].get("checks"):
-        t.add_row("checks passed", "; ".join(K["validation"]["checks"]))
-    S = rep["simplification"]
-    t.add_row("simplification", f"{fmt(S['length_before_rad'], ' rad')} → {fmt(S['length_after_rad'], ' rad')} "
-                                f"in {fmt(S['time_s'] and 1e3 * S['time_s'], ' ms', 1)}")
-    opt = rep.get("optimization")
-    if opt and "objective_before" in opt:
-        t.add_row("optimization", f"objective {fmt(opt.get('objective_before'))} → {fmt(opt.get('objective_after'))}"
-                                  + (f" in {opt['iterations']} iterations" if "iterations" in opt else ""))
-    T = rep["time_parameterization"]
-    if T:
-        t.add_row("timing", _timing_row(T, fmt))
-    G = rep["singularity"]
-    if G:
-        joints = ", ".join(G["implicated_joints"]) or "none"
-        t.add_row("singularity", f"min manipulability {G['min_manipulability']:.4f} at t={fmt(G['at_time_s'], ' s', 2)} "
-                                 f"(σ_min {G['min_sigma']:.3f}); " + (f"near {G['kind']} singularity, joints {joints}; " if G["below_threshold"] else "no joint near a singularity; ")
-                                 + f"mitigation: {G['mitigation']}")
-    L = rep["clearance"]
-    if L:
-        t.add_row("clearance", f"min {1000 * L['min_m']:.1f} mm at t={fmt(L['at_time_s'], ' s', 2)} ({L['between'][0]} – {L['between'][1]})")
-    for w in rep["warnings"]:
-        t.add_row("[yellow]warning[/yellow]", w)
-    for n in P.get("notes", []):
-        t.add_row("note", n)
-    con.print(t)
-
-
-def _timing_row(T: dict[str, Any], fmt: Any) -> str:
-    """The terminal's timing row: durations, then every peak with what it is a percentage of."""
-    if T["jerk_limited"]:
-        head = (f"TOPP-RA + jerk limit {fmt(T['duration_s'], ' s')} (unlimited jerk "
-                f"{fmt(T['unlimited_jerk_duration_s'], ' s')}, +{fmt(T['jerk_cost_pct'], ' %', 1)}); "
-                f"trapezoidal {fmt(T['trapezoidal_duration_s'], ' s')}")
-    else:
-        head = (f"TOPP-RA {fmt(T['duration_s'], ' s')} vs trapezoidal {fmt(T['trapezoidal_duration_s'], ' s')} "
-                f"(saving {fmt(T['saving_pct'], ' %', 1)})")
-    scaled_v = "" if T["velocity_scaling"] == 1 else " scaled"
-    scaled_a = "" if T["acceleration_scaling"] == 1 else " scaled"
-    peaks = [f"velocity {fmt(T['peak_velocity_pct'], ' %', 0)} of the{scaled_v} velocity limit",
-             f"acceleration {fmt(T['peak_acceleration_pct'], ' %', 0)} of the{scaled_a} acceleration limit"]
-    if T["peak_jerk_pct"] is not None:
-        peaks.append(f"jerk {fmt(T['peak_jerk_pct'], ' %', 0)} of the jerk limit")
-    mode = T["torque"]
-    if mode == "not_checked":
-        peaks.append("torque not checked (the robot declares no effort limits)")
-    else:
-        peaks.append(f"torque {fmt(T['peak_torque_pct'], ' %', 0)} of the URDF effort limit")
-    text = head + "; peaks: " + ", ".join(peaks)
-    if mode == "retimed":
-        text += (f"; re-timed under torque limits (the velocity/acceleration-only timing reached "
-                 f"{fmt(T['torque_before_retime_pct'], ' %', 0)})")
-    elif mode == "constrained":
-        text += "; timed under torque limits (--torque)"
-    return text

@@ -1,0 +1,125 @@
+"""The terminal report: text from the report dict only (no computation here)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+def render_terminal(rep: dict[str, Any], console: Any = None) -> None:
+    """Concise rich tables of the report."""
+    from rich.console import Console
+    from rich.table import Table
+
+    con = console
+    if con is None:
+        con = Console()
+        if not con.is_terminal:  # piped or redirected: no 80-column wrapping of words
+            con = Console(width=100_000, soft_wrap=False)
+    P, A, R = rep["problem"], rep["algorithm"], rep["result"]
+
+    def fmt(x: Any, unit: str = "", nd: int = 3) -> str:
+        if x is None:
+            return "—"
+        if isinstance(x, float):
+            return f"{x:.{nd}f}{unit}"
+        return f"{x}{unit}"
+
+    def vec(v: list | None) -> str:
+        return "—" if v is None else "[" + ", ".join(f"{x:.3f}" for x in v) + "]"
+
+    t = Table(title=f"manipplan — {P['robot']} ({P['dof']} DOF)", show_header=False, title_justify="left")
+    t.add_column(style="bold cyan")
+    t.add_column()
+    status = R["status"]
+    color = "green" if status == "solved" else "red"
+    t.add_row("status", f"[{color}]{status}[/{color}]" + (f" — {R['message']}" if R["message"] else ""))
+    if P.get("source"):
+        t.add_row("scene", str(P["source"]))
+    t.add_row("joints", ", ".join(P["joint_names"]) + (
+        "; held still: " + ", ".join(f"{k} = {v:.3f}" for k, v in P["held_joints"].items()) if P.get("held_joints") else ""))
+    lim = P["joint_limits"]
+    t.add_row("limits \\[rad]", " ".join(
+        f"{'∞' if c else f'[{lo:.2f},{hi:.2f}]'}" for lo, hi, c in zip(lim["lower"], lim["upper"], lim["continuous"], strict=True)))
+    t.add_row("start", vec(P["start"]))
+    g = P["goal"]
+    if g["type"] == "pose":
+        reached = ""
+        if g.get("position_error_m") is not None:
+            reached = (f"; reached with IK solution {g['ik_solution_index']} of the goal set: position error "
+                       f"{1000 * g['position_error_m']:.2f} mm, orientation error {g['orientation_error_rad']:.4f} rad")
+        t.add_row("goal", f"pose of {g['frame']} at {vec(g['position'])} (quat xyzw {vec(g['quat_xyzw'])}), "
+                          f"goal set of {P['goal_set_size']} IK solutions" + reached)
+    else:
+        t.add_row("goal", vec(g["values"]))
+    obs = P["obstacles"]
+    t.add_row("obstacles", f"{len(obs)}: " + ", ".join(o["name"] for o in obs[:8]) + (" …" if len(obs) > 8 else ""))
+    t.add_row("planner", f"{A['planner']} (seed {A['seed']}, {A['time_limit_s']:g} s budget) — {A['why']}")
+    C = rep["cspace"]
+    t.add_row("C-space", f"{C['dimension']}-D" + (f", continuous: {', '.join(C['continuous_joints'])}" if C["continuous_joints"] else "")
+              + ("; closest obstacles: " + ", ".join(f"{k['name']} ({1000 * k['min_distance_m']:.0f} mm)" for k in C["key_obstacles"] if k["min_distance_m"] is not None) if C["key_obstacles"] else ""))
+    planning = f"planning {fmt(R['planning_time_s'] and 1e3 * R['planning_time_s'], ' ms', 1)}; {R['nodes']} nodes"
+    if R["waypoints"]:
+        t.add_row("result", f"found: yes; path {fmt(R['path_length_rad'], ' rad')} ({R['waypoints']} waypoints); {planning}")
+    else:
+        t.add_row("result", f"found: {'yes, but not returned' if R['found'] else 'no'}; {planning}")
+    K = rep["collision_checking"]
+    t.add_row("collision", f"{K['backend']}; {K['collision_objects']} objects, {K['checked_pairs']} pairs; "
+                           f"{K['checks']} checks ({fmt(K['check_rate_khz'], ' kHz', 1)})")
+    if K["validation"].get("checks"):
+        t.add_row("checks passed", "; ".join(K["validation"]["checks"]))
+    S = rep["simplification"]
+    if S["length_before_rad"] is not None and S["length_after_rad"] is not None:  # only when it ran
+        t.add_row("simplification", f"{fmt(S['length_before_rad'], ' rad')} → {fmt(S['length_after_rad'], ' rad')} "
+                                    f"in {fmt(S['time_s'] and 1e3 * S['time_s'], ' ms', 1)}")
+    opt = rep.get("optimization")
+    if opt and "objective_before" in opt:
+        t.add_row("optimization", f"objective {fmt(opt.get('objective_before'))} → {fmt(opt.get('objective_after'))}"
+                                  + (f" in {opt['iterations']} iterations" if "iterations" in opt else ""))
+    T = rep["time_parameterization"]
+    if T:
+        t.add_row("timing", _timing_row(T, fmt))
+    G = rep["singularity"]
+    if G:
+        joints = ", ".join(G["implicated_joints"]) or "none"
+        conf = ", ".join(f"{c['joint']} ≈ {c['near']} ({c['value']:.3f} rad)" for c in G.get("configuration") or [])
+        near = (f"near {G['kind']} singularity" + (f" ({conf})" if conf else "") + f", joints {joints}; "
+                if G["below_threshold"] else "not near a singularity (thresholds not crossed); ")
+        t.add_row("singularity", f"min manipulability {G['min_manipulability']:.4f} at t={fmt(G['at_time_s'], ' s', 2)} "
+                                 f"(σ_min {G['min_sigma']:.3f}); " + near + f"mitigation: {G['mitigation']}")
+    L = rep["clearance"]
+    if L:
+        t.add_row("clearance", f"min {1000 * L['min_m']:.1f} mm at t={fmt(L['at_time_s'], ' s', 2)} ({L['between'][0]} – {L['between'][1]})")
+    for w in rep["warnings"]:
+        t.add_row("[yellow]warning[/yellow]", w)
+    for n in P.get("notes", []):
+        t.add_row("note", n)
+    con.print(t)
+
+
+def _timing_row(T: dict[str, Any], fmt: Any) -> str:
+    """The terminal's timing row: durations, then every peak with what it is a percentage of."""
+    if T["jerk_limited"]:
+        head = (f"TOPP-RA + jerk limit {fmt(T['duration_s'], ' s')} (unlimited jerk "
+                f"{fmt(T['unlimited_jerk_duration_s'], ' s')}, +{fmt(T['jerk_cost_pct'], ' %', 1)}); "
+                f"trapezoidal {fmt(T['trapezoidal_duration_s'], ' s')}")
+    else:
+        head = (f"TOPP-RA {fmt(T['duration_s'], ' s')} vs trapezoidal {fmt(T['trapezoidal_duration_s'], ' s')} "
+                f"(saving {fmt(T['saving_pct'], ' %', 1)})")
+    scaled_v = "" if T["velocity_scaling"] == 1 else " scaled"
+    scaled_a = "" if T["acceleration_scaling"] == 1 else " scaled"
+    peaks = [f"velocity {fmt(T['peak_velocity_pct'], ' %', 0)} of the{scaled_v} velocity limit",
+             f"acceleration {fmt(T['peak_acceleration_pct'], ' %', 0)} of the{scaled_a} acceleration limit"]
+    if T["peak_jerk_pct"] is not None:
+        peaks.append(f"jerk {fmt(T['peak_jerk_pct'], ' %', 0)} of the jerk limit")
+    mode = T["torque"]
+    if mode == "not_checked":
+        peaks.append("torque not checked (the robot declares no effort limits)")
+    else:
+        peaks.append(f"torque {fmt(T['peak_torque_pct'], ' %', 0)} of the URDF effort limit")
+    text = head + "; peaks: " + ", ".join(peaks)
+    if mode == "retimed":
+        text += (f"; re-timed under torque limits (the velocity/acceleration-only timing reached "
+                 f"{fmt(T['torque_before_retime_pct'], ' %', 0)})")
+    elif mode == "constrained":
+        text += "; timed under torque limits (--torque)"
+    return text
