@@ -236,14 +236,26 @@ def test_ompl_benchmark_statistics_ingests_the_logs(local_batch) -> None:
 def test_summary_and_report(local_batch) -> None:
     tmp, opts, _ = local_batch
     rows = summarize(opts.db)
-    assert [(r.problem_set, r.planner, r.runs) for r in rows] == [("scenes", "RRTConnect", 6), ("scenes", "PRM", 6)]
+    # a folder of scene files of two robots is two sets: nothing pooled across robots
+    assert [(r.set_label, r.planner, r.runs) for r in rows] == [
+        ("panda / scenes", "RRTConnect", 4), ("panda / scenes", "PRM", 4),
+        ("xarm7 / scenes", "RRTConnect", 2), ("xarm7 / scenes", "PRM", 2)]
     for r in rows:
         assert 0 <= r.success_pct <= 100 and r.plan_time_median <= r.plan_time_p95
+    per = summarize(opts.db, per_problem=True)
+    assert sorted({(r.robot, r.problem) for r in per}) == [
+        ("panda", "panda_shelf"), ("panda", "panda_table"), ("xarm7", "xarm7_shelf")]
+    assert all(r.runs == 2 for r in per)
+    from manipplan.bench.summary import PROBLEM_COLUMNS, table_cells
+
+    assert PROBLEM_COLUMNS[:3] == ("robot / set", "problem", "planner")
+    assert table_cells(per[0])[:2] == [per[0].set_label, per[0].problem]
     from manipplan.bench.cli import write_report
 
     notes: list[str] = []
     html = write_report(opts.db, tmp / "report", say=notes.append).read_text()
-    assert "<table>" in html and "RRTConnect" in html
+    assert html.count("<table>") == 2 and "RRTConnect" in html and "per problem" in html
+    assert "xarm7 / scenes" in html and "panda_shelf" in html
     try:
         import matplotlib  # noqa: F401
     except ImportError:

@@ -170,7 +170,8 @@ def write_report(db: Path, report: Path, *, title: str = "manipplan benchmark",
         images = make_plots(db, report, rows)
     except BackendNotFound as exc:
         say(f"note: {exc}; skipping plots")
-    return write_html(rows, report / "summary.html", images=images, title=title, note=f"database: {db}")
+    return write_html(rows, report / "summary.html", images=images, title=title, note=f"database: {db}",
+                      problem_rows=summarize(db, per_problem=True))
 
 
 def run_bench_command(args: argparse.Namespace) -> int:
@@ -225,7 +226,8 @@ def _finish(db: Path, report: Path | None, out: Any, say: Any, quiet: bool, *, t
 
     rows = summarize(db)
     if not quiet:
-        out.print(render_table(rows, title=title))
+        out.print(render_table(rows, title=title + " (per robot / problem set)"))
+        out.print(render_table(summarize(db, per_problem=True), title=title + " (per problem)"))
     if report is not None:
         html = write_report(db, report, title=title, say=say)
         say(f"report: {html}")

@@ -49,35 +49,39 @@ def make_plots(db_path: str | Path, out_dir: str | Path, rows: Sequence[SummaryR
     out.mkdir(parents=True, exist_ok=True)
     times: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
     lengths: dict[str, dict[str, list[float]]] = defaultdict(lambda: defaultdict(list))
+    label = {(r.robot, r.problem_set): r.set_label for r in rows}
     for r in load_runs(db_path):
-        s, p = str(r["problem_set"]), r["planner"]
+        robot = str(r.get("robot") or "")
+        robot = "" if robot in ("-", "None") else robot
+        s, p = label.get((robot, str(r["problem_set"])), str(r["problem_set"])), r["planner"]
         times[s][p]
         lengths[s][p]
         if r.get("time") is not None and not r.get("fault"):
-            times[s][p].append(float(r["time"]))
+            times[s][p].append(1e3 * float(r["time"]))  # [ms], as in the tables
         if r.get("trajectory_valid") and r.get("simplified_solution_length") is not None:
             lengths[s][p].append(float(r["simplified_solution_length"]))
     planners = list(dict.fromkeys(r.planner for r in rows))  # by configuration id
     paths = [
-        _box(plt, times, planners, "planning time [s]", "planning time per planner", out / "plan_time.png"),
+        _box(plt, times, planners, "planning time [ms]", "planning time per planner", out / "plan_time.png"),
         _box(plt, lengths, planners, "path length [rad]", "simplified path length (successful runs)",
              out / "path_length.png"),
     ]
-    sets = list(dict.fromkeys(r.problem_set for r in rows))
-    fig, ax = plt.subplots(figsize=(max(5.0, 1.2 * len(sets) * max(1, len(planners)) * 0.6 + 2), 4.0))
+    sets = list(dict.fromkeys(r.set_label for r in rows))
+    fig, ax = plt.subplots(figsize=(max(5.0, 1.2 * len(sets) * max(1, len(planners)) * 0.6 + 2) + 2.5, 4.0))
     width = 0.8 / max(1, len(planners))
-    by = {(r.problem_set, r.planner): r.success_pct for r in rows}
+    by = {(r.set_label, r.planner): r.success_pct for r in rows}
     for j, p in enumerate(planners):
         xs = [i + (j - (len(planners) - 1) / 2) * width for i in range(len(sets))]
         ax.bar(xs, [by.get((s, p), 0.0) for s in sets], width=width, label=p)
-    ax.set_xticks(range(len(sets)), sets)
+    ax.set_xticks(range(len(sets)), sets, rotation=20, ha="right")
     ax.set_ylim(0, 105)
     ax.set_ylabel("success [%]")
     ax.set_title("success rate (valid final trajectory)")
-    ax.legend(fontsize="small")
+    # outside the axes, so it never covers a bar (a 100 % bar reaches the top)
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0.0)
     ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
-    fig.savefig(out / "success.png", dpi=100)
+    fig.savefig(out / "success.png", dpi=100, bbox_inches="tight")  # keeps the outside legend
     plt.close(fig)
     paths.append(out / "success.png")
     return paths
