@@ -57,7 +57,7 @@ class PlanningContext:
     def control_points(self) -> Any:  # noqa: ANN401 - planning.chomp.ControlPoints
         """The control-point spheres of the planning checker (CHOMP, the potential field)."""
         def build() -> Any:  # noqa: ANN401
-            from .chomp import control_points
+            from .control_points import control_points
 
             return control_points(self.problem)
 

@@ -97,7 +97,7 @@ class _TypedParams(Planner):
     """Parameters typed by their registry defaults, ranges checked (``chomp.resolve_params``)."""
 
     def check_params(self, params: dict[str, Any], *, where: str = "params") -> dict[str, Any]:
-        from .chomp import resolve_params
+        from .params import resolve_params
 
         return resolve_params(self.name, dict(self.spec.defaults), params)
 

@@ -48,7 +48,9 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import PlanningError
-from .chomp import ControlPoints, control_points, joint_box, resolve_params, spec_defaults
+from .chomp import joint_box
+from .control_points import ControlPoints, control_points
+from .params import resolve_params, spec_defaults
 from .problem import Status
 from .protocol import PlannerOutput
 
