@@ -239,7 +239,7 @@ def test_coal_answers_do_not_depend_on_query_history(r2):
 
 def test_python_kernel_matches_compiled(r2):
     """The search kernel runs unchanged without numba (slowly): same costs, same expansions."""
-    from manipplan.planning import grid as G
+    from manipplan.planning import grid_search as G  # the kernel lives with the search
 
     prob = _problem(POSTS)
     grid = build_grid(r2, prob.planner_checker, q_base=prob.q_start, cells_per_joint=24)

@@ -1,0 +1,437 @@
+"""A* / Dijkstra over a :class:`~manipplan.planning.grid.CSpaceGrid` (compiled kernel), with the
+edges checked lazily at the planner's resolution and the start/goal connected to their cells.
+See :mod:`manipplan.planning.grid` for the method and the planner."""
+
+from __future__ import annotations
+
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+from functools import cache
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..errors import PlanningError
+from .problem import Status
+
+if TYPE_CHECKING:
+    from collections.abc import Callable, Sequence
+
+    from ..collision.base import CollisionChecker
+    from .grid import CSpaceGrid
+
+ALGORITHMS = ("astar", "dijkstra")
+
+
+# --------------------------------------------------------------------------------- neighbourhood
+
+
+@cache
+def _offsets(d: int) -> np.ndarray:
+    """The 3^d - 1 neighbour offsets (8 in 2D, 26 in 3D), opposite pairs at k and K-1-k."""
+    offs = [o for o in itertools.product((-1, 0, 1), repeat=d) if any(o)]
+    out = np.array(offs, dtype=np.int64)
+    out.setflags(write=False)
+    return out
+
+
+def _offset_costs(grid: CSpaceGrid) -> np.ndarray:
+    return np.linalg.norm(_offsets(grid.dim) * grid.step, axis=1)
+
+
+def heuristic(grid: CSpaceGrid, cells: np.ndarray | Sequence[int], goal_cells: np.ndarray | Sequence[int],
+              goal_extra: np.ndarray | Sequence[float] | None = None) -> np.ndarray:
+    """A*'s heuristic at ``cells``: min over goal cells of the Euclidean distance between cell
+    centres [rad] (the short way round wrapping axes), plus each goal's ``goal_extra`` cost."""
+    a = np.stack(np.unravel_index(np.asarray(cells, dtype=np.int64).reshape(-1), grid.shape), axis=1)
+    b = np.stack(np.unravel_index(np.asarray(goal_cells, dtype=np.int64).reshape(-1), grid.shape), axis=1)
+    shape = np.array(grid.shape)
+    dc = np.abs(a[:, None, :] - b[None, :, :])
+    dc = np.where(grid.wrap, np.minimum(dc, shape - dc), dc)
+    dist = np.linalg.norm(dc * grid.step, axis=2)
+    if goal_extra is not None:
+        dist = dist + np.asarray(goal_extra, dtype=float)[None, :]
+    return dist.min(axis=1)
+
+
+# --------------------------------------------------------------------------------- search kernel
+
+
+def _search_kernel(free, shape, wrap, step, offsets, ocost, blocked, start, goal_cells, goal_extra, use_h):  # noqa: ANN001, ANN202, C901, PLR0912, PLR0915
+    """A* (use_h) or Dijkstra from ``start`` to the cheapest of ``goal_cells`` (+ goal_extra).
+
+    Plain loops over arrays so that numba can compile it (it also runs, slowly, as Python).
+    ``blocked[u]`` bit k: the edge from u along offset k is known to collide. An empty goal
+    set runs Dijkstra to exhaustion (costs to every reachable cell). Returns (parent, g,
+    closed, best goal cell or -1, best total cost, expanded cells).
+    """
+    n = free.shape[0]
+    d = shape.shape[0]
+    K = offsets.shape[0]
+    G = goal_cells.shape[0]
+    inf = np.inf
+    stride = np.ones(d, dtype=np.int64)
+    for i in range(d - 2, -1, -1):
+        stride[i] = stride[i + 1] * shape[i + 1]
+    gc = np.zeros((G, d), dtype=np.int64)
+    for j in range(G):
+        rem = goal_cells[j]
+        for i in range(d):
+            gc[j, i] = rem // stride[i]
+            rem -= gc[j, i] * stride[i]
+    goal_of = np.full(n, -1, dtype=np.int64)
+    for j in range(G):
+        c = goal_cells[j]
+        if goal_of[c] < 0 or goal_extra[j] < goal_extra[goal_of[c]]:
+            goal_of[c] = j
+    g = np.full(n, inf)
+    f = np.full(n, inf)
+    parent = np.full(n, -1, dtype=np.int64)
+    closed = np.zeros(n, dtype=np.uint8)
+    heap = np.empty(n, dtype=np.int64)
+    pos = np.full(n, -1, dtype=np.int64)
+    cu = np.zeros(d, dtype=np.int64)
+    cv = np.zeros(d, dtype=np.int64)
+
+    def_h = 0.0
+    g[start] = 0.0
+    if use_h and G > 0:
+        best = inf
+        for j in range(G):
+            s2 = 0.0
+            rem = start
+            for i in range(d):
+                c = rem // stride[i]
+                rem -= c * stride[i]
+                dc = abs(c - gc[j, i])
+                if wrap[i] and shape[i] - dc < dc:
+                    dc = shape[i] - dc
+                s2 += (dc * step[i]) ** 2
+            hj = math.sqrt(s2) + goal_extra[j]
+            if hj < best:
+                best = hj
+        def_h = best
+    f[start] = def_h
+    heap[0] = start
+    pos[start] = 0
+    size = 1
+    best_total = inf
+    best_goal = -1
+    expanded = 0
+    while size > 0:
+        u = heap[0]
+        if f[u] >= best_total:
+            break
+        # pop the root
+        size -= 1
+        pos[u] = -1
+        if size > 0:
+            x = heap[size]
+            i0 = 0
+            while True:
+                l = 2 * i0 + 1  # noqa: E741
+                if l >= size:
+                    break
+                c = l
+                r = l + 1
+                if r < size and (f[heap[r]] < f[heap[l]] or (f[heap[r]] == f[heap[l]] and g[heap[r]] > g[heap[l]])):
+                    c = r
+                y = heap[c]
+                if f[y] < f[x] or (f[y] == f[x] and g[y] > g[x]):
+                    heap[i0] = y
+                    pos[y] = i0
+                    i0 = c
+                else:
+                    break
+            heap[i0] = x
+            pos[x] = i0
+        closed[u] = 1
+        expanded += 1
+        j = goal_of[u]
+        if j >= 0 and g[u] + goal_extra[j] < best_total:
+            best_total = g[u] + goal_extra[j]
+            best_goal = u
+        rem = u
+        for i in range(d):
+            cu[i] = rem // stride[i]
+            rem -= cu[i] * stride[i]
+        bu = blocked[u]
+        for k in range(K):
+            if (bu >> k) & 1:
+                continue
+            v = 0
+            ok = True
+            for i in range(d):
+                c = cu[i] + offsets[k, i]
+                if c < 0 or c >= shape[i]:
+                    if wrap[i]:
+                        c = c % shape[i]
+                    else:
+                        ok = False
+                        break
+                cv[i] = c
+                v += c * stride[i]
+            if not ok or not free[v] or closed[v]:
+                continue
+            ng = g[u] + ocost[k]
+            if ng >= g[v]:
+                continue
+            g[v] = ng
+            parent[v] = u
+            hv = 0.0
+            if use_h and G > 0:
+                hv = inf
+                for jj in range(G):
+                    s2 = 0.0
+                    for i in range(d):
+                        dc = abs(cv[i] - gc[jj, i])
+                        if wrap[i] and shape[i] - dc < dc:
+                            dc = shape[i] - dc
+                        s2 += (dc * step[i]) ** 2
+                    hj = math.sqrt(s2) + goal_extra[jj]
+                    if hj < hv:
+                        hv = hj
+            f[v] = ng + hv
+            # insert or decrease key: sift up
+            i0 = pos[v]
+            if i0 < 0:
+                i0 = size
+                size += 1
+            while i0 > 0:
+                p = (i0 - 1) // 2
+                y = heap[p]
+                if f[v] < f[y] or (f[v] == f[y] and g[v] > g[y]):
+                    heap[i0] = y
+                    pos[y] = i0
+                    i0 = p
+                else:
+                    break
+            heap[i0] = v
+            pos[v] = i0
+    return parent, g, closed, best_goal, best_total, expanded
+
+
+@cache
+def _kernel() -> Callable[..., Any]:
+    """The compiled search kernel (numba, cached on disk), or the Python one without numba."""
+    try:
+        from numba import njit
+    except ImportError:  # pragma: no cover - numba is a dependency of the fast checker
+        return _search_kernel
+    return njit(cache=True, nogil=True)(_search_kernel)
+
+
+def _run_kernel(grid: CSpaceGrid, blocked: np.ndarray, start: int, goal_cells: np.ndarray,
+                goal_extra: np.ndarray, use_h: bool) -> tuple[Any, ...]:
+    offs = _offsets(grid.dim)
+    return _kernel()(
+        np.ascontiguousarray(grid.free.reshape(-1)), np.array(grid.shape, dtype=np.int64),
+        np.ascontiguousarray(grid.wrap, dtype=np.bool_), np.ascontiguousarray(grid.step, dtype=float),
+        np.ascontiguousarray(offs), _offset_costs(grid), blocked, int(start),
+        np.ascontiguousarray(goal_cells, dtype=np.int64), np.ascontiguousarray(goal_extra, dtype=float), bool(use_h),
+    )
+
+
+def cell_costs(grid: CSpaceGrid, source: int) -> np.ndarray:
+    """Cost of the cheapest grid path [rad] from ``source`` to every cell over free cells (inf
+    where unreachable), by exhaustive Dijkstra on occupancy (edges not checked): the ground
+    truth the heuristic is compared with."""
+    blocked = np.zeros(grid.n_cells, dtype=np.uint32)
+    _p, g, *_ = _run_kernel(grid, blocked, source, np.zeros(0, np.int64), np.zeros(0), False)
+    return g.reshape(grid.shape)
+
+
+# --------------------------------------------------------------------------------- search
+
+
+@dataclass
+class GridSearchResult:
+    """What :func:`grid_search` found. ``status``: solved, approximate (no path in the grid),
+    or timeout. ``path`` (group configurations, start and goal included) only when solved."""
+
+    status: Status
+    message: str = ""
+    path: np.ndarray | None = None
+    cells: list[int] = field(default_factory=list)  # grid path, flat cell indices
+    cost: float = math.nan  # [rad] length of the path, start and goal segments included
+    goal_index: int = -1  # which of q_goals was reached
+    expanded: int = 0  # cells expanded, over all searches
+    searches: int = 0
+    edges_checked: int = 0
+    edges_rejected: int = 0
+    states_checked: int = 0  # interior edge states + connection segments
+    closest: float = math.nan  # [rad] closest reachable cell centre to a goal (when no path)
+    search_time_s: float = 0.0
+
+
+def _interior(grid: CSpaceGrid, a: np.ndarray, b: np.ndarray, resolution: float) -> np.ndarray:
+    """Grid-coordinate states strictly between a and b, <= resolution apart (may be empty)."""
+    dlt = grid.sub_distance(a, b)
+    m = max(1, math.ceil(float(np.linalg.norm(dlt)) / resolution - 1e-9))
+    t = (np.arange(1, m) / m)[:, None]
+    return grid.wrap_sub(a + t * dlt)
+
+
+def _connect(grid: CSpaceGrid, checker: CollisionChecker, q: np.ndarray, resolution: float) -> tuple[int, float, int]:
+    """Nearest free cell joined to ``q`` by a valid segment: (cell or -1, segment cost, states checked)."""
+    q_sub = grid.project(q)[0]
+    free = grid.free.reshape(-1)
+    n = 0
+    for c in grid.nearest_cells(q_sub):
+        if not free[c]:
+            continue
+        ctr = grid.centres(c)[0]
+        pts = _interior(grid, q_sub, ctr, resolution)
+        n += len(pts)
+        if len(pts) == 0 or checker.is_valid_batch(grid.to_full(pts)).all():
+            return int(c), float(np.linalg.norm(grid.sub_distance(q_sub, ctr))), n
+    return -1, math.inf, n
+
+
+def _fmt_shape(grid: CSpaceGrid) -> str:
+    return (" x ".join(map(str, grid.shape)) + " cells of "
+            + " x ".join(f"{s:.3g}" for s in grid.step) + " rad")
+
+
+def grid_search(
+    grid: CSpaceGrid,
+    checker: CollisionChecker,
+    q_start: np.ndarray,
+    q_goals: Sequence[np.ndarray],
+    *,
+    algorithm: str = "astar",
+    resolution: float = 0.01,
+    time_limit: float = math.inf,
+    max_searches: int = 1000,
+) -> GridSearchResult:
+    """Cheapest grid path from ``q_start`` to the nearest-cost member of ``q_goals``.
+
+    ``q_start``/``q_goals`` are group configurations; their non-grid joints must equal the
+    grid's ``q_base`` (the caller checks). Edges of each candidate path are checked at
+    ``resolution`` with ``checker``; see the module docstring.
+    """
+    if algorithm not in ALGORITHMS:
+        raise PlanningError(f"grid: algorithm must be one of {ALGORITHMS}, got {algorithm!r}")
+    t0 = time.perf_counter()
+    res = GridSearchResult(status=Status.NO_PATH)  # until found: every exit below is exhaustive
+    shape = grid.shape
+    s_cell, s_cost, n = _connect(grid, checker, q_start, resolution)
+    res.states_checked += n
+    if s_cell < 0:
+        res.message = (f"no path in the C-space grid at this resolution ({_fmt_shape(grid)}): the start joins none "
+                       "of its nearest free cells by a collision-free segment; try more cells_per_joint")
+        res.closest = float(min(np.linalg.norm(grid.sub_distance(grid.project(q_start)[0], grid.project(g)[0]))
+                                for g in q_goals))
+        return res
+    goal_cells, goal_extra, goal_ids = [], [], []
+    for gi, qg in enumerate(q_goals):
+        c, cost, n = _connect(grid, checker, qg, resolution)
+        res.states_checked += n
+        if c >= 0:
+            goal_cells.append(c)
+            goal_extra.append(cost)
+            goal_ids.append(gi)
+    if not goal_cells:
+        res.message = (f"no path in the C-space grid at this resolution ({_fmt_shape(grid)}): the goal joins none "
+                       "of its nearest free cells by a collision-free segment; try more cells_per_joint")
+        return res
+    gcells = np.array(goal_cells, dtype=np.int64)
+    gextra = np.array(goal_extra)
+    blocked = np.zeros(grid.n_cells, dtype=np.uint32)
+    checked = np.zeros(grid.n_cells, dtype=np.uint32)  # edges known to be valid
+    offs = _offsets(grid.dim)
+    K = len(offs)
+    ocost = _offset_costs(grid)
+    needs_check = np.array([math.ceil(c / resolution - 1e-9) > 1 for c in ocost])
+    q_start_sub = grid.project(q_start)[0]
+    while True:
+        if time.perf_counter() - t0 > time_limit:
+            res.status = Status.TIMEOUT
+            res.message = (f"grid search: time limit {time_limit:g} s reached after {res.searches} searches "
+                           f"({res.edges_rejected} colliding edges removed)")
+            break
+        if res.searches >= max_searches:
+            res.status = Status.TIMEOUT
+            res.message = (f"grid search: gave up after max_searches={max_searches} rounds of lazy edge checks "
+                           f"({res.edges_rejected} colliding edges removed); raise max_searches or use more cells")
+            break
+        parent, g, closed, goal, total, nexp = _run_kernel(grid, blocked, s_cell, gcells, gextra, algorithm == "astar")
+        res.searches += 1
+        res.expanded += int(nexp)
+        if goal < 0:
+            reach = np.flatnonzero(closed)
+            res.closest = float(heuristic(grid, reach, gcells).min()) if len(reach) else math.nan
+            res.message = (
+                f"no path in the C-space grid at this resolution ({_fmt_shape(grid)}): all {len(reach):,} free cells "
+                f"reachable from the start were expanded; the closest is {res.closest:.3g} rad from the goal cell. "
+                "A finer grid (cells_per_joint) may pass a gap narrower than a cell; a sampling planner has no grid"
+            )
+            break
+        cells = [int(goal)]
+        while cells[-1] != s_cell:
+            cells.append(int(parent[cells[-1]]))
+        cells.reverse()
+        # edges of the path that still need checking
+        pending: list[tuple[int, int, int, int]] = []  # (u, k, v, first state row)
+        pts: list[np.ndarray] = []
+        row = 0
+        for u, v in zip(cells[:-1], cells[1:], strict=True):
+            cu = np.array(np.unravel_index(u, shape))
+            cv = np.array(np.unravel_index(v, shape))
+            o = cv - cu
+            o = np.where(grid.wrap & (o > 1), o - np.array(shape), o)
+            o = np.where(grid.wrap & (o < -1), o + np.array(shape), o)
+            k = int(np.flatnonzero((offs == o).all(axis=1))[0])
+            if not needs_check[k] or (checked[u] >> k) & 1:
+                continue
+            p = _interior(grid, grid.centres(u)[0], grid.centres(v)[0], resolution)
+            pending.append((u, k, v, row))
+            pts.append(p)
+            row += len(p)
+        bad = 0
+        if pending:
+            ok = checker.is_valid_batch(grid.to_full(np.vstack(pts)))
+            res.states_checked += len(ok)
+            res.edges_checked += len(pending)
+            for (u, k, v, r0), p in zip(pending, pts, strict=True):
+                bit_uv, bit_vu = np.uint32(1 << k), np.uint32(1 << (K - 1 - k))
+                if ok[r0:r0 + len(p)].all():
+                    checked[u] |= bit_uv
+                    checked[v] |= bit_vu
+                else:
+                    blocked[u] |= bit_uv
+                    blocked[v] |= bit_vu
+                    bad += 1
+        res.edges_rejected += bad
+        if bad:
+            continue
+        gi = int(np.flatnonzero(gcells == goal)[np.argmin(gextra[gcells == goal])])
+        res.goal_index = goal_ids[gi]
+        q_goal = np.asarray(q_goals[res.goal_index], dtype=float)
+        sub = grid.centres(np.array(cells))
+        # drop cells inside straight runs (same step as the next one): the same polyline
+        if len(cells) > 2:
+            steps = np.array([grid.sub_distance(a, b) for a, b in zip(sub[:-1], sub[1:], strict=True)])
+            keep = np.ones(len(cells), dtype=bool)
+            keep[1:-1] = ~np.all(np.isclose(steps[:-1], steps[1:], atol=1e-12), axis=1)
+            sub = sub[keep]
+        mid = grid.to_full(sub)
+        parts = [np.asarray(q_start, dtype=float)[None, :]]
+        if np.linalg.norm(grid.sub_distance(q_start_sub, sub[0])) > 1e-12:
+            parts.append(mid[:1])
+        parts.append(mid[1:])
+        path = np.vstack(parts)
+        if np.linalg.norm(grid.sub_distance(path[-1, grid.joint_indices], grid.project(q_goal)[0])) > 1e-12:
+            path = np.vstack([path, q_goal[None, :]])
+        else:
+            path[-1] = q_goal
+        res.path = path
+        res.cells = cells
+        res.cost = float(s_cost + total)
+        res.status = Status.SOLVED
+        res.message = ""
+        break
+    res.search_time_s = time.perf_counter() - t0
+    return res
