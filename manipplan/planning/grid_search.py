@@ -248,7 +248,7 @@ def cell_costs(grid: CSpaceGrid, source: int) -> np.ndarray:
 
 @dataclass
 class GridSearchResult:
-    """What :func:`grid_search` found. ``status``: solved, approximate (no path in the grid),
+    """What :func:`grid_search` found. ``status``: solved, no_path (no path in the grid),
     or timeout. ``path`` (group configurations, start and goal included) only when solved."""
 
     status: Status
