@@ -275,3 +275,9 @@ def test_batched_rnea_matches_per_sample(name: str) -> None:
     Q, QD, QDD = (rng.uniform(-lim, lim, (40, r.dof)) for lim in (2.0, 1.5, 5.0))
     one = np.array([r.inverse_dynamics(*x) for x in zip(Q, QD, QDD, strict=True)])
     np.testing.assert_allclose(r.inverse_dynamics_batch(Q, QD, QDD), one, rtol=0, atol=1e-9)
+
+
+def test_cli_jerk_bad_scaling_is_bad_input(tmp_path: Path) -> None:
+    r = subprocess.run([sys.executable, "-m", "manipplan.cli", "plan", str(REPO / "scenes" / "panda_table.yaml"),
+                        "--jerk", "1.5"], capture_output=True, text=True, cwd=tmp_path)
+    assert r.returncode == 2 and "--jerk takes a scaling in (0, 1]" in r.stderr and "Traceback" not in r.stderr
