@@ -43,7 +43,7 @@ from ..errors import PlanningError
 from .control_points import ControlPoints, control_points, primitive_sdf  # noqa: F401  (public here too)
 from .params import resolve_params, spec_defaults
 from .problem import Status
-from .protocol import PlannerOutput
+from .protocol import PlannerOutput, nearest_goal, refuse_constraints
 
 if TYPE_CHECKING:
     from ..collision.base import CollisionChecker
@@ -379,14 +379,13 @@ def _points(problem: PlanningProblem, context: PlanningContext | None) -> Contro
 
 def plan_chomp(problem: PlanningProblem, context: PlanningContext | None = None) -> PlannerOutput:
     """The "CHOMP" planner: optimise from the straight joint-space line to the nearest goal."""
-    if problem.constraints:
-        raise PlanningError("planner CHOMP does not handle path constraints; use an OMPL planner")
+    refuse_constraints(problem, "CHOMP")
     s = problem.settings
     t0 = time.perf_counter()
     p = resolve_params("CHOMP", spec_defaults("CHOMP"), s.params)
     robot = problem.robot
     q0 = problem.q_start
-    qg = min(problem.q_goals, key=lambda g: float(np.linalg.norm(robot.distance(q0, g))))
+    qg = nearest_goal(problem, q0)
     qg_unwrapped = q0 + robot.distance(q0, qg)
     pts = _points(problem, context)
     obj = ChompObjective(pts, q0, qg_unwrapped, p["waypoints"], epsilon=p["epsilon"],
@@ -478,8 +477,7 @@ def chomp_smooth(
 
 def plan_rrtconnect_chomp(problem: PlanningProblem, context: PlanningContext | None = None) -> PlannerOutput:
     """The "RRTConnect+CHOMP" planner: OMPL RRTConnect, shortcutting, then CHOMP smoothing."""
-    if problem.constraints:
-        raise PlanningError("planner RRTConnect+CHOMP does not handle path constraints; use an OMPL planner")
+    refuse_constraints(problem, "RRTConnect+CHOMP")
     from ..paths import shortcut
     from .ompl_bridge import OmplBridge
     from .registry import get_planner_spec

@@ -126,6 +126,18 @@ def _coerce(value: Any, current: str | None) -> Any:
     return value
 
 
+def _joint_box(ob: Any, robot: Any) -> Any:  # noqa: ANN401
+    """A RealVectorStateSpace bounded by the group's joint limits."""
+    n = robot.dof
+    space = ob.RealVectorStateSpace(n)
+    b = ob.RealVectorBounds(n)
+    for i in range(n):
+        b.setLow(i, float(robot.lower[i]))
+        b.setHigh(i, float(robot.upper[i]))
+    space.setBounds(b)
+    return space
+
+
 class OmplBridge:
     """OMPL objects for one :class:`PlanningProblem` (build once, solve with any planner)."""
 
@@ -143,12 +155,7 @@ class OmplBridge:
             self._init_constrained(problem)
             return
         if not self.compound:
-            space = ob.RealVectorStateSpace(n)
-            b = ob.RealVectorBounds(n)
-            for i in range(n):
-                b.setLow(i, float(robot.lower[i]))
-                b.setHigh(i, float(robot.upper[i]))
-            space.setBounds(b)
+            space = _joint_box(ob, robot)
         else:
             space = ob.CompoundStateSpace()
             for i in range(n):
@@ -201,12 +208,7 @@ class OmplBridge:
         ob = self.ob
         robot, n = self.robot, self.n
         cons = list(problem.constraints)
-        ambient = ob.RealVectorStateSpace(n)
-        b = ob.RealVectorBounds(n)
-        for i in range(n):
-            b.setLow(i, float(robot.lower[i]))
-            b.setHigh(i, float(robot.upper[i]))
-        ambient.setBounds(b)
+        ambient = _joint_box(ob, robot)
         co_dim = 2 * len(cons)
         tol = max(1e-4, min(math.sin(c.tolerance) for c in cons) * 0.5)
 

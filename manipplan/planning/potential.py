@@ -47,12 +47,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from ..errors import PlanningError
 from .chomp import joint_box
 from .control_points import ControlPoints, control_points
 from .params import resolve_params, spec_defaults
 from .problem import Status
-from .protocol import PlannerOutput
+from .protocol import PlannerOutput, nearest_goal, refuse_constraints
 
 if TYPE_CHECKING:
     from ..robot import Robot
@@ -158,8 +157,7 @@ def _fmt_q(q: np.ndarray) -> str:
 
 def plan_apf(problem: PlanningProblem, context: PlanningContext | None = None) -> PlannerOutput:
     """The "APF" planner (see the module docstring); ``context`` supplies the control points."""
-    if problem.constraints:
-        raise PlanningError("planner APF does not handle path constraints; use an OMPL planner")
+    refuse_constraints(problem, "APF")
     from ..paths import segment_valid
     from ..scene.model import PoseGoal
 
@@ -169,7 +167,7 @@ def plan_apf(problem: PlanningProblem, context: PlanningContext | None = None) -
     robot = problem.robot
     pc = problem.planner_checker
     q = problem.q_start.copy()
-    qg = min(problem.q_goals, key=lambda g: float(np.linalg.norm(robot.distance(q, g))))
+    qg = nearest_goal(problem, q)
     goal = problem.goal
     frame = goal.frame if isinstance(goal, PoseGoal) else None
     T_goal = robot.fk(qg, frame)

@@ -183,18 +183,9 @@ def build_problem(
     return prob
 
 
-def _build_problem(
-    robot: Robot,
-    scene: Scene,
-    start: Any,
-    goal: Any,
-    settings: PlannerSettings | None = None,
-    *,
-    checker: CollisionChecker | None = None,
-    constraints: tuple[Any, ...] = (),
-) -> PlanningProblem:
-    """Resolve and check start and goal; make the collision checker. Raises only on bad input
-    (unknown joints, wrong lengths, NaN); an infeasible start/goal is recorded in ``issue``."""
+def _build_problem(robot: Robot, scene: Scene, start: Any, goal: Any, settings: PlannerSettings | None,  # noqa: ANN401
+                   *, checker: CollisionChecker | None, constraints: tuple[Any, ...]) -> PlanningProblem:
+    """:func:`build_problem` without the padded planning checker."""
     from ..collision import make_checker
     from ..scene.model import PoseGoal
 
@@ -213,17 +204,19 @@ def _build_problem(
                 return f"breaks '{c.describe()}' (angle {a:.4f} rad)"
         return ""
 
-    def infeasible(status: Status, evidence: str, **kw: Any) -> PlanningProblem:
-        return replace(prob, issue=status, evidence=evidence, **kw)
+    def issue(q: np.ndarray, which: str) -> str:
+        """Why ``q`` cannot be the start/goal ("" if it can): limits, collision, constraints."""
+        v = robot.limit_violations(q, tol=1e-6)
+        if v:
+            return f"{which} outside joint limits: " + "; ".join(v)
+        if not checker.is_valid(q):
+            return f"{which} state collides: " + checker.explain(q)
+        b = breaks(q)
+        return f"{which} state {b}" if b else ""
 
-    v = robot.limit_violations(q_start, tol=1e-6)
-    if v:
-        return infeasible(Status.INVALID_START, "start outside joint limits: " + "; ".join(v))
-    if not checker.is_valid(q_start):
-        return infeasible(Status.INVALID_START, "start state collides: " + checker.explain(q_start))
-    if breaks(q_start):
-        return infeasible(Status.INVALID_START, "start state " + breaks(q_start))
-
+    why = issue(q_start, "start")
+    if why:
+        return replace(prob, issue=Status.INVALID_START, evidence=why)
     if isinstance(goal, PoseGoal):
         return _pose_goal_problem(prob, goal, breaks)
 
@@ -231,14 +224,8 @@ def _build_problem(
     if not np.all(np.isfinite(q_goal)):
         raise RobotError(f"goal has non-finite values: {q_goal.tolist()}")
     prob = replace(prob, q_goals=(q_goal,))
-    v = robot.limit_violations(q_goal, tol=1e-6)
-    if v:
-        return infeasible(Status.INVALID_GOAL, "goal outside joint limits: " + "; ".join(v))
-    if not checker.is_valid(q_goal):
-        return infeasible(Status.INVALID_GOAL, "goal state collides: " + checker.explain(q_goal))
-    if breaks(q_goal):
-        return infeasible(Status.INVALID_GOAL, "goal state " + breaks(q_goal))
-    return prob
+    why = issue(q_goal, "goal")
+    return replace(prob, issue=Status.INVALID_GOAL, evidence=why) if why else prob
 
 
 def _pose_goal_problem(prob: PlanningProblem, goal: Any, breaks: Any) -> PlanningProblem:

@@ -111,6 +111,18 @@ class Planner(abc.ABC):
         failures are statuses; bad parameters raise :class:`PlanningError`."""
 
 
+def refuse_constraints(problem: PlanningProblem, planner: str) -> None:
+    """For planners that cannot keep path constraints: a PlanningError when the problem has some."""
+    if problem.constraints:
+        raise PlanningError(f"planner {planner} does not handle path constraints; use an OMPL planner")
+
+
+def nearest_goal(problem: PlanningProblem, q: np.ndarray) -> np.ndarray:
+    """The member of the problem's goal set nearest to ``q`` in joint space (wrapping continuous joints)."""
+    robot = problem.robot
+    return min(problem.q_goals, key=lambda g: float(np.linalg.norm(robot.distance(q, g))))
+
+
 def unknown_parameter(where: str, planner: str, key: str, known: list[str]) -> PlanningError:
     """The error for a parameter a planner does not have (with a did-you-mean hint)."""
     import difflib

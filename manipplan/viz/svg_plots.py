@@ -121,6 +121,18 @@ class Plot:
         return "".join(parts)
 
 
+def _threshold_plot(title: str, T: float, t: Any, y: Any, cls: str, name: str, threshold: float) -> str:  # noqa: ANN401
+    """A profile against its threshold, its minimum marked."""
+    y = np.asarray(y, float)
+    p = Plot(title, "", T)
+    p.line(t, y, cls, name)
+    p.hline(threshold, "lim", f"threshold {threshold:g}")
+    if len(y):
+        k = int(np.argmin(y))
+        p.mark(float(t[k]), float(y[k]), f"min {y[k]:.4g}")
+    return p.svg()
+
+
 def plots_html(out: Any, rep: dict[str, Any]) -> str:
     traj = out.trajectory
     if traj is None or not traj.duration > 0:
@@ -151,22 +163,10 @@ def plots_html(out: Any, rep: dict[str, Any]) -> str:
     sing = out.singularity
     prof = getattr(sing, "profile", None)
     if prof is not None and prof.t is not None:
-        w = np.asarray(prof.manipulability, float)
-        p = Plot("Manipulability w = √det(J Jᵀ)", "", T)
-        p.line(prof.t, w, "s0", "manipulability")
-        p.hline(float(opts.min_manipulability), "lim", f"threshold {opts.min_manipulability:g}")
-        if len(w):
-            k = int(np.argmin(w))
-            p.mark(float(prof.t[k]), float(w[k]), f"min {w[k]:.4g}")
-        top.append(p.svg())
-        s = np.asarray(prof.sigma_min, float)
-        p = Plot("Smallest singular value σ_min of J", "", T)
-        p.line(prof.t, s, "s1", "sigma_min")
-        p.hline(float(opts.min_sigma), "lim", f"threshold {opts.min_sigma:g}")
-        if len(s):
-            k = int(np.argmin(s))
-            p.mark(float(prof.t[k]), float(s[k]), f"min {s[k]:.4g}")
-        top.append(p.svg())
+        top.append(_threshold_plot("Manipulability w = √det(J Jᵀ)", T, prof.t, prof.manipulability, "s0",
+                                   "manipulability", float(opts.min_manipulability)))
+        top.append(_threshold_plot("Smallest singular value σ_min of J", T, prof.t, prof.sigma_min, "s1",
+                                   "sigma_min", float(opts.min_sigma)))
 
     # per joint: position, velocity, acceleration (torque when enforced)
     with_torque = bool(getattr(opts, "torque_limits", False)) and robot.model.nv > 0
