@@ -169,6 +169,13 @@ def _state_flags(q, parents, jplace, jtype, jaxis, jq,
         for ba in range(g_b0[a], g_b1[a]):
             if hit:
                 break
+            # a ball missing c's bounding sphere misses every ball of c (they lie inside it)
+            dx = bc[ba, 0] - gc[c, 0]
+            dy = bc[ba, 1] - gc[c, 1]
+            dz = bc[ba, 2] - gc[c, 2]
+            rr = b_r[ba] + g_r[c] + EPS
+            if dx * dx + dy * dy + dz * dz > rr * rr:
+                continue
             for bb in range(g_b0[c], g_b1[c]):
                 dx = bc[ba, 0] - bc[bb, 0]
                 dy = bc[ba, 1] - bc[bb, 1]
@@ -347,3 +354,18 @@ def axis_project(x, parents, jplace, jtype, jaxis, jq, frame_joint, frame_rot, a
             x[i] -= J[0, i] * y0 + J[1, i] * y1
         axis_eval(x, parents, jplace, jtype, jaxis, jq, frame_joint, frame_rot, axis, basis, gj, anc,
                   oMi, a, f, J, False)
+
+
+@njit(cache=True)
+def flag_one(q, parents, jplace, jtype, jaxis, jq,
+             g_joint, g_local, g_r, b_joint, b_local, b_r, g_b0, g_b1,
+             otype, oinv, oparam, wp_g, wp_k, wp_pad, sp_a, sp_b,
+             g_grp, r_joint, r_local, r_r, gpad, out_pairs):
+    """:func:`flag_states` for one configuration, flagged pair ids written to ``out_pairs``:
+    returns their count (no arrays allocated or returned: the single-state query's fast path)."""
+    oMi, Ms, Ls, gc, bc, rc, rclear = _scratch(parents, g_joint, b_joint, r_joint, otype)
+    return _state_flags(q, parents, jplace, jtype, jaxis, jq,
+                        g_joint, g_local, g_r, b_joint, b_local, b_r, g_b0, g_b1,
+                        otype, oinv, oparam, wp_g, wp_k, wp_pad, sp_a, sp_b,
+                        g_grp, r_joint, r_local, r_r, gpad,
+                        oMi, Ms, Ls, gc, bc, rc, rclear, out_pairs)

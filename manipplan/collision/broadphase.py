@@ -196,6 +196,7 @@ def _warm_up(checker: SphereBroadphaseChecker) -> None:
         return
     q = np.ascontiguousarray(checker.robot.home, dtype=float)
     checker._k.flag_states(q[None], *checker._args)
+    checker._k.flag_one(q, *checker._args, checker._pair_buf)
     order = _segment_order(2)
     checker._k.segment_first_flag(q, np.zeros_like(q), 2.0, order, 0, *checker._args, checker._pair_buf)
     _WARM["done"] = True
@@ -414,12 +415,15 @@ class SphereBroadphaseChecker(CoalChecker):
 
     def is_valid(self, q: np.ndarray) -> bool:
         self.n_checks += 1
-        counts, pairs = self.flags(q)
-        c = int(counts[0])
+        q = np.ascontiguousarray(q, dtype=float)
+        if self.record is not None:
+            self.record.append(q[None].copy())
+        buf = self._pair_buf
+        c = self._k.flag_one(q, *self._args, buf)
         if c == 0:
             self.n_broadphase_free += 1
             return True
-        return self._exact(q, pairs[0, :c])
+        return self._exact(q, buf[:c].copy())
 
     def is_valid_batch(self, Q: np.ndarray) -> np.ndarray:
         Q = np.atleast_2d(np.asarray(Q, dtype=float))
