@@ -478,18 +478,18 @@ def chomp_smooth(
 def plan_rrtconnect_chomp(problem: PlanningProblem, context: PlanningContext | None = None) -> PlannerOutput:
     """The "RRTConnect+CHOMP" planner: OMPL RRTConnect, shortcutting, then CHOMP smoothing."""
     refuse_constraints(problem, "RRTConnect+CHOMP")
+    from dataclasses import replace
+
     from ..paths import shortcut
-    from .ompl_bridge import OmplBridge
-    from .registry import get_planner_spec
+    from .context import PlanningContext
+    from .registry import get_planner
 
     s = problem.settings
     name = "RRTConnect+CHOMP"
     p = resolve_params(name, spec_defaults(name), s.params)
-    bridge = OmplBridge(problem)
-    try:
-        out = bridge.solve(get_planner_spec("RRTConnect"), {"range": p["range"]}, s.time_limit, s.seed)
-    finally:
-        bridge.close()
+    # RRTConnect through the planner protocol, on the same problem with RRTConnect's settings
+    rrt = replace(problem, settings=replace(s, name="RRTConnect", params={"range": p["range"]}))
+    out = get_planner("RRTConnect").solve(rrt, context.for_problem(rrt) if context else PlanningContext(rrt))
     params = {k: str(v) for k, v in p.items()}
     if out.path is None:
         return PlannerOutput(status=out.status, params=params, vertices=out.vertices,

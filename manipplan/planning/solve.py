@@ -9,14 +9,15 @@ the raw planner path is tried; if that fails too the status is ``invalid_path`` 
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
 from ..paths import path_length, shortcut, validate_path
 from .context import PlanningContext
 from .problem import EdgeValidation, PlanningProblem, PlanResult, Status
-from .protocol import PlannerOutput
-from .registry import get_planner, get_planner_spec
+from .protocol import Planner, PlannerOutput
+from .registry import get_planner
 
 
 def validate_for_return(problem: PlanningProblem, path: np.ndarray,  # noqa: ANN201
@@ -54,26 +55,22 @@ def validate_for_return(problem: PlanningProblem, path: np.ndarray,  # noqa: ANN
     return validate_path(problem.robot, indep, path, res)
 
 
-def _replan_segment(problem: PlanningProblem, path: np.ndarray, k: int, deadline: float) -> np.ndarray | None:
-    """Path with segment k (path[k] → path[k+1]) replaced by a sub-plan checked at the
+def _replan_segment(problem: PlanningProblem, path: np.ndarray, k: int, deadline: float,
+                    context: PlanningContext) -> np.ndarray | None:
+    """Path with segment k (path[k] → path[k+1]) replaced by an RRTConnect sub-plan checked at the
     validation resolution, or None if that fails within the deadline."""
     from dataclasses import replace
-
-    from .ompl_bridge import OmplBridge
 
     s = problem.settings
     budget = deadline - time.perf_counter()
     if budget <= 0.01:
         return None
     sub = replace(problem, q_start=path[k], q_goals=(path[k + 1],),
-                  settings=replace(s, resolution=min(s.resolution, s.validation_resolution), time_limit=budget))
+                  settings=replace(s, name="RRTConnect", params={}, seed=s.seed + 7919 * (k + 1),
+                                   resolution=min(s.resolution, s.validation_resolution), time_limit=budget))
     if not (sub.planner_checker.is_valid(path[k]) and sub.planner_checker.is_valid(path[k + 1])):
         return None
-    bridge = OmplBridge(sub)
-    try:
-        out = bridge.solve(get_planner_spec("RRTConnect"), {}, budget, s.seed + 7919 * (k + 1))
-    finally:
-        bridge.close()
+    out = get_planner("RRTConnect").solve(sub, context.for_problem(sub))
     if out.path is None:
         return None
     return np.vstack([path[:k], out.path, path[k + 2 :]])
@@ -88,98 +85,36 @@ def solve(problem: PlanningProblem, context: PlanningContext | None = None) -> P
     s = problem.settings
     context = context or PlanningContext(problem)
     planner = get_planner(s.name)
-    spec = planner.spec
-    result = PlanResult(status=Status.TIMEOUT, planner=spec.name, params=dict(s.params), seed=s.seed,
+    result = PlanResult(status=Status.TIMEOUT, planner=planner.name, params=dict(s.params), seed=s.seed,
                         q_start=problem.q_start)
     result.timings["ik"] = problem.ik_time_s
     if problem.issue is not None:
         result.status, result.message = problem.issue, problem.evidence
         return result
-
-    t0 = time.perf_counter()
-    pchecker = problem.planner_checker
-    checks0 = pchecker.n_checks
-    out = planner.solve(problem, context)
-    if not isinstance(out, PlannerOutput):
-        raise TypeError(f"planner {spec.name}: solve() must return a PlannerOutput, got {type(out).__name__}")
-    result.timings["plan"] = out.plan_time if out.plan_time is not None else time.perf_counter() - t0
-    if out.params is not None:
-        result.params = dict(out.params)
-    result.planner_data_vertices = out.vertices
-    result.n_motion_checks = out.n_motion_checks
-    result.extra = dict(out.extra)
-    result.n_checks = pchecker.n_checks - checks0
-    result.timings["setup"] = time.perf_counter() - t0 - result.timings["plan"]
+    out = _plan(problem, planner, context, result)
     if out.path is None:
         result.status = out.status
-        result.message = out.message or f"{spec.name} found no path within {s.time_limit:g} s"
+        result.message = out.message or f"{planner.name} found no path within {s.time_limit:g} s"
         return result
-    raw = out.path
+    raw = result.raw_path = np.asarray(out.path, dtype=float)
     q_goals = (out.q_goal,) if out.q_goal is not None else problem.q_goals
-
-    raw = np.asarray(raw, dtype=float)
-    result.raw_path = raw
-    robot = problem.robot
-    d_start = float(np.linalg.norm(robot.distance(raw[0], problem.q_start)))
-    d_goal = min(float(np.linalg.norm(robot.distance(raw[-1], g))) for g in q_goals)
-    if d_start > 1e-6 or d_goal > 1e-6:
-        # planners must connect the given start to a goal-set member; e.g. AORRTC in the ompl 2.0.1
-        # wheel can return a zero-length goal-to-goal path
+    why = _endpoint_gap(problem, raw, q_goals)
+    if why:  # planners must connect the given start to a goal-set member
         result.status = Status.INVALID_PATH
-        result.message = (
-            f"{spec.name} returned a path that does not connect start and goal "
-            f"(first waypoint {d_start:.3g} rad from the start, last {d_goal:.3g} rad from the goal); discarded"
-        )
+        result.message = f"{planner.name} returned a path that does not connect start and goal ({why}); discarded"
         return result
     result.length_raw = path_length(problem.robot, raw)
-    # which goal-set member was reached
     d = [np.linalg.norm(problem.robot.distance(raw[-1], g)) for g in q_goals]
-    result.q_goal = q_goals[int(np.argmin(d))]
+    result.q_goal = q_goals[int(np.argmin(d))]  # which goal-set member was reached
 
-    path = raw
     t1 = time.perf_counter()
-    if problem.constraints:
-        from ..paths import densify
-        from .constraints import check_path
-
-        dense = densify(robot, raw, s.validation_resolution)
-        for c in problem.constraints:
-            ok, k, worst = check_path(robot, c, dense)
-            if not ok:
-                result.status = Status.INVALID_PATH
-                result.message = (f"the constrained path breaks '{c.describe()}' at dense state {k} "
-                                  f"(angle {worst:.4f} rad)")
-                return result
-    elif s.simplify and spec.simplify and len(raw) > 2:  # shortcuts would leave a constraint manifold
-        path = shortcut(
-            problem.robot,
-            pchecker.is_valid,
-            raw,
-            resolution=s.resolution,
-            time_limit=s.simplify_time_limit,
-            rng=np.random.default_rng(s.seed),
-        )
+    path, why = _simplify(problem, planner, raw)
     result.timings["simplify"] = time.perf_counter() - t1
-
+    if path is None:
+        result.status, result.message = Status.INVALID_PATH, why
+        return result
     t2 = time.perf_counter()
-    check = validate_for_return(problem, path, context, result.notes)
-    repairs = 0
-    deadline = t2 + max(0.5 * s.time_limit, 0.2)
-    while not check.ok and check.segment is not None and not check.limit_violation and repairs < 4 \
-            and planner.repairs_segments and not problem.constraints and time.perf_counter() < deadline:
-        # a segment planned at `resolution` grazes an obstacle between its checked states:
-        # re-plan just that segment at the validation resolution and splice it in
-        fixed = _replan_segment(problem, path, check.segment, deadline)
-        repairs += 1
-        if fixed is None:
-            break
-        path = fixed
-        check = validate_for_return(problem, path, context, result.notes)
-    result.extra["segment_repairs"] = repairs
-    if not check.ok and path is not raw:
-        check_raw = validate_for_return(problem, raw, context, result.notes)
-        if check_raw.ok:
-            path, check = raw, check_raw
+    path, check = _validate(problem, planner, context, raw, path, result)
     result.timings["validate"] = time.perf_counter() - t2
     result.validation = check
     if not check.ok:
@@ -193,3 +128,80 @@ def solve(problem: PlanningProblem, context: PlanningContext | None = None) -> P
     result.length = path_length(problem.robot, path)
     result.status = Status.SOLVED
     return result
+
+
+def _plan(problem: PlanningProblem, planner: Planner, context: PlanningContext, result: PlanResult) -> PlannerOutput:
+    """Run the planner; record its timings, counters, parameters and evidence in ``result``."""
+    t0 = time.perf_counter()
+    pchecker = problem.planner_checker
+    checks0 = pchecker.n_checks
+    out = planner.solve(problem, context)
+    if not isinstance(out, PlannerOutput):
+        raise TypeError(f"planner {planner.name}: solve() must return a PlannerOutput, got {type(out).__name__}")
+    result.timings["plan"] = out.plan_time if out.plan_time is not None else time.perf_counter() - t0
+    if out.params is not None:
+        result.params = dict(out.params)
+    result.planner_data_vertices = out.vertices
+    result.n_motion_checks = out.n_motion_checks
+    result.extra = dict(out.extra)
+    result.n_checks = pchecker.n_checks - checks0
+    result.timings["setup"] = time.perf_counter() - t0 - result.timings["plan"]
+    return out
+
+
+def _endpoint_gap(problem: PlanningProblem, raw: np.ndarray, q_goals: tuple[np.ndarray, ...]) -> str:
+    """"" when ``raw`` runs from the start to a goal-set member, else how far off it is (e.g. AORRTC
+    in the ompl 2.0.1 wheel can return a zero-length goal-to-goal path)."""
+    robot = problem.robot
+    d_start = float(np.linalg.norm(robot.distance(raw[0], problem.q_start)))
+    d_goal = min(float(np.linalg.norm(robot.distance(raw[-1], g))) for g in q_goals)
+    if d_start > 1e-6 or d_goal > 1e-6:
+        return f"first waypoint {d_start:.3g} rad from the start, last {d_goal:.3g} rad from the goal"
+    return ""
+
+
+def _simplify(problem: PlanningProblem, planner: Planner, raw: np.ndarray) -> tuple[np.ndarray | None, str]:
+    """The path to validate: a constrained path checked against its constraints (never shortcut:
+    shortcuts would leave the constraint manifold), else shortcut when the planner's spec allows.
+    (None, why) when a constraint is broken."""
+    s, robot = problem.settings, problem.robot
+    if problem.constraints:
+        from ..paths import densify
+        from .constraints import check_path
+
+        dense = densify(robot, raw, s.validation_resolution)
+        for c in problem.constraints:
+            ok, k, worst = check_path(robot, c, dense)
+            if not ok:
+                return None, f"the constrained path breaks '{c.describe()}' at dense state {k} (angle {worst:.4f} rad)"
+        return raw, ""
+    if s.simplify and planner.spec.simplify and len(raw) > 2:
+        return shortcut(robot, problem.planner_checker.is_valid, raw, resolution=s.resolution,
+                        time_limit=s.simplify_time_limit, rng=np.random.default_rng(s.seed)), ""
+    return raw, ""
+
+
+def _validate(problem: PlanningProblem, planner: Planner, context: PlanningContext, raw: np.ndarray,
+              path: np.ndarray, result: PlanResult) -> tuple[np.ndarray, Any]:
+    """Re-validate ``path``; re-plan grazing segments (sampling planners), fall back to ``raw``.
+    Returns the path to return and its check."""
+    s = problem.settings
+    deadline = time.perf_counter() + max(0.5 * s.time_limit, 0.2)
+    check = validate_for_return(problem, path, context, result.notes)
+    repairs = 0
+    while not check.ok and check.segment is not None and not check.limit_violation and repairs < 4 \
+            and planner.repairs_segments and not problem.constraints and time.perf_counter() < deadline:
+        # a segment planned at `resolution` grazes an obstacle between its checked states:
+        # re-plan just that segment at the validation resolution and splice it in
+        fixed = _replan_segment(problem, path, check.segment, deadline, context)
+        repairs += 1
+        if fixed is None:
+            break
+        path = fixed
+        check = validate_for_return(problem, path, context, result.notes)
+    result.extra["segment_repairs"] = repairs
+    if not check.ok and path is not raw:
+        check_raw = validate_for_return(problem, raw, context, result.notes)
+        if check_raw.ok:
+            path, check = raw, check_raw
+    return path, check
