@@ -316,7 +316,6 @@ def grid_search(
         raise PlanningError(f"grid: algorithm must be one of {ALGORITHMS}, got {algorithm!r}")
     t0 = time.perf_counter()
     res = GridSearchResult(status=Status.NO_PATH)  # until found: every exit below is exhaustive
-    shape = grid.shape
     s_cell, s_cost, n = _connect(grid, checker, q_start, resolution)
     res.states_checked += n
     if s_cell < 0:
@@ -339,13 +338,7 @@ def grid_search(
         return res
     gcells = np.array(goal_cells, dtype=np.int64)
     gextra = np.array(goal_extra)
-    blocked = np.zeros(grid.n_cells, dtype=np.uint32)
-    checked = np.zeros(grid.n_cells, dtype=np.uint32)  # edges known to be valid
-    offs = _offsets(grid.dim)
-    K = len(offs)
-    ocost = _offset_costs(grid)
-    needs_check = np.array([math.ceil(c / resolution - 1e-9) > 1 for c in ocost])
-    q_start_sub = grid.project(q_start)[0]
+    edges = _EdgeState(grid, resolution)
     while True:
         if time.perf_counter() - t0 > time_limit:
             res.status = Status.TIMEOUT
@@ -357,7 +350,8 @@ def grid_search(
             res.message = (f"grid search: gave up after max_searches={max_searches} rounds of lazy edge checks "
                            f"({res.edges_rejected} colliding edges removed); raise max_searches or use more cells")
             break
-        parent, g, closed, goal, total, nexp = _run_kernel(grid, blocked, s_cell, gcells, gextra, algorithm == "astar")
+        parent, g, closed, goal, total, nexp = _run_kernel(grid, edges.blocked, s_cell, gcells, gextra,
+                                                           algorithm == "astar")
         res.searches += 1
         res.expanded += int(nexp)
         if goal < 0:
@@ -373,61 +367,11 @@ def grid_search(
         while cells[-1] != s_cell:
             cells.append(int(parent[cells[-1]]))
         cells.reverse()
-        # edges of the path that still need checking
-        pending: list[tuple[int, int, int, int]] = []  # (u, k, v, first state row)
-        pts: list[np.ndarray] = []
-        row = 0
-        for u, v in zip(cells[:-1], cells[1:], strict=True):
-            cu = np.array(np.unravel_index(u, shape))
-            cv = np.array(np.unravel_index(v, shape))
-            o = cv - cu
-            o = np.where(grid.wrap & (o > 1), o - np.array(shape), o)
-            o = np.where(grid.wrap & (o < -1), o + np.array(shape), o)
-            k = int(np.flatnonzero((offs == o).all(axis=1))[0])
-            if not needs_check[k] or (checked[u] >> k) & 1:
-                continue
-            p = _interior(grid, grid.centres(u)[0], grid.centres(v)[0], resolution)
-            pending.append((u, k, v, row))
-            pts.append(p)
-            row += len(p)
-        bad = 0
-        if pending:
-            ok = checker.is_valid_batch(grid.to_full(np.vstack(pts)))
-            res.states_checked += len(ok)
-            res.edges_checked += len(pending)
-            for (u, k, v, r0), p in zip(pending, pts, strict=True):
-                bit_uv, bit_vu = np.uint32(1 << k), np.uint32(1 << (K - 1 - k))
-                if ok[r0:r0 + len(p)].all():
-                    checked[u] |= bit_uv
-                    checked[v] |= bit_vu
-                else:
-                    blocked[u] |= bit_uv
-                    blocked[v] |= bit_vu
-                    bad += 1
-        res.edges_rejected += bad
-        if bad:
+        if _check_edges(grid, checker, cells, edges, resolution, res):  # colliding edges were removed
             continue
         gi = int(np.flatnonzero(gcells == goal)[np.argmin(gextra[gcells == goal])])
         res.goal_index = goal_ids[gi]
-        q_goal = np.asarray(q_goals[res.goal_index], dtype=float)
-        sub = grid.centres(np.array(cells))
-        # drop cells inside straight runs (same step as the next one): the same polyline
-        if len(cells) > 2:
-            steps = np.array([grid.sub_distance(a, b) for a, b in zip(sub[:-1], sub[1:], strict=True)])
-            keep = np.ones(len(cells), dtype=bool)
-            keep[1:-1] = ~np.all(np.isclose(steps[:-1], steps[1:], atol=1e-12), axis=1)
-            sub = sub[keep]
-        mid = grid.to_full(sub)
-        parts = [np.asarray(q_start, dtype=float)[None, :]]
-        if np.linalg.norm(grid.sub_distance(q_start_sub, sub[0])) > 1e-12:
-            parts.append(mid[:1])
-        parts.append(mid[1:])
-        path = np.vstack(parts)
-        if np.linalg.norm(grid.sub_distance(path[-1, grid.joint_indices], grid.project(q_goal)[0])) > 1e-12:
-            path = np.vstack([path, q_goal[None, :]])
-        else:
-            path[-1] = q_goal
-        res.path = path
+        res.path = _grid_path(grid, cells, q_start, np.asarray(q_goals[res.goal_index], dtype=float))
         res.cells = cells
         res.cost = float(s_cost + total)
         res.status = Status.SOLVED
@@ -435,3 +379,72 @@ def grid_search(
         break
     res.search_time_s = time.perf_counter() - t0
     return res
+
+
+class _EdgeState:
+    """Per-cell bit sets of the lazy edge checks: ``blocked`` (found colliding: the search skips
+    them) and ``checked`` (found free), one bit per neighbour offset."""
+
+    def __init__(self, grid: CSpaceGrid, resolution: float) -> None:
+        self.blocked = np.zeros(grid.n_cells, dtype=np.uint32)
+        self.checked = np.zeros(grid.n_cells, dtype=np.uint32)
+        self.offs = _offsets(grid.dim)
+        self.needs_check = np.array([math.ceil(c / resolution - 1e-9) > 1 for c in _offset_costs(grid)])
+
+
+def _check_edges(grid: CSpaceGrid, checker: CollisionChecker, cells: list[int], edges: _EdgeState,
+                 resolution: float, res: GridSearchResult) -> int:
+    """Check the not yet checked edges along the grid path ``cells`` in one batch; mark them
+    free or blocked (both directions). Returns the number of colliding edges."""
+    shape = np.array(grid.shape)
+    K = len(edges.offs)
+    pending: list[tuple[int, int, int, int]] = []  # (u, k, v, first state row)
+    pts: list[np.ndarray] = []
+    row = 0
+    for u, v in zip(cells[:-1], cells[1:], strict=True):
+        o = np.array(np.unravel_index(v, grid.shape)) - np.array(np.unravel_index(u, grid.shape))
+        o = np.where(grid.wrap & (o > 1), o - shape, o)
+        o = np.where(grid.wrap & (o < -1), o + shape, o)
+        k = int(np.flatnonzero((edges.offs == o).all(axis=1))[0])
+        if not edges.needs_check[k] or (edges.checked[u] >> k) & 1:
+            continue
+        p = _interior(grid, grid.centres(u)[0], grid.centres(v)[0], resolution)
+        pending.append((u, k, v, row))
+        pts.append(p)
+        row += len(p)
+    if not pending:
+        return 0
+    ok = checker.is_valid_batch(grid.to_full(np.vstack(pts)))
+    res.states_checked += len(ok)
+    res.edges_checked += len(pending)
+    bad = 0
+    for (u, k, v, r0), p in zip(pending, pts, strict=True):
+        bit_uv, bit_vu = np.uint32(1 << k), np.uint32(1 << (K - 1 - k))
+        target = edges.checked if ok[r0:r0 + len(p)].all() else edges.blocked
+        target[u] |= bit_uv
+        target[v] |= bit_vu
+        bad += target is edges.blocked
+    res.edges_rejected += bad
+    return bad
+
+
+def _grid_path(grid: CSpaceGrid, cells: list[int], q_start: np.ndarray, q_goal: np.ndarray) -> np.ndarray:
+    """The configuration path of a grid path: start, the cell centres (cells inside straight runs
+    dropped: the same polyline), goal."""
+    sub = grid.centres(np.array(cells))
+    if len(cells) > 2:
+        steps = np.array([grid.sub_distance(a, b) for a, b in zip(sub[:-1], sub[1:], strict=True)])
+        keep = np.ones(len(cells), dtype=bool)
+        keep[1:-1] = ~np.all(np.isclose(steps[:-1], steps[1:], atol=1e-12), axis=1)
+        sub = sub[keep]
+    mid = grid.to_full(sub)
+    parts = [np.asarray(q_start, dtype=float)[None, :]]
+    if np.linalg.norm(grid.sub_distance(grid.project(q_start)[0], sub[0])) > 1e-12:
+        parts.append(mid[:1])
+    parts.append(mid[1:])
+    path = np.vstack(parts)
+    if np.linalg.norm(grid.sub_distance(path[-1, grid.joint_indices], grid.project(q_goal)[0])) > 1e-12:
+        path = np.vstack([path, q_goal[None, :]])
+    else:
+        path[-1] = q_goal
+    return path
