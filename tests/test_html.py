@@ -131,8 +131,10 @@ def test_scene_data_and_plots(planned, page):
             assert np.allclose(last[g["slot"], :3], gdata.oMg[gi].translation, atol=1e-5)
     # the closest pair is highlighted
     assert D["between"] == rep["clearance"]["between"]
-    # plots: clearance, manipulability, sigma_min, then position/velocity/acceleration per joint
-    assert text.count('<svg class="plot"') == 3 + 3 * robot.dof
+    # plots: clearance, manipulability, sigma_min, then position/velocity/acceleration per joint,
+    # and torque per joint (the Panda has effort limits: torque is checked by default)
+    assert text.count('<svg class="plot"') == 3 + 4 * robot.dof
+    assert all(f"{name} torque" in text for name in robot.joint_names)
     for name in robot.joint_names:
         for q in ("position", "velocity", "acceleration"):
             assert f"{name} {q}" in text

@@ -11,7 +11,7 @@ in Python (:mod:`.svg_plots`). This module assembles the page.
   orbit/pan/zoom, the tool-tip path, and the closest robot–obstacle pair highlighted.
 * Plots, all sharing the time cursor of the animation (click a plot to seek): clearance,
   manipulability and sigma_min against their thresholds, then per joint position, velocity and
-  acceleration (and torque when torque limits were enforced) against the limits.
+  acceleration (and torque, whenever the robot has effort limits) against the limits.
 * The summary table of the report dict (:func:`manipplan.report.build_report`) and the full
   report as JSON.
 
@@ -433,7 +433,10 @@ def _summary_table(rep: dict[str, Any], out: Any) -> str:
         rows.append(("peak utilisation", f"velocity {_n(Tm.get('peak_velocity_pct'), 0, '%')}, acceleration "
                      f"{_n(Tm.get('peak_acceleration_pct'), 0, '%')}, torque {_n(Tm.get('peak_torque_pct'), 0, '%')}"))
         rows.append(("scaling", f"velocity × {Tm.get('velocity_scaling')}, acceleration × {Tm.get('acceleration_scaling')}"
-                     + (", torque limits enforced" if Tm.get("torque_limits") else "")))
+                     + {"constrained": ", timed under torque limits (--torque)",
+                        "retimed": ", re-timed under torque limits (the velocity/acceleration-only timing "
+                                   f"reached {_n(Tm.get('torque_before_retime_pct'), 0, '%')})",
+                        "not_checked": ", torque not checked (no effort limits)"}.get(Tm.get("torque", ""), "")))
     if G:
         rows.append(("manipulability", f"min {_n(G.get('min_manipulability'), 4)} at t = {_n(G.get('at_time_s'), 2, 's')} "
                      f"(σ_min {_n(G.get('min_sigma'), 3)}); "

@@ -168,11 +168,14 @@ def plots_html(out: Any, rep: dict[str, Any]) -> str:
         top.append(_threshold_plot("Smallest singular value σ_min of J", T, prof.t, prof.sigma_min, "s1",
                                    "sigma_min", float(opts.min_sigma)))
 
-    # per joint: position, velocity, acceleration (torque when enforced)
-    with_torque = bool(getattr(opts, "torque_limits", False)) and robot.model.nv > 0
+    # per joint: position, velocity, acceleration, and torque whenever it was checked (every robot
+    # with effort limits: the pipeline checks it at 1 kHz and re-times when it is exceeded)
+    from ..timing.checked import has_effort_limits
+
+    with_torque = has_effort_limits(robot)
     tau = None
     if with_torque:
-        tau = np.array([robot.inverse_dynamics(q[k], qd[k], qdd[k]) for k in range(len(t))])
+        tau = robot.inverse_dynamics_batch(q, qd, qdd)
     cols = ["position", "velocity", "acceleration"] + (["torque"] if with_torque else [])
     rows = []
     for j, name in enumerate(robot.joint_names):
