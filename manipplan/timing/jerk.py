@@ -265,8 +265,10 @@ def jerk_limit(
     if traj.duration <= 0.0:
         return JerkLimitedTrajectory(base=traj, filter_time=widths[0], time_scale=1.0, jerk_limits=j)
     best: tuple[float, float, float] | None = None  # (duration, T, k)
-    for T in widths:
+    for T in sorted(widths):
         cand = JerkLimitedTrajectory(base=traj, filter_time=float(T), time_scale=1.0, jerk_limits=j)
+        if best is not None and cand.duration >= best[0]:
+            break  # k >= 1: this and every wider filter is already slower than the best found
         pv, pa, pj, _ = _peaks(cand, rate_hz)
         k = max(
             1.0,
@@ -277,8 +279,6 @@ def jerk_limit(
         dur = cand.duration * k
         if best is None or dur < best[0]:
             best = (dur, float(T), k)
-        elif dur > 1.5 * best[0]:
-            break  # wider filters only get slower from here
     assert best is not None
     _, T, k = best
     out = JerkLimitedTrajectory(base=traj, filter_time=T, time_scale=k, jerk_limits=j)
