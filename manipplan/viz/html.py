@@ -230,126 +230,22 @@ def _three_js(notes: list[str]) -> str:
 
 
 def _scene_data(out: Any, rep: dict[str, Any], *, fps: float, max_frames: int, notes: list[str]) -> dict[str, Any]:
-    import pinocchio as pin
-
+    """What the viewer script animates: geometry entries, per-frame poses, tip path, framing."""
     prob = out.problem
-    robot, scene = prob.robot, prob.scene
-    model, gm = robot.model, robot.collision_model
-    traj = out.trajectory
-
-    # animation times and configurations
-    if traj is not None and traj.duration > 0:
-        T = float(traj.duration)
-        n_frames = int(min(max_frames, max(2, math.ceil(T * fps) + 1)))
-        times = np.linspace(0.0, T, n_frames)
-        Q = np.asarray(traj.sample(times)[0], dtype=float)
-    else:
-        T = 0.0
-        times = np.zeros(1)
-        q0 = out.plan.path[0] if getattr(out.plan, "path", None) is not None else prob.q_start
-        Q = np.asarray(q0, dtype=float).reshape(1, -1)
-        notes.append("no timed trajectory: the 3D view shows the start configuration only")
-
+    T, times, Q = _frames(out, fps, max_frames, notes)
     between = [str(x) for x in ((rep.get("clearance") or {}).get("between") or [])]
-
     geoms: list[dict[str, Any]] = []
-    dyn_robot: list[int] = []  # geometry object index per robot slot
     robot_meshes: list[tuple[int, np.ndarray, np.ndarray]] = []
-    link_color: dict[int, str] = {}
-    for gi, go in enumerate(gm.geometryObjects):
-        shape, mesh = coal_shape(go.geometry, go)
-        if shape is None and mesh is None:
-            notes.append(f"robot geometry {go.name} ({type(go.geometry).__name__}) is not drawn")
-            continue
-        link = robot.geometry_links[gi]
-        if go.parentJoint not in link_color:
-            link_color[go.parentJoint] = ROBOT_COLORS[len(link_color) % 2]
-        entry = {"name": go.name, "group": "robot", "link": link, "slot": len(dyn_robot),
-                 "color": HIGHLIGHT_COLOR if link in between else link_color[go.parentJoint], "opacity": 1.0,
-                 "shape": shape, "box": local_box(shape, mesh)}
-        if mesh is not None:
-            robot_meshes.append((len(geoms), *mesh))
-        geoms.append(entry)
-        dyn_robot.append(gi)
-    n_robot_slots = len(dyn_robot)
-
-    attached = list(scene.attached)
-    att_frames: list[tuple[int, Any] | None] = []
     scene_meshes: list[tuple[int, np.ndarray, np.ndarray]] = []
-    for k, a in enumerate(attached):
-        try:
-            shape, mesh = scene_shape(a.shape)
-        except Exception as exc:  # noqa: BLE001 - draw what can be drawn
-            notes.append(f"attached object {a.name} is not drawn: {exc}")
-            att_frames.append(None)
-            continue
-        att_frames.append((robot.frame_id(a.link), pin.SE3(a.pose.rotation, np.asarray(a.pose.position, dtype=float))))
-        entry = {"name": a.name, "group": "attached", "link": a.link, "slot": n_robot_slots + k,
-                 "color": HIGHLIGHT_COLOR if a.name in between else ATTACHED_COLOR, "opacity": 1.0, "shape": shape,
-                 "box": local_box(shape, mesh)}
-        if mesh is not None:
-            scene_meshes.append((len(geoms), *mesh))
-        geoms.append(entry)
-    n_slots = n_robot_slots + len(attached)
-
-    lo_obs, hi_obs = [], []
-    for o in scene.obstacles:
-        try:
-            shape, mesh = scene_shape(o.shape)
-        except Exception as exc:  # noqa: BLE001
-            notes.append(f"obstacle {o.name} is not drawn: {exc}")
-            continue
-        entry = {"name": o.name, "group": "obstacle", "slot": -1, "pose": pose7(o.pose),
-                 "color": HIGHLIGHT_COLOR if o.name in between else OBSTACLE_COLOR, "opacity": 0.9, "shape": shape}
-        olo, ohi = world_box(corners(*local_box(shape, mesh)), np.array(pose7(o.pose)))
-        lo_obs.append(olo)
-        hi_obs.append(ohi)
-        if mesh is not None:
-            scene_meshes.append((len(geoms), *mesh))
-        geoms.append(entry)
-
-    for i, (V, F) in budgeted(robot_meshes, MAX_ROBOT_TRIANGLES).items():
-        geoms[i]["shape"] = mesh_entry(V, F)
-    for i, (V, F) in budgeted(scene_meshes, MAX_SCENE_TRIANGLES).items():
-        geoms[i]["shape"] = mesh_entry(V, F)
-
-    # per-frame world poses of every moving geometry, and the tip path
-    data = model.createData()
-    gdata = pin.GeometryData(gm)
-    tip_id = robot.frame_id(robot.tip_frame)
-    X = np.zeros((len(Q), max(n_slots, 1), 7))
-    tip = np.zeros((len(Q), 3))
-    for k, q in enumerate(Q):
-        pin.framesForwardKinematics(model, data, robot.to_pin(q))
-        pin.updateGeometryPlacements(model, data, gm, gdata)
-        for s, gi in enumerate(dyn_robot):
-            X[k, s] = xyzquat(gdata.oMg[gi])
-        for j, af in enumerate(att_frames):
-            if af is not None:
-                X[k, n_robot_slots + j] = xyzquat(data.oMf[af[0]] * af[1])
-        tip[k] = data.oMf[tip_id].translation
-
-    # framing: the robot's swept volume, and the obstacles near it
-    boxes = [world_box(corners(*g["box"]), X[:, g["slot"]]) for g in geoms if g["group"] != "obstacle"]
-    if boxes:
-        lo, hi = np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
-    else:
-        lo, hi = np.full(3, -0.5), np.full(3, 0.5)
-    if lo_obs:
-        olo = np.maximum(np.min(lo_obs, axis=0), lo - 1.0)
-        ohi = np.minimum(np.max(hi_obs, axis=0), hi + 1.0)
-        lo, hi = np.minimum(lo, olo), np.maximum(hi, ohi)
-    center = 0.5 * (lo + hi)
-    radius = max(0.2, 0.5 * float(np.linalg.norm(hi - lo)))
-
-    events = []
-    cl = rep.get("clearance") or {}
-    if cl.get("at_time_s") is not None and cl.get("min_m") is not None:
-        events.append({"t": cl["at_time_s"], "label": f"min clearance {1000 * cl['min_m']:.1f} mm"})
-    sg = rep.get("singularity") or {}
-    if sg.get("at_time_s") is not None and sg.get("min_manipulability") is not None:
-        events.append({"t": sg["at_time_s"], "label": f"min manipulability {sg['min_manipulability']:.4g}"})
-
+    dyn_robot = _robot_geoms(prob.robot, between, geoms, robot_meshes, notes)
+    att_frames = _attached_geoms(prob.robot, prob.scene, between, len(dyn_robot), geoms, scene_meshes, notes)
+    obstacle_boxes = _obstacle_geoms(prob.scene, between, geoms, scene_meshes, notes)
+    for meshes, budget in ((robot_meshes, MAX_ROBOT_TRIANGLES), (scene_meshes, MAX_SCENE_TRIANGLES)):
+        for i, (V, F) in budgeted(meshes, budget).items():
+            geoms[i]["shape"] = mesh_entry(V, F)
+    n_slots = len(dyn_robot) + len(att_frames)
+    X, tip = _poses(prob.robot, Q, dyn_robot, att_frames)
+    lo, hi = _framing(geoms, X, obstacle_boxes)
     for g in geoms:
         g.pop("box", None)
     return {
@@ -360,10 +256,137 @@ def _scene_data(out: Any, rep: dict[str, Any], *, fps: float, max_frames: int, n
         "frames": b64(X[:, :max(n_slots, 1)], "<f4"),
         "tip": b64(tip, "<f4"),
         "geoms": geoms,
-        "view": {"center": center.tolist(), "radius": radius, "floor": float(min(0.0, lo[2]))},
-        "events": events,
+        "view": {"center": (0.5 * (lo + hi)).tolist(), "radius": max(0.2, 0.5 * float(np.linalg.norm(hi - lo))),
+                 "floor": float(min(0.0, lo[2]))},
+        "events": _events(rep),
         "between": between,
     }
+
+
+def _frames(out: Any, fps: float, max_frames: int, notes: list[str]) -> tuple[float, np.ndarray, np.ndarray]:  # noqa: ANN401
+    """Animation duration [s], frame times and configurations (the start only when untimed)."""
+    traj = out.trajectory
+    if traj is not None and traj.duration > 0:
+        T = float(traj.duration)
+        n_frames = int(min(max_frames, max(2, math.ceil(T * fps) + 1)))
+        times = np.linspace(0.0, T, n_frames)
+        return T, times, np.asarray(traj.sample(times)[0], dtype=float)
+    q0 = out.plan.path[0] if getattr(out.plan, "path", None) is not None else out.problem.q_start
+    notes.append("no timed trajectory: the 3D view shows the start configuration only")
+    return 0.0, np.zeros(1), np.asarray(q0, dtype=float).reshape(1, -1)
+
+
+def _robot_geoms(robot: Any, between: list[str], geoms: list[dict[str, Any]],  # noqa: ANN401
+                 meshes: list[tuple[int, np.ndarray, np.ndarray]], notes: list[str]) -> list[int]:
+    """Entries of the robot's collision geometry (one animated slot each); their geometry indices."""
+    dyn_robot: list[int] = []
+    link_color: dict[int, str] = {}
+    for gi, go in enumerate(robot.collision_model.geometryObjects):
+        shape, mesh = coal_shape(go.geometry, go)
+        if shape is None and mesh is None:
+            notes.append(f"robot geometry {go.name} ({type(go.geometry).__name__}) is not drawn")
+            continue
+        link = robot.geometry_links[gi]
+        if go.parentJoint not in link_color:
+            link_color[go.parentJoint] = ROBOT_COLORS[len(link_color) % 2]
+        if mesh is not None:
+            meshes.append((len(geoms), *mesh))
+        geoms.append({"name": go.name, "group": "robot", "link": link, "slot": len(dyn_robot),
+                      "color": HIGHLIGHT_COLOR if link in between else link_color[go.parentJoint], "opacity": 1.0,
+                      "shape": shape, "box": local_box(shape, mesh)})
+        dyn_robot.append(gi)
+    return dyn_robot
+
+
+def _attached_geoms(robot: Any, scene: Any, between: list[str], first_slot: int, geoms: list[dict[str, Any]],  # noqa: ANN401
+                    meshes: list[tuple[int, np.ndarray, np.ndarray]], notes: list[str]) -> list[tuple[int, Any] | None]:
+    """Entries of the attached objects (animated with their link); (frame id, placement) per object."""
+    import pinocchio as pin
+
+    att_frames: list[tuple[int, Any] | None] = []
+    for k, a in enumerate(scene.attached):
+        try:
+            shape, mesh = scene_shape(a.shape)
+        except Exception as exc:  # noqa: BLE001 - draw what can be drawn
+            notes.append(f"attached object {a.name} is not drawn: {exc}")
+            att_frames.append(None)
+            continue
+        att_frames.append((robot.frame_id(a.link), pin.SE3(a.pose.rotation, np.asarray(a.pose.position, dtype=float))))
+        if mesh is not None:
+            meshes.append((len(geoms), *mesh))
+        geoms.append({"name": a.name, "group": "attached", "link": a.link, "slot": first_slot + k,
+                      "color": HIGHLIGHT_COLOR if a.name in between else ATTACHED_COLOR, "opacity": 1.0,
+                      "shape": shape, "box": local_box(shape, mesh)})
+    return att_frames
+
+
+def _obstacle_geoms(scene: Any, between: list[str], geoms: list[dict[str, Any]],  # noqa: ANN401
+                    meshes: list[tuple[int, np.ndarray, np.ndarray]], notes: list[str]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Entries of the (static) obstacles; their world bounding boxes."""
+    boxes = []
+    for o in scene.obstacles:
+        try:
+            shape, mesh = scene_shape(o.shape)
+        except Exception as exc:  # noqa: BLE001
+            notes.append(f"obstacle {o.name} is not drawn: {exc}")
+            continue
+        boxes.append(world_box(corners(*local_box(shape, mesh)), np.array(pose7(o.pose))))
+        if mesh is not None:
+            meshes.append((len(geoms), *mesh))
+        geoms.append({"name": o.name, "group": "obstacle", "slot": -1, "pose": pose7(o.pose),
+                      "color": HIGHLIGHT_COLOR if o.name in between else OBSTACLE_COLOR, "opacity": 0.9,
+                      "shape": shape})
+    return boxes
+
+
+def _poses(robot: Any, Q: np.ndarray, dyn_robot: list[int],  # noqa: ANN401
+           att_frames: list[tuple[int, Any] | None]) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame world poses (position, quaternion xyzw) of every animated slot, and the tip path."""
+    import pinocchio as pin
+
+    model, gm = robot.model, robot.collision_model
+    data, gdata = model.createData(), pin.GeometryData(gm)
+    tip_id = robot.frame_id(robot.tip_frame)
+    n_robot = len(dyn_robot)
+    X = np.zeros((len(Q), max(n_robot + len(att_frames), 1), 7))
+    tip = np.zeros((len(Q), 3))
+    for k, q in enumerate(Q):
+        pin.framesForwardKinematics(model, data, robot.to_pin(q))
+        pin.updateGeometryPlacements(model, data, gm, gdata)
+        for s, gi in enumerate(dyn_robot):
+            X[k, s] = xyzquat(gdata.oMg[gi])
+        for j, af in enumerate(att_frames):
+            if af is not None:
+                X[k, n_robot + j] = xyzquat(data.oMf[af[0]] * af[1])
+        tip[k] = data.oMf[tip_id].translation
+    return X, tip
+
+
+def _framing(geoms: list[dict[str, Any]], X: np.ndarray,
+             obstacle_boxes: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    """Bounds to frame: the robot's swept volume, and the obstacles within 1 m of it."""
+    boxes = [world_box(corners(*g["box"]), X[:, g["slot"]]) for g in geoms if g["group"] != "obstacle"]
+    if boxes:
+        lo, hi = np.min([b[0] for b in boxes], axis=0), np.max([b[1] for b in boxes], axis=0)
+    else:
+        lo, hi = np.full(3, -0.5), np.full(3, 0.5)
+    if obstacle_boxes:
+        olo = np.maximum(np.min([b[0] for b in obstacle_boxes], axis=0), lo - 1.0)
+        ohi = np.minimum(np.max([b[1] for b in obstacle_boxes], axis=0), hi + 1.0)
+        lo, hi = np.minimum(lo, olo), np.maximum(hi, ohi)
+    return lo, hi
+
+
+def _events(rep: dict[str, Any]) -> list[dict[str, Any]]:
+    """Time marks of the report's minima (clearance, manipulability)."""
+    events = []
+    cl = rep.get("clearance") or {}
+    if cl.get("at_time_s") is not None and cl.get("min_m") is not None:
+        events.append({"t": cl["at_time_s"], "label": f"min clearance {1000 * cl['min_m']:.1f} mm"})
+    sg = rep.get("singularity") or {}
+    if sg.get("at_time_s") is not None and sg.get("min_manipulability") is not None:
+        events.append({"t": sg["at_time_s"], "label": f"min manipulability {sg['min_manipulability']:.4g}"})
+    return events
 
 
 
