@@ -201,29 +201,15 @@ def plan_apf(problem: PlanningProblem, context: PlanningContext | None = None) -
             if walks_left > 0:  # randomized escape
                 walks_left -= 1
                 walks += 1
-                for _ in range(int(p["walk_steps"])):
-                    dirn = rng.standard_normal(robot.dof)
-                    qn = np.clip(q + step * dirn / float(np.abs(dirn).max()),
-                                 np.minimum(lo_m, q), np.maximum(hi_m, q))
-                    if segment_valid(robot, pc.is_valid, q, qn, res):
-                        q = robot.wrap(qn)
-                        path.append(q.copy())
+                q = _random_walk(robot, pc, q, int(p["walk_steps"]), step, (lo_m, hi_m), res, rng, path)
                 window, blocked = [q.copy()], ""
                 v = field.evaluate(q)
                 continue
             status = "stuck"
             break
         v = field.evaluate(q)
-        dq = -v.grad
-        m = float(np.abs(dq).max())
-        if m > step:
-            dq *= step / m
-        for _ in range(5):  # shorten a step that collides
-            qn = np.clip(q + dq, np.minimum(lo_m, q), np.maximum(hi_m, q))
-            if segment_valid(robot, pc.is_valid, q, qn, res):
-                break
-            dq *= 0.5
-        else:
+        qn = _descent_step(robot, pc, q, -v.grad, step, (lo_m, hi_m), res)
+        if qn is None:
             blocked = "every shortened descent step collides"
             continue
         q = robot.wrap(qn)
@@ -248,9 +234,8 @@ def plan_apf(problem: PlanningProblem, context: PlanningContext | None = None) -
         status, why = "stuck", "the last segment to the goal collides"
     v = field.evaluate(q)
     extra.update(potential_end=v.U, tip_error=v.tip_error, joint_distance=dist_q)
-    near = _nearest(problem, field.points, q)
     where = (f"q={_fmt_q(q)}, tip {v.tip_error:.2f} m from the goal (joint distance {dist_q:.2f} rad), "
-             f"{near}")
+             f"{_nearest(problem, field.points, q)}")
     if status == "stuck":
         cause = why or blocked or (f"moved less than {stall_tol:g} rad in {N} iterations")
         esc = f" after {walks} random walk(s)" if walks else ""
@@ -258,6 +243,44 @@ def plan_apf(problem: PlanningProblem, context: PlanningContext | None = None) -
     else:
         msg = f"APF: {why} at {where}"
     return PlannerOutput(status=Status.TIMEOUT, message=msg, params=params, extra=extra)
+
+
+def _box(q: np.ndarray, box: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """The margin box, widened to include ``q`` (a step never moves closer to a limit)."""
+    return np.minimum(box[0], q), np.maximum(box[1], q)
+
+
+def _random_walk(robot: Robot, checker: Any, q: np.ndarray, steps: int, step: float,  # noqa: ANN401
+                 box: tuple[np.ndarray, np.ndarray], res: float, rng: np.random.Generator,
+                 path: list[np.ndarray]) -> np.ndarray:
+    """Up to ``steps`` random steps of length ``step`` (max-norm), each kept only if its segment
+    is free; appends them to ``path`` and returns the end configuration."""
+    from ..paths import segment_valid
+
+    for _ in range(steps):
+        dirn = rng.standard_normal(robot.dof)
+        qn = np.clip(q + step * dirn / float(np.abs(dirn).max()), *_box(q, box))
+        if segment_valid(robot, checker.is_valid, q, qn, res):
+            q = robot.wrap(qn)
+            path.append(q.copy())
+    return q
+
+
+def _descent_step(robot: Robot, checker: Any, q: np.ndarray, dq: np.ndarray, step: float,  # noqa: ANN401
+                  box: tuple[np.ndarray, np.ndarray], res: float) -> np.ndarray | None:
+    """``q + dq`` capped at ``step`` (max-norm) and kept in the box, halved up to 5 times until
+    its segment is free; None when every shortened step collides."""
+    from ..paths import segment_valid
+
+    m = float(np.abs(dq).max())
+    if m > step:
+        dq = dq * (step / m)
+    for _ in range(5):
+        qn = np.clip(q + dq, *_box(q, box))
+        if segment_valid(robot, checker.is_valid, q, qn, res):
+            return qn
+        dq = dq * 0.5
+    return None
 
 
 def _nearest(problem: PlanningProblem, points: ControlPoints, q: np.ndarray) -> str:
