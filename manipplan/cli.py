@@ -104,21 +104,9 @@ def _err(msg: str) -> None:
 
 
 def _params(items: list[str]) -> dict[str, Any]:
-    from .errors import PlanningError
+    from .planning.params import parse_param_items
 
-    out: dict[str, Any] = {}
-    for it in items:
-        if "=" not in it:
-            raise PlanningError(f"--param expects NAME=VALUE (e.g. range=0.5), got {it!r}")
-        k, v = (x.strip() for x in it.split("=", 1))
-        if not k:
-            raise PlanningError(f"--param expects NAME=VALUE (e.g. range=0.5); the name is empty in {it!r}")
-        if not v:
-            raise PlanningError(f"--param {it}: the value is empty; expected NAME=VALUE (e.g. range=0.5)")
-        if k in out:
-            raise PlanningError(f"--param {k} given twice ({k}={out[k]} and {k}={v}); give it once")
-        out[k] = v
-    return out
+    return parse_param_items(items)
 
 
 MAX_RATE_HZ = 10_000.0  # CSV/JSON sample rate cap: 10 kHz x 10 s is already 100k rows

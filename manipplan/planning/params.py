@@ -66,3 +66,21 @@ def spec_defaults(name: str) -> dict[str, Any]:
     from .registry import get_planner_spec
 
     return dict(get_planner_spec(name).defaults)
+
+
+def parse_param_items(items: list[str]) -> dict[str, str]:
+    """Command-line ``--param NAME=VALUE`` items as ``{name: value}`` (values stay strings: each
+    planner's ``check_params`` types them). Empty names or values and repeated names are errors."""
+    out: dict[str, str] = {}
+    for it in items:
+        if "=" not in it:
+            raise PlanningError(f"--param expects NAME=VALUE (e.g. range=0.5), got {it!r}")
+        k, v = (x.strip() for x in it.split("=", 1))
+        if not k:
+            raise PlanningError(f"--param expects NAME=VALUE (e.g. range=0.5); the name is empty in {it!r}")
+        if not v:
+            raise PlanningError(f"--param {it}: the value is empty; expected NAME=VALUE (e.g. range=0.5)")
+        if k in out:
+            raise PlanningError(f"--param {k} given twice ({k}={out[k]} and {k}={v}); give it once")
+        out[k] = v
+    return out

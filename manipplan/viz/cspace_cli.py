@@ -55,33 +55,12 @@ def cmd_cspace(args: argparse.Namespace) -> int:  # noqa: C901, PLR0912, PLR0915
         raise ManipplanError(f"--time-limit must be > 0 s, got {args.time_limit}")
     if os.path.isdir(args.png):
         raise ManipplanError(f"--png {args.png}: is a directory; give a file path")
-    params: dict[str, Any] = {}
-    for it in args.param:
-        if "=" not in it:
-            raise ManipplanError(f"--param expects NAME=VALUE, got {it!r}")
-        k, v = it.split("=", 1)
-        params[k.strip()] = v.strip()
+    from ..planning.params import parse_param_items
+
+    params: dict[str, Any] = parse_param_items(args.param)
     spec = load_scene(args.scene)
     robot = robot_of(spec)
-    if args.joints:
-        joints = [j.strip() for j in args.joints.split(",") if j.strip()]
-    elif robot.dof == 2:
-        joints = list(robot.joint_names)
-    else:
-        raise ManipplanError(f"--joints: robot {robot.name!r} has {robot.dof} joints; name two of "
-                             f"{', '.join(robot.joint_names)} (e.g. --joints {robot.joint_names[0]},{robot.joint_names[1]})")
-    if len(joints) != 2:
-        raise ManipplanError(f"--joints: give exactly two joints, got {len(joints)} ({args.joints})")
-    for j in joints:
-        if j not in robot.joint_names:
-            import difflib
-
-            close = difflib.get_close_matches(j, robot.joint_names, n=1)
-            raise ManipplanError(f"--joints: {j!r} is not a planning-group joint of {robot.name!r}"
-                                 + (f"; did you mean {close[0]!r}?" if close else "")
-                                 + f" (group: {', '.join(robot.joint_names)})")
-    if joints[0] == joints[1]:
-        raise ManipplanError(f"--joints: the two joints must differ, got {joints[0]} twice")
+    joints = _slice_joints(robot, args.joints)
     planner = None if args.planner.lower() == "none" else args.planner
     overrides: dict[str, Any] = {"time_limit": args.time_limit}
     if planner is not None:
@@ -161,3 +140,29 @@ def cmd_cspace(args: argparse.Namespace) -> int:  # noqa: C901, PLR0912, PLR0915
         sys.stderr.write(f"manipplan: no path: {status}" + (f": {message}" if message else "") + "\n")
         return EXIT_NO_PATH
     return EXIT_OK
+
+
+def _slice_joints(robot: Any, given: str | None) -> list[str]:  # noqa: ANN401
+    """The two group joints to draw (``--joints a,b``; both joints of a 2-DOF robot by default)."""
+    from ..errors import ManipplanError
+
+    if given:
+        joints = [j.strip() for j in given.split(",") if j.strip()]
+    elif robot.dof == 2:
+        joints = list(robot.joint_names)
+    else:
+        raise ManipplanError(f"--joints: robot {robot.name!r} has {robot.dof} joints; name two of "
+                             f"{', '.join(robot.joint_names)} (e.g. --joints {robot.joint_names[0]},{robot.joint_names[1]})")
+    if len(joints) != 2:
+        raise ManipplanError(f"--joints: give exactly two joints, got {len(joints)} ({given})")
+    for j in joints:
+        if j not in robot.joint_names:
+            import difflib
+
+            close = difflib.get_close_matches(j, robot.joint_names, n=1)
+            raise ManipplanError(f"--joints: {j!r} is not a planning-group joint of {robot.name!r}"
+                                 + (f"; did you mean {close[0]!r}?" if close else "")
+                                 + f" (group: {', '.join(robot.joint_names)})")
+    if joints[0] == joints[1]:
+        raise ManipplanError(f"--joints: the two joints must differ, got {joints[0]} twice")
+    return joints
