@@ -136,12 +136,16 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None, *,
             for c in problem.constraints:
                 ok &= path_angles(robot, c, Q) <= c.tolerance + 1e-9
             return ok
+    # the timed spline is certified piece by piece while retiming (continuous motion; the pieces
+    # refused are densified), instead of sampled and certified again afterwards
+    certified = _certified(problem, context)
+    certify = certified.uncertified_pieces if certified is not None and not problem.constraints else None
     try:  # TOPP-RA, then limits at 1 kHz (torque whenever the robot has effort limits), jerk
         timed = time_path(
             robot, path, velocity_scaling=opts.velocity_scaling,
             acceleration_scaling=opts.acceleration_scaling, torque=opts.torque_limits,
             jerk=opts.jerk_scaling, is_collision_free=valid_fn,
-            position_lower=lower, position_upper=upper,
+            position_lower=lower, position_upper=upper, certify=certify,
         )
     except TimingError as exc:
         out.status, out.message = Status.TIMING_FAILED, f"time parameterization failed: {exc}"
@@ -170,8 +174,8 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None, *,
         out.torque_per_joint_pct = {n: 100.0 * float(u) for n, u in zip(robot.joint_names, util, strict=True)}
         out.peak_torque_pct = max(out.torque_per_joint_pct.values())
     out.checks.extend(_path_checks(problem, res))
-    # the timed spline, certified free as a continuous motion (it leaves the checked polyline)
-    certified = _certified(problem, context)
+    # the timed spline, certified free as a continuous motion (it leaves the checked polyline);
+    # free when retiming certified this very spline
     if certified is not None:
         tc = certified.validate_trajectory(traj)
         if not tc.ok:

@@ -274,6 +274,33 @@ def test_timed_spline_is_certified_or_refused(wall):
     assert cert.validate_trajectory(_timed(robot, [qa])).ok
 
 
+def test_uncertified_pieces_and_the_certified_spline_cache(wall):
+    """uncertified_pieces lists every refused spline piece (the one through the wall among them)
+    and nothing for a free trajectory; a spline it certified is not certified again."""
+    from manipplan.timing import collision_samples
+
+    robot, _scene, checker, _cert, qa, qb = wall
+    cert = CertifiedValidator(checker)
+    through = _timed(robot, [qa, qb])
+    bad = cert.uncertified_pieces(through)
+    assert len(bad) >= 1
+    first = cert.validate_trajectory(through)
+    assert not first.ok and first.segment == bad[0]
+    # the colliding samples lie on refused pieces
+    t, fine = collision_samples(through, max_step=0.0005)
+    s, _, _ = through.path_state(t[~checker.is_valid_batch(fine)])
+    x = through._spline.x
+    assert set(np.searchsorted(x, s, side="right") - 1) <= set(bad.tolist())
+    qc = qa.copy()
+    qc[0] = -0.1
+    free = _timed(robot, [qa, qc, robot.home])
+    assert len(cert.uncertified_pieces(free)) == 0
+    n = cert.n_queries
+    again = cert.validate_trajectory(free)
+    assert again.ok and cert.n_queries == n  # answered from the cache
+    assert cert.validate_trajectory(_timed(robot, [qa, qc, robot.home])).ok and cert.n_queries > n
+
+
 def test_clearance_profile_is_coal_where_it_matters(wall):
     """Below 2 cm (and at the minimum) the profile is coal's exact distance; above, a lower bound
     of it (convex hulls); the closest pair is named."""

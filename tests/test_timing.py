@@ -518,6 +518,40 @@ def test_collision_repair_densifies_until_the_spline_hugs_the_polyline():
     assert calls[0] == len(path)  # the waypoints themselves are checked first
 
 
+def test_certify_replaces_the_sample_check_and_densifies_refused_pieces():
+    """With ``certify`` (pieces of the spline refused as a whole, like the certified validator),
+    the refused pieces are densified until every piece is accepted; the sample check is not used
+    on the samples (only on the input waypoints)."""
+    path, vmax, amax = random_problem(12, 7, k=6)
+    limit = 0.02
+    sample_calls = []
+    refused_total = []
+
+    def is_free(q):
+        sample_calls.append(len(q))
+        return np.ones(len(q), dtype=bool)
+
+    def certify(traj):  # refuse every piece that strays more than ``limit`` from the polyline
+        x = traj._spline.x
+        bad = []
+        for k in range(len(x) - 1):
+            s = np.linspace(x[k], x[k + 1], 40)
+            q = traj._spline(s)
+            if np.any(distance_to_polyline(q, path) > limit):
+                bad.append(k)
+        refused_total.append(len(bad))
+        return np.array(bad, dtype=int)
+
+    traj = retime_validated(path, vmax, amax, joint_names=names(7), is_collision_free=is_free,
+                            certify=certify)
+    assert refused_total[0] > 0 and refused_total[-1] == 0  # repaired until all certified
+    assert traj.path_repairs >= 1 and traj.inserted_waypoints > 0
+    assert sample_calls == [len(path)]  # only the input waypoints went through is_collision_free
+    _t, q = collision_samples(traj, max_step=0.005)
+    assert np.all(distance_to_polyline(q, path) <= limit * 1.05)
+    assert_within_limits(traj, vmax, amax)
+
+
 def test_collision_repair_gives_up_with_time_and_waypoint():
     path, vmax, amax = random_problem(12, 7, k=6)
     blocked = 0.5 * (

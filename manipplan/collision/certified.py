@@ -225,6 +225,7 @@ class CertifiedValidator:
         self.n_queries = 0  # configurations evaluated
         self.n_exact = 0  # exact coal pair distances
         self.n_segments = 0
+        self._certified_splines: list[tuple[Any, CertifiedPathCheck]] = []  # (spline, result)
         self._build(src)
         self._kern = _kernel()
 
@@ -670,7 +671,27 @@ class CertifiedValidator:
         proven free as a continuous motion (the same bounds as :meth:`validate_path`, with each
         joint's motion over a piece bounded by its largest |q'(s)| there, computed exactly from
         the cubic's coefficients). ``segment`` of a failure is the spline piece; ``first_invalid_q``
-        the configuration found touching (or least clear)."""
+        the configuration found touching (or least clear).
+
+        A spline already certified by this validator (the same object, e.g. by
+        :meth:`uncertified_pieces` during collision-aware retiming) is not certified again."""
+        sp = getattr(traj, "_spline", None)
+        if sp is not None and getattr(traj, "duration", 0.0) != 0.0:
+            for done, res in self._certified_splines:
+                if done is sp:
+                    return res
+        res, _bad = self._certify_pieces(traj, first_only=True)
+        return res
+
+    def uncertified_pieces(self, traj: Any) -> np.ndarray:  # noqa: ANN401 - timing.Trajectory
+        """Indices of the spline pieces of ``traj`` (intervals of its ``_spline.x``) that could not
+        be certified free (every piece is tried; empty: the whole timed path is certified, and
+        :meth:`validate_trajectory` of the same spline then answers without certifying again).
+        -1 when the trajectory has no spline and its single configuration is not free."""
+        res, bad = self._certify_pieces(traj, first_only=False)
+        return np.asarray(bad if not res.ok else [], dtype=np.int64)
+
+    def _certify_pieces(self, traj: Any, first_only: bool) -> tuple[CertifiedPathCheck, list[int]]:  # noqa: ANN401
         sp = getattr(traj, "_spline", None)
         n0, x0 = self.n_queries, self.n_exact
         if sp is None or getattr(traj, "duration", 0.0) == 0.0:
@@ -678,29 +699,42 @@ class CertifiedValidator:
             ok, q_bad, _n, info = self._check(q, q)
             return CertifiedPathCheck(ok, self.n_queries - n0, 0.0, None, q_bad, 0 if not ok else None,
                                       evidence="" if ok else self._evidence(info),
-                                      n_exact=self.n_exact - x0, min_clearance=info.get("min_clearance", math.inf))
+                                      n_exact=self.n_exact - x0,
+                                      min_clearance=info.get("min_clearance", math.inf)), ([] if ok else [-1])
         x = np.asarray(sp.x, dtype=float)
         c = np.asarray(sp.c, dtype=float)  # (4, pieces, dof): c0 u^3 + c1 u^2 + c2 u + c3
+        h_all = np.diff(x)
+        # each joint's largest |q'| over each piece, all pieces at once (exact: ends and vertex)
+        absd_all = _max_abs_quadratic(3.0 * c[0], 2.0 * c[1], c[2], h_all[:, None]) * h_all[:, None]
+        absd_all = absd_all * (1.0 + 1e-9) + 1e-12
         worst = math.inf
+        bad: list[int] = []
+        first: CertifiedPathCheck | None = None
         for k in range(len(x) - 1):
-            h = float(x[k + 1] - x[k])
+            h = float(h_all[k])
             if not h > 0:
                 continue
             c0, c1, c2, c3 = c[0, k], c[1, k], c[2, k], c[3, k]
-            absd = _max_abs_quadratic(3.0 * c0, 2.0 * c1, c2, h) * h
-            absd = absd * (1.0 + 1e-9) + 1e-12
 
             def piece(sv: np.ndarray, c0=c0, c1=c1, c2=c2, c3=c3, h=h) -> np.ndarray:  # noqa: ANN001
                 u = (sv * h)[:, None]
                 return np.ascontiguousarray(((c0[None] * u + c1[None]) * u + c2[None]) * u + c3[None])
 
-            ok, q_bad, _n, info = self._check_curve(piece, absd)
+            ok, q_bad, _n, info = self._check_curve(piece, absd_all[k])
             worst = min(worst, info.get("min_clearance", math.inf))
             if not ok:
-                return CertifiedPathCheck(False, self.n_queries - n0, 0.0, None, q_bad, k,
-                                          evidence=self._evidence(info), n_exact=self.n_exact - x0,
-                                          min_clearance=worst)
-        return CertifiedPathCheck(True, self.n_queries - n0, 0.0, n_exact=self.n_exact - x0, min_clearance=worst)
+                bad.append(k)
+                if first is None:
+                    first = CertifiedPathCheck(False, self.n_queries - n0, 0.0, None, q_bad, k,
+                                               evidence=self._evidence(info), n_exact=self.n_exact - x0,
+                                               min_clearance=worst)
+                if first_only:
+                    return first, bad
+        if first is not None:
+            return first, bad
+        res = CertifiedPathCheck(True, self.n_queries - n0, 0.0, n_exact=self.n_exact - x0, min_clearance=worst)
+        self._certified_splines = [*self._certified_splines[-3:], (sp, res)]
+        return res, bad
 
     def clearance_profile(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Clearance of each row of ``Q`` [m] (robot and attached objects vs the world, no

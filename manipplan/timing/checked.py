@@ -93,12 +93,14 @@ def time_path(
     position_lower: np.ndarray | None = None,
     position_upper: np.ndarray | None = None,
     rate_hz: float = 1000.0,
+    certify: Any = None,
 ) -> TimedResult:
     """Time ``path`` (N, dof) for ``robot`` under all of its limits; see the module docstring.
 
     ``torque=True`` always times under torque constraints; otherwise torque is checked (when the
     robot has effort limits) and the path re-timed under them only if exceeded. ``jerk`` is a
-    scaling in (0, 1] of ``robot.jerk_limits`` (None: no jerk limit).
+    scaling in (0, 1] of ``robot.jerk_limits`` (None: no jerk limit). ``certify``: see
+    :func:`~manipplan.timing.retime_validated` (the timed spline certified instead of sampled).
     """
     if jerk is not None and not (isinstance(jerk, int | float) and 0 < jerk <= 1):
         raise TimingError(f"jerk scaling must be in (0, 1] or None, got {jerk!r}")
@@ -130,7 +132,7 @@ def time_path(
                 torque_fn=torque_fn if use_torque else None,
                 effort_max=effort_max if use_torque else None,
                 is_collision_free=is_collision_free,
-                position_lower=position_lower, position_upper=position_upper,
+                position_lower=position_lower, position_upper=position_upper, certify=certify,
             )  # fmt: skip
         finally:
             key = "torque_retime" if use_torque and not torque else "retime"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -106,6 +106,32 @@ def _invalid_mask(
     return bad
 
 
+def _uncertified_samples(
+    traj: Trajectory, certify: Callable[[Trajectory], np.ndarray], t: np.ndarray
+) -> np.ndarray:
+    """Samples (times ``t``) on the spline pieces ``certify`` refuses."""
+    try:
+        pieces = np.asarray(certify(traj), dtype=np.int64).reshape(-1)
+    except Exception as exc:
+        raise TimingError(f"certify(trajectory) raised: {exc}") from exc
+    out = np.zeros(len(t), dtype=bool)
+    if not len(pieces):
+        return out
+    sp = traj._spline
+    if sp is None or (pieces < 0).any():
+        out[:] = True
+        return out
+    x = np.asarray(sp.x, dtype=float)
+    s, _, _ = traj.path_state(t)
+    k = np.clip(np.searchsorted(x, s, side="right") - 1, 0, len(x) - 2)
+    out = np.isin(k, pieces)
+    if not out.any():  # a refused piece between two samples: mark the samples around it
+        for p in pieces:
+            i = int(np.clip(np.searchsorted(s, 0.5 * (x[p] + x[p + 1])), 1, len(t) - 1))
+            out[i - 1 : i + 1] = True
+    return out
+
+
 def _densify(prob: _Problem, bad_segments: np.ndarray) -> tuple[_Problem, int]:
     """Bisect the marked knot segments; knots stay on the polyline.
 
@@ -157,6 +183,7 @@ def retime_validated(
     is_collision_free: CollisionFreeFn | None = None,
     position_lower: np.ndarray | None = None,
     position_upper: np.ndarray | None = None,
+    certify: Callable[[Trajectory], np.ndarray] | None = None,
 ) -> Trajectory:
     """:func:`retime`, then check the *timed* trajectory, not just the waypoints.
 
@@ -169,6 +196,12 @@ def retime_validated(
     ``inserted_waypoints`` report what was done. Raises :class:`TimingError` naming the time and
     waypoint index of the first invalid sample if it cannot be repaired, or if an input waypoint
     itself is invalid.
+
+    ``certify(traj) -> indices of the spline pieces (intervals of ``traj._spline.x``) not proven
+    collision-free`` (e.g. ``CertifiedValidator.uncertified_pieces``: continuous motion) replaces
+    ``is_collision_free`` on the samples when given: the pieces it refuses are densified like
+    segments with invalid samples (``is_collision_free`` still checks the input waypoints, and the
+    samples are still checked against the position limits).
     """
     opts = TimingOptions() if options is None else options
     prob = _prepare(path, vmax, amax, joint_names, opts, torque_fn, effort_max)
@@ -197,7 +230,10 @@ def retime_validated(
         if traj.duration == 0.0:
             return traj
         t, q = collision_samples(traj, max_step=opts.collision_step, rate_hz=opts.sample_rate_hz)
-        bad = _invalid_mask(q, is_collision_free, lo, hi, opts.position_tolerance)
+        sample_fn = is_collision_free if certify is None else None
+        bad = _invalid_mask(q, sample_fn, lo, hi, opts.position_tolerance)
+        if certify is not None:
+            bad |= _uncertified_samples(traj, certify, t)
         if not bad.any():
             return dataclasses.replace(traj, path_repairs=passes, inserted_waypoints=inserted)
         s_bad, _, _ = traj.path_state(t[bad])
