@@ -146,6 +146,28 @@ def test_certified_never_says_free_when_dense_sampling_collides(table_pick):
     assert n_free >= 20 and n_refused >= 5 and n_close >= 5, (n_free, n_refused, n_close)
 
 
+def test_batched_pieces_agree_with_one_segment_at_a_time(table_pick):
+    """validate_path certifies all segments in one search: same verdict per segment as the
+    one-segment search (segment_valid), and the first refused segment is the one reported."""
+    robot, checker, cert = table_pick
+    rng = np.random.default_rng(5)
+    segs = _random_segments(robot, checker, rng, 24, 0.3)
+    n_bad = 0
+    for k in range(0, len(segs) - 3, 4):  # paths of 4 random segments (joined end to start)
+        path = [segs[k][0]]
+        for a, b in segs[k:k + 4]:
+            path += [a, b]
+        path = np.array(path)
+        one = [cert.segment_valid(a, b) for a, b in zip(path[:-1], path[1:], strict=True)]
+        chk = cert.validate_path(robot, path)
+        assert chk.ok == all(one)
+        if not chk.ok:
+            n_bad += 1
+            assert chk.segment == one.index(False)
+            _assert_refusal_is_real(checker, chk.first_invalid_q)
+    assert n_bad >= 1
+
+
 def test_self_collisions_are_caught(panda):
     """Empty scene: only self pairs. Segments with a self-colliding sample are refused, and
     certified ones are free at 0.001 rad."""

@@ -57,10 +57,11 @@ _KERNEL = None
 
 
 def _clearance_batch(Q, parents, jplace, jtype, jaxis, jq, b_joint, b_local, b_r, s_b0, s_b1,  # noqa: ANN001, ANN201, PLR0913
-                     otype, oinv, oparam, p_a, p_b, p_world, gj, anc, w_a, w_b, out_lb, out_ub, out_A):
+                     otype, oinv, oparam, p_a, p_b, p_world, gj, anc, w_a, w_b, row_w, out_lb, out_ub, out_A):
     """Per row of Q and per pair: lower and upper bounds on the pair's distance from the spheres
     (each sphere contains part of its body: distance minus / plus the radius) and the linear
-    coefficient ``A`` of the motion bound from the current axis distances (compiled by numba)."""
+    coefficient ``A`` of the motion bound from the current axis distances, with the weights
+    ``w_a[row_w[m]], w_b[row_w[m]]`` (G, P, dof) of row m's curve (compiled by numba)."""
     M = Q.shape[0]
     P = p_a.shape[0]
     ns = s_b0.shape[0]
@@ -71,6 +72,7 @@ def _clearance_batch(Q, parents, jplace, jtype, jaxis, jq, b_joint, b_local, b_r
     bc = np.empty((b_joint.shape[0], 3))
     R = np.zeros((ns, dof))
     for m in range(M):
+        g = row_w[m]
         _fk(Q[m], parents, jplace, jtype, jaxis, jq, oMi, Ms, Ls)
         _place(oMi, b_joint, b_local, bc)
         # distance bound of each body's points from each ancestor joint axis, now
@@ -115,7 +117,7 @@ def _clearance_batch(Q, parents, jplace, jtype, jaxis, jq, b_joint, b_local, b_r
                     if max(v, 0.0) + b_r[b] < ub:
                         ub = max(v, 0.0) + b_r[b]
                 for i in range(dof):
-                    acc += w_a[p, i] * R[sa, i]
+                    acc += w_a[g, p, i] * R[sa, i]
             else:
                 sb = p_b[p]
                 for b in range(s_b0[sa], s_b1[sa]):
@@ -129,7 +131,7 @@ def _clearance_batch(Q, parents, jplace, jtype, jaxis, jq, b_joint, b_local, b_r
                         if v + b_r[b] + b_r[c] < ub:
                             ub = v + b_r[b] + b_r[c]
                 for i in range(dof):
-                    acc += w_a[p, i] * R[sa, i] + w_b[p, i] * R[sb, i]
+                    acc += w_a[g, p, i] * R[sa, i] + w_b[g, p, i] * R[sb, i]
             out_lb[m, p] = lb - 1e-7
             out_ub[m, p] = ub + 1e-7
             out_A[m, p] = acc
@@ -186,6 +188,14 @@ def _max_abs_quadratic(a: np.ndarray, b: np.ndarray, c: np.ndarray, h: float) ->
     inside = (uv > 0.0) & (uv < h)
     fv = np.abs((a * uv + b) * uv + c)
     return np.where(inside, np.maximum(best, fv), best)
+
+
+def _keep_nodes(keep: np.ndarray, U: np.ndarray, V: np.ndarray, G: np.ndarray, ent_node: np.ndarray,
+                ent_pair: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The search's intervals and entries restricted to the intervals ``keep`` (renumbered)."""
+    new_id = np.cumsum(keep) - 1
+    ke = keep[ent_node]
+    return U[keep], V[keep], G[keep], new_id[ent_node[ke]], ent_pair[ke]
 
 
 @dataclass(frozen=True)
@@ -496,15 +506,20 @@ class CertifiedValidator:
         w_b = np.ascontiguousarray(self._mask_b * absd)
         return L, Bq, w_a, w_b
 
-    def _evaluate(self, Q: np.ndarray, w_a: np.ndarray, w_b: np.ndarray) -> tuple[np.ndarray, ...]:
+    def _evaluate(self, Q: np.ndarray, w_a: np.ndarray, w_b: np.ndarray,
+                  row_w: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
         """Sphere lower and upper bounds on the pair distances and the linear motion-bound
         coefficients A, each (M, P). Upper bounds are +inf for mesh obstacles (their spheres are
-        tested against bounding boxes)."""
+        tested against bounding boxes). ``w_a, w_b``: (P, dof) for one curve, or (G, P, dof) with
+        ``row_w`` (M,) the curve of each row."""
         Q = np.ascontiguousarray(np.atleast_2d(Q), dtype=float)
         lb = np.empty((len(Q), len(self._pa)))
         ub = np.empty_like(lb)
         A = np.empty_like(lb)
-        self._kern(Q, *self._args, w_a, w_b, lb, ub, A)
+        if w_a.ndim == 2:  # one curve
+            w_a, w_b, row_w = w_a[None], w_b[None], np.zeros(len(Q), dtype=np.int64)
+        self._kern(Q, *self._args, np.ascontiguousarray(w_a), np.ascontiguousarray(w_b),
+                   np.ascontiguousarray(row_w, dtype=np.int64), lb, ub, A)
         ub[:, self._no_ub] = np.inf
         return lb, ub, A
 
@@ -633,6 +648,143 @@ class CertifiedValidator:
             ent_pair = np.concatenate(new_pair)
         return True, None, n_eval, info
 
+    def _check_pieces(self, c: np.ndarray, x: np.ndarray, absd: np.ndarray) -> tuple[dict[int, tuple], float, int]:
+        """Certify every cubic piece k of a spline (``c`` (4, K, dof) PPoly coefficients on the
+        breakpoints ``x``; joint i moves at most ``absd[k, i] * |Δs|`` on piece k, s ∈ [0, 1])
+        with :meth:`_check_curve`'s search, all pieces in one breadth-first search (one kernel
+        call per level for every piece). Returns ({piece: (q_bad, info)} of the pieces refused,
+        the smallest clearance bound met, configurations evaluated)."""
+        robot = self.robot
+        K = len(x) - 1
+        h = np.diff(x)
+        live = np.flatnonzero(h > 0)
+        P = len(self._pa)
+        tol = self.touch_tolerance
+        L = absd @ self._Wmax.T  # (K, P)
+        Bq = np.einsum("pij,ki,kj->kp", self._Qm, absd, absd)
+        w_a = np.ascontiguousarray(self._mask_a[None] * absd[:, None, :])
+        w_b = np.ascontiguousarray(self._mask_b[None] * absd[:, None, :])
+        self.n_segments += len(live)
+        failed: dict[int, tuple] = {}
+        worst_min = math.inf
+        n_eval = 0
+        n_piece = np.zeros(K, dtype=np.int64)
+        worst_e = np.full(K, math.inf)
+        worst_q: list[np.ndarray | None] = [None] * K
+
+        def curve(mids: np.ndarray, G: np.ndarray) -> np.ndarray:
+            u = (mids * h[G])[:, None]
+            return np.ascontiguousarray(((c[0, G] * u + c[1, G]) * u + c[2, G]) * u + c[3, G])
+
+        U, V, G = np.zeros(len(live)), np.ones(len(live)), live.astype(np.int64)
+        ent_node = np.repeat(np.arange(len(live), dtype=np.int64), P)
+        ent_pair = np.tile(np.arange(P, dtype=np.int64), len(live))
+        dead = np.zeros(K, dtype=bool)
+        while len(U):
+            cnt = np.bincount(G, minlength=K)
+            over = np.flatnonzero((cnt > 0) & (n_piece + cnt > self.max_configs))
+            for g in over:  # budget of each piece, as for one segment
+                q = worst_q[g]
+                if q is None:
+                    q = curve(np.array([0.5 * (U[G == g][0] + V[G == g][0])]), np.array([g]))[0]
+                failed[int(g)] = (robot.wrap(q), {"reason": f"not certified within {self.max_configs} configurations",
+                                                  "pair": -1, "min_clearance": float(worst_e[g])})
+                dead[g] = True
+            if len(over):
+                keep_n = ~dead[G]
+                U, V, G, ent_node, ent_pair = _keep_nodes(keep_n, U, V, G, ent_node, ent_pair)
+                if not len(U):
+                    break
+            mids = 0.5 * (U + V)
+            half = 0.5 * (V - U)
+            Q = curve(mids, G)
+            lb, ub_all, Acoef = self._evaluate(Q, w_a, w_b, G)
+            n_eval += len(Q)
+            self.n_queries += len(Q)
+            np.add.at(n_piece, G, 1)
+            eg = G[ent_node]
+            pad = self._pad[ent_pair]
+            e = lb[ent_node, ent_pair] - pad
+            Ae = Acoef[ent_node, ent_pair]
+            Le, Be = L[eg, ent_pair], Bq[eg, ent_pair]
+            sig = self._radius(e, Le, Ae, Be)
+            fail = (sig < half[ent_node]) | (e <= tol)
+            ub = ub_all[ent_node, ent_pair] - pad
+            touch = ub <= tol  # the spheres alone prove contact
+            if touch.any():
+                for k in np.flatnonzero(touch):
+                    g = int(eg[k])
+                    if dead[g]:
+                        continue
+                    node, pair = int(ent_node[k]), int(ent_pair[k])
+                    failed[g] = (robot.wrap(Q[node]), {"reason": "collision or contact", "pair": pair,
+                                                      "clearance": float(ub[k]), "s": float(mids[node]),
+                                                      "min_clearance": float(e[k])})
+                    dead[g] = True
+            hx = half[ent_node]
+            need = np.minimum(Le * hx, Ae * hx + 0.5 * Be * hx * hx)
+            exact = fail & ((need <= ub) | (e <= tol)) & ~dead[eg]
+            if exact.any():
+                fi = np.flatnonzero(exact)
+                fn = ent_node[fi]
+                starts = np.flatnonzero(np.r_[True, fn[1:] != fn[:-1]])
+                ends = np.r_[starts[1:], len(fi)]
+                for s0, s1 in zip(starts, ends, strict=True):
+                    node = int(fn[s0])
+                    g = int(G[node])
+                    if dead[g]:
+                        continue
+                    idx = fi[s0:s1]
+                    ex = self._exact(Q[node], ent_pair[idx]) - self._pad[ent_pair[idx]]
+                    e[idx] = np.maximum(e[idx], ex)
+                    k = int(np.argmin(e[idx]))
+                    if e[idx][k] < worst_e[g]:
+                        worst_e[g] = float(e[idx][k])
+                        worst_q[g] = Q[node].copy()
+                    if e[idx][k] <= tol:
+                        failed[g] = (robot.wrap(Q[node]), {"reason": "collision or contact",
+                                                          "pair": int(ent_pair[idx][k]),
+                                                          "clearance": float(e[idx][k]), "s": float(mids[node]),
+                                                          "min_clearance": float(e[idx][k])})
+                        dead[g] = True
+                sig[fi] = self._radius(e[fi], Le[fi], Ae[fi], Be[fi])
+                fail[fi] = (sig[fi] < half[ent_node[fi]]) | (e[fi] <= tol)
+            alive = ~dead[eg]
+            if alive.any():
+                worst_min = min(worst_min, float(e[alive].min()))
+            fail &= alive
+            if not fail.any():
+                break
+            # split: each failing node keeps [u, m - σ_min] and [m + σ_min, v] for its failing pairs
+            sig = np.where(e > tol, sig, 0.0)
+            fi = np.flatnonzero(fail)
+            fn = ent_node[fi]
+            nodes, first = np.unique(fn, return_index=True)
+            smin = np.minimum.reduceat(sig[fi], first)
+            left_v = mids[nodes] - smin
+            right_u = mids[nodes] + smin
+            has_l = left_v > U[nodes]
+            has_r = right_u < V[nodes]
+            nl, nr = has_l.astype(np.int64), has_r.astype(np.int64)
+            off = np.cumsum(nl + nr) - (nl + nr)
+            if not (nl + nr).any():
+                break
+            newU = np.empty(int((nl + nr).sum()))
+            newV = np.empty_like(newU)
+            newG = np.empty(len(newU), dtype=np.int64)
+            li, ri = off[has_l], (off + nl)[has_r]
+            newU[li], newV[li], newG[li] = U[nodes[has_l]], left_v[has_l], G[nodes[has_l]]
+            newU[ri], newV[ri], newG[ri] = right_u[has_r], V[nodes[has_r]], G[nodes[has_r]]
+            t_of = np.repeat(np.arange(len(nodes)), np.diff(np.r_[first, len(fi)]))
+            pairs = ent_pair[fi]
+            el, er = has_l[t_of], has_r[t_of]
+            nn = np.concatenate([off[t_of][el], (off + nl)[t_of][er]])
+            pp = np.concatenate([pairs[el], pairs[er]])
+            order = np.argsort(nn, kind="stable")
+            U, V, G = newU, newV, newG
+            ent_node, ent_pair = nn[order], pp[order]
+        return failed, worst_min, n_eval
+
     def pair_names(self, pair: int) -> tuple[str, str]:
         """Owner names (link / object) of pair ``pair`` (index into the world pairs, then the
         self pairs of the checker)."""
@@ -655,15 +807,19 @@ class CertifiedValidator:
             if v:
                 return CertifiedPathCheck(False, 0, 0.0, None, q, k, limit_violation="; ".join(v))
         n0, x0 = self.n_queries, self.n_exact
-        worst = math.inf
-        segs = [(path[0], path[0])] if len(path) == 1 else list(zip(path[:-1], path[1:], strict=True))
-        for s, (qa, qb) in enumerate(segs):
-            ok, q_bad, _n, info = self._check(qa, qb)
+        A = path[:1] if len(path) == 1 else path[:-1]
+        B = path[:1] if len(path) == 1 else path[1:]
+        # every segment a linear piece a + u (b - a), u ∈ [0, 1], all certified in one search
+        D = np.array([self.robot.distance(a, b) for a, b in zip(A, B, strict=True)]).reshape(len(A), -1)
+        c = np.zeros((4, len(A), D.shape[1]))
+        c[2], c[3] = D, A
+        failed, worst, _n = self._check_pieces(c, np.arange(len(A) + 1, dtype=float), np.abs(D))
+        if failed:
+            s = min(failed)
+            q_bad, info = failed[s]
             worst = min(worst, info.get("min_clearance", math.inf))
-            if not ok:
-                evidence = self._evidence(info)
-                return CertifiedPathCheck(False, self.n_queries - n0, 0.0, None, q_bad, s, evidence=evidence,
-                                          n_exact=self.n_exact - x0, min_clearance=worst)
+            return CertifiedPathCheck(False, self.n_queries - n0, 0.0, None, q_bad, s, evidence=self._evidence(info),
+                                      n_exact=self.n_exact - x0, min_clearance=worst)
         return CertifiedPathCheck(True, self.n_queries - n0, 0.0, n_exact=self.n_exact - x0, min_clearance=worst)
 
     def validate_trajectory(self, traj: Any) -> CertifiedPathCheck:  # noqa: ANN401 - timing.Trajectory
@@ -707,31 +863,15 @@ class CertifiedValidator:
         # each joint's largest |q'| over each piece, all pieces at once (exact: ends and vertex)
         absd_all = _max_abs_quadratic(3.0 * c[0], 2.0 * c[1], c[2], h_all[:, None]) * h_all[:, None]
         absd_all = absd_all * (1.0 + 1e-9) + 1e-12
-        worst = math.inf
-        bad: list[int] = []
-        first: CertifiedPathCheck | None = None
-        for k in range(len(x) - 1):
-            h = float(h_all[k])
-            if not h > 0:
-                continue
-            c0, c1, c2, c3 = c[0, k], c[1, k], c[2, k], c[3, k]
-
-            def piece(sv: np.ndarray, c0=c0, c1=c1, c2=c2, c3=c3, h=h) -> np.ndarray:  # noqa: ANN001
-                u = (sv * h)[:, None]
-                return np.ascontiguousarray(((c0[None] * u + c1[None]) * u + c2[None]) * u + c3[None])
-
-            ok, q_bad, _n, info = self._check_curve(piece, absd_all[k])
+        failed, worst, _n = self._check_pieces(c, x, absd_all)
+        bad = sorted(failed)
+        if bad:
+            k = bad[0]
+            q_bad, info = failed[k]
             worst = min(worst, info.get("min_clearance", math.inf))
-            if not ok:
-                bad.append(k)
-                if first is None:
-                    first = CertifiedPathCheck(False, self.n_queries - n0, 0.0, None, q_bad, k,
-                                               evidence=self._evidence(info), n_exact=self.n_exact - x0,
-                                               min_clearance=worst)
-                if first_only:
-                    return first, bad
-        if first is not None:
-            return first, bad
+            return CertifiedPathCheck(False, self.n_queries - n0, 0.0, None, q_bad, k,
+                                      evidence=self._evidence(info), n_exact=self.n_exact - x0,
+                                      min_clearance=worst), (bad[:1] if first_only else bad)
         res = CertifiedPathCheck(True, self.n_queries - n0, 0.0, n_exact=self.n_exact - x0, min_clearance=worst)
         self._certified_splines = [*self._certified_splines[-3:], (sp, res)]
         return res, bad
