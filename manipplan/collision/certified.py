@@ -299,23 +299,17 @@ class CertifiedValidator:
         P = len(pa)
         pa_, pb_ = np.array(pa, dtype=np.int64), np.array(pb, dtype=np.int64)
         pw_ = np.array(pw, dtype=bool)
-        mask_a = np.zeros((P, dof), dtype=bool)
-        mask_b = np.zeros((P, dof), dtype=bool)
-        for p in range(P):
-            if pw_[p]:
-                mask_a[p] = anc[pa_[p]]
-            else:  # joints common to both bodies move them rigidly together: no relative motion
-                mask_a[p] = anc[pa_[p]] & ~anc[pb_[p]]
-                mask_b[p] = anc[pb_[p]] & ~anc[pa_[p]]
-        Wmax = mask_a * r_max[pa_]
-        Wmax[~pw_] += (mask_b * r_max[np.where(pw_, 0, pb_)])[~pw_]
+        pb_side = np.where(pw_, 0, pb_)  # the other side body of a self pair (0: unused)
+        anc_a = anc[pa_] if P else np.zeros((0, dof), dtype=bool)
+        anc_b = anc[pb_side] if P else np.zeros((0, dof), dtype=bool)
+        # world pairs: every ancestor joint of the body; self pairs: joints common to both bodies
+        # move them rigidly together (no relative motion)
+        mask_a = np.where(pw_[:, None], anc_a, anc_a & ~anc_b)
+        mask_b = np.where(pw_[:, None], False, anc_b & ~anc_a)
+        Wmax = mask_a * r_max[pa_] + mask_b * r_max[pb_side]
         # quadratic coefficient: sum over i in mask, k deeper than i in mask, of |d_i| |d_k| r_max[k]
-        Qm = np.zeros((P, dof, dof))
-        for p in range(P):
-            for mask, body in ((mask_a[p], pa_[p]), (mask_b[p], pb_[p] if not pw_[p] else -1)):
-                if body < 0 or not mask.any():
-                    continue
-                Qm[p] += (mask[:, None] & mask[None, :] & below) * r_max[body][None, :]
+        Qm = ((mask_a[:, :, None] & mask_a[:, None, :] & below[None]) * r_max[pa_][:, None, :]
+              + (mask_b[:, :, None] & mask_b[:, None, :] & below[None]) * r_max[pb_side][:, None, :])
         self._gj, self._anc = gj, np.ascontiguousarray(anc)
         self._pa, self._pb, self._pw = pa_, pb_, pw_
         self._pad = np.array(pad, dtype=float)
