@@ -7,6 +7,7 @@ the robot (unknown joint, wrong length, out-of-limit values) name the file and k
 
 from __future__ import annotations
 
+import logging
 from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -17,6 +18,8 @@ from .errors import RobotError, SceneError
 from .mbm import mbm_pairs  # noqa: F401  (re-exported: manipplan.problems.mbm_pairs)
 from .planning.problem import PlannerSettings, PlanningProblem, build_problem
 from .robot import Robot
+
+log = logging.getLogger(__name__)
 
 if TYPE_CHECKING:
     from .scene.moveit import MoveItProblem
@@ -134,50 +137,187 @@ def problem_from_spec(spec: SceneSpec, *, robot: Robot | None = None, **settings
 def problem_from_moveit(
     mp: MoveItProblem, robot: str | Robot = "panda", **settings: Any
 ) -> PlanningProblem:
-    """Build the planning problem of a MoveIt scene/request pair.
+    """Build the planning problem of a MoveIt scene/request pair, with MoveIt's semantics.
 
-    The request's start state gives the group's start and the fixed values of every other joint
-    (e.g. the Panda's fingers). The request's ``group_name`` may differ from the robot config's
-    group name (MoveIt configs name groups differently); the joint goal must then name exactly the
-    group's joints.
+    * Robot state: every joint of the URDF may be named. Group joints are planned; other
+      movable joints are held at the given values; URDF fixed joints are ignored (a note if the
+      value is not 0); mimic joints follow their leader; other names are an error. Group joints
+      nobody names start at the SRDF group state, else at zero clamped into the limits.
+    * Group: the request's ``group_name`` when the robot's SRDF has it (else the robot's group).
+    * Frames: see :mod:`manipplan.scene.moveit_frames`.
+    * Joint goals beyond the model's bounds are read as the bound (a note names the joint and by
+      how much), as MoveIt's ``JointConstraint::configure``; tolerances are honoured.
+    * ``planner_id``, ``allowed_planning_time`` apply unless ``settings`` give ``name`` /
+      ``time_limit``; the problem's notes say what was used.
     """
-    from .scene.model import JointGoal
+    from .scene.model import JointGoal, PoseGoal
+    from .scene.moveit import planner_for_id
 
-    src = mp.request_source or "<request>"
-    if isinstance(robot, str | Path):
-        base = Robot.load(robot)
-    else:
-        base = robot
-    fixed = {n: v for n, v in mp.start.items() if n in base.fixed_joint_names}
-    unknown = [n for n in mp.start if n not in base.joint_names and n not in base.fixed_joint_names]
-    if unknown:
+    src = str(mp.request_source or "<request>")
+    settings = {k: v for k, v in settings.items() if v is not None}
+    base = Robot.load(robot) if isinstance(robot, str | Path) else robot
+    notes: list[str] = []
+    if base.srdf is not None and mp.group in base.srdf.groups and base.spec.group != mp.group:
+        tip = base.spec.tip if base.spec.tip and not base.spec.group else None
+        try:
+            base = Robot.from_spec(replace(base.spec, group=mp.group, joints=None, chain=None, tip=tip))
+        except RobotError as exc:
+            raise SceneError(f"{src}: group_name {mp.group!r}: {exc}") from None
+    elif mp.group and (base.srdf is None or mp.group not in base.srdf.groups) and base.spec.group != mp.group:
+        notes.append(f"group_name {mp.group!r} is not a group of robot {base.name!r}'s SRDF; planning its "
+                     f"group ({', '.join(base.joint_names)})")
+    try:
+        jv = base.classify_joint_values(mp.start, what=f"{src}: start_state.joint_state")
+    except RobotError as exc:
         model = f" (the scene is for robot_model_name {mp.robot_model_name!r})" if mp.robot_model_name else ""
-        raise SceneError(
-            f"{src}: start_state.joint_state: joints {', '.join(map(str, unknown))} are not joints of robot "
-            f"{base.name!r}{model}; its joints: {', '.join(base.joint_names + base.fixed_joint_names)}. "
-            "Is the robot (--robot) right?"
-        )
-    r = base.with_fixed_joints(fixed) if fixed and any(
-        abs(base.fixed_values.get(n, np.nan) - v) > 0 for n, v in fixed.items()) else base
-    missing = [j for j in r.joint_names if j not in mp.start]
+        raise SceneError(f"{exc}{model} Is the robot (--robot) right?") from None
+    notes += list(jv.warnings)
+    r = base
+    if any(n not in base.fixed_values or base.fixed_values[n] != v for n, v in jv.held.items()):
+        r = base.with_fixed_joints(jv.held)
+    missing = [j for j in r.joint_names if j not in jv.group]
+    defaults = default_group_values(r)
     if missing:
-        raise SceneError(f"{src}: start_state.joint_state lacks group joints {', '.join(missing)}")
-    start = np.array([mp.start[j] for j in r.joint_names])
-    goal: Any = mp.goal
+        notes.append(f"start_state names no value for group joints {', '.join(missing)}; using "
+                     + ", ".join(f"{j}={defaults[j]:g}" for j in missing))
+    start = np.array([jv.group.get(j, defaults[j]) for j in r.joint_names])
+
+    scene, goal = _resolve_moveit_frames(mp, r, start)
+    tolerances: dict[str, tuple[float, float]] = {}
     if isinstance(goal, JointGoal):
-        names = set(goal.values)
-        if names != set(r.joint_names):
-            extra = sorted(names - set(r.joint_names))
-            lack = sorted(set(r.joint_names) - names)
-            raise SceneError(
-                f"{src}: goal_constraints[0].joint_constraints: joints do not match group {mp.group!r} of robot "
-                f"{r.name!r}" + (f"; not in the group: {', '.join(extra)}" if extra else "")
-                + (f"; missing: {', '.join(lack)}" if lack else "")
-            )
-        goal = np.array([goal.values[j] for j in r.joint_names])
-    base_settings = PlannerSettings()
-    overrides = {k: v for k, v in settings.items() if v is not None}
-    return build_problem(r, mp.scene, start, goal, replace(base_settings, **overrides))
+        goal, tolerances, goal_notes = _moveit_joint_goal(r, mp, goal, src)
+        notes += goal_notes
+    elif isinstance(goal, PoseGoal) and goal.frame is not None and not r.model.existFrame(goal.frame):
+        import difflib
+
+        close = difflib.get_close_matches(goal.frame, r.link_names, n=1)
+        raise SceneError(f"{src}: goal_constraints[0].position_constraints[0].link_name: robot {r.name!r} has no "
+                         f"link {goal.frame!r}" + (f"; did you mean {close[0]!r}?" if close else ""))
+    if "name" not in settings:
+        name, why = planner_for_id(mp.planner_id)
+        settings["name"] = name
+        notes.append(why)
+    else:
+        notes.append(f"planner {settings['name']} (given; the request's planner_id {mp.planner_id!r} not used)")
+    from .planning.problem import TIME_LIMIT_MAX
+
+    if "time_limit" not in settings:
+        settings["time_limit"] = min(mp.time_limit, TIME_LIMIT_MAX)
+        notes.append(f"planning budget {settings['time_limit']:g} s from allowed_planning_time"
+                     + ("" if mp.time_limit_given else " (absent or 0: MoveIt's default)"))
+    else:
+        notes.append(f"planning budget {settings['time_limit']:g} s (given; allowed_planning_time "
+                     f"{mp.time_limit:g} s not used)")
+    if mp.attempts > 1:
+        notes.append(f"num_planning_attempts {mp.attempts}: manipplan plans once per call (seeded planners; "
+                     "run again with another --seed for another attempt)")
+    notes.append(f"velocity scaling {mp.velocity_scaling:g}, acceleration scaling {mp.acceleration_scaling:g} "
+                 "(max_*_scaling_factor; 0 or absent means 1.0)")
+    notes += r.notes
+    try:
+        prob = build_problem(r, scene, start, goal, replace(PlannerSettings(), **settings))
+        if tolerances and prob.issue is not None and isinstance(goal, np.ndarray):
+            alt = _goal_within_tolerance(prob, goal, tolerances)
+            if alt is not None:
+                notes.append("the goal itself is invalid (" + prob.evidence + "); planning to a state within the "
+                             "joint constraints' tolerances")
+                prob = build_problem(r, scene, start, alt, replace(PlannerSettings(), **settings))
+    except (RobotError, SceneError) as exc:
+        raise SceneError(f"{src}: {exc}") from None
+    for n in notes:
+        if "ignored" in n or "beyond" in n:
+            log.warning("%s", n)
+    return replace(prob, notes=(*notes, *prob.notes))
+
+
+def default_group_values(robot: Robot) -> dict[str, float]:
+    """MoveIt-style defaults of the group joints: the SRDF/config's first named state of the
+    group, else zero clamped into each joint's limits."""
+    if robot.named_states:
+        q = robot.home
+    else:
+        q = np.where(robot.continuous, 0.0, np.clip(0.0, robot.lower, robot.upper))
+    return {j: float(v) for j, v in zip(robot.joint_names, q, strict=True)}
+
+
+def _resolve_moveit_frames(mp: MoveItProblem, robot: Robot, start: np.ndarray) -> tuple[Any, Any]:
+    import pinocchio as pin
+
+    from .scene.model import PoseGoal
+    from .scene.moveit_frames import resolve_frames, resolve_pose_goal, root_transform
+
+    data = robot.model.createData()
+    pin.framesForwardKinematics(robot.model, data, robot.to_pin(start))
+
+    def link_pose(name: str) -> np.ndarray:
+        return np.asarray(data.oMf[robot.frame_id(name)].homogeneous)
+
+    T_pin_world = np.linalg.inv(mp.base_pose.matrix())
+    T_of = root_transform(robot, T_pin_world, link_pose)
+    where = str(mp.scene_source or "<scene>")
+    try:
+        scene = resolve_frames(mp.scene, mp.anchors, lambda f, w: T_of(f, f"{where}: {w}"), T_pin_world, link_pose)
+        goal = mp.goal
+        if isinstance(goal, PoseGoal):
+            goal = resolve_pose_goal(goal, mp.goal_frames, T_of,
+                                     f"{mp.request_source or '<request>'}: goal_constraints[0]")
+    except RobotError as exc:  # an attached object's link the robot lacks
+        raise SceneError(f"{where}: {exc}") from None
+    return scene, goal
+
+
+def _moveit_joint_goal(robot: Robot, mp: MoveItProblem, goal: Any, src: str
+                       ) -> tuple[np.ndarray, dict[str, tuple[float, float]], list[str]]:
+    at = f"{src}: goal_constraints[0].joint_constraints"
+    try:
+        jv = robot.classify_joint_values(goal.values, what=at)
+    except RobotError as exc:
+        raise SceneError(str(exc)) from None
+    notes = list(jv.warnings)
+    for n, v in jv.held.items():
+        held = robot.fixed_values.get(n, np.nan)
+        if abs(held - v) > 1e-6:
+            notes.append(f"{at}: joint {n!r} is not in group {mp.group!r}; it stays at its start value {held:g} "
+                         f"(goal {v:g} ignored)")
+    lack = [j for j in robot.joint_names if j not in jv.group]
+    if lack:
+        raise SceneError(f"{at}: joints do not match group {mp.group!r} of robot {robot.name!r}; missing: "
+                         f"{', '.join(lack)}")
+    q = []
+    for j in robot.joints:
+        v = jv.group[j.name]
+        if not j.continuous and v < j.lower:
+            notes.append(f"{at}: goal of {j.name!r} is {j.lower - v:.3g} beyond its lower bound {j.lower:g}; "
+                         "using the bound (as MoveIt does)")
+            v = j.lower
+        elif not j.continuous and v > j.upper:
+            notes.append(f"{at}: goal of {j.name!r} is {v - j.upper:.3g} beyond its upper bound {j.upper:g}; "
+                         "using the bound (as MoveIt does)")
+            v = j.upper
+        q.append(v)
+    tol = {k: v for k, v in mp.goal_tolerances.items() if k in robot.joint_names and max(v) > 0}
+    return np.array(q), tol, notes
+
+
+def _goal_within_tolerance(prob: PlanningProblem, goal: np.ndarray, tol: dict[str, tuple[float, float]],
+                           samples: int = 400) -> np.ndarray | None:
+    """A valid state within the joint constraints' tolerance box around ``goal`` (seeded), the
+    closest of those found; None if none is found."""
+    r = prob.robot
+    lo, hi = goal.copy(), goal.copy()
+    for k, j in enumerate(r.joint_names):
+        if j in tol:
+            above, below = tol[j]
+            lo[k], hi[k] = goal[k] - below, goal[k] + above
+    lo = np.where(r.continuous, lo, np.maximum(lo, r.lower))
+    hi = np.where(r.continuous, hi, np.minimum(hi, r.upper))
+    rng = np.random.default_rng(prob.settings.seed)
+    Q = rng.uniform(lo, hi, size=(samples, r.dof))
+    Q = Q[np.argsort(np.linalg.norm(Q - goal, axis=1))]
+    for q in Q:
+        if prob.checker.is_valid(q):
+            return q
+    return None
 
 
 def check_planner_params(name: str, params: dict[str, Any], *, where: str = "params") -> None:

@@ -11,15 +11,11 @@ All frames are expressed in the world frame (the URDF root). Jacobians are world
 
 from __future__ import annotations
 
-import contextlib
 import difflib
+import logging
 import math
-import os
-import sys
-import tempfile
-from collections.abc import Iterator
-from dataclasses import dataclass, replace
-from functools import cache
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -27,74 +23,24 @@ import numpy as np
 
 from .errors import RobotError
 from .registry import RobotSpec, get_robot_spec
-from .srdf import Srdf, group_joints_direct, parse_srdf
+from .robot_files import (  # noqa: F401  (re-exported: manipplan.robot.<name> stays importable)
+    DEFAULT_ACCELERATION_LIMIT,
+    DEFAULT_JERK_LIMIT,
+    PACKAGE_PREFIX,
+    UrdfFacts,
+    _load_model,
+    example_robot_data_share,
+    find_srdf_beside,
+    package_dirs,
+    resolve_uri,
+    urdf_facts,
+)
+from .srdf import Srdf, group_joints_direct
 
 if TYPE_CHECKING:
     import pinocchio as pin
 
-PACKAGE_PREFIX = "package://"
-DEFAULT_ACCELERATION_LIMIT = 5.0  # [rad/s^2 or m/s^2], used only when the config gives none
-DEFAULT_JERK_LIMIT = 5000.0  # [rad/s^3 or m/s^3], used only when the config gives none
-
-
-@cache
-def example_robot_data_share() -> Path | None:
-    """The ``share/`` folder of the installed example-robot-data wheel (holds its URDFs/meshes).
-
-    The wheel ships no Python loader; its files live under ``cmeel.prefix/share`` in
-    site-packages. Returns ``None`` if the package is not installed.
-    """
-    from importlib import metadata
-
-    try:
-        dist = metadata.distribution("example-robot-data")
-    except metadata.PackageNotFoundError:
-        return None
-    for rel in ("cmeel.prefix/share", "share"):
-        p = Path(str(dist.locate_file(rel)))
-        if (p / "example-robot-data").is_dir():
-            return p
-    return None
-
-
-def package_dirs(extra: tuple[str, ...] | list[str] = ()) -> list[str]:
-    """Folders that ``package://NAME/...`` URIs are resolved against."""
-    dirs = [str(Path(d)) for d in extra]
-    share = example_robot_data_share()
-    if share is not None:
-        dirs.append(str(share))
-    return dirs
-
-
-def resolve_uri(uri: str, dirs: list[str]) -> Path:
-    """Resolve a ``package://`` URI (or plain path) to a file path; error if it does not exist."""
-    if uri.startswith(PACKAGE_PREFIX):
-        rel = uri[len(PACKAGE_PREFIX) :]
-        for d in dirs:
-            p = Path(d) / rel
-            try:
-                if p.is_file():
-                    return p
-                # `package://pkg/x` where `d` is the package folder itself
-                parts = rel.split("/", 1)
-                if len(parts) == 2 and Path(d).name == parts[0] and (Path(d) / parts[1]).is_file():
-                    return Path(d) / parts[1]
-            except (ValueError, OSError) as exc:  # NUL byte, name too long
-                raise RobotError(f"not a usable package URI {uri!r}: {exc}") from None
-        raise RobotError(
-            f"cannot resolve {uri}: not found under any package folder ({', '.join(dirs) or 'none'}). "
-            "Pass package_dirs or install the package that ships it."
-        )
-    try:
-        p = Path(uri).expanduser()
-        exists, is_dir = p.exists(), p.is_dir()
-    except (ValueError, OSError, RuntimeError) as exc:  # NUL byte, name too long, no home dir
-        raise RobotError(f"not a usable file path {uri!r}: {exc}") from None
-    if not exists:
-        raise RobotError(f"file not found: {p}")
-    if is_dir:
-        raise RobotError(f"{p} is a directory, expected a file")
-    return p
+log = logging.getLogger(__name__)
 
 
 def _choices(name: str, valid: list[str]) -> str:
@@ -102,6 +48,18 @@ def _choices(name: str, valid: list[str]) -> str:
     hint = f" Did you mean {close[0]!r}?" if close else ""
     shown = ", ".join(valid[:40]) + (" ..." if len(valid) > 40 else "")
     return f"{hint} Valid: {shown}"
+
+
+@dataclass(frozen=True)
+class JointValues:
+    """Joint values of a robot state (a MoveIt ``joint_state``, a scene's ``start``), sorted by
+    what each joint is for this robot and group (see :meth:`Robot.classify_joint_values`)."""
+
+    group: dict[str, float] = field(default_factory=dict)  # planned
+    held: dict[str, float] = field(default_factory=dict)  # movable, not in the group: held there
+    fixed: dict[str, float] = field(default_factory=dict)  # URDF fixed joints: ignored
+    mimic: dict[str, float] = field(default_factory=dict)  # follow their leader: ignored
+    warnings: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -150,9 +108,30 @@ class Robot:
         self._pin = pin
         self._frame_ids: dict[str, int] = {}
 
-        movable = [model.names[j] for j in range(1, model.njoints)]
+        self.urdf = urdf_facts(str(urdf_path))
+        self.mimic: dict[str, tuple[str, float, float]] = {}  # follower -> (leader, multiplier, offset)
+        for f_, (leader, mult, off) in self.urdf.mimic.items():
+            if not model.existJointName(f_):
+                continue
+            if not model.existJointName(leader):
+                raise RobotError(f"URDF {urdf_path}: joint {f_!r} mimics {leader!r}, which is not a movable joint")
+            if leader in self.urdf.mimic:
+                raise RobotError(f"URDF {urdf_path}: joint {f_!r} mimics {leader!r}, itself a mimic joint; "
+                                 "mimic the leading joint directly")
+            for n_ in (f_, leader):
+                if model.joints[model.getJointId(n_)].nq != 1:
+                    raise RobotError(f"URDF {urdf_path}: mimic joint {f_!r}: only revolute/prismatic joints "
+                                     f"with bounds can mimic or be mimicked ({n_!r} is not)")
+            self.mimic[f_] = (leader, mult, off)
+        movable = [model.names[j] for j in range(1, model.njoints) if model.names[j] not in self.mimic]
         self.all_joint_names: list[str] = movable
         self.frame_names = [f.name for f in model.frames]  # frame_id() needs it for its messages
+        # MoveIt's planning frame: the SRDF virtual joint's parent frame, else the URDF root link
+        # (Pinocchio's world frame is the root link's frame in both cases)
+        self.root_link = self.urdf.root_link
+        vj = srdf.virtual_joints[0] if srdf is not None and srdf.virtual_joints else None
+        self.planning_frame = vj[2] if vj and vj[2] else self.root_link
+        self.virtual_joint_type = vj[1] if vj else None
         group_joints = self._resolve_group(spec, srdf, movable)
         if not group_joints:
             if not movable:
@@ -168,6 +147,7 @@ class Robot:
             )
 
         infos: list[JointInfo] = []
+        acc_defaulted: list[str] = []
         for jn in group_joints:
             jid = model.getJointId(jn)
             jm = model.joints[jid]
@@ -194,6 +174,8 @@ class Robot:
             acc = spec.acceleration_limits.get(
                 jn, spec.default_acceleration_limit or DEFAULT_ACCELERATION_LIMIT
             )
+            if jn not in spec.acceleration_limits and spec.default_acceleration_limit is None:
+                acc_defaulted.append(jn)
             eff = float(model.effortLimit[iv])
             infos.append(JointInfo(jn, kind, lo, hi, float(vel), float(acc), eff, iq, iv))
         unknown_acc = set(spec.acceleration_limits) - set(movable)
@@ -204,6 +186,14 @@ class Robot:
                 + _choices(j, movable)
             )
         self.joints: tuple[JointInfo, ...] = tuple(infos)
+        # what a report should say about this model (defaults used, pairs disabled)
+        self.notes: list[str] = []
+        if acc_defaulted:
+            self.notes.append(
+                f"acceleration limits: URDFs carry none; {', '.join(acc_defaulted)} use the default "
+                f"{DEFAULT_ACCELERATION_LIMIT:g} rad/s^2 (or m/s^2); set acceleration_limits in a robot config "
+                "to change it"
+            )
         self.joint_names: list[str] = [j.name for j in infos]
         self.dof = len(infos)
         self.lower = np.array([j.lower for j in infos])
@@ -228,17 +218,26 @@ class Robot:
         self._iq_cont = np.array([j.idx_q for j, s in zip(infos, self._scalar, strict=True) if not s], dtype=int)
         self._g_cont = np.flatnonzero(~self._scalar)
 
-        # Non-group joints: held fixed. Default = neutral, moved inside the limits if needed.
+        # Non-group joints: held fixed. Default: zero clamped into the limits, then the SRDF's
+        # group states (the first that names the joint), then the config's home and fixed values.
         self.fixed_joint_names = [n for n in movable if n not in set(self.joint_names)]
         q_ref = pin.neutral(model)
-        for n in self.fixed_joint_names:
-            jm = model.joints[model.getJointId(n)]
+        for jid in range(1, model.njoints):
+            jm = model.joints[jid]
             if jm.nq == 1:
                 lo, hi = model.lowerPositionLimit[jm.idx_q], model.upperPositionLimit[jm.idx_q]
-                if math.isfinite(lo) and math.isfinite(hi) and not lo <= q_ref[jm.idx_q] <= hi:
-                    q_ref[jm.idx_q] = 0.5 * (lo + hi)
+                q_ref[jm.idx_q] = min(max(0.0, lo), hi) if lo <= hi else 0.0
         self._q_ref = q_ref
+        self._setup_mimic(model, infos)
         self.fixed_values: dict[str, float] = {}
+        srdf_held: dict[str, float] = {}
+        if srdf is not None:
+            for states in srdf.group_states.values():
+                for values in states.values():
+                    for k, v in values.items():
+                        if k in self.fixed_joint_names and k not in srdf_held:
+                            srdf_held[k] = v
+        self.set_fixed_joints(srdf_held)
         # Joints the config's home state names but this group does not move (a sub-group chosen
         # with joints=[...]) are held at their home values; the config's fixed values come on top.
         # A config's fixed values for joints that a chosen group moves do not apply.
@@ -247,10 +246,15 @@ class Robot:
         held.update({k: v for k, v in spec.fixed_joints.items() if k not in self.joint_names})
         self.set_fixed_joints(held)
 
-        # frames
-        tip = spec.tip or self._default_tip(srdf, spec)
+        # frames: the tip (pose goals, FK, manipulability) and, for a group of several chains
+        # (both arms), one tip per chain
+        tips = self._group_tips(srdf, spec)
+        tip = spec.tip or (tips[0] if tips else self._default_tip(srdf, spec))
         self.tip_frame = tip
         self.frame_id(tip)  # validates
+        self.tip_frames: list[str] = [tip] + [t for t in tips if t != tip]
+        for t in self.tip_frames:
+            self.frame_id(t)
 
         # named states: SRDF group states of this group (or any group whose joints are ours), then config
         self.named_states: dict[str, np.ndarray] = {}
@@ -312,9 +316,10 @@ class Robot:
         if s.endswith(".urdf") or s.endswith(".xml"):
             try:
                 urdf = str(Path(s).resolve()) if not s.startswith(PACKAGE_PREFIX) else s
+                beside = None if s.startswith(PACKAGE_PREFIX) or "srdf" in overrides else find_srdf_beside(Path(urdf))
             except (OSError, ValueError, RuntimeError) as exc:
                 raise RobotError(f"not a usable URDF path {s!r}: {exc}") from None
-            spec = RobotSpec(name=Path(s).stem, urdf=urdf)
+            spec = RobotSpec(name=Path(s).stem, urdf=urdf, srdf=str(beside) if beside else None)
         else:
             spec = get_robot_spec(s)
         if overrides:
@@ -343,6 +348,9 @@ class Robot:
     def _resolve_group(self, spec: RobotSpec, srdf: Srdf | None, movable: list[str]) -> list[str]:
         if spec.joints:
             for j in spec.joints:
+                if j in self.mimic:
+                    raise RobotError(f"robot {self.name!r}: joint {j!r} mimics {self.mimic[j][0]!r} and cannot be "
+                                     "planned on its own; plan its leader")
                 if j not in movable:
                     raise RobotError(
                         f"robot {self.name!r}: joint {j!r} is not a movable joint of {self.urdf_path}."
@@ -357,6 +365,8 @@ class Robot:
             joints: list[str] = []
             for g in group_joints_direct(srdf, spec.group):
                 for j in g.joints:
+                    if j in self.mimic:
+                        continue  # follows its leader
                     if j in movable and j not in joints:
                         joints.append(j)
                     elif j not in movable and j not in self.model.names and j not in {f.name for f in self.model.frames}:
@@ -373,7 +383,7 @@ class Robot:
                 for lk in g.links:
                     fid = self._srdf_link(srdf, g.name, lk, "link")
                     jn = self.model.names[self.model.frames[fid].parentJoint]
-                    if jn in movable and jn not in joints:
+                    if jn in movable and jn not in joints and jn not in self.mimic:
                         joints.append(jn)
             # keep the model's (tree) order
             order = {n: i for i, n in enumerate(movable)}
@@ -401,7 +411,100 @@ class Robot:
             j = m.parents[j]
         if j != jb:
             raise RobotError(f"robot {self.name!r}: link {tip!r} is not below link {base!r}; no chain")
-        return out[::-1]
+        return [n for n in out[::-1] if n not in self.mimic]
+
+    def _group_tips(self, srdf: Srdf | None, spec: RobotSpec) -> list[str]:
+        """MoveIt-style tips of an SRDF group: per (sub)group, the end effector's parent link that
+        names the group as parent_group, else the tip of its last chain."""
+        if srdf is None or not spec.group or spec.joints or spec.chain or spec.group not in srdf.groups:
+            return [spec.chain[1]] if spec.chain else []
+        tips: list[str] = []
+        flat = group_joints_direct(srdf, spec.group)
+        for g in flat:
+            if g.subgroups and not g.chains and g is flat[0]:
+                continue  # a group of subgroups: its subgroups' tips
+            ee = [lk for lk, pg in srdf.end_effector_links if pg == g.name]
+            t = ee[0] if ee else (g.chains[-1][1] if g.chains else None)
+            if t and self.model.existFrame(t) and t not in tips:
+                tips.append(t)
+        return tips
+
+    def _setup_mimic(self, model: Any, infos: list[JointInfo]) -> None:
+        """Mimic joints (URDF ``<mimic>``): q_follower = multiplier * q_leader + offset. Followers of
+        group joints move with them (:meth:`to_pin`, group Jacobian columns); followers of held
+        joints are set with them."""
+        g_index = {j.name: k for k, j in enumerate(infos)}
+        gm = [(f, *m) for f, m in self.mimic.items() if m[0] in g_index]
+        self._mimic_group = bool(gm)
+        self._mf_iq = np.array([model.joints[model.getJointId(f)].idx_q for f, *_ in gm], dtype=int)
+        self._mf_g = np.array([g_index[lead] for _, lead, _, _ in gm], dtype=int)
+        self._mf_mult = np.array([m for *_, m, _ in gm], dtype=float)
+        self._mf_off = np.array([o for *_, o in gm], dtype=float)
+        # group velocities -> full velocity vector (nv, dof)
+        V = np.zeros((model.nv, len(infos)))
+        for k, j in enumerate(infos):
+            V[j.idx_v, k] = 1.0
+        for f, lead, mult, _ in gm:
+            V[model.joints[model.getJointId(f)].idx_v, g_index[lead]] += mult
+        self._v_map = V
+        self.mimic_of_group: list[str] = [f for f, *_ in gm]
+        if gm and any(j.continuous for j in infos if j.name in {lead for _, lead, _, _ in gm}):
+            raise RobotError(f"robot {self.name!r}: a continuous joint cannot be mimicked")
+
+    def _update_held_mimic(self) -> None:
+        m = self.model
+        for f, (lead, mult, off) in self.mimic.items():
+            if lead in self.joint_names:
+                continue
+            iq_l = m.joints[m.getJointId(lead)].idx_q
+            self._q_ref[m.joints[m.getJointId(f)].idx_q] = mult * self._q_ref[iq_l] + off
+
+    def group_columns(self, J_full: np.ndarray) -> np.ndarray:
+        """(rows, model.nv) → (rows, dof): the columns of the group joints (mimic followers of a
+        group joint add to their leader's column)."""
+        J_full = np.asarray(J_full)
+        if self._mimic_group:
+            return J_full @ self._v_map
+        return J_full[:, self._idx_v]
+
+    def classify_joint_values(self, values: Mapping[str, Any], *, what: str = "joint state") -> JointValues:
+        """Sort ``{joint: value}`` as MoveIt reads a robot state: group joints (planned), other
+        movable joints (held at the value), URDF fixed joints (ignored; a warning if the value is
+        not 0), mimic joints (follow their leader; a warning if the value disagrees). A name that
+        is no joint of the URDF is a RobotError."""
+        out = JointValues()
+        warns: list[str] = []
+        fixed = set(self.urdf.fixed_joints)
+        unknown = []
+        for n, v in values.items():
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(float(v)):
+                raise RobotError(f"{what}: joint {n!r}: expected a finite number [rad or m], got {v!r}")
+            v = float(v)
+            if n in self.joint_names:
+                out.group[n] = v
+            elif n in self.fixed_joint_names:
+                out.held[n] = v
+            elif n in self.mimic:
+                out.mimic[n] = v
+            elif n in fixed:
+                out.fixed[n] = v
+                if abs(v) > 1e-9:
+                    warns.append(f"{what}: joint {n!r} is fixed in the URDF; its value {v:g} is ignored")
+            else:
+                unknown.append(n)
+        if unknown:
+            raise RobotError(
+                f"{what}: {'joints' if len(unknown) > 1 else 'joint'} {', '.join(map(repr, unknown))} "
+                f"{'are' if len(unknown) > 1 else 'is'} no joint of robot {self.name!r} (URDF {self.urdf_path})."
+                + _choices(unknown[0], [*self.joint_names, *self.fixed_joint_names, *self.mimic, *sorted(fixed)])
+            )
+        for n, v in out.mimic.items():
+            lead, mult, off = self.mimic[n]
+            lv = out.group.get(lead, out.held.get(lead, self.fixed_values.get(lead)))
+            if lv is not None and abs(mult * lv + off - v) > 1e-6:
+                warns.append(f"{what}: mimic joint {n!r} = {v:g} ignored; it follows {lead!r} "
+                             f"({mult:g} * {lv:g} + {off:g} = {mult * lv + off:g})")
+        return replace(out, warnings=tuple(warns))
 
     def _default_tip(self, srdf: Srdf | None, spec: RobotSpec) -> str:
         if srdf is not None and spec.group and srdf.end_effectors.get(spec.group):
@@ -417,6 +520,8 @@ class Robot:
     def set_fixed_joints(self, values: dict[str, float]) -> None:
         """Set values of non-group joints (e.g. the MoveIt request's finger positions)."""
         for n, v in values.items():
+            if n in self.mimic and n not in self.joint_names:
+                continue  # follows its leader (set below)
             if n in self.joint_names:
                 raise RobotError(
                     f"robot {self.name!r}: joint {n!r} is in the planning group and cannot be fixed"
@@ -433,6 +538,7 @@ class Robot:
             else:
                 self._q_ref[jm.idx_q : jm.idx_q + 2] = (math.cos(v), math.sin(v))
             self.fixed_values[n] = float(v)
+        self._update_held_mimic()
 
     def to_pin(self, q: np.ndarray) -> np.ndarray:
         """Group configuration (dof,) → Pinocchio configuration (model.nq,)."""
@@ -442,6 +548,8 @@ class Robot:
             a = q[self._g_cont]
             qp[self._iq_cont] = np.cos(a)
             qp[self._iq_cont + 1] = np.sin(a)
+        if self._mimic_group:
+            qp[self._mf_iq] = self._mf_mult * q[self._mf_g] + self._mf_off
         return qp
 
     def to_pin_batch(self, Q: np.ndarray) -> np.ndarray:
@@ -453,6 +561,8 @@ class Robot:
             a = Q[:, self._g_cont]
             out[:, self._iq_cont] = np.cos(a)
             out[:, self._iq_cont + 1] = np.sin(a)
+        if self._mimic_group:
+            out[:, self._mf_iq] = self._mf_mult * Q[:, self._mf_g] + self._mf_off
         return out
 
     def q_from_dict(self, values: dict[str, float], *, what: str = "configuration") -> np.ndarray:
@@ -565,11 +675,21 @@ class Robot:
             self.model, self.data, self.to_pin(self._check_q(q)), fid, pin.LOCAL_WORLD_ALIGNED
         )
         # a model with one velocity coordinate comes back from eigenpy as a (6,) vector
-        return np.asarray(J).reshape(6, -1)[:, self._idx_v]
+        return self.group_columns(np.asarray(J).reshape(6, -1))
 
     def manipulability(self, q: np.ndarray, frame: str | None = None) -> float:
         """Yoshikawa manipulability sqrt(det(J J^T)) of the group at ``q``."""
         return manipulability_of(self.jacobian(q, frame))
+
+    def manipulability_per_tip(self, q: np.ndarray) -> dict[str, float]:
+        """Manipulability of each tip (:attr:`tip_frames`: one per chain of a multi-chain group),
+        each from the Jacobian columns of the joints that move that tip."""
+        out = {}
+        for t in self.tip_frames:
+            J = self.jacobian(q, t)
+            cols = np.flatnonzero(np.abs(J).sum(axis=0) > 1e-12)
+            out[t] = manipulability_of(J[:, cols]) if len(cols) else 0.0
+        return out
 
     def singular_values(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
         return np.linalg.svd(self.jacobian(q, frame), compute_uv=False)
@@ -585,12 +705,10 @@ class Robot:
     def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
         """Joint torques (dof,) [N m] of the group joints from RNEA (fixed joints at rest)."""
         pin = self._pin
-        v = np.zeros(self.model.nv)
-        a = np.zeros(self.model.nv)
-        v[self._idx_v] = qd
-        a[self._idx_v] = qdd
+        v = self._v_map @ np.asarray(qd, dtype=float)
+        a = self._v_map @ np.asarray(qdd, dtype=float)
         tau = pin.rnea(self.model, self.data, self.to_pin(np.asarray(q, dtype=float)), v, a)
-        return np.asarray(tau)[self._idx_v]
+        return self._v_map.T @ np.asarray(tau)  # generalized forces of the group coordinates
 
     def inverse_dynamics_batch(self, Q: np.ndarray, QD: np.ndarray, QDD: np.ndarray) -> np.ndarray:
         """(M, dof) torques [N m] of the group joints for (M, dof) q, qd, qdd: one call of
@@ -603,15 +721,17 @@ class Robot:
         if M < 2 or nv < 2 or self.model.nq < 2:
             # eigenpy reads a (1, M) or (n, 1) array as a vector: rneaInParallel would then write
             # out of bounds (it segfaulted on a 1-DOF arm, pin 4.1.0). Per sample instead.
-            return np.array([self.inverse_dynamics(a, b, c) for a, b, c in zip(Q, QD, QDD, strict=True)]).reshape(M, -1)
-        V = np.zeros((nv, M))
-        A = np.zeros((nv, M))
-        V[self._idx_v] = np.asarray(QD, dtype=float).T
-        A[self._idx_v] = np.asarray(QDD, dtype=float).T
+            return np.array([self.inverse_dynamics(a, b, c) for a, b, c in zip(
+                Q, np.atleast_2d(np.asarray(QD, dtype=float)), np.atleast_2d(np.asarray(QDD, dtype=float)),
+                strict=True)]).reshape(M, -1)
+        QD = np.asarray(QD, dtype=float).reshape(M, self.dof)
+        QDD = np.asarray(QDD, dtype=float).reshape(M, self.dof)
+        V = np.ascontiguousarray((self._v_map @ QD.T).reshape(nv, M))  # mimic followers move too
+        A = np.ascontiguousarray((self._v_map @ QDD.T).reshape(nv, M))
         pool = pin.ModelPool(self.model, 1)  # per call (~80 us): it copies the model, which must not go stale
         tau = np.zeros((nv, M))
         pin.rneaInParallel(1, pool, np.ascontiguousarray(self.to_pin_batch(Q).T), V, A, tau)
-        return tau[self._idx_v].T
+        return (self._v_map.T @ tau).T  # generalized forces of the group coordinates
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, dof={self.dof}, tip={self.tip_frame!r})"
@@ -648,134 +768,3 @@ def manipulability_of(J: np.ndarray) -> float:
     s = np.linalg.svd(J, compute_uv=False)
     r = min(J.shape)
     return float(np.prod(s[:r]))
-
-
-@contextlib.contextmanager
-def _captured_stderr() -> Iterator[list[str]]:
-    """Capture what C++ code (urdfdom, assimp) prints on file descriptor 2; the text is put in
-    the yielded list. Callers re-print it on success and fold it into the error on failure."""
-    out: list[str] = []
-    try:
-        sys.stderr.flush()
-        saved = os.dup(2)
-    except (OSError, ValueError):  # no usable fd 2 (embedded interpreters): capture nothing
-        yield out
-        return
-    with tempfile.TemporaryFile(mode="w+b") as tmp:
-        os.dup2(tmp.fileno(), 2)
-        try:
-            yield out
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            tmp.seek(0)
-            out.append(tmp.read().decode("utf-8", "replace"))
-
-
-def _cpp_message(exc: BaseException, captured: str = "") -> str:
-    """The useful lines of a backend exception (coal/assimp put file/line noise around them)."""
-    lines = [ln.strip() for ln in (str(exc) + "\n" + captured).splitlines()]
-    keep = []
-    for ln in lines:
-        if not ln or ln.startswith(("From file:", "in function:", "at line:", "at line ", "Hint:", ".")):
-            continue
-        ln = ln.removeprefix("message: ").removeprefix("Error:").strip()
-        if ln and ln not in keep:
-            keep.append(ln)
-    return "; ".join(keep[:3]) or type(exc).__name__
-
-
-def _urdf_xml(urdf: str) -> Any:
-    """The parsed URDF XML root, or a RobotError saying what is wrong with the file."""
-    import xml.etree.ElementTree as ET
-
-    try:
-        root = ET.parse(urdf).getroot()
-    except ET.ParseError as exc:
-        raise RobotError(f"URDF {urdf} is not valid XML: {exc}") from None
-    except OSError as exc:
-        raise RobotError(f"cannot read URDF {urdf}: {exc}") from None
-    if root.tag != "robot":
-        raise RobotError(f"URDF {urdf}: root element must be <robot>, found <{root.tag}>")
-    if root.find("link") is None:
-        raise RobotError(f"URDF {urdf} has no <link> elements; a robot needs at least one link")
-    return root
-
-
-def _mesh_problem(urdf: str, pkg_dirs: tuple[str, ...]) -> str | None:
-    """The first collision mesh of the URDF that cannot be found, as a message (None: all exist)."""
-    try:
-        root = _urdf_xml(urdf)
-    except RobotError as exc:
-        return str(exc)
-    base = Path(urdf).parent
-    for link in root.findall("link"):
-        for k, mesh in enumerate(link.findall("collision/geometry/mesh")):
-            fn = mesh.get("filename") or ""
-            if fn.startswith("file://"):
-                fn = fn[len("file://"):]
-            if fn.startswith(PACKAGE_PREFIX):
-                try:
-                    resolve_uri(fn, list(pkg_dirs))
-                    continue
-                except RobotError:
-                    looked = ", ".join(pkg_dirs) or "none"
-            else:
-                cands = [Path(fn)] if Path(fn).is_absolute() else [base / fn, *(Path(d) / fn for d in pkg_dirs)]
-                if any(c.is_file() for c in cands):
-                    continue
-                looked = ", ".join(dict.fromkeys(str(c) for c in cands[:4]))
-            return (f"link {link.get('name')!r} collision[{k}] mesh {mesh.get('filename')!r}: file not found "
-                    f"(looked in: {looked})")
-    return None
-
-
-@cache
-def _load_model_cached(urdf: str, pkg_dirs: tuple[str, ...]) -> tuple[Any, Any]:
-    import pinocchio as pin
-
-    _urdf_xml(urdf)  # clear messages for files that are not URDF at all
-    err: Exception | None = None
-    with _captured_stderr() as said:
-        try:
-            model = pin.buildModelFromUrdf(urdf)
-        except (ValueError, RuntimeError) as exc:
-            err = exc
-    if err is not None:
-        raise RobotError(f"cannot load URDF {urdf}: {_cpp_message(err, said[0] if said else '')}") from err
-    if said and said[0].strip():
-        sys.stderr.write(said[0])
-    with _captured_stderr() as said:
-        try:
-            geom = pin.buildGeomFromUrdf(model, urdf, pin.COLLISION, package_dirs=list(pkg_dirs))
-            err = None
-        except (ValueError, RuntimeError, OSError) as exc:
-            err = exc
-    if err is not None:
-        missing = _mesh_problem(urdf, pkg_dirs)
-        if missing:
-            raise RobotError(f"URDF {urdf}: {missing}. Check the path, or give package_dirs for package:// URIs.") \
-                from err
-        raise RobotError(
-            f"cannot load the collision geometry of {urdf}: {_cpp_message(err, said[0] if said else '')} "
-            "(is every collision mesh a mesh file: STL, DAE, OBJ, ...?)"
-        ) from err
-    if said and said[0].strip():
-        sys.stderr.write(said[0])
-    return model, geom
-
-
-def _load_model(spec: RobotSpec) -> tuple[Any, Any, Srdf | None, Path]:
-    dirs = package_dirs(spec.package_dirs)
-    try:
-        urdf = resolve_uri(spec.urdf, dirs)
-    except RobotError as exc:
-        where = f" (robot config {spec.source})" if spec.source else ""
-        raise RobotError(f"URDF of robot {spec.name!r}{where}: {exc}") from None
-    srdf = None
-    if spec.srdf:
-        srdf = parse_srdf(resolve_uri(spec.srdf, dirs))
-    # the URDF's own folder tree may hold package folders (package://<pkg>/...)
-    extra = [str(p) for p in list(urdf.parents)[:4]]
-    model, geom = _load_model_cached(str(urdf), tuple(dirs + extra))
-    return model, geom, srdf, urdf

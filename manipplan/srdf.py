@@ -31,6 +31,10 @@ class Srdf:
     group_states: dict[str, dict[str, dict[str, float]]] = field(default_factory=dict)  # group -> name -> values
     end_effectors: dict[str, str] = field(default_factory=dict)  # group -> parent link
     disabled_collisions: tuple[tuple[str, str], ...] = ()
+    # (name, type, parent_frame, child_link) of each <virtual_joint>
+    virtual_joints: tuple[tuple[str, str, str, str], ...] = ()
+    # the <end_effector>s as (parent_link, parent_group or "")
+    end_effector_links: tuple[tuple[str, str], ...] = ()
 
 
 def parse_srdf(path: str | Path) -> Srdf:
@@ -88,7 +92,14 @@ def parse_srdf(path: str | Path) -> Srdf:
     disabled = tuple(
         (d.get("link1", ""), d.get("link2", "")) for d in root.findall("disable_collisions")
     )
-    return Srdf(str(p), groups, states, ees, disabled)
+    vjs = tuple(
+        (v.get("name", ""), v.get("type", "fixed"), v.get("parent_frame", ""), v.get("child_link", ""))
+        for v in root.findall("virtual_joint")
+    )
+    ee_links = tuple(
+        (e.get("parent_link", ""), e.get("parent_group", "")) for e in root.findall("end_effector")
+    )
+    return Srdf(str(p), groups, states, ees, disabled, vjs, ee_links)
 
 
 def group_joints_direct(srdf: Srdf, group: str, _seen: frozenset[str] = frozenset()) -> list[SrdfGroup]:

@@ -235,11 +235,9 @@ def test_fixed_frame_transforms_and_unknown_frames() -> None:
     }
     (o,) = planning_scene_from_dict(msg).scene.obstacles
     assert o.pose.position == (0.5, 0.0, 0.7)
-    err = scene_error(world(box_object("b", header={"frame_id": "panda_link0"})))
-    assert (
-        "world.collision_objects[0].header.frame_id: unknown frame" in err
-        and "'panda_link0'" in err
-    )
+    # a frame the message does not define is a robot frame, resolved with the robot later
+    ms = planning_scene_from_dict(world(box_object("b", header={"frame_id": "panda_link0"})))
+    assert ms.anchors == {"b": ("panda_link0", "world.collision_objects[0].header.frame_id")}
     (o,) = planning_scene_from_dict(
         world(box_object("b", header={"frame_id": "panda_link0"})), world_frames=["panda_link0"]
     ).scene.obstacles
@@ -360,7 +358,9 @@ def test_robot_state_and_attached_objects() -> None:
     )
     assert cup.shape.size == (0.1, 0.2, 0.3)
     msg["robot_state"]["attached_collision_objects"][0]["object"]["header"] = {"frame_id": "world"}
-    assert "attached objects must be given in their link's frame" in scene_error(msg)
+    # given in another frame: recorded, re-expressed in the link's frame with the robot state later
+    assert planning_scene_from_dict(msg).anchors == {
+        "cup": ("world", "robot_state.attached_collision_objects[0].object.header.frame_id")}
 
 
 def test_wrapped_and_multi_document_messages(tmp_path: Path) -> None:

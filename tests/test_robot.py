@@ -72,8 +72,13 @@ def test_manipulability_measures(panda):
 
 def test_groups_limits_states_and_pairs(panda):
     assert panda.joint_names == [f"panda_joint{i}" for i in range(1, 8)]
-    assert panda.fixed_joint_names == ["panda_finger_joint1", "panda_finger_joint2"]
+    # example-robot-data's finger joint 2 mimics joint 1 (URDF <mimic>): it follows, it is not held
+    assert panda.fixed_joint_names == ["panda_finger_joint1"]
+    assert panda.mimic == {"panda_finger_joint2": ("panda_finger_joint1", 1.0, 0.0)}
     assert panda.fixed_values["panda_finger_joint1"] == pytest.approx(0.04)
+    m = panda.model
+    qp = panda.to_pin(panda.home)
+    assert qp[m.joints[m.getJointId("panda_finger_joint2")].idx_q] == pytest.approx(0.04)
     assert panda.lower[3] == pytest.approx(-3.0718) and panda.upper[5] == pytest.approx(3.7525)
     assert panda.velocity_limits[0] == pytest.approx(2.175) and panda.effort_limits[6] == pytest.approx(12.0)
     assert panda.acceleration_limits[1] == pytest.approx(7.5)  # from the robot config

@@ -43,6 +43,7 @@ __all__ = [
     "motion_plan_request_from_dict",
     "moveit_problem",
     "normalize_planner_id",
+    "planner_for_id",
     "planning_scene_from_dict",
 ]
 
@@ -108,6 +109,10 @@ class MoveItScene:
     parts: dict[str, tuple[str, ...]] = field(default_factory=dict)
     base_pose: Pose = field(default_factory=Pose)
     source: Path | None = None
+    # obstacle / attached-object name -> (frame, key path): poses given relative to a frame that
+    # is not the world (a robot link, or a frame only the robot knows); resolved with the robot
+    # state by :func:`manipplan.scene.moveit_frames.resolve_frames`
+    anchors: dict[str, tuple[str, str]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -131,6 +136,11 @@ class MoveItRequest:
     n_goal_sets: int = 1
     start_attached: tuple[AttachedObject, ...] = ()
     source: Path | None = None
+    # pose goals: header.frame_id of the position and the orientation constraint
+    goal_frames: tuple[str, str] = ("", "")
+    start_anchors: dict[str, tuple[str, str]] = field(default_factory=dict)
+    attempts_given: bool = False
+    time_limit_given: bool = False
 
 
 @dataclass(frozen=True)
@@ -156,11 +166,47 @@ class MoveItProblem:
     parts: dict[str, tuple[str, ...]] = field(default_factory=dict)
     scene_source: Path | None = None
     request_source: Path | None = None
+    anchors: dict[str, tuple[str, str]] = field(default_factory=dict)
+    goal_frames: tuple[str, str] = ("", "")
+    attempts: int = 1
+    time_limit_given: bool = False
 
     @property
     def planner_name(self) -> str:
         """``planner_id`` without MoveIt decorations (see :func:`normalize_planner_id`)."""
         return normalize_planner_id(self.planner_id)
+
+
+_PLANNER_ALIASES = {"KPIECE": "KPIECE1", "BKPIECE": "BKPIECE1", "LBKPIECE": "LBKPIECE1",
+                    "INFORMEDRRTSTAR": "InformedRRTstar", "SORRTSTAR": "SORRTstar", "BITSTAR": "BITstar"}
+_CONFIG_SUFFIXES = ("kConfigDefault", "ConfigDefault", "Default", "Good", "Fast", "Slow", "Config")
+
+
+def planner_for_id(planner_id: str, default: str = "RRTConnect") -> tuple[str, str]:
+    """The manipplan planner a MoveIt ``planner_id`` names, and a note saying so.
+
+    MoveIt configuration names (``RRTConnectkConfigDefault``, ``BKPIECEGood``,
+    ``geometric::PRM``, ``panda_arm[RRTstarkConfigDefault]``) map to the OMPL planner they
+    configure; an empty id or one that names no planner gives ``default`` (the note says why).
+    """
+    from ..planning.registry import PLANNERS
+
+    raw = planner_id.strip()
+    if not raw:
+        return default, f"planner {default} (the request's planner_id is empty: the default)"
+    s = normalize_planner_id(raw)
+    by_lower = {n.lower(): n for n in PLANNERS}
+    cands = [s]
+    for suf in _CONFIG_SUFFIXES:
+        if s.endswith(suf) and len(s) > len(suf):
+            cands.append(s[: -len(suf)])
+    for c in cands:
+        hit = by_lower.get(c.lower()) or _PLANNER_ALIASES.get(c.upper())
+        if hit is not None and (hit in PLANNERS):
+            return hit, f"planner {hit} from the request's planner_id {raw!r}"
+    log.warning("planner_id %r names no planner manipplan has; using %s", raw, default)
+    return default, (f"planner {default}: the request's planner_id {raw!r} names no planner manipplan has "
+                     "(see `manipplan planners`); using the default")
 
 
 def normalize_planner_id(planner_id: str) -> str:
@@ -369,16 +415,12 @@ def _mesh(at: _At, v: Any) -> Shape:
     return Shape("mesh", mesh_vertices=V, mesh_triangles=tuple(F))  # type: ignore[arg-type]
 
 
-def _frame_pose(at: _At, obj: dict, frames: Mapping[str, Pose]) -> Pose:
+def _frame_pose(at: _At, obj: dict, frames: Mapping[str, tuple[str, Pose]]) -> tuple[str, Pose]:
+    """(root, T_root_frame) of an object's ``header.frame_id``: root ``""`` is the world; a frame
+    not known here (a robot link, say) is its own root, resolved later with the robot state."""
     header = _map(at / "header", obj.get("header"), "a header")
-    frame = _str(at / "header" / "frame_id", header.get("frame_id"), "a frame id")
-    if frame in frames:
-        return frames[frame]
-    raise (at / "header" / "frame_id").error(
-        "unknown frame; objects must be given in the world frame or a fixed frame "
-        f"({', '.join(repr(f) for f in frames if f) or 'none'}; pass world_frames=[...] for robot base frames)",
-        frame,
-    )
+    frame = _str(at / "header" / "frame_id", header.get("frame_id"), "a frame id").strip()
+    return frames.get(frame, (frame, Pose()))
 
 
 def _object_shapes(at: _At, obj: dict, T_world_frame: Pose) -> list[tuple[Shape, Pose]]:
@@ -408,9 +450,11 @@ def _object_shapes(at: _At, obj: dict, T_world_frame: Pose) -> list[tuple[Shape,
 
 
 def _collision_objects(
-    at: _At, objects: list, frames: Mapping[str, Pose]
+    at: _At, objects: list, frames: dict[str, tuple[str, Pose]], roots: dict[str, tuple[str, str]]
 ) -> dict[str, list[tuple[Shape, Pose]]]:
-    """Apply the ADD/REMOVE/APPEND operations in order: object id → shapes."""
+    """Apply the ADD/REMOVE/APPEND operations in order: object id → shapes (poses relative to
+    the object's root frame; ``roots`` gets object id → (root, key path) for non-world roots).
+    Each object's id becomes a frame later objects may name (MoveIt's object frames)."""
     result: dict[str, list[tuple[Shape, Pose]]] = {}
     for i, v in enumerate(objects):
         oat = at / i
@@ -423,11 +467,20 @@ def _collision_objects(
         if op == "move":
             log.warning("%s: MOVE operation on %r ignored", format_key_path(oat.path), oid)
             continue
-        shapes = _object_shapes(oat, obj, _frame_pose(oat, obj, frames))
+        root, T_root_frame = _frame_pose(oat, obj, frames)
+        if op == "append" and oid in result and roots.get(oid, ("", ""))[0] != root:
+            raise (oat / "header" / "frame_id").error(
+                f"APPEND to object {oid!r} in another root frame than the object's", root
+            )
+        shapes = _object_shapes(oat, obj, T_root_frame)
+        if root:
+            roots[oid] = (root, format_key_path((oat / "header" / "frame_id").path))
         if op == "append":
             result.setdefault(oid, []).extend(shapes)
         else:
             result[oid] = shapes
+            T_obj = _pose(oat / "pose", obj["pose"]) if obj.get("pose") is not None else Pose()
+            frames.setdefault(oid, (root, compose_poses(T_root_frame, T_obj)))
     return result
 
 
@@ -453,9 +506,14 @@ def _joint_state(at: _At, v: Any) -> dict[str, float]:
     return out
 
 
-def _attached_objects(at: _At, objects: list) -> list[tuple[str, AttachedObject]]:
-    """(object id, attached object) for each shape of each ``AttachedCollisionObject``."""
+def _attached_objects(
+    at: _At, objects: list, anchors: dict[str, tuple[str, str]] | None = None
+) -> list[tuple[str, AttachedObject]]:
+    """(object id, attached object) for each shape of each ``AttachedCollisionObject``. Poses
+    given in a frame other than the link's (``""`` = the link) are recorded in ``anchors``
+    (part name -> (frame, key path)) and converted with the robot state later."""
     out: list[tuple[str, AttachedObject]] = []
+    anchors = {} if anchors is None else anchors
     for i, v in enumerate(objects):
         aat = at / i
         a = _map(aat, v, "a moveit_msgs/AttachedCollisionObject")
@@ -470,12 +528,7 @@ def _attached_objects(at: _At, objects: list) -> list[tuple[str, AttachedObject]
             _map(oat / "header", obj.get("header"), "a header").get("frame_id"),
             "a frame id",
         )
-        if frame not in ("", link):
-            raise (oat / "header" / "frame_id").error(
-                f"attached objects must be given in their link's frame ({link!r}); "
-                "poses in other frames need the robot state to convert",
-                frame,
-            )
+        frame = frame.strip()
         touch = [link] + [
             _str(aat / "touch_links" / k, t, "a link name", required=True)
             for k, t in enumerate(_list(aat / "touch_links", a.get("touch_links"), "touch links"))
@@ -483,6 +536,8 @@ def _attached_objects(at: _At, objects: list) -> list[tuple[str, AttachedObject]
         shapes = _object_shapes(oat, obj, Pose())
         for name, (shape, pose) in zip(_name_parts(oid, shapes), shapes, strict=True):
             out.append((oid, AttachedObject(name, link, shape, pose, tuple(dict.fromkeys(touch)))))
+            if frame not in ("", link):
+                anchors[name] = (frame, format_key_path((oat / "header" / "frame_id").path))
     return out
 
 
@@ -556,7 +611,7 @@ def planning_scene_from_dict(
     """
     src = Path(source) if source is not None else None
     msg, at = _unwrap(data, SCENE_KEYS, "moveit_msgs/PlanningScene", src)
-    frames: dict[str, Pose] = {f: Pose() for f in (*_WORLD_FRAMES, *world_frames)}
+    frames: dict[str, tuple[str, Pose]] = {f: ("", Pose()) for f in (*_WORLD_FRAMES, *world_frames)}
     for i, t in enumerate(
         _list(at / "fixed_frame_transforms", msg.get("fixed_frame_transforms"), "transforms")
     ):
@@ -567,25 +622,35 @@ def planning_scene_from_dict(
             _map(tat / "header", tm.get("header"), "a header").get("frame_id"),
             "a frame id",
         )
-        child = _str(tat / "child_frame_id", tm.get("child_frame_id"), "a frame id", required=True)
-        if parent not in frames:
-            raise (tat / "header" / "frame_id").error("unknown parent frame", parent)
-        frames[child] = compose_poses(frames[parent], _pose(tat / "transform", tm.get("transform")))
+        child = _str(tat / "child_frame_id", tm.get("child_frame_id"), "a frame id", required=True).strip()
+        parent = parent.strip()
+        root, T_root_parent = frames.get(parent, (parent, Pose()))  # unknown: a robot frame, resolved later
+        T = _pose(tat / "transform", tm.get("transform"))
+        if child in _WORLD_FRAMES and not root:
+            continue  # the world relative to the world (MotionBenchMaker writes "" -> world, identity)
+        # (a transform from a robot frame to "world" says where the world is: objects given in
+        # "world" then hang from that robot frame)
+        frames[child] = (root, compose_poses(T_root_parent, T))
 
     world = _map(at / "world", msg.get("world"), "a PlanningSceneWorld")
+    roots: dict[str, tuple[str, str]] = {}
     by_id = _collision_objects(
         at / "world" / "collision_objects",
         _list(
             at / "world" / "collision_objects", world.get("collision_objects"), "collision objects"
         ),
         frames,
+        roots,
     )
     parts: dict[str, tuple[str, ...]] = {}
     obstacles: list[Obstacle] = []
+    anchors: dict[str, tuple[str, str]] = {}
     for oid, shapes in by_id.items():
         names = _name_parts(oid, shapes)
         parts[oid] = tuple(names)
         obstacles += [Obstacle(n, s, p) for n, (s, p) in zip(names, shapes, strict=True)]
+        if oid in roots:
+            anchors.update({n: roots[oid] for n in names})
     if world.get("octomap"):
         log.warning("%s: octomap ignored", format_key_path((at / "world" / "octomap").path))
 
@@ -599,6 +664,7 @@ def planning_scene_from_dict(
             rs.get("attached_collision_objects"),
             "attached objects",
         ),
+        anchors,
     ):
         parts[oid] = (*parts.get(oid, ()), a.name)
         attached.append(a)
@@ -639,10 +705,11 @@ def planning_scene_from_dict(
         parts=parts,
         base_pose=base_pose,
         source=src,
+        anchors=anchors,
     )
 
 
-def _pose_goal(at: _At, c: dict) -> PoseGoal:
+def _pose_goal(at: _At, c: dict) -> tuple[PoseGoal, tuple[str, str]]:
     pcs = _list(at / "position_constraints", c.get("position_constraints"), "position constraints")
     ocs = _list(
         at / "orientation_constraints", c.get("orientation_constraints"), "orientation constraints"
@@ -665,10 +732,8 @@ def _pose_goal(at: _At, c: dict) -> PoseGoal:
         _map(pat / "header", pc.get("header"), "a header").get("frame_id"),
         "a frame id",
     )
-    if frame not in _WORLD_FRAMES:
-        raise (pat / "header" / "frame_id").error(
-            "pose goals must be given in the world frame", frame
-        )
+    frame = frame.strip()
+    ofr = frame
     offset = _vec(
         pat / "target_point_offset", pc.get("target_point_offset"), ("x", "y", "z"), "an offset"
     )
@@ -707,10 +772,7 @@ def _pose_goal(at: _At, c: dict) -> PoseGoal:
             _map(oat / "header", oc.get("header"), "a header").get("frame_id"),
             "a frame id",
         )
-        if ofr not in _WORLD_FRAMES:
-            raise (oat / "header" / "frame_id").error(
-                "pose goals must be given in the world frame", ofr
-            )
+        ofr = ofr.strip()
         quat = _pose(oat, {"orientation": oc.get("orientation")}).quat_xyzw
         tols = [
             _num(oat / k, oc.get(k, math.pi), "a tolerance [rad]")
@@ -721,12 +783,13 @@ def _pose_goal(at: _At, c: dict) -> PoseGoal:
             )
         ]
         ori_tol = min(tols)
-    return PoseGoal(
+    goal = PoseGoal(
         pose=Pose(center.position, quat),  # type: ignore[arg-type]
         frame=link or None,
         position_tolerance=max(pos_tol, 1e-9),
         orientation_tolerance=max(ori_tol, 1e-9),
     )
+    return goal, (frame if frame not in _WORLD_FRAMES else "", ofr if ofr not in _WORLD_FRAMES else "")
 
 
 def motion_plan_request_from_dict(data: Any, source: str | Path | None = None) -> MoveItRequest:
@@ -736,6 +799,7 @@ def motion_plan_request_from_dict(data: Any, source: str | Path | None = None) -
     group = _str(at / "group_name", msg.get("group_name"), "a planning group name", required=True)
     ss = _map(at / "start_state", msg.get("start_state"), "a moveit_msgs/RobotState")
     start = _joint_state(at / "start_state" / "joint_state", ss.get("joint_state"))
+    start_anchors: dict[str, tuple[str, str]] = {}
     attached = [
         a
         for _, a in _attached_objects(
@@ -745,8 +809,10 @@ def motion_plan_request_from_dict(data: Any, source: str | Path | None = None) -
                 ss.get("attached_collision_objects"),
                 "attached objects",
             ),
+            start_anchors,
         )
     ]
+    goal_frames = ("", "")
 
     gat = at / "goal_constraints"
     goals = _list(gat, msg.get("goal_constraints"), "goal constraints")
@@ -785,7 +851,7 @@ def motion_plan_request_from_dict(data: Any, source: str | Path | None = None) -
                         raise (jat / k).error("expected a tolerance >= 0 [rad or m]", tol)
         goal = JointGoal(values)
     else:
-        goal = _pose_goal(gat / 0, c)
+        goal, goal_frames = _pose_goal(gat / 0, c)
 
     t = msg.get("allowed_planning_time")
     time_limit = (
@@ -821,6 +887,10 @@ def motion_plan_request_from_dict(data: Any, source: str | Path | None = None) -
         n_goal_sets=len(goals),
         start_attached=tuple(attached),
         source=src,
+        goal_frames=goal_frames,
+        start_anchors=start_anchors,
+        attempts_given=attempts is not None,
+        time_limit_given=bool(t),
     )
 
 
@@ -854,4 +924,9 @@ def moveit_problem(scene: MoveItScene, request: MoveItRequest) -> MoveItProblem:
         parts=dict(scene.parts),
         scene_source=scene.source,
         request_source=request.source,
+        anchors={**{k: v for k, v in scene.anchors.items() if k not in {a.name for a in request.start_attached}},
+                 **request.start_anchors},
+        goal_frames=request.goal_frames,
+        attempts=request.attempts,
+        time_limit_given=request.time_limit_given,
     )
