@@ -104,7 +104,8 @@ def problem_from_spec(spec: SceneSpec, *, robot: Robot | None = None, **settings
     from .scene.model import PoseGoal
 
     robot = robot or robot_for_spec(spec)
-    start = _resolve_joint_values(robot, spec, spec.start, "start")
+    robot, start_value, notes = _start_state(robot, spec)
+    start = _resolve_joint_values(robot, spec, start_value, "start")
     goal = spec.goal
     if isinstance(goal, PoseGoal):
         if goal.frame is not None and not robot.model.existFrame(goal.frame):
@@ -128,10 +129,37 @@ def problem_from_spec(spec: SceneSpec, *, robot: Robot | None = None, **settings
         except PlanningError as exc:
             raise spec.error(f"constraints[{i}]", str(exc)) from None
     try:
-        return build_problem(robot, spec.scene, start, goal, settings_from_spec(spec, **settings),
+        prob = build_problem(robot, spec.scene, start, goal, settings_from_spec(spec, **settings),
                              constraints=constraints)
     except (RobotError, SceneError) as exc:
         raise SceneError(f"{spec.source or '<scene>'}: {exc}") from None
+    notes += robot.notes
+    return replace(prob, notes=(*notes, *prob.notes)) if notes else prob
+
+
+def _start_state(robot: Robot, spec: SceneSpec) -> tuple[Robot, Any, list[str]]:
+    """A scene.yaml ``start`` {joint: value} may name any joint of the URDF, as a MoveIt robot
+    state: movable joints outside the group are held there (the robot returned holds them),
+    URDF fixed joints are ignored (a note when not 0), mimic joints follow their leader; other
+    names are an error naming the key."""
+    from .scene.model import JointGoal
+
+    value = spec.start
+    values = dict(value.values) if isinstance(value, JointGoal) else value if isinstance(value, dict) else None
+    if values is None or all(k in robot.joint_names for k in values):
+        return robot, value, []
+    try:
+        jv = robot.classify_joint_values(values, what="start")
+    except RobotError as exc:
+        bad = next((k for k in values if k not in robot.joint_names and k not in robot.fixed_joint_names
+                    and k not in robot.mimic and k not in robot.urdf.fixed_joints), "")
+        raise spec.error(f"start.{bad}" if bad else "start", str(exc).removeprefix("start: ")) from None
+    if any(robot.fixed_values.get(n) != v for n, v in jv.held.items()):
+        try:
+            robot = robot.with_fixed_joints(jv.held)
+        except RobotError as exc:
+            raise spec.error("start", str(exc)) from None
+    return robot, jv.group, list(jv.warnings)
 
 
 def problem_from_moveit(

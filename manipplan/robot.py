@@ -338,7 +338,18 @@ class Robot:
     @staticmethod
     def from_spec(spec: RobotSpec) -> Robot:
         model, geom, srdf, urdf = _load_model(spec)
-        return Robot(spec, model.copy(), geom.copy(), srdf, urdf)
+        robot = Robot(spec, model.copy(), geom.copy(), srdf, urdf)
+        if spec.source is None:  # a URDF given by path: no config has checked its self-collisions
+            always = _always_colliding_pairs(robot)
+            if always:
+                robot.disabled_pairs = robot.disabled_pairs | frozenset(frozenset(p) for p in always)
+                shown = ", ".join(f"{a}–{b}" for a, b in always)
+                msg = (f"robot {robot.name!r}: link pairs in collision at every one of {ALWAYS_SAMPLES} random "
+                       f"configurations, disabled as MoveIt's setup assistant would: {shown} (list them in the "
+                       "SRDF's disable_collisions to silence this)")
+                log.warning("%s", msg)
+                robot.notes.append(msg)
+        return robot
 
     def with_fixed_joints(self, values: dict[str, float]) -> Robot:
         """A new Robot with other values for the non-group joints (the model is shared-cached)."""
@@ -735,6 +746,31 @@ class Robot:
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, dof={self.dof}, tip={self.tip_frame!r})"
+
+
+ALWAYS_SAMPLES = 60  # random configurations for the always-colliding self-pair search
+_ALWAYS: dict[tuple, list[tuple[str, str]]] = {}
+
+
+def _always_colliding_pairs(robot: Robot) -> list[tuple[str, str]]:
+    """Robot link pairs that collide at every one of ``ALWAYS_SAMPLES`` seeded random group
+    configurations (held joints where they are): pairs a MoveIt setup assistant disables. Cached
+    per URDF, SRDF, group and held values."""
+    key = (str(robot.urdf_path), robot.srdf.path if robot.srdf else None, tuple(robot.joint_names),
+           tuple(sorted(robot.fixed_values.items())), robot.disabled_pairs)
+    if key not in _ALWAYS:
+        from collections import Counter
+
+        from .collision import make_checker
+        from .scene.model import Scene
+
+        checker = make_checker(robot, Scene(), "coal", broadphase=False)
+        counts: Counter = Counter()
+        Q = robot.random_q(np.random.default_rng(0), ALWAYS_SAMPLES)
+        for q in Q:
+            counts.update({tuple(sorted((c.a, c.b))) for c in checker.contacts(q)})
+        _ALWAYS[key] = sorted(k for k, v in counts.items() if v == len(Q))
+    return _ALWAYS[key]
 
 
 def _check_overrides(o: dict[str, Any]) -> None:

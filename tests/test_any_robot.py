@@ -298,3 +298,25 @@ def test_joint_goal_beyond_bounds_clamped_with_a_note(tmp_path: Path) -> None:
     assert prob.issue is None and prob.q_goals[0][0] == 2.5
     assert any("'j1'" in n and "beyond its upper bound" in n for n in prob.notes)
     assert prob.settings.name == "RRTConnect" and prob.settings.time_limit == 3.0
+
+
+def test_scene_file_start_names_any_joint(tmp_path: Path) -> None:
+    """A scene.yaml start may name held, fixed and mimic joints too (MoveIt robot-state
+    semantics); an unknown name is an error naming the key; the goal stays strict."""
+    from manipplan.errors import SceneError
+    from manipplan.problems import problem_from_spec
+    from manipplan.scene import load_scene
+
+    urdf = gripper_arm(tmp_path)
+    sc = tmp_path / "s.yaml"
+    start = "{j1: 0.0, j2: 0.4, j3: 0.4, j4: 0.0, finger_l_joint: 0.02, finger_r_joint: 0.02, palm_joint: 0.0}"
+    sc.write_text(f"robot: {{urdf: {urdf}, group: arm}}\nstart: {start}\ngoal: [1.0, -0.5, 0.9, 1.0]\n"
+                  "planner: {name: RRTConnect, time_limit: 2.0, seed: 0}\n")
+    prob = problem_from_spec(load_scene(sc))
+    assert prob.issue is None and prob.robot.fixed_values == {"finger_l_joint": 0.02}
+    res = solve(prob)
+    assert res.solved
+    _independent_checks(prob, res.path, {"finger_l_joint": 0.02}, "finger_r")
+    sc.write_text(sc.read_text().replace("palm_joint: 0.0", "wrist_joint: 0.0"))
+    with pytest.raises(SceneError, match=r"start\.wrist_joint.*'wrist_joint'"):
+        problem_from_spec(load_scene(sc))
