@@ -505,8 +505,8 @@ class Robot:
                 unknown.append(n)
         if unknown:
             raise RobotError(
-                f"{what}: {'joints' if len(unknown) > 1 else 'joint'} {', '.join(map(repr, unknown))} "
-                f"{'are' if len(unknown) > 1 else 'is'} no joint of robot {self.name!r} (URDF {self.urdf_path})."
+                f"{what}: unknown joint{'s' if len(unknown) > 1 else ''} {', '.join(map(repr, unknown))}: in no "
+                f"part of robot {self.name!r} (URDF {self.urdf_path})."
                 + _choices(unknown[0], [*self.joint_names, *self.fixed_joint_names, *self.mimic, *sorted(fixed)])
             )
         for n, v in out.mimic.items():
@@ -729,6 +729,21 @@ class Robot:
         M, nv = len(Q), self.model.nv
         if M == 0:
             return np.zeros((0, self.dof))
+        if M < 2 or nv < 2 or self.model.nq < 2:
+            # eigenpy reads a (1, M) or (n, 1) array as a vector: rneaInParallel would then write
+            # out of bounds (it segfaulted on a 1-DOF arm, pin 4.1.0). Per sample instead.
+            return np.array([self.inverse_dynamics(a, b, c) for a, b, c in zip(
+                Q, np.atleast_2d(np.asarray(QD, dtype=float)), np.atleast_2d(np.asarray(QDD, dtype=float)),
+                strict=True)]).reshape(M, -1)
+        QD = np.asarray(QD, dtype=float).reshape(M, self.dof)
+        QDD = np.asarray(QDD, dtype=float).reshape(M, self.dof)
+        V = np.ascontiguousarray((self._v_map @ QD.T).reshape(nv, M))  # mimic followers move too
+        A = np.ascontiguousarray((self._v_map @ QDD.T).reshape(nv, M))
+        pool = pin.ModelPool(self.model, 1)  # per call (~80 us): it copies the model, which must not go stale
+        QD = np.asarray(QD, dtype=float).reshape(M, self.dof)
+        QDD = np.asarray(QDD, dtype=float).reshape(M, self.dof)
+        V = np.ascontiguousarray((self._v_map @ QD.T).reshape(nv, M))  # mimic followers move too
+        A = np.ascontiguousarray((self._v_map @ QDD.T).reshape(nv, M))
         if M < 2 or nv < 2 or self.model.nq < 2:
             # eigenpy reads a (1, M) or (n, 1) array as a vector: rneaInParallel would then write
             # out of bounds (it segfaulted on a 1-DOF arm, pin 4.1.0). Per sample instead.

@@ -25,17 +25,6 @@ from ..errors import SceneError
 ShapeKind = Literal["box", "sphere", "cylinder", "capsule", "mesh"]
 
 
-def _quat_xyzw_to_matrix(q: np.ndarray) -> np.ndarray:
-    x, y, z, w = q
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
-
-
 @dataclass(frozen=True)
 class Pose:
     """A rigid transform: ``position`` [m] and unit quaternion ``quat_xyzw``."""
@@ -62,7 +51,9 @@ class Pose:
     @property
     def rotation(self) -> np.ndarray:
         """3x3 rotation matrix."""
-        return _quat_xyzw_to_matrix(np.asarray(self.quat_xyzw))
+        from .rotations import quat_xyzw_to_matrix
+
+        return quat_xyzw_to_matrix(self.quat_xyzw)
 
     def matrix(self) -> np.ndarray:
         """4x4 homogeneous transform."""
@@ -74,10 +65,9 @@ class Pose:
     @staticmethod
     def from_matrix(T: np.ndarray) -> Pose:
         """Pose from a 4x4 homogeneous transform."""
-        import pinocchio as pin  # lazy: heavy
+        from .rotations import matrix_to_quat_xyzw
 
-        quat = pin.Quaternion(np.asarray(T[:3, :3], dtype=float))
-        return Pose(tuple(np.asarray(T[:3, 3], dtype=float)), (quat.x, quat.y, quat.z, quat.w))
+        return Pose(tuple(np.asarray(T[:3, 3], dtype=float)), matrix_to_quat_xyzw(T[:3, :3]))
 
 
 @dataclass(frozen=True)

@@ -17,30 +17,26 @@ cylinder and capsule ``length`` runs along the local z axis.
 
 from __future__ import annotations
 
-import difflib
-import math
-import re
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Any
 
 import numpy as np
 from pydantic import (
-    AfterValidator,
-    BaseModel,
-    BeforeValidator,
-    ConfigDict,
-    Discriminator,
-    Tag,
     ValidationError,
-    create_model,
-    model_validator,
 )
-from pydantic_core import PydanticCustomError
 
 from ..errors import SceneError
-from ..settings import SEED_MAX, TIME_LIMIT_MAX, PlannerSettings
+from ..settings import PlannerSettings
+from .keypath import (  # noqa: F401
+    MISSING,
+    _Missing,
+    _suggest,
+    format_key_path,
+    key_path_error,
+    show_value,
+)
 from .model import (
     AttachedObject,
     JointGoal,
@@ -50,6 +46,78 @@ from .model import (
     PoseGoal,
     Scene,
     Shape,
+)
+from .rotations import compose_poses, quat_multiply_xyzw, rpy_to_quat_xyzw  # noqa: F401 (public names)
+from .spec_fields import (  # noqa: F401
+    _FLOAT_RE,
+    RPY,
+    Bool,
+    Int,
+    JointList,
+    JointMap,
+    Name,
+    NonNegNum,
+    Num,
+    Pair,
+    Param,
+    Position,
+    PosNum,
+    Quat,
+    Scale,
+    Scaling,
+    Seed,
+    SimplifyLimit,
+    Size,
+    TimeLimit,
+    _boolean,
+    _err,
+    _integer,
+    _jerk,
+    _name,
+    _non_negative,
+    _nonempty,
+    _number,
+    _pair,
+    _param,
+    _positive,
+    _quaternion,
+    _scale,
+    _scaling,
+    _seed,
+    _simplify_limit,
+    _time_limit,
+    _vector,
+)
+from .spec_schema import (  # noqa: F401
+    _ATTACHED_MODELS,
+    _JOINTS_HELP,
+    _OBSTACLE_MODELS,
+    _OPTIONAL_LISTS,
+    _POSE_GOAL_KEYS,
+    _SHAPE_FIELD_TYPES,
+    _SHAPE_KEYS,
+    SHAPE_KINDS,
+    AttachedIn,
+    GoalIn,
+    ObstacleIn,
+    StartIn,
+    _AttachedBase,
+    _check_shape_type,
+    _goal_tag,
+    _joint_values_tag,
+    _LimitsIn,
+    _ObjectBase,
+    _OrientationConstraintIn,
+    _PlannerIn,
+    _PoseGoalIn,
+    _PoseIn,
+    _robot_shorthand,
+    _RobotIn,
+    _SceneFileIn,
+    _shape_models,
+    _shape_tag,
+    _shape_union,
+    _Strict,
 )
 
 __all__ = [
@@ -67,628 +135,6 @@ __all__ = [
     "quat_multiply_xyzw",
     "rpy_to_quat_xyzw",
 ]
-
-SHAPE_KINDS: tuple[str, ...] = ("box", "sphere", "cylinder", "capsule", "mesh")
-
-# --------------------------------------------------------------------------------------------
-# Error formatting (shared with moveit.py and the problem builder)
-# --------------------------------------------------------------------------------------------
-
-
-class _Missing:
-    def __repr__(self) -> str:
-        return "<missing>"
-
-
-MISSING: Any = _Missing()
-
-
-def format_key_path(loc: Iterable[str | int]) -> str:
-    """``("obstacles", 2, "size")`` → ``"obstacles[2].size"`` (``~tags`` are internal, dropped)."""
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        elif isinstance(part, str) and part.startswith("~"):
-            continue
-        else:
-            out += ("." if out else "") + str(part)
-    return out or "(top level)"
-
-
-def show_value(value: Any, limit: int = 80) -> str:
-    """A short, readable rendering of a bad value for an error message."""
-    if isinstance(value, int) and not isinstance(value, bool) and value.bit_length() > 200:
-        return f"an integer of about {int(value.bit_length() * 0.30103)} digits"
-    if isinstance(value, float):
-        if math.isnan(value):
-            text = ".nan"
-        elif math.isinf(value):
-            text = ".inf" if value > 0 else "-.inf"
-        else:
-            text = repr(value)
-    elif isinstance(value, dict):
-        text = (
-            "a mapping {" + ", ".join(f"{k}: {show_value(v, 20)}" for k, v in value.items()) + "}"
-        )
-    elif isinstance(value, (list, tuple)):
-        text = "[" + ", ".join(show_value(v, 20) for v in value) + "]"
-    else:
-        text = repr(value)
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def key_path_error(
-    source: str | Path | None,
-    key: str | Iterable[str | int],
-    message: str,
-    got: Any = MISSING,
-    *,
-    expected: str | None = None,
-) -> SceneError:
-    """Build a :class:`SceneError` ``"<file>: <key.path>: <message> (got <value>); expected ..."``.
-
-    ``key`` is a dotted path (``"obstacles[2].size"``) or a sequence of parts. Use it for errors
-    found after parsing (unknown joint, out of limits) so they read like the parser's errors.
-    """
-    where = str(source) if source is not None else "<scene>"
-    path = key if isinstance(key, str) else format_key_path(key)
-    text = f"{where}: {path}: {message}"
-    if got is not MISSING:
-        text += f" (got {show_value(got)})"
-    if expected:
-        text += f"; expected {expected}"
-    return SceneError(text)
-
-
-def _suggest(word: str, choices: Iterable[str]) -> str:
-    close = difflib.get_close_matches(str(word), list(choices), n=3, cutoff=0.6)
-    if not close:
-        return ""
-    return "; did you mean " + " or ".join(repr(c) for c in close) + "?"
-
-
-# --------------------------------------------------------------------------------------------
-# Rotations (numpy only: no pinocchio at import or in parsing)
-# --------------------------------------------------------------------------------------------
-
-
-def rpy_to_quat_xyzw(roll: float, pitch: float, yaw: float) -> tuple[float, float, float, float]:
-    """Fixed-axis XYZ roll-pitch-yaw [rad] → unit quaternion ``(x, y, z, w)``.
-
-    Roll about x, then pitch about the fixed y, then yaw about the fixed z:
-    ``R = Rz(yaw) @ Ry(pitch) @ Rx(roll)`` (the URDF ``rpy`` convention).
-    """
-    cr, sr = math.cos(roll / 2), math.sin(roll / 2)
-    cp, sp = math.cos(pitch / 2), math.sin(pitch / 2)
-    cy, sy = math.cos(yaw / 2), math.sin(yaw / 2)
-    return (
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-        cr * cp * cy + sr * sp * sy,
-    )
-
-
-def quat_multiply_xyzw(a: Sequence[float], b: Sequence[float]) -> tuple[float, float, float, float]:
-    """Hamilton product ``a * b`` of quaternions stored ``(x, y, z, w)`` (rotate by b, then a)."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return (
-        aw * bx + ax * bw + ay * bz - az * by,
-        aw * by - ax * bz + ay * bw + az * bx,
-        aw * bz + ax * by - ay * bx + az * bw,
-        aw * bw - ax * bx - ay * by - az * bz,
-    )
-
-
-def compose_poses(a: Pose, b: Pose) -> Pose:
-    """``a ∘ b``: the pose ``b`` (given in frame ``a``) expressed in ``a``'s parent frame."""
-    p = np.asarray(a.position) + a.rotation @ np.asarray(b.position)
-    return Pose(
-        (float(p[0]), float(p[1]), float(p[2])), quat_multiply_xyzw(a.quat_xyzw, b.quat_xyzw)
-    )
-
-
-# --------------------------------------------------------------------------------------------
-# Field validators (raise PydanticCustomError; ctx "key" extends the key path, "got" overrides
-# the reported value, "no_got" suppresses it)
-# --------------------------------------------------------------------------------------------
-
-_FLOAT_RE = re.compile(r"[-+]?(\d+(\.\d*)?|\.\d+)([eE][-+]?\d+)?")
-
-
-def _err(kind: str, message: str, **ctx: Any) -> PydanticCustomError:
-    return PydanticCustomError(kind, message, ctx or None)
-
-
-def _number(v: Any, what: str = "a number") -> float:
-    """A finite real number. Numeric strings are accepted because PyYAML reads ``1e-3`` as text."""
-    if isinstance(v, bool) or not isinstance(v, (int, float, str)):
-        raise _err("number", f"expected {what}")
-    if isinstance(v, str):
-        if not _FLOAT_RE.fullmatch(v.strip()):
-            raise _err("number", f"expected {what}")
-        v = float(v)
-    try:
-        x = float(v)
-    except OverflowError:  # an integer beyond the float range (e.g. 10**400)
-        raise _err("finite", "expected a finite number; this integer is too large") from None
-    if not math.isfinite(x):
-        raise _err("finite", "expected a finite number, not NaN or infinity")
-    return x
-
-
-def _positive(v: Any) -> float:
-    x = _number(v, "a positive number")
-    if x <= 0:
-        raise _err("positive", "expected a number > 0")
-    return x
-
-
-def _non_negative(v: Any) -> float:
-    x = _number(v, "a number >= 0")
-    if x < 0:
-        raise _err("non_negative", "expected a number >= 0")
-    return x
-
-
-def _scaling(v: Any) -> float:
-    x = _number(v, "a scaling factor in (0, 1]")
-    if not 0 < x <= 1:
-        raise _err("scaling", "expected a scaling factor in (0, 1]")
-    return x
-
-
-def _jerk(v: Any) -> float | None:
-    """``limits.jerk``: true (the robot's jerk limits), false/absent (none) or a scaling in (0, 1]."""
-    if v is None or v is False:
-        return None
-    if v is True:
-        return 1.0
-    try:
-        return _scaling(v)
-    except PydanticCustomError:
-        raise _err("jerk", "expected true, false or a jerk-limit scaling factor in (0, 1]") from None
-
-
-def _integer(v: Any) -> int:
-    if isinstance(v, bool) or not isinstance(v, int):
-        raise _err("integer", "expected an integer")
-    return v
-
-
-def _seed(v: Any) -> int:
-    x = _integer(v)
-    if not 0 <= x <= SEED_MAX:
-        raise _err("seed", f"expected a seed in 0 .. {SEED_MAX} (2^32 - 1)")
-    return x
-
-
-def _time_limit(v: Any) -> float:
-    x = _positive(v)
-    if x > TIME_LIMIT_MAX:
-        raise _err("time_limit", f"expected a time limit in (0, {TIME_LIMIT_MAX:g}] seconds")
-    return x
-
-
-def _simplify_limit(v: Any) -> float:
-    x = _non_negative(v)
-    if x > TIME_LIMIT_MAX:
-        raise _err("time_limit", f"expected a time limit in [0, {TIME_LIMIT_MAX:g}] seconds")
-    return x
-
-
-def _boolean(v: Any) -> bool:
-    if not isinstance(v, bool):
-        raise _err("boolean", "expected true or false")
-    return v
-
-
-def _name(v: Any) -> str:
-    if not isinstance(v, str) or not v.strip():
-        raise _err("name", "expected a non-empty string (quote it if it looks like a number)")
-    try:
-        v.encode("utf-8")
-    except UnicodeEncodeError:  # lone surrogates: could not be printed or written to JSON
-        raise _err("name", "expected a string of valid Unicode characters") from None
-    return v
-
-
-def _vector(n: int, what: str, *, positive: bool = False):
-    def check(v: Any) -> tuple[float, ...]:
-        if not isinstance(v, (list, tuple)) or len(v) != n:
-            raise _err("vector", f"expected {what}")
-        out = []
-        for i, x in enumerate(v):
-            if isinstance(x, bool) or not isinstance(x, (int, float, str)):
-                raise _err("vector", f"expected {what}; element {i} is not a number")
-            try:
-                y = _number(x)
-            except PydanticCustomError:
-                raise _err(
-                    "vector", f"expected {what}; element {i} is not a finite number"
-                ) from None
-            if positive and y <= 0:
-                raise _err("vector", f"expected {what}; element {i} must be > 0")
-            out.append(y)
-        return tuple(out)
-
-    return check
-
-
-def _quaternion(v: Any) -> tuple[float, ...]:
-    q = _vector(4, "a quaternion [x, y, z, w] of 4 finite numbers")(v)
-    if math.hypot(*q) < 1e-9:
-        raise _err("quaternion", "quaternion [x, y, z, w] has zero norm; identity is [0, 0, 0, 1]")
-    return q
-
-
-def _scale(v: Any) -> tuple[float, ...]:
-    if isinstance(v, (int, float, str)) and not isinstance(v, bool):
-        s = _positive(v)
-        return (s, s, s)
-    return _vector(3, "a mesh scale: one number > 0 or [sx, sy, sz] > 0", positive=True)(v)
-
-
-def _nonempty(v: Any) -> Any:
-    if len(v) == 0:
-        raise _err("empty", "expected at least one joint value")
-    return v
-
-
-def _pair(v: Any) -> tuple[str, str]:
-    if (
-        not isinstance(v, (list, tuple))
-        or len(v) != 2
-        or not all(isinstance(x, str) and x.strip() for x in v)
-    ):
-        raise _err("pair", "expected a pair [name, name] of two object or link names")
-    if v[0] == v[1]:
-        raise _err("pair", "expected two different names")
-    return (v[0], v[1])
-
-
-def _param(v: Any) -> bool | int | float | str:
-    if isinstance(v, (bool, int, str)):
-        return v
-    if isinstance(v, float):
-        return _number(v)
-    raise _err("param", "expected a planner parameter value: a number, string or true/false")
-
-
-Num = Annotated[float, BeforeValidator(_number)]
-PosNum = Annotated[float, BeforeValidator(_positive)]
-NonNegNum = Annotated[float, BeforeValidator(_non_negative)]
-Scaling = Annotated[float, BeforeValidator(_scaling)]
-Int = Annotated[int, BeforeValidator(_integer)]
-Seed = Annotated[int, BeforeValidator(_seed)]
-TimeLimit = Annotated[float, BeforeValidator(_time_limit)]
-SimplifyLimit = Annotated[float, BeforeValidator(_simplify_limit)]
-Bool = Annotated[bool, BeforeValidator(_boolean)]
-Name = Annotated[str, BeforeValidator(_name)]
-Position = Annotated[
-    tuple[float, float, float], BeforeValidator(_vector(3, "a position [x, y, z] in metres"))
-]
-RPY = Annotated[
-    tuple[float, float, float],
-    BeforeValidator(_vector(3, "angles [roll, pitch, yaw] in radians")),
-]
-Quat = Annotated[tuple[float, float, float, float], BeforeValidator(_quaternion)]
-Size = Annotated[
-    tuple[float, float, float],
-    BeforeValidator(_vector(3, "3 full extents [x, y, z] in metres, each > 0", positive=True)),
-]
-Scale = Annotated[tuple[float, float, float], BeforeValidator(_scale)]
-Pair = Annotated[tuple[str, str], BeforeValidator(_pair)]
-Param = Annotated[Union[bool, int, float, str], BeforeValidator(_param)]  # noqa: UP007
-JointMap = Annotated[dict[Name, Num], AfterValidator(_nonempty)]
-JointList = Annotated[list[Num], AfterValidator(_nonempty)]
-
-
-# --------------------------------------------------------------------------------------------
-# Schema models (private: the public result is SceneSpec)
-# --------------------------------------------------------------------------------------------
-
-_SHAPE_KEYS: dict[str, tuple[str, ...]] = {
-    "box": ("size",),
-    "sphere": ("radius",),
-    "cylinder": ("radius", "length"),
-    "capsule": ("radius", "length"),
-    "mesh": ("path", "scale"),
-}
-
-
-class _Strict(BaseModel):
-    """Base: forbid unknown keys, with a "did you mean" and the list of allowed keys."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
-    @model_validator(mode="before")
-    @classmethod
-    def _check_keys(cls, data: Any) -> Any:
-        allowed = list(cls.model_fields)
-        if not isinstance(data, dict):
-            raise _err("mapping", f"expected a mapping with keys: {', '.join(allowed)}")
-        for key in data:
-            if key in cls.model_fields:
-                continue
-            kind = data.get("type") if "type" in cls.model_fields else None
-            kind = kind if isinstance(kind, str) else None
-            hint = _suggest(str(key), allowed)
-            if kind in _SHAPE_KEYS:
-                users = [k for k, keys in _SHAPE_KEYS.items() if key in keys]
-                if users:
-                    hint += f"; {key!r} belongs to {', '.join(users)}, not {kind}"
-            raise _err(
-                "unknown_key",
-                f"unknown key {key!r}{hint} (allowed here: {', '.join(allowed)})",
-                key=key,
-                no_got=True,
-            )
-        return data
-
-
-class _PoseIn(_Strict):
-    position: Position = (0.0, 0.0, 0.0)
-    quat_xyzw: Quat | None = None
-    rpy: RPY | None = None
-
-    @model_validator(mode="after")
-    def _one_rotation(self) -> _PoseIn:
-        if self.quat_xyzw is not None and self.rpy is not None:
-            raise _err("pose_rotation", "give the orientation as quat_xyzw or rpy, not both")
-        return self
-
-    def to_pose(self) -> Pose:
-        if self.rpy is not None:
-            return Pose(self.position, rpy_to_quat_xyzw(*self.rpy))
-        return Pose(self.position, self.quat_xyzw or (0.0, 0.0, 0.0, 1.0))
-
-
-class _ObjectBase(_Strict):
-    name: Name
-    pose: _PoseIn | None = None
-
-
-class _AttachedBase(_ObjectBase):
-    link: Name
-    touch_links: list[Name] = []
-
-
-_SHAPE_FIELD_TYPES: dict[str, dict[str, Any]] = {
-    "box": {"size": (Size, ...)},
-    "sphere": {"radius": (PosNum, ...)},
-    "cylinder": {"radius": (PosNum, ...), "length": (PosNum, ...)},
-    "capsule": {"radius": (PosNum, ...), "length": (PosNum, ...)},
-    "mesh": {"path": (Name, ...), "scale": (Scale, (1.0, 1.0, 1.0))},
-}
-
-
-def _shape_models(base: type[_Strict], prefix: str) -> dict[str, type[_Strict]]:
-    return {
-        kind: create_model(  # type: ignore[call-overload]
-            f"{prefix}{kind.title()}",
-            __base__=base,
-            type=(Literal[kind], ...),  # type: ignore[arg-type]
-            **fields,
-        )
-        for kind, fields in _SHAPE_FIELD_TYPES.items()
-    }
-
-
-def _shape_tag(v: Any) -> str | None:
-    return f"~{v['type']}" if isinstance(v, dict) and v.get("type") in SHAPE_KINDS else None
-
-
-def _check_shape_type(v: Any) -> Any:
-    if not isinstance(v, dict):
-        raise _err("mapping", "expected a mapping {name, type, <shape keys>, pose}")
-    if "type" not in v:
-        raise _err(
-            "shape_type",
-            f"missing key 'type'; expected one of {', '.join(SHAPE_KINDS)}",
-            key="type",
-            no_got=True,
-        )
-    t = v["type"]
-    if t not in SHAPE_KINDS:
-        raise _err(
-            "shape_type",
-            f"unknown shape type{_suggest(str(t), SHAPE_KINDS)}; expected one of {', '.join(SHAPE_KINDS)}",
-            key="type",
-            got=t,
-        )
-    return v
-
-
-def _shape_union(models: Mapping[str, type[_Strict]]) -> Any:
-    members = tuple(Annotated[m, Tag(f"~{k}")] for k, m in models.items())
-    return Annotated[
-        Union[members],  # noqa: UP007
-        Discriminator(_shape_tag),
-        BeforeValidator(_check_shape_type),
-    ]
-
-
-_OBSTACLE_MODELS = _shape_models(_ObjectBase, "_Obstacle")
-_ATTACHED_MODELS = _shape_models(_AttachedBase, "_Attached")
-ObstacleIn = _shape_union(_OBSTACLE_MODELS)
-AttachedIn = _shape_union(_ATTACHED_MODELS)
-
-
-class _RobotIn(_Strict):
-    name: Name | None = None
-    urdf: Name | None = None
-    srdf: Name | None = None
-    group: Name | None = None
-    joints: list[Name] | None = None
-    tip: Name | None = None
-    fixed_joints: dict[Name, Num] = {}
-
-    @model_validator(mode="after")
-    def _name_or_urdf(self) -> _RobotIn:
-        if self.name is None and self.urdf is None:
-            raise _err("robot", "a robot needs a registry 'name' or a 'urdf' file")
-        if self.joints is not None and self.group is not None:
-            raise _err("robot", "give either 'group' or 'joints' (the joints to plan), not both")
-        if self.joints is not None and not self.joints:
-            raise _err("robot.joints", "expected a non-empty list of joint names")
-        if self.srdf is not None and self.urdf is None:
-            raise _err("robot", "'srdf' needs a 'urdf' beside it (a registry robot brings its own)")
-        return self
-
-
-def _robot_shorthand(v: Any) -> Any:
-    if isinstance(v, str):
-        return {"name": v}
-    if v is None:
-        raise _err(
-            "robot", "expected a robot registry name (e.g. panda) or a mapping {name, urdf, ...}"
-        )
-    return v
-
-
-_POSE_GOAL_KEYS = frozenset(
-    {"frame", "position", "quat_xyzw", "rpy", "position_tolerance", "orientation_tolerance"}
-)
-
-
-class _PoseGoalIn(_Strict):
-    frame: Name | None = None
-    position: Position
-    quat_xyzw: Quat | None = None
-    rpy: RPY | None = None
-    position_tolerance: PosNum = 1e-3
-    orientation_tolerance: PosNum = 1e-2
-
-    @model_validator(mode="after")
-    def _one_rotation(self) -> _PoseGoalIn:
-        if self.quat_xyzw is not None and self.rpy is not None:
-            raise _err("pose_rotation", "give the orientation as quat_xyzw or rpy, not both")
-        if self.quat_xyzw is None and self.rpy is None:
-            raise _err(
-                "pose_rotation",
-                "a pose goal needs an orientation: quat_xyzw [x, y, z, w] or rpy [r, p, y] "
-                "(for a position-only goal give any orientation and orientation_tolerance: 3.15)",
-            )
-        return self
-
-    def to_goal(self) -> PoseGoal:
-        # _one_rotation guarantees exactly one of rpy / quat_xyzw
-        q = rpy_to_quat_xyzw(*self.rpy) if self.rpy is not None else self.quat_xyzw
-        if q is None:
-            raise SceneError("pose goal without an orientation")
-        return PoseGoal(
-            pose=Pose(self.position, q),
-            frame=self.frame,
-            position_tolerance=self.position_tolerance,
-            orientation_tolerance=self.orientation_tolerance,
-        )
-
-
-def _joint_values_tag(v: Any) -> str | None:
-    if isinstance(v, str):
-        return "~named"
-    if isinstance(v, list):
-        return "~list"
-    if isinstance(v, dict):
-        return "~joints"
-    return None
-
-
-def _goal_tag(v: Any) -> str | None:
-    # a pose goal: a pose key, or a list/dict value under a key that looks like a misspelt pose
-    # key ({positon: [...]}); a joint mapping with a bad value ({panda_joint1: [0.1]}) is joints
-    if isinstance(v, dict) and (
-        any(k in _POSE_GOAL_KEYS for k in v)
-        or any(
-            isinstance(x, (list, dict))
-            and difflib.get_close_matches(str(k), list(_POSE_GOAL_KEYS), n=1, cutoff=0.6)
-            for k, x in v.items()
-        )
-    ):
-        return "~pose"
-    return _joint_values_tag(v)
-
-
-_JOINTS_HELP = "a mapping {joint: value}, a named state (string) or a list of values in group order"
-
-StartIn = Annotated[
-    Union[  # noqa: UP007
-        Annotated[JointMap, Tag("~joints")],
-        Annotated[Name, Tag("~named")],
-        Annotated[JointList, Tag("~list")],
-    ],
-    Discriminator(
-        _joint_values_tag,
-        custom_error_type="joint_values",
-        custom_error_message=f"expected joint values: {_JOINTS_HELP}",
-    ),
-]
-GoalIn = Annotated[
-    Union[  # noqa: UP007
-        Annotated[JointMap, Tag("~joints")],
-        Annotated[Name, Tag("~named")],
-        Annotated[JointList, Tag("~list")],
-        Annotated[_PoseGoalIn, Tag("~pose")],
-    ],
-    Discriminator(
-        _goal_tag,
-        custom_error_type="goal",
-        custom_error_message=f"expected a goal: {_JOINTS_HELP}, or a pose {{position, quat_xyzw | rpy}}",
-    ),
-]
-
-
-class _PlannerIn(_Strict):
-    name: Name = "RRTConnect"
-    time_limit: TimeLimit = 1.0
-    seed: Seed = 0
-    simplify: Bool = True
-    simplify_time_limit: SimplifyLimit = 0.5
-    params: dict[Name, Param] = {}
-
-
-class _LimitsIn(_Strict):
-    velocity_scaling: Scaling = 1.0
-    acceleration_scaling: Scaling = 1.0
-    torque: Bool = False
-    jerk: Annotated[float | None, BeforeValidator(_jerk)] = None
-
-
-class _OrientationConstraintIn(_Strict):
-    type: Literal["orientation"] = "orientation"
-    frame: Name | None = None
-    axis: Annotated[tuple[float, float, float], BeforeValidator(_vector(3, "a tool-frame axis [x, y, z]"))] = (0.0, 0.0, 1.0)
-    direction: Annotated[tuple[float, float, float], BeforeValidator(_vector(3, "a world direction [x, y, z]"))] = (0.0, 0.0, 1.0)
-    tolerance: PosNum = 0.05
-
-
-class _SceneFileIn(_Strict):
-    name: Name | None = None
-    description: Annotated[str, BeforeValidator(lambda v: "" if v is None else v)] = ""
-    robot: Annotated[_RobotIn, BeforeValidator(_robot_shorthand)]
-    start: StartIn
-    goal: GoalIn
-    obstacles: list[ObstacleIn] = []  # type: ignore[valid-type]
-    attached: list[AttachedIn] = []  # type: ignore[valid-type]
-    allowed_collisions: list[Pair] = []
-    padding: NonNegNum = 0.0
-    planner: _PlannerIn = _PlannerIn()
-    limits: _LimitsIn = _LimitsIn()
-    constraints: list[_OrientationConstraintIn] = []
-
-    @model_validator(mode="before")
-    @classmethod
-    def _nulls(cls, data: Any) -> Any:
-        # `obstacles:` with nothing after it is YAML null; read it as "none".
-        if isinstance(data, dict):
-            data = {k: v for k, v in data.items() if not (v is None and k in _OPTIONAL_LISTS)}
-        return data
-
-
-_OPTIONAL_LISTS = frozenset({"obstacles", "attached", "allowed_collisions", "planner", "limits", "constraints"})
 
 
 # --------------------------------------------------------------------------------------------
