@@ -320,3 +320,28 @@ def test_scene_file_start_names_any_joint(tmp_path: Path) -> None:
     sc.write_text(sc.read_text().replace("palm_joint: 0.0", "wrist_joint: 0.0"))
     with pytest.raises(SceneError, match=r"start\.wrist_joint.*'wrist_joint'"):
         problem_from_spec(load_scene(sc))
+
+
+def test_mimic_joint_following_a_planned_joint(tmp_path: Path) -> None:
+    """A mimic joint whose leader is planned moves with it: FK, the Jacobian column and the
+    collision checkers (the compiled broadphase declines such a robot; coal checks it)."""
+    parts = [_link("base_link", size=(0.2, 0.2, 0.1), z=0.05), *_arm("", "base_link", "0 0 0.1"),
+             _link("twin", size=(0.04, 0.04, 0.1), z=0.05),
+             _joint("twin_joint", "revolute", "l1", "twin", xyz="0.1 0 0.1", lo=-3, hi=3, mimic=("j2", -1.0, 0.2))]
+    urdf = _write(tmp_path, "twin", parts, '<group name="arm"><chain base_link="base_link" tip_link="tip"/></group>')
+    r = Robot.load(urdf, group="arm")
+    assert r.mimic_of_group == ["twin_joint"] and "twin_joint" not in r.joint_names
+    m = r.model
+    q = np.array([0.1, 0.5, -0.3, 0.2])
+    assert r.to_pin(q)[m.joints[m.getJointId("twin_joint")].idx_q] == pytest.approx(-0.5 + 0.2)
+    # Jacobian of the twin link by finite differences of FK through to_pin
+    J = r.jacobian(q, "twin")
+    eps = 1e-6
+    dq = np.zeros(4)
+    dq[1] = eps
+    dp = (r.fk(q + dq, "twin")[:3, 3] - r.fk(q - dq, "twin")[:3, 3]) / (2 * eps)
+    np.testing.assert_allclose(J[:3, 1], dp, atol=1e-6)
+    c = make_checker(r, planning_scene_from_dict(_scene([])).scene)
+    f = make_checker(r, planning_scene_from_dict(_scene([])).scene, "fcl")
+    Q = r.random_q(np.random.default_rng(1), 200)
+    assert [c.is_valid(x) for x in Q] == [f.is_valid(x) for x in Q]

@@ -158,6 +158,9 @@ def kinematic_arrays(robot) -> tuple[np.ndarray, ...]:  # noqa: ANN001
     import pinocchio as pin
 
     model = robot.model
+    if getattr(robot, "mimic_of_group", None):
+        raise BackendNotFound(f"mimic joints {', '.join(robot.mimic_of_group)} follow planned joints; the "
+                              "compiled FK holds non-group joints fixed")
     data = model.createData()
     q_ref = robot.to_pin(robot.home)
     pin.forwardKinematics(model, data, q_ref)
