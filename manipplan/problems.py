@@ -200,6 +200,9 @@ def problem_from_moveit(
         model = f" (the scene is for robot_model_name {mp.robot_model_name!r})" if mp.robot_model_name else ""
         raise SceneError(f"{exc}{model} Is the robot (--robot) right?") from None
     notes += list(jv.warnings)
+    if mp.robot_model_name and mp.robot_model_name != base.name:
+        notes.append(f"the scene is for robot_model_name {mp.robot_model_name!r}; planning with robot "
+                     f"{base.name!r} ({base.urdf_path})")
     r = base
     if any(n not in base.fixed_values or base.fixed_values[n] != v for n, v in jv.held.items()):
         r = base.with_fixed_joints(jv.held)

@@ -319,7 +319,8 @@ class Robot:
                 beside = None if s.startswith(PACKAGE_PREFIX) or "srdf" in overrides else find_srdf_beside(Path(urdf))
             except (OSError, ValueError, RuntimeError) as exc:
                 raise RobotError(f"not a usable URDF path {s!r}: {exc}") from None
-            spec = RobotSpec(name=Path(s).stem, urdf=urdf, srdf=str(beside) if beside else None)
+            spec = RobotSpec(name=_urdf_robot_name(urdf) or Path(s).stem, urdf=urdf,
+                             srdf=str(beside) if beside else None)
         else:
             spec = get_robot_spec(s)
         if overrides:
@@ -761,6 +762,20 @@ class Robot:
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, dof={self.dof}, tip={self.tip_frame!r})"
+
+
+def _urdf_robot_name(urdf: str) -> str | None:
+    """The ``<robot name=...>`` of a URDF file (MoveIt's robot model name), or None."""
+    if urdf.startswith(PACKAGE_PREFIX):
+        return None
+    try:
+        import xml.etree.ElementTree as ET
+
+        for _event, el in ET.iterparse(urdf, events=("start",)):
+            return (el.get("name") or "").strip() or None if el.tag == "robot" else None
+    except (ET.ParseError, OSError, ValueError):
+        return None
+    return None
 
 
 ALWAYS_SAMPLES = 60  # random configurations for the always-colliding self-pair search

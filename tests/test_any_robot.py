@@ -345,3 +345,43 @@ def test_mimic_joint_following_a_planned_joint(tmp_path: Path) -> None:
     f = make_checker(r, planning_scene_from_dict(_scene([])).scene, "fcl")
     Q = r.random_q(np.random.default_rng(1), 200)
     assert [c.is_valid(x) for x in Q] == [f.is_valid(x) for x in Q]
+
+
+def test_report_gives_manipulability_per_tip(tmp_path: Path) -> None:
+    from manipplan.pipeline import PipelineOptions, run
+    from manipplan.report import build_report
+
+    r = Robot.load(dual_arm(tmp_path))
+    start = {f"{s}j{i}": 0.2 for s in ("l_", "r_") for i in range(1, 5)}
+    goal = {**{f"l_j{i}": -0.4 for i in range(1, 5)}, **{f"r_j{i}": 0.5 for i in range(1, 5)}}
+    mp = moveit_problem(planning_scene_from_dict(_scene([])),
+                        motion_plan_request_from_dict(_request("both_arms", start, _joint_goal(goal))))
+    out = run(problem_from_moveit(mp, r, seed=1), PipelineOptions(clearance_samples=2))
+    assert out.ok, out.message
+    per_tip = build_report(out)["singularity"]["per_tip"]
+    assert set(per_tip) == {"l_tip", "r_tip"}
+    q0 = out.trajectory.sample(0.0)[0]
+    w0 = out.problem.robot.manipulability_per_tip(q0)
+    for tip, v in per_tip.items():
+        assert 0.0 <= v["min_manipulability"] <= w0[tip] + 1e-12
+
+
+def test_mbm_ur5_with_its_own_urdf(mbm_dir: Path) -> None:
+    """The UR5 + Robotiq MBM problems with --robot ur5.urdf: the start state's fixed gripper
+    joints are accepted, the SRDF beside the URDF gives group 'manipulator' (6 DOF), the request's
+    planner_id is used, and a trajectory comes back."""
+    from manipplan.loader import load
+    from manipplan.pipeline import run
+
+    d = mbm_dir / "ur5"
+    if not (d / "robot" / "ur5.urdf").is_file():
+        pytest.skip("no ../shared/mbm/ur5")
+    loaded = load(moveit_scene=d / "table_pick" / "scene0001.yaml", moveit_request=d / "table_pick" / "request0001.yaml",
+                  robot=str(d / "robot" / "ur5.urdf"), settings={"time_limit": 2.0})
+    prob = loaded.problem
+    assert prob.robot.name == "ur5_robotiq85" and prob.robot.dof == 6 and prob.issue is None
+    assert prob.robot.joint_names[0] == "shoulder_pan_joint" and prob.robot.tip_frame == "ee_link"
+    assert "planner RRTConnect from the request's planner_id 'RRTConnectkConfigDefault'" in prob.notes
+    assert prob.settings.name == "RRTConnect" and prob.settings.time_limit == 2.0
+    out = run(prob, loaded.options)
+    assert out.ok, out.message

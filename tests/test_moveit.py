@@ -532,3 +532,17 @@ def test_normalize_planner_id() -> None:
     assert normalize_planner_id("geometric::PRM") == "PRM"
     assert normalize_planner_id("BKPIECEGood") == "BKPIECEGood"
     assert normalize_planner_id("") == ""
+
+
+@pytest.mark.parametrize("pid, name", [
+    ("BKPIECEGood", "BKPIECE1"), ("RRTConnectkConfigDefault", "RRTConnect"), ("geometric::PRM", "PRM"),
+    ("panda_arm[RRTstarkConfigDefault]", "RRTstar"), ("KPIECEkConfigDefault", "KPIECE1"),
+    ("PRMstarkConfigDefault", "PRMstar"), ("LBKPIECEkConfigDefault", "LBKPIECE1"), ("", "RRTConnect"),
+    ("SBLkConfigDefault", "RRTConnect"),  # no SBL here: the default, with a note saying so
+])
+def test_planner_id_maps_to_the_planner_it_names(pid: str, name: str) -> None:
+    from manipplan.scene.moveit import planner_for_id
+
+    got, note = planner_for_id(pid)
+    assert got == name
+    assert ("names no planner" in note) == (pid == "SBLkConfigDefault")

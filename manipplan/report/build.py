@@ -37,6 +37,21 @@ def _why(planner: str, user_choice: bool) -> str:
     return f"default: {base}; feasibility first, time budget small"
 
 
+def _per_tip_manipulability(out: Outcome, samples: int = 101) -> dict[str, dict[str, float | None]]:
+    """For a group of several chains (both arms): each tip's minimum manipulability over the
+    trajectory (from the Jacobian columns of the joints that move it) and when."""
+    robot, traj = out.problem.robot, out.trajectory
+    ts = np.linspace(0.0, traj.duration, samples)
+    Q = traj.sample(ts)[0]
+    W = [robot.manipulability_per_tip(q) for q in Q]
+    res: dict[str, dict[str, float | None]] = {}
+    for tip in robot.tip_frames:
+        w = np.array([x[tip] for x in W])
+        k = int(np.argmin(w))
+        res[tip] = {"min_manipulability": _f(w[k]), "at_time_s": _f(ts[k])}
+    return res
+
+
 def build_report(out: Outcome, *, user_planner: bool = False, source: str | None = None) -> dict[str, Any]:
     """Every field of the report as plain data (numbers in SI units, NaN as None)."""
     prob, res, robot = out.problem, out.plan, out.problem.robot
@@ -154,6 +169,8 @@ def build_report(out: Outcome, *, user_planner: bool = False, source: str | None
             "mitigation": _mitigation(out),
             "configuration": _singular_configuration(robot, r.q_at_min),
         }
+        if len(out.problem.robot.tip_frames) > 1:
+            rep["singularity"]["per_tip"] = _per_tip_manipulability(out)
     if out.clearance is not None and np.isfinite(out.min_clearance):
         rep["clearance"] = {  # computed once, by the pipeline (pipeline._clearance)
             "min_m": _f(out.min_clearance),

@@ -86,6 +86,8 @@ def render_terminal(rep: dict[str, Any], console: Any = None) -> None:
                 if G["below_threshold"] else "not near a singularity (thresholds not crossed); ")
         t.add_row("singularity", f"min manipulability {G['min_manipulability']:.4f} at t={fmt(G['at_time_s'], ' s', 2)} "
                                  f"(σ_min {G['min_sigma']:.3f}); " + near + f"mitigation: {G['mitigation']}")
+        for tip, v in (G.get("per_tip") or {}).items():
+            t.add_row("", f"tip {tip}: min manipulability {v['min_manipulability']:.4f} at t={fmt(v['at_time_s'], ' s', 2)}")
     L = rep["clearance"]
     if L:
         t.add_row("clearance", f"min {1000 * L['min_m']:.1f} mm at t={fmt(L['at_time_s'], ' s', 2)} ({L['between'][0]} – {L['between'][1]})")

@@ -28,7 +28,7 @@ from pydantic import (
 )
 
 from ..errors import SceneError
-from ..settings import PlannerSettings
+from ..settings import SEED_MAX, TIME_LIMIT_MAX, PlannerSettings  # noqa: F401 (the bounds: re-exported)
 from .keypath import (  # noqa: F401
     MISSING,
     _Missing,
