@@ -102,7 +102,9 @@ def test_mbm_problems_torque_within_urdf_effort(mbm_dir: Path) -> None:
     checked = 0
     for problem_set in ("table_pick", "box", "bookshelf_small", "table_under_pick"):
         for sc, rq in mbm_pairs(mbm_dir / "panda" / problem_set)[:2]:
-            out = plan(moveit_scene=sc, moveit_request=rq, robot="panda", seed=0)
+            # RRTConnect at 1 s, not the request's planner_id / allowed_planning_time (torque is the point)
+            out = plan(moveit_scene=sc, moveit_request=rq, robot="panda", seed=0, planner="RRTConnect",
+                       time_limit=1.0)
             if out.status.value in ("invalid_start", "invalid_goal"):
                 continue  # a few problems are invalid under example-robot-data's Panda
             _check_torque(out)
