@@ -342,3 +342,32 @@ def test_clearance_profile_is_coal_where_it_matters(wall):
     assert abs(d[k] - ref.min()) < 1e-6 and np.argmin(ref) == k
     dist, a, b = checker.closest(Q[k])
     assert set(cert.pair_names(int(arg[k]))) == {a, b}
+
+
+def test_convex_hulls_bound_mesh_distances_from_below(mbm_dir):
+    """The certification's lower bounds come from convex hulls of the robot meshes. A hull that
+    holds every mesh vertex (coal's buildConvexRepresentation) makes coal's hill-climbing support
+    stop at interior vertices and over-estimate the distance: a Robotiq finger tip touching a can
+    (MBM UR5 bookshelf_small 0036) read 25.7 mm. Every hull distance must be <= the mesh distance,
+    and that state must be refused."""
+    from manipplan.collision.certified import _EXACT_TOL
+    from manipplan.problems import mbm_pairs, problem_from_moveit
+    from manipplan.robot import Robot
+    from manipplan.scene import load_moveit
+
+    d = mbm_dir / "ur5"
+    if not (d / "robot" / "ur5.urdf").is_file():
+        pytest.skip("no ../shared/mbm/ur5")
+    pairs = {rq.name: (sc, rq) for sc, rq in mbm_pairs(d / "bookshelf_small")}
+    prob = problem_from_moveit(load_moveit(*pairs["request0036.yaml"]), Robot.load(str(d / "robot" / "ur5.urdf")))
+    v = CertifiedValidator(prob.checker)
+    q = np.array([-1.19124, -0.852843, -1.976253, -0.085938, 0.276611, -0.34964])
+    every = np.arange(len(v._pa))
+    exact, hull = v.exact_distances(q), v._hull_raw(q, every)
+    assert np.all(hull <= exact + _EXACT_TOL), (hull - exact).max()  # GJK tolerance
+    assert exact.min() < 1e-4  # the finger tip touches the can here
+    assert not v.segment_valid(q, q)
+    # and on random states of the same scene: hulls never above the meshes
+    rng = np.random.default_rng(3)
+    for qr in rng.uniform(prob.robot.lower, prob.robot.upper, size=(20, prob.robot.dof)):
+        assert np.all(v._hull_raw(qr, every) <= v.exact_distances(qr) + _EXACT_TOL)

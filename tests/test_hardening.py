@@ -179,7 +179,7 @@ CASES: dict[str, Case] = {
     "moveit_wrong_robot": Case(
         _moveit_files() if MBM_SET.is_dir() else {},
         ["plan", "--moveit-scene", "$D/ms.yaml", "--moveit-request", "$D/mr.yaml", "--robot", "ur5"], 2,
-        ["are not joints of robot 'ur5'", "Is the robot (--robot) right?"], needs_mbm=True),
+        ["unknown joints", "in no part of robot 'ur5'", "Is the robot (--robot) right?"], needs_mbm=True),
     # ---- CLI flags
     "json_into_missing_folder": Case({"s.yaml": OK}, ["plan", "$D/s.yaml", "--json", "$D/no/such/dir/o.json"], 2,
                                      ["--json", "no/such/dir/o.json: the folder", "does not exist"]),

@@ -335,6 +335,7 @@ class CertifiedValidator:
         # so GJK on the hulls (~2 µs) bounds coal's mesh distance (10-400 µs) from below; the mesh
         # distance is computed only where the hull bound is near contact (see _exact)
         from .coal_backend import _deterministic_gjk
+        from .meshes import convex_hull
 
         gm_h = gm.copy()
         hull_exact = np.ones(gm.ngeoms, dtype=bool)
@@ -344,11 +345,9 @@ class CertifiedValidator:
             g = go.geometry
             if isinstance(g, coal.BVHModelBase):
                 try:
-                    if g.convex is None:  # built once per mesh (robot meshes are shared)
-                        g.buildConvexRepresentation(False)
-                    go.geometry = g.convex
+                    go.geometry = convex_hull(g)  # built once per mesh (robot meshes are shared)
                     hull_exact[k] = False
-                except Exception:  # noqa: BLE001 - degenerate mesh: keep the mesh itself (exact)
+                except ValueError:  # degenerate mesh: keep the mesh itself (exact)
                     pass
         self._gm_hull = gm_h
         self._gdata_hull = pin.GeometryData(gm_h)

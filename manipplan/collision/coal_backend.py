@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import CollisionChecker, Contact
-from .meshes import mesh_arrays
+from .meshes import convex_hull, mesh_arrays
 
 
 def coal_geometry(shape):  # noqa: ANN001, ANN201 - scene.model.Shape -> coal.CollisionGeometry
@@ -128,18 +128,13 @@ class CoalChecker(CollisionChecker):
         return out
 
     def _hull(self, k: int):  # noqa: ANN202
-        import coal
-
         h = self._hulls.get(k)
         if h is None:
             g = self.geom_model.geometryObjects[k].geometry
-            h = g
-            if isinstance(g, coal.BVHModelBase):
-                try:
-                    g.buildConvexRepresentation(False)
-                    h = g.convex
-                except Exception:  # degenerate mesh: keep the BVH
-                    h = g
+            try:
+                h = convex_hull(g)
+            except ValueError:  # degenerate mesh: keep the BVH
+                h = g
             self._hulls[k] = h
         return h
 

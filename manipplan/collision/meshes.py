@@ -33,3 +33,32 @@ def mesh_arrays(shape) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001 - scene
             raise SceneError("mesh shape has neither a file nor inline triangles")
         V, F = _load_file(str(shape.mesh_path))
     return V * np.asarray(shape.scale, dtype=float), F
+
+
+_HULLS: dict[int, tuple[object, object]] = {}  # id(BVH) -> (BVH kept alive, its convex hull)
+
+
+def convex_hull(geometry):  # noqa: ANN001, ANN201 - coal geometry in, coal geometry out
+    """The convex hull of a coal triangle mesh (``BVHModelBase``) as a ``coal.Convex`` holding only
+    the hull's vertices, built once per mesh object; any other geometry is returned as it is.
+
+    Not ``buildConvexRepresentation``: that wraps *every* mesh vertex in a Convex, and coal's
+    hill-climbing support function then stops at interior vertices, so GJK over-estimates the
+    distance (measured: 25.7 mm for a Robotiq finger tip touching a cylinder). Raises
+    ``ValueError`` for a mesh qhull cannot hull (flat or degenerate)."""
+    import coal
+
+    if not isinstance(geometry, coal.BVHModelBase):
+        return geometry
+    hit = _HULLS.get(id(geometry))
+    if hit is not None and hit[0] is geometry:
+        return hit[1]
+    try:
+        geometry.buildConvexHull(False, "Qt")  # returns whether every vertex is on the hull
+    except Exception as exc:  # noqa: BLE001 - qhull's errors for flat or degenerate meshes
+        raise ValueError(f"no convex hull for this mesh: {exc}") from exc
+    hull = geometry.convex
+    if hull is None:
+        raise ValueError("no convex hull for this mesh")
+    _HULLS[id(geometry)] = (geometry, hull)
+    return hull
