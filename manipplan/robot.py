@@ -741,21 +741,6 @@ class Robot:
         V = np.ascontiguousarray((self._v_map @ QD.T).reshape(nv, M))  # mimic followers move too
         A = np.ascontiguousarray((self._v_map @ QDD.T).reshape(nv, M))
         pool = pin.ModelPool(self.model, 1)  # per call (~80 us): it copies the model, which must not go stale
-        QD = np.asarray(QD, dtype=float).reshape(M, self.dof)
-        QDD = np.asarray(QDD, dtype=float).reshape(M, self.dof)
-        V = np.ascontiguousarray((self._v_map @ QD.T).reshape(nv, M))  # mimic followers move too
-        A = np.ascontiguousarray((self._v_map @ QDD.T).reshape(nv, M))
-        if M < 2 or nv < 2 or self.model.nq < 2:
-            # eigenpy reads a (1, M) or (n, 1) array as a vector: rneaInParallel would then write
-            # out of bounds (it segfaulted on a 1-DOF arm, pin 4.1.0). Per sample instead.
-            return np.array([self.inverse_dynamics(a, b, c) for a, b, c in zip(
-                Q, np.atleast_2d(np.asarray(QD, dtype=float)), np.atleast_2d(np.asarray(QDD, dtype=float)),
-                strict=True)]).reshape(M, -1)
-        QD = np.asarray(QD, dtype=float).reshape(M, self.dof)
-        QDD = np.asarray(QDD, dtype=float).reshape(M, self.dof)
-        V = np.ascontiguousarray((self._v_map @ QD.T).reshape(nv, M))  # mimic followers move too
-        A = np.ascontiguousarray((self._v_map @ QDD.T).reshape(nv, M))
-        pool = pin.ModelPool(self.model, 1)  # per call (~80 us): it copies the model, which must not go stale
         tau = np.zeros((nv, M))
         pin.rneaInParallel(1, pool, np.ascontiguousarray(self.to_pin_batch(Q).T), V, A, tau)
         return (self._v_map.T @ tau).T  # generalized forces of the group coordinates

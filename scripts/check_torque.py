@@ -30,6 +30,8 @@ def main() -> int:
     ap.add_argument("--mbm", default=str(REPO.parent / "shared" / "mbm"))
     ap.add_argument("--per-set", type=int, default=100)
     ap.add_argument("--robots", default="panda,ur5")
+    ap.add_argument("--time-limit", type=float, default=1.0,
+                    help="[s] planning budget of the MBM problems (their requests ask for 60 s)")
     args = ap.parse_args()
     robots = args.robots.split(",")
     dyn: dict[str, IndependentDynamics] = {}
@@ -41,9 +43,13 @@ def main() -> int:
         root = Path(args.mbm) / robot
         if not root.is_dir():
             continue
+        # a set that brings its own robot model (MBM's ur5/robot/ur5.urdf) is planned with it
+        own = sorted((root / "robot").glob("*.urdf")) if (root / "robot").is_dir() else []
+        model = str(own[0]) if own else robot
         for d in sorted(p for p in root.iterdir() if p.is_dir() and p.name != "robot"):
             pairs = mbm_pairs(d)[: args.per_set]
-            sets.append((f"mbm {robot}/{d.name}", [{"moveit_scene": s, "moveit_request": r, "robot": robot}
+            sets.append((f"mbm {robot}/{d.name}", [{"moveit_scene": s, "moveit_request": r, "robot": model,
+                                                   "time_limit": args.time_limit}
                                                   for s, r in pairs]))
     print(f"{'set':28s} {'problems':>8s} {'solved':>6s} {'worst torque %':>14s} {'retimed':>7s}  worst at")
     for name, items in sets:
