@@ -1,0 +1,325 @@
+"""The certified validator's API: segments (the OMPL motion validator's hook), paths, timed
+trajectories, clearance profiles; :class:`CertifiedChecker` wraps a checker with certified
+segments. The bounds and the search are in the sibling modules (see the package docstring)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ...paths import PathCheck
+from .distances import CLEARANCE_EXACT_WITHIN, PairDistances
+from .kernel import kernel
+from .search import _max_abs_quadratic, certify_segments, certify_spline
+from .tables import PairTables, build_tables
+
+if TYPE_CHECKING:
+    from ...robot import Robot
+    from ..base import CollisionChecker
+
+TOUCH_TOLERANCE = 1e-4  # [m] clearance at or below which a configuration counts as touching
+MAX_CONFIGS = 50_000  # per segment: past this budget the segment is refused as "not certified"
+
+
+@dataclass(frozen=True)
+class CertifiedPathCheck(PathCheck):
+    """:class:`~manipplan.paths.PathCheck` of a certified check (``resolution`` is 0: continuous).
+
+    ``n_checked`` counts configurations whose clearance was evaluated; ``n_exact`` the exact
+    (coal) pair distances among them; ``min_clearance`` [m] the smallest clearance bound met."""
+
+    n_exact: int = 0
+    method: str = "certified"
+    min_clearance: float = math.inf
+
+
+class CertifiedValidator:
+    """Proves straight joint-space segments, paths and timed trajectories collision-free (see
+    :mod:`manipplan.collision.certified`).
+
+    ``checker`` gives the robot, the scene (padding included) and the checked pairs; a fast coal
+    checker is reused, any other backend gets one built for the same robot and scene.
+    """
+
+    def __init__(self, checker: CollisionChecker, *, touch_tolerance: float = TOUCH_TOLERANCE,
+                 max_configs: int = MAX_CONFIGS) -> None:
+        from ..broadphase import SphereBroadphaseChecker
+
+        if not (touch_tolerance > 0 and math.isfinite(touch_tolerance)):
+            raise ValueError(f"touch_tolerance must be a positive number [m], got {touch_tolerance!r}")
+        src = checker if isinstance(checker, SphereBroadphaseChecker) else SphereBroadphaseChecker(checker.robot, checker.scene)
+        self.checker = checker
+        self.source = src
+        self.robot: Robot = checker.robot
+        self.touch_tolerance = float(touch_tolerance)
+        self.max_configs = int(max_configs)
+        self.n_queries = 0  # configurations evaluated
+        self.n_segments = 0
+        self._certified_splines: list[tuple[Any, CertifiedPathCheck]] = []  # (spline, result)
+        self.tables: PairTables = build_tables(src)
+        self.r_max = self.tables.r_max  # (n_side_bodies, dof) [m], or 1 for prismatic joints
+        self.distances = PairDistances(self.robot, src.geom_model, self.tables.pin_idx)
+        self._kern = kernel()
+
+    # ------------------------------------------------------------------ counters, pair tables
+    @property
+    def n_exact(self) -> int:
+        """Exact (mesh) coal pair distances computed so far."""
+        return self.distances.n_exact
+
+    @property
+    def n_hull(self) -> int:
+        """Convex-hull coal pair distances computed so far."""
+        return self.distances.n_hull
+
+    @property
+    def _pa(self) -> np.ndarray:
+        return self.tables.pa
+
+    def _hull_raw(self, q: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+        return self.distances.hull_raw(q, pairs)
+
+    # ------------------------------------------------------------------ bounds
+    def _coefs(self, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Segment direction d = b - a and, per pair, the motion-bound coefficients that depend
+        on the segment only: L (constant bound) and B (quadratic term), plus the kernel weights."""
+        d = self.robot.distance(a, b)
+        absd = np.abs(d)
+        t = self.tables
+        L = t.Wmax @ absd
+        Bq = np.einsum("pij,i,j->p", t.Qm, absd, absd)
+        return d, L, Bq, np.ascontiguousarray(t.mask_a * absd), np.ascontiguousarray(t.mask_b * absd)
+
+    def _evaluate(self, Q: np.ndarray, w_a: np.ndarray, w_b: np.ndarray,
+                  row_w: np.ndarray | None = None) -> tuple[np.ndarray, ...]:
+        """Sphere lower and upper bounds on the pair distances and the linear motion-bound
+        coefficients A, each (M, P). Upper bounds are +inf for mesh obstacles (their spheres are
+        tested against bounding boxes). ``w_a, w_b``: (P, dof) for one curve, or (G, P, dof) with
+        ``row_w`` (M,) the curve of each row."""
+        Q = np.ascontiguousarray(np.atleast_2d(Q), dtype=float)
+        P = len(self.tables.pa)
+        lb = np.empty((len(Q), P))
+        ub = np.empty_like(lb)
+        A = np.empty_like(lb)
+        if w_a.ndim == 2:  # one curve
+            w_a, w_b, row_w = w_a[None], w_b[None], np.zeros(len(Q), dtype=np.int64)
+        self._kern(Q, *self.tables.args, np.ascontiguousarray(w_a), np.ascontiguousarray(w_b),
+                   np.ascontiguousarray(row_w, dtype=np.int64), lb, ub, A)
+        ub[:, self.tables.no_ub] = np.inf
+        return lb, ub, A
+
+    def motion_bound(self, a: np.ndarray, b: np.ndarray, s: float, ds: float) -> np.ndarray:
+        """Per pair [m]: how much the pair's distance can shrink from q(s) to q(s + ds) on the
+        segment a→b (the bound the certification uses; ``pair_names`` names the pairs)."""
+        a = np.asarray(a, dtype=float)
+        d, L, Bq, w_a, w_b = self._coefs(a, np.asarray(b, dtype=float))
+        _lb, _ub, A = self._evaluate(a + s * d, w_a, w_b)
+        x = abs(float(ds))
+        return np.minimum(L * x, A[0] * x + 0.5 * Bq * x * x)
+
+    # ------------------------------------------------------------------ segments
+    def check_segment(self, a: np.ndarray, b: np.ndarray) -> tuple[bool, np.ndarray | None, int]:
+        """(ok, q_bad, n): ``ok`` iff the whole segment a→b is certified free; otherwise ``q_bad``
+        is a configuration in collision or touching (clearance ≤ ``touch_tolerance``), or the
+        least-clear one met when the budget ran out. ``n``: configurations evaluated."""
+        ok, q_bad, n, _info = self._check(a, b)
+        return ok, q_bad, n
+
+    def segment_valid(self, a: np.ndarray, b: np.ndarray, resolution: float | None = None) -> bool:
+        """True iff the segment a→b (ends included) is certified free; ``resolution`` is ignored
+        (the signature of the motion validator's hook)."""
+        return self._check(a, b)[0]
+
+    def _check(self, a: np.ndarray, b: np.ndarray) -> tuple[bool, np.ndarray | None, int, dict]:
+        """The segment a→b as a one-piece curve through the search (:func:`.search.certify_segments`)."""
+        a = np.asarray(a, dtype=float)
+        d = self.robot.distance(a, np.asarray(b, dtype=float))
+        failed, worst, n = certify_segments(self, a[None], d[None])
+        if failed:
+            q_bad, info = failed[0]
+            return False, q_bad, n, info
+        return True, None, n, {"min_clearance": worst}
+
+    # ------------------------------------------------------------------ paths, trajectories, profiles
+    def pair_names(self, pair: int) -> tuple[str, str]:
+        """Owner names (link / object) of pair ``pair`` (index into the world pairs, then the
+        self pairs of the checker)."""
+        return self.tables.names[pair]
+
+    def exact_distances(self, q: np.ndarray) -> np.ndarray:
+        """coal's distance of every pair at q [m] (world pairs without padding subtracted)."""
+        return self.distances.exact_raw(np.asarray(q, dtype=float), np.arange(len(self.tables.pa)))
+
+    def validate_path(self, robot: Robot, path: np.ndarray) -> CertifiedPathCheck:
+        """Joint limits at every waypoint, then every segment certified (``paths.validate_path``'s
+        contract, with continuous instead of sampled collision checking)."""
+        path = np.atleast_2d(np.asarray(path, dtype=float))
+        if robot.dof != self.robot.dof:
+            raise ValueError(f"robot has {robot.dof} joints, the validator's robot {self.robot.dof}")
+        if not np.all(np.isfinite(path)):
+            return CertifiedPathCheck(False, 0, 0.0, evidence="path has non-finite values")
+        for k, q in enumerate(path):
+            v = robot.limit_violations(q, tol=1e-9)
+            if v:
+                return CertifiedPathCheck(False, 0, 0.0, None, q, k, limit_violation="; ".join(v))
+        n0, x0 = self.n_queries, self.n_exact
+        A = path[:1] if len(path) == 1 else path[:-1]
+        B = path[:1] if len(path) == 1 else path[1:]
+        # every segment a linear piece a + u (b - a), u ∈ [0, 1], all certified in one search
+        D = np.array([self.robot.distance(a, b) for a, b in zip(A, B, strict=True)]).reshape(len(A), -1)
+        failed, worst, _n = certify_segments(self, A, D)
+        if failed:
+            s = min(failed)
+            q_bad, info = failed[s]
+            worst = min(worst, info.get("min_clearance", math.inf))
+            return CertifiedPathCheck(False, self.n_queries - n0, 0.0, None, q_bad, s, evidence=self._evidence(info),
+                                      n_exact=self.n_exact - x0, min_clearance=worst)
+        return CertifiedPathCheck(True, self.n_queries - n0, 0.0, n_exact=self.n_exact - x0, min_clearance=worst)
+
+    def validate_trajectory(self, traj: Any) -> CertifiedPathCheck:  # noqa: ANN401 - timing.Trajectory
+        """Certify the *timed* trajectory's geometric path: every cubic piece of its spline q(s)
+        proven free as a continuous motion (the same bounds as :meth:`validate_path`, with each
+        joint's motion over a piece bounded by its largest |q'(s)| there, computed exactly from
+        the cubic's coefficients). ``segment`` of a failure is the spline piece; ``first_invalid_q``
+        the configuration found touching (or least clear).
+
+        A spline already certified by this validator (the same object, e.g. by
+        :meth:`uncertified_pieces` during collision-aware retiming) is not certified again."""
+        sp = getattr(traj, "_spline", None)
+        if sp is not None and getattr(traj, "duration", 0.0) != 0.0:
+            for done, res in self._certified_splines:
+                if done is sp:
+                    return res
+        res, _bad = self._certify_pieces(traj, first_only=True)
+        return res
+
+    def uncertified_pieces(self, traj: Any) -> np.ndarray:  # noqa: ANN401 - timing.Trajectory
+        """Indices of the spline pieces of ``traj`` (intervals of its ``_spline.x``) that could not
+        be certified free (every piece is tried; empty: the whole timed path is certified, and
+        :meth:`validate_trajectory` of the same spline then answers without certifying again).
+        -1 when the trajectory has no spline and its single configuration is not free."""
+        res, bad = self._certify_pieces(traj, first_only=False)
+        return np.asarray(bad if not res.ok else [], dtype=np.int64)
+
+    def _certify_pieces(self, traj: Any, first_only: bool) -> tuple[CertifiedPathCheck, list[int]]:  # noqa: ANN401
+        sp = getattr(traj, "_spline", None)
+        n0, x0 = self.n_queries, self.n_exact
+        if sp is None or getattr(traj, "duration", 0.0) == 0.0:
+            q = np.asarray(traj.waypoints[0], dtype=float)
+            ok, q_bad, _n, info = self._check(q, q)
+            return CertifiedPathCheck(ok, self.n_queries - n0, 0.0, None, q_bad, 0 if not ok else None,
+                                      evidence="" if ok else self._evidence(info),
+                                      n_exact=self.n_exact - x0,
+                                      min_clearance=info.get("min_clearance", math.inf)), ([] if ok else [-1])
+        x = np.asarray(sp.x, dtype=float)
+        c = np.asarray(sp.c, dtype=float)  # (4, pieces, dof): c0 u^3 + c1 u^2 + c2 u + c3
+        h_all = np.diff(x)
+        # each joint's largest |q'| over each piece, all pieces at once (exact: ends and vertex)
+        absd_all = _max_abs_quadratic(3.0 * c[0], 2.0 * c[1], c[2], h_all[:, None]) * h_all[:, None]
+        absd_all = absd_all * (1.0 + 1e-9) + 1e-12
+        failed, worst, _n = certify_spline(self, c, x, absd_all)
+        bad = sorted(failed)
+        if bad:
+            k = bad[0]
+            q_bad, info = failed[k]
+            worst = min(worst, info.get("min_clearance", math.inf))
+            return CertifiedPathCheck(False, self.n_queries - n0, 0.0, None, q_bad, k,
+                                      evidence=self._evidence(info), n_exact=self.n_exact - x0,
+                                      min_clearance=worst), (bad[:1] if first_only else bad)
+        res = CertifiedPathCheck(True, self.n_queries - n0, 0.0, n_exact=self.n_exact - x0, min_clearance=worst)
+        self._certified_splines = [*self._certified_splines[-3:], (sp, res)]
+        return res, bad
+
+    def clearance_profile(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Clearance of each row of ``Q`` [m] (robot and attached objects vs the world, no
+        padding: what ``CoalChecker.min_distance`` returns) and the index of the closest pair
+        (-1 if there is no world pair; :meth:`pair_names` names it).
+
+        One kernel call gives sphere lower and upper bounds on every pair's distance; coal is asked
+        only about the pairs whose lower bound is below the best upper bound of that state (the
+        pairs that can be the closest one): on convex hulls, and on the meshes where the hull
+        distance is below ``CLEARANCE_EXACT_WITHIN`` (2 cm). Entries above that are the hull
+        distance (a lower bound, within the hull's gap of coal's); the profile's minimum is
+        always coal's exact mesh distance."""
+        Q = np.ascontiguousarray(np.atleast_2d(np.asarray(Q, dtype=float)))
+        M = len(Q)
+        out = np.full(M, np.inf)
+        arg = np.full(M, -1, dtype=np.int64)
+        world = np.flatnonzero(self.tables.pw)
+        if not len(world) or not M:
+            return out, arg
+        z = np.zeros((len(self.tables.pa), self.robot.dof))
+        lb, ub, _A = self._evaluate(Q, z, z)
+        lbw, ubw = lb[:, world], ub[:, world]
+        best_ub = ubw.min(axis=1)
+        for m in range(M):
+            cand = world[lbw[m] <= best_ub[m]]
+            d = self.distances.distances(Q[m], cand, CLEARANCE_EXACT_WITHIN)
+            k = int(np.argmin(d))
+            out[m], arg[m] = float(d[k]), int(cand[k])
+        if M:  # the minimum itself is always coal's exact mesh distance
+            m = int(np.argmin(out))
+            cand = world[lbw[m] <= best_ub[m]]
+            d = self.distances.exact_raw(Q[m], cand)
+            k = int(np.argmin(d))
+            out[m], arg[m] = float(d[k]), int(cand[k])
+        return out, arg
+
+    def _evidence(self, info: dict) -> str:
+        p = info.get("pair", -1)
+        who = ""
+        if p is not None and p >= 0:
+            a, b = self.tables.names[p]
+            kind = "obstacle " if self.tables.pw[p] else ""
+            who = f"{a} vs {kind}{b!r}" if kind else f"{a} vs {b}"
+        if info.get("reason") == "collision or contact":
+            return (f"certified check: {who} clearance {info['clearance'] * 1000:.3f} mm "
+                    f"(<= {self.touch_tolerance * 1000:g} mm) at s={info['s']:.4f} of the segment")
+        return f"certified check: {info.get('reason', 'refused')}" + (f" (closest: {who})" if who else "")
+
+
+class CertifiedChecker:
+    """A checker that answers like ``inner`` but certifies whole segments (``segment_valid``) with
+    a :class:`CertifiedValidator`: the OMPL motion validator and the shortcutter pick it up."""
+
+    def __init__(self, inner: CollisionChecker, validator: CertifiedValidator | None = None) -> None:
+        from dataclasses import replace
+
+        self.inner = inner
+        self.certified = validator if validator is not None else CertifiedValidator(inner)
+        self.capabilities = replace(inner.capabilities, segment=True)
+
+    def is_valid(self, q: np.ndarray) -> bool:
+        return self.inner.is_valid(q)
+
+    def is_valid_batch(self, Q: np.ndarray) -> np.ndarray:
+        return self.inner.is_valid_batch(Q)
+
+    def segment_valid(self, a: np.ndarray, b: np.ndarray, resolution: float | None = None) -> bool:
+        """Certified: the whole segment, ends included (``resolution`` ignored)."""
+        return self.certified.segment_valid(a, b)
+
+    def __getattr__(self, name: str) -> Any:  # noqa: ANN401 - everything else is the inner checker's
+        if name in ("inner", "certified"):
+            raise AttributeError(name)
+        return getattr(self.inner, name)
+
+
+def make_certified_checker(checker: CollisionChecker) -> CertifiedChecker:
+    """``checker`` with certified segment checks; e.g. ``dataclasses.replace(problem,
+    planning_checker=make_certified_checker(problem.planner_checker))`` plans with certified edges."""
+    return CertifiedChecker(checker)
+
+
+def certified_validator(problem: Any) -> CertifiedValidator:  # noqa: ANN401
+    """The certified validator of a planning problem's (unpadded) checker, built anew; a
+    :class:`~manipplan.planning.context.PlanningContext` keeps one per problem
+    (``context.certified_validator``)."""
+    return CertifiedValidator(problem.checker)
+
+
+__all__ = ["CertifiedChecker", "CertifiedPathCheck", "CertifiedValidator", "MAX_CONFIGS", "TOUCH_TOLERANCE",
+           "certified_validator", "make_certified_checker"]
