@@ -139,6 +139,9 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None, *,
     # the timed spline is certified piece by piece while retiming (continuous motion; the pieces
     # refused are densified), instead of sampled and certified again afterwards
     certified = _certified(problem, context)
+    dense_path = certified is not None and bool(res.extra.get("grazing_segments"))
+    if dense_path:  # the path itself passes within the certificate's tolerance (0.1 mm) of a body
+        certified = None  # and was checked densely: so is its timed spline (no proof possible)
     certify = certified.uncertified_pieces if certified is not None and not problem.constraints else None
     try:  # TOPP-RA, then limits at 1 kHz (torque whenever the robot has effort limits), jerk
         timed = time_path(
@@ -186,7 +189,7 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None, *,
         out.checks.append("timed trajectory: certified free (continuous motion, coal + sphere bounds)")
     else:
         out.checks.append(f"timed trajectory: {checker.backend} at {TimingOptions().collision_step:g} rad "
-                          "(during retiming)")
+                          "(during retiming)" + ("; not certifiable: its path grazes a body" if dense_path else ""))
     # independent collision check along the timed spline
     if opts.independent_check:
         indep = context.validator

@@ -21,14 +21,16 @@ from .registry import get_planner
 
 
 def validate_for_return(problem: PlanningProblem, path: np.ndarray,  # noqa: ANN201
-                        context: PlanningContext | None = None, notes: list[str] | None = None):
+                        context: PlanningContext | None = None, notes: list[str] | None = None,
+                        grazing: list[int] | None = None):
     """Dense check with the planning backend, then with the independent backend.
 
     With ``settings.edge_validation == "certified"`` the planning backend's check is the
     certified one (every segment proven free as a continuous motion, see
     :mod:`manipplan.collision.certified`) instead of states at ``validation_resolution``; the
     independent backend's dense check follows either way. ``notes`` collects what the report
-    should say (a path too close to certify).
+    should say (a path too close to certify); ``grazing`` the index of the segment that could
+    not be certified when the dense check accepted the path instead.
     """
     context = context or PlanningContext(problem)
     res = problem.settings.validation_resolution
@@ -44,6 +46,8 @@ def validate_for_return(problem: PlanningProblem, path: np.ndarray,  # noqa: ANN
                         f"checked densely at {res} rad instead")
                 if notes is not None and note not in notes:
                     notes.append(note)
+                if grazing is not None and first.segment is not None:
+                    grazing.append(int(first.segment))
                 first = dense
     else:
         first = validate_path(problem.robot, problem.checker, path, res)
@@ -56,9 +60,11 @@ def validate_for_return(problem: PlanningProblem, path: np.ndarray,  # noqa: ANN
 
 
 def _replan_segment(problem: PlanningProblem, path: np.ndarray, k: int, deadline: float,
-                    context: PlanningContext) -> np.ndarray | None:
+                    context: PlanningContext, certified: bool = False) -> np.ndarray | None:
     """Path with segment k (path[k] → path[k+1]) replaced by an RRTConnect sub-plan checked at the
-    validation resolution, or None if that fails within the deadline."""
+    validation resolution, or None if that fails within the deadline. ``certified``: the
+    sub-plan's edges are certified (a segment that grazes a body within the certificate's
+    tolerance passes the sampled check, so only certified edges can route around it)."""
     from dataclasses import replace
 
     s = problem.settings
@@ -68,6 +74,10 @@ def _replan_segment(problem: PlanningProblem, path: np.ndarray, k: int, deadline
     sub = replace(problem, q_start=path[k], q_goals=(path[k + 1],),
                   settings=replace(s, name="RRTConnect", params={}, seed=s.seed + 7919 * (k + 1),
                                    resolution=min(s.resolution, s.validation_resolution), time_limit=budget))
+    if certified:
+        from ..collision.certified import CertifiedChecker
+
+        sub = replace(sub, planning_checker=CertifiedChecker(sub.planner_checker, context.certified_validator))
     if not (sub.planner_checker.is_valid(path[k]) and sub.planner_checker.is_valid(path[k + 1])):
         return None
     out = get_planner("RRTConnect").solve(sub, context.for_problem(sub))
@@ -187,21 +197,38 @@ def _validate(problem: PlanningProblem, planner: Planner, context: PlanningConte
     Returns the path to return and its check."""
     s = problem.settings
     deadline = time.perf_counter() + max(0.5 * s.time_limit, 0.2)
-    check = validate_for_return(problem, path, context, result.notes)
+    notes: list[str] = []
+    grazing: list[int] = []
+    check = validate_for_return(problem, path, context, notes, grazing)
     repairs = 0
-    while not check.ok and check.segment is not None and not check.limit_violation and repairs < 4 \
-            and planner.repairs_segments and not problem.constraints and time.perf_counter() < deadline:
-        # a segment planned at `resolution` grazes an obstacle between its checked states:
-        # re-plan just that segment at the validation resolution and splice it in
-        fixed = _replan_segment(problem, path, check.segment, deadline, context)
+    while (not check.ok and check.segment is not None and not check.limit_violation or check.ok and grazing) \
+            and repairs < 4 and planner.repairs_segments and not problem.constraints \
+            and time.perf_counter() < deadline:
+        # a segment planned at `resolution` grazes an obstacle between its checked states, or
+        # passes within the certificate's tolerance (0.1 mm) of a body, so that neither it nor
+        # the timed spline around it can be certified: re-plan just that segment (at the
+        # validation resolution; with certified edges when it grazes) and splice it in
+        k = grazing[0] if check.ok else check.segment
+        fixed = _replan_segment(problem, path, k, deadline, context, certified=check.ok)
         repairs += 1
         if fixed is None:
             break
-        path = fixed
-        check = validate_for_return(problem, path, context, result.notes)
+        notes2: list[str] = []
+        grazing2: list[int] = []
+        check2 = validate_for_return(problem, fixed, context, notes2, grazing2)
+        if check.ok and not check2.ok:  # keep the densely checked path rather than none
+            break
+        path, check, notes, grazing = fixed, check2, notes2, grazing2
+    for note in notes:
+        if note not in result.notes:
+            result.notes.append(note)
     result.extra["segment_repairs"] = repairs
     if not check.ok and path is not raw:
-        check_raw = validate_for_return(problem, raw, context, result.notes)
+        grazing = []
+        check_raw = validate_for_return(problem, raw, context, result.notes, grazing)
         if check_raw.ok:
             path, check = raw, check_raw
+    # the returned path was checked densely, not certified (it grazes a body within the
+    # certificate's tolerance): its timed spline cannot be certified either
+    result.extra["grazing_segments"] = list(grazing) if check.ok else []
     return path, check
