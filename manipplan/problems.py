@@ -175,8 +175,8 @@ def problem_from_moveit(
     * Frames: see :mod:`manipplan.scene.moveit_frames`.
     * Joint goals beyond the model's bounds are read as the bound (a note names the joint and by
       how much), as MoveIt's ``JointConstraint::configure``; tolerances are honoured.
-    * ``planner_id``, ``allowed_planning_time`` apply unless ``settings`` give ``name`` /
-      ``time_limit``; the problem's notes say what was used.
+    * ``planner_id``, ``allowed_planning_time``, ``num_planning_attempts`` apply unless ``settings``
+      give ``name`` / ``time_limit`` / ``attempts``; the problem's notes say what was used.
     """
     from .scene.model import JointGoal, PoseGoal
     from .scene.moveit import planner_for_id
@@ -231,6 +231,7 @@ def problem_from_moveit(
     else:
         notes.append(f"planner {settings['name']} (given; the request's planner_id {mp.planner_id!r} not used)")
     from .planning.problem import TIME_LIMIT_MAX
+    from .settings import ATTEMPTS_MAX
 
     if "time_limit" not in settings:
         settings["time_limit"] = min(mp.time_limit, TIME_LIMIT_MAX)
@@ -239,9 +240,13 @@ def problem_from_moveit(
     else:
         notes.append(f"planning budget {settings['time_limit']:g} s (given; allowed_planning_time "
                      f"{mp.time_limit:g} s not used)")
-    if mp.attempts > 1:
-        notes.append(f"num_planning_attempts {mp.attempts}: manipplan plans once per call (seeded planners; "
-                     "run again with another --seed for another attempt)")
+    if "attempts" not in settings:
+        settings["attempts"] = min(mp.attempts, ATTEMPTS_MAX)
+        if mp.attempts > 1:
+            notes.append(f"num_planning_attempts {mp.attempts}: up to {settings['attempts']} planning attempts within "
+                         "the budget, the shortest path kept (OMPL planners; run one after another)")
+    elif mp.attempts != settings["attempts"]:
+        notes.append(f"{settings['attempts']} planning attempts (given; num_planning_attempts {mp.attempts} not used)")
     notes.append(f"velocity scaling {mp.velocity_scaling:g}, acceleration scaling {mp.acceleration_scaling:g} "
                  "(max_*_scaling_factor; 0 or absent means 1.0)")
     notes += r.notes

@@ -13,6 +13,7 @@ from .errors import PlanningError
 
 SEED_MAX = 2**32 - 1  # seeds are 32-bit (OMPL adds 1; numpy takes any)
 TIME_LIMIT_MAX = 1e6  # [s]; OMPL's timed termination condition overflows (stops at once) for huge values
+ATTEMPTS_MAX = 1000  # planning attempts per call (MoveIt's num_planning_attempts)
 
 
 class Backend(enum.StrEnum):
@@ -82,6 +83,9 @@ class PlannerSettings:
     # at validation_resolution) or "certified" (whole segments proven free, collision.certified);
     # the independent backend's dense check runs either way
     edge_validation: EdgeValidation = EdgeValidation.CERTIFIED  # measured: +~20 ms per path, refuses tunnelling the sampled check misses
+    # planning attempts within time_limit, the shortest solution kept (MoveIt's
+    # num_planning_attempts; OMPL planners, see manipplan.planning.attempts)
+    attempts: int = 1
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -118,6 +122,8 @@ class PlannerSettings:
             raise PlanningError(f"planner setting planning_padding must be >= 0 [m], got {self.planning_padding!r}")
         if not isinstance(self.goal_ik_solutions, int) or self.goal_ik_solutions < 1:
             raise PlanningError("planner setting goal_ik_solutions must be a positive integer")
+        if not isinstance(self.attempts, int) or isinstance(self.attempts, bool) or not 1 <= self.attempts <= ATTEMPTS_MAX:
+            raise PlanningError(f"planner setting attempts must be an integer in 1 .. {ATTEMPTS_MAX}, got {self.attempts!r}")
         if not isinstance(self.simplify, bool):
             raise PlanningError(f"planner setting simplify must be true or false, got {self.simplify!r}")
         object.__setattr__(self, "edge_validation", _enum_value(EdgeValidation, self.edge_validation,

@@ -45,10 +45,16 @@ class OmplPlanner(Planner):
     def solve(self, problem: PlanningProblem, context: PlanningContext) -> PlannerOutput:
         from .ompl_bridge import OmplBridge
 
+        from ..paths import path_length
+        from .attempts import run_attempts
+
         s = problem.settings
         bridge = OmplBridge(problem)
-        try:
-            return bridge.solve(self.spec, s.params, s.time_limit, s.seed)
+        full_time = self.spec.optimizing and (not self.spec.stop_at_first or bool(s.params.get("optimize_full_time")))
+        try:  # settings.attempts > 1: MoveIt's num_planning_attempts, the shortest path kept
+            return run_attempts(lambda t, seed: bridge.solve(self.spec, s.params, t, seed), s.attempts,
+                                s.time_limit, s.seed, full_time=full_time,
+                                length=lambda p: path_length(problem.robot, p))
         finally:
             bridge.close()
 
@@ -64,7 +70,8 @@ class LinPlanner(Planner):
 
         robot, goal = problem.robot, problem.goal
         frame = goal.frame if isinstance(goal, PoseGoal) else None
-        T_goal = goal.pose.matrix() if isinstance(goal, PoseGoal) else robot.fk(problem.q_goals[0])
+        # the frame's own goal pose (a goal on a point of it: moved back by the point)
+        T_goal = goal.frame_target() if isinstance(goal, PoseGoal) else robot.fk(problem.q_goals[0])
         p = self.check_params(problem.settings.params, where="planner.params")
         opts = LinOptions(max_translation_step=float(p["max_translation_step"]),
                           max_rotation_step=float(p["max_rotation_step"]),

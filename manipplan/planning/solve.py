@@ -154,6 +154,11 @@ def _plan(problem: PlanningProblem, planner: Planner, context: PlanningContext, 
     result.planner_data_vertices = out.vertices
     result.n_motion_checks = out.n_motion_checks
     result.extra = dict(out.extra)
+    from .attempts import describe
+
+    note = describe(result.extra, problem.settings.time_limit)  # num_planning_attempts > 1
+    if note:
+        result.notes.append(note)
     result.n_checks = pchecker.n_checks - checks0
     result.timings["setup"] = time.perf_counter() - t0 - result.timings["plan"]
     return out
