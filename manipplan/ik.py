@@ -76,15 +76,24 @@ def _as_se3(target: object):  # -> pin.SE3
 
 
 class _Solver:
-    def __init__(self, robot: Robot, frame: str | None, opts: IKOptions) -> None:
+    """Levenberg-Marquardt on the pose of ``frame``, or of the point ``point`` of it (a frame
+    with the same axes, its origin at ``point`` in ``frame``'s axes)."""
+
+    def __init__(self, robot: Robot, frame: str | None, opts: IKOptions,
+                 point: np.ndarray | None = None) -> None:
         import pinocchio as pin
 
         self.pin = pin
         self.r = robot
         self.fid = robot.frame_id(frame or robot.tip_frame)
+        p = np.zeros(3) if point is None else np.asarray(point, dtype=float).reshape(3)
+        if not np.all(np.isfinite(p)):
+            raise RobotError(f"IK point must be 3 finite numbers [m], got {point!r}")
+        self.fMp = pin.SE3(np.eye(3), p) if np.any(p) else None
+        # LOCAL Jacobian of the point's frame from the frame's: the adjoint of the offset's inverse
+        self.Ad = None if self.fMp is None else np.asarray(self.fMp.inverse().action)
         self.o = opts
         self.model, self.data = robot.model, robot.model.createData()
-        self.idx_v = robot._idx_v
         self.lo = np.where(robot.continuous, -np.inf, robot.lower)
         self.hi = np.where(robot.continuous, np.inf, robot.upper)
 
@@ -92,6 +101,8 @@ class _Solver:
         pin = self.pin
         pin.forwardKinematics(self.model, self.data, self.r.to_pin(q))
         oMf = pin.updateFramePlacement(self.model, self.data, self.fid)
+        if self.fMp is not None:
+            oMf = oMf * self.fMp
         iMd = oMf.actInv(target)
         e = pin.log6(iMd).vector
         pe = float(np.linalg.norm(target.translation - oMf.translation))
@@ -110,8 +121,11 @@ class _Solver:
                 return q, pe, re, it, True
             if time.perf_counter() > deadline:
                 break
-            J = np.asarray(pin.computeFrameJacobian(self.model, self.data, self.r.to_pin(q), self.fid,
-                                                 pin.LOCAL)).reshape(6, -1)[:, self.idx_v]
+            # group columns: a mimic joint following a group joint adds to its leader's column
+            J = self.r.group_columns(np.asarray(pin.computeFrameJacobian(
+                self.model, self.data, self.r.to_pin(q), self.fid, pin.LOCAL)).reshape(6, -1))
+            if self.Ad is not None:
+                J = self.Ad @ J
             Je = pin.Jlog6(iMd) @ J
             A = Je @ Je.T
             A[np.diag_indices(6)] += lam + o.damping
@@ -149,14 +163,18 @@ def solve_ik(
     rng: np.random.Generator | int | None = 0,
     options: IKOptions = IKOptions(),
     accept: Callable[[np.ndarray], bool] | None = None,
+    point: np.ndarray | None = None,
 ) -> IKResult:
     """One IK solution for ``T_world_frame = target`` (4x4 or pin.SE3).
 
     ``accept`` (e.g. a collision check) can reject a converged solution; the search then
     restarts. The result is within joint limits; continuous joints are wrapped into [-pi, pi).
+    ``point`` [m]: solve for the point of ``frame`` at ``point`` (in the frame's axes) to be at
+    ``target``'s position, the frame's axes at its rotation (MoveIt's ``target_point_offset``).
     """
     res = solve_ik_many(
-        robot, target, count=1, frame=frame, q_seed=q_seed, rng=rng, options=options, accept=accept
+        robot, target, count=1, frame=frame, q_seed=q_seed, rng=rng, options=options, accept=accept,
+        point=point,
     )
     return res
 
@@ -172,17 +190,19 @@ def solve_ik_many(
     rng: np.random.Generator | int | None = 0,
     options: IKOptions = IKOptions(),
     accept: Callable[[np.ndarray], bool] | None = None,
+    point: np.ndarray | None = None,
 ) -> IKResult:
     """Up to ``count`` distinct IK solutions (pairwise joint distance ≥ ``min_distance`` [rad]).
 
     Used for goal sets: several collision-free solutions let the planner pick the easiest.
     ``q`` of the result is the first solution found (the one from ``q_seed`` when it converges).
+    ``point``: see :func:`solve_ik`.
     """
     if count < 1:
         raise RobotError(f"count must be >= 1, got {count}")
     T = _as_se3(target)
     gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
-    s = _Solver(robot, frame, options)
+    s = _Solver(robot, frame, options, point)
     t0 = time.perf_counter()
     deadline = t0 + options.time_limit
     sols: list[np.ndarray] = []

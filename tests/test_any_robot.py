@@ -345,6 +345,25 @@ def test_mimic_joint_following_a_planned_joint(tmp_path: Path) -> None:
     f = make_checker(r, planning_scene_from_dict(_scene([])).scene, "fcl")
     Q = r.random_q(np.random.default_rng(1), 200)
     assert [c.is_valid(x) for x in Q] == [f.is_valid(x) for x in Q]
+    # IK of the twin link: its Jacobian has the mimic's column added to its leader's
+    from manipplan.ik import IKOptions, _Solver, solve_ik
+
+    T = r.fk(q, "twin")
+    res = solve_ik(r, T, frame="twin", q_seed=q + np.array([0.2, -0.3, 0.0, 0.0]))
+    assert res.success and np.allclose(r.fk(res.q, "twin")[:3, 3], T[:3, 3], atol=2e-4)
+    s = _Solver(r, "twin", IKOptions())
+    e, *_rest, iMd = s.errors(q, pin.SE3(T))
+    assert np.allclose(e, 0.0, atol=1e-9)
+    # CHOMP's control points need the compiled FK, which holds non-group joints fixed: refused
+    # with the reason, never planned with a wrong Jacobian
+    from manipplan.errors import PlanningError
+    from manipplan.planning.control_points import control_points
+    from manipplan.planning.problem import PlannerSettings, build_problem
+
+    prob = build_problem(r, planning_scene_from_dict(_scene([])).scene, q, np.zeros(4),
+                         PlannerSettings(name="CHOMP"))
+    with pytest.raises(PlanningError, match="mimic joints twin_joint follow planned joints"):
+        control_points(prob)
 
 
 def test_report_gives_manipulability_per_tip(tmp_path: Path) -> None:

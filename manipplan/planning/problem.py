@@ -236,12 +236,14 @@ def _pose_goal_problem(prob: PlanningProblem, goal: Any, breaks: Any) -> Plannin
 
     robot, checker, settings, constraints = prob.robot, prob.checker, prob.settings, prob.constraints
     T = goal.pose.matrix()
+    point = getattr(goal, "point", None)  # the frame's point that must reach the goal position
     t0 = time.perf_counter()
     res = solve_ik_many(
         robot,
         T,
         count=settings.goal_ik_solutions,
         frame=goal.frame,
+        point=point,
         q_seed=prob.q_start,
         rng=np.random.default_rng(settings.seed),
         options=IKOptions(
@@ -256,14 +258,15 @@ def _pose_goal_problem(prob: PlanningProblem, goal: Any, breaks: Any) -> Plannin
     if res.success:
         return replace(prob, q_goals=tuple(res.solutions), ik_time_s=ik_time)
     # distinguish unreachable from reachable-but-colliding
-    free = solve_ik_many(robot, T, count=1, frame=goal.frame, rng=np.random.default_rng(settings.seed),
+    free = solve_ik_many(robot, T, count=1, frame=goal.frame, point=point, rng=np.random.default_rng(settings.seed),
                          options=IKOptions(position_tolerance=goal.position_tolerance,
                                            orientation_tolerance=goal.orientation_tolerance, max_attempts=30))
     if free.success and free.q is not None:
         evidence = f"pose goal reachable only in collision: {checker.explain(free.q)}"
     else:
         evidence = (
-            f"no IK solution for the pose goal of {goal.frame or robot.tip_frame}: best position error "
+            f"no IK solution for the pose goal of {goal.frame or robot.tip_frame}"
+            + (f" (point {list(point)} of it)" if point is not None and any(point) else "") + ": best position error "
             f"{res.position_error * 1000:.1f} mm (tolerance {goal.position_tolerance * 1000:.2f} mm), "
             f"orientation error {res.orientation_error:.4f} rad (tolerance {goal.orientation_tolerance:.4f})"
         )

@@ -270,6 +270,7 @@ def _goal_json(out: Outcome) -> dict[str, Any]:
         doc = {"type": "pose", "frame": frame,
                "position": list(g.pose.position), "quat_xyzw": list(g.pose.quat_xyzw),
                "position_tolerance": g.position_tolerance, "orientation_tolerance": g.orientation_tolerance,
+               "point": list(g.point),
                "ik_solution": None if reached is None else [_f(v) for v in reached],
                "ik_solution_index": None, "position_error_m": None, "orientation_error_rad": None}
         if reached is not None:
@@ -285,14 +286,16 @@ def _goal_json(out: Outcome) -> dict[str, Any]:
 
 
 def _pose_error(robot: Any, q: Any, frame: str, goal: Any) -> tuple[float | None, float | None]:
-    """Position [m] and orientation [rad] error of ``frame`` at ``q`` against the goal pose."""
+    """Position [m] (of the goal's point of ``frame``) and orientation [rad] error of ``frame`` at
+    ``q`` against the goal pose."""
     from scipy.spatial.transform import Rotation
 
     try:
         T = robot.fk_se3(np.asarray(q, dtype=float), frame)
     except Exception:  # noqa: BLE001 - a report figure, never a failure
         return None, None
-    p_err = float(np.linalg.norm(np.asarray(T.translation) - np.asarray(goal.pose.position)))
+    point = np.asarray(T.translation) + np.asarray(T.rotation) @ np.asarray(getattr(goal, "point", (0.0, 0.0, 0.0)))
+    p_err = float(np.linalg.norm(point - np.asarray(goal.pose.position)))
     R_goal = Rotation.from_quat(list(goal.pose.quat_xyzw))
     R = Rotation.from_matrix(np.asarray(T.rotation))
     return _f(p_err), _f(float((R_goal.inv() * R).magnitude()))

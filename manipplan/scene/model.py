@@ -15,6 +15,7 @@ Conventions (all SI units, world frame unless said otherwise):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -165,12 +166,30 @@ class NamedGoal:
 
 @dataclass(frozen=True)
 class PoseGoal:
-    """Goal as a pose of ``frame`` (default: the group's tip frame) in the world frame."""
+    """Goal as a pose of ``frame`` (default: the group's tip frame) in the world frame.
+
+    ``point`` [m] is the point of ``frame`` (in the frame's own axes) that must reach
+    ``pose.position`` (MoveIt's PositionConstraint ``target_point_offset``; default its origin);
+    the orientation is the frame's."""
 
     pose: Pose
     frame: str | None = None
     position_tolerance: float = 1e-3  # [m]
     orientation_tolerance: float = 1e-2  # [rad]
+    point: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        p = tuple(float(x) for x in self.point)
+        if len(p) != 3 or not all(math.isfinite(x) for x in p):
+            raise SceneError(f"pose goal point: expected 3 finite numbers [m], got {self.point!r}")
+        object.__setattr__(self, "point", p)
+
+    def frame_target(self) -> np.ndarray:
+        """The 4x4 pose ``frame`` has when the goal is met exactly: the goal pose, moved back by
+        ``point`` along the goal's axes."""
+        T = self.pose.matrix()
+        T[:3, 3] -= T[:3, :3] @ np.asarray(self.point)
+        return T
 
 
 Goal = JointGoal | NamedGoal | PoseGoal

@@ -373,10 +373,6 @@ def _pose_goal(at: _At, c: dict) -> tuple[PoseGoal, tuple[str, str]]:
     offset = _vec(
         pat / "target_point_offset", pc.get("target_point_offset"), ("x", "y", "z"), "an offset"
     )
-    if any(abs(x) > 1e-12 for x in offset):
-        raise (pat / "target_point_offset").error(
-            "a non-zero target_point_offset is not supported", offset
-        )
     region = _map(pat / "constraint_region", pc.get("constraint_region"), "a BoundingVolume")
     rat = pat / "constraint_region"
     prims = _list(rat / "primitives", region.get("primitives"), "primitives")
@@ -424,6 +420,7 @@ def _pose_goal(at: _At, c: dict) -> tuple[PoseGoal, tuple[str, str]]:
         frame=link or None,
         position_tolerance=max(pos_tol, 1e-9),
         orientation_tolerance=max(ori_tol, 1e-9),
+        point=tuple(offset),  # type: ignore[arg-type]  # target_point_offset: in the link's frame
     )
     return goal, (frame if frame not in _WORLD_FRAMES else "", ofr if ofr not in _WORLD_FRAMES else "")
 
