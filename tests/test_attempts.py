@@ -98,9 +98,9 @@ def test_settings_refuse_bad_attempts():
 def test_moveit_request_attempts_plan_twice_and_keep_the_shortest(mbm_dir, panda):
     """The MBM requests ask for 2 attempts: both run within the budget, the shorter raw path is
     the one simplified and returned; the report's notes say so. --attempts-like override: 1."""
-    from manipplan.problems import mbm_pairs, problem_from_moveit
-    from manipplan.planning.solve import solve
     from manipplan.paths import path_length
+    from manipplan.planning.solve import solve
+    from manipplan.problems import mbm_pairs, problem_from_moveit
     from manipplan.scene import load_moveit
 
     sc, rq = mbm_pairs(mbm_dir / "panda" / "bookshelf_small")[0]

@@ -10,7 +10,11 @@ import pytest
 from manipplan.errors import SceneError
 from manipplan.ik import solve_ik
 from manipplan.scene.model import Pose, PoseGoal
-from manipplan.scene.moveit import moveit_problem, motion_plan_request_from_dict, planning_scene_from_dict
+from manipplan.scene.moveit import (
+    motion_plan_request_from_dict,
+    moveit_problem,
+    planning_scene_from_dict,
+)
 
 OFFSET = (0.0, 0.02, 0.1)  # [m] in panda_hand's frame: ~the fingertip centre, a little off-axis
 

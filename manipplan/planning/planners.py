@@ -43,10 +43,9 @@ class OmplPlanner(Planner):
         return {**self.spec.defaults, **params}
 
     def solve(self, problem: PlanningProblem, context: PlanningContext) -> PlannerOutput:
-        from .ompl_bridge import OmplBridge
-
         from ..paths import path_length
         from .attempts import run_attempts
+        from .ompl_bridge import OmplBridge
 
         s = problem.settings
         bridge = OmplBridge(problem)
