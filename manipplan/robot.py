@@ -7,15 +7,20 @@ Pinocchio stores cos/sin for it). Every other joint is held at a fixed value
 
 All frames are expressed in the world frame (the URDF root). Jacobians are world-aligned
 (``pin.LOCAL_WORLD_ALIGNED``): rows are [v_x, v_y, v_z, w_x, w_y, w_z] of the frame origin.
+
+This module builds the robot (limits, held joints, named states, collision pairs) and reads
+robot states; the rest lives beside it: :mod:`manipplan.robot_kinematics` (configuration maps,
+FK, Jacobians, dynamics), :mod:`manipplan.robot_groups` (SRDF group resolution, tips),
+:mod:`manipplan.robot_types`, :mod:`manipplan.robot_files` (URDF/SRDF loading, ``package://``).
+Every public name stays importable from here.
 """
 
 from __future__ import annotations
 
-import difflib
 import logging
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -35,7 +40,10 @@ from .robot_files import (  # noqa: F401  (re-exported: manipplan.robot.<name> s
     resolve_uri,
     urdf_facts,
 )
-from .srdf import Srdf, group_joints_direct
+from .robot_groups import RobotGroups
+from .robot_kinematics import RobotKinematics, manipulability_of  # noqa: F401  (re-exported)
+from .robot_types import JointInfo, JointValues, _choices  # noqa: F401  (re-exported)
+from .srdf import Srdf
 
 if TYPE_CHECKING:
     import pinocchio as pin
@@ -43,45 +51,7 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 
-def _choices(name: str, valid: list[str]) -> str:
-    close = difflib.get_close_matches(str(name), valid, n=1)
-    hint = f" Did you mean {close[0]!r}?" if close else ""
-    shown = ", ".join(valid[:40]) + (" ..." if len(valid) > 40 else "")
-    return f"{hint} Valid: {shown}"
-
-
-@dataclass(frozen=True)
-class JointValues:
-    """Joint values of a robot state (a MoveIt ``joint_state``, a scene's ``start``), sorted by
-    what each joint is for this robot and group (see :meth:`Robot.classify_joint_values`)."""
-
-    group: dict[str, float] = field(default_factory=dict)  # planned
-    held: dict[str, float] = field(default_factory=dict)  # movable, not in the group: held there
-    fixed: dict[str, float] = field(default_factory=dict)  # URDF fixed joints: ignored
-    mimic: dict[str, float] = field(default_factory=dict)  # follow their leader: ignored
-    warnings: tuple[str, ...] = ()
-
-
-@dataclass(frozen=True)
-class JointInfo:
-    """One group joint."""
-
-    name: str
-    kind: str  # "revolute" | "continuous" | "prismatic"
-    lower: float  # [rad or m]; continuous joints: -pi
-    upper: float  # [rad or m]; continuous joints: +pi
-    velocity: float  # [rad/s or m/s]
-    acceleration: float  # [rad/s^2 or m/s^2]
-    effort: float  # [N m or N]
-    idx_q: int  # index into Pinocchio's q
-    idx_v: int  # index into Pinocchio's v
-
-    @property
-    def continuous(self) -> bool:
-        return self.kind == "continuous"
-
-
-class Robot:
+class Robot(RobotKinematics, RobotGroups):
     """A robot arm: kinematic/dynamic model, collision geometry, planning group, limits.
 
     Build with :meth:`Robot.load` (registry name, robot config YAML, or URDF path) or
@@ -356,129 +326,6 @@ class Robot:
         """A new Robot with other values for the non-group joints (the model is shared-cached)."""
         return Robot.from_spec(replace(self.spec, fixed_joints={**self.spec.fixed_joints, **values}))
 
-    # ------------------------------------------------------------------ group resolution
-    def _resolve_group(self, spec: RobotSpec, srdf: Srdf | None, movable: list[str]) -> list[str]:
-        if spec.joints:
-            for j in spec.joints:
-                if j in self.mimic:
-                    raise RobotError(f"robot {self.name!r}: joint {j!r} mimics {self.mimic[j][0]!r} and cannot be "
-                                     "planned on its own; plan its leader")
-                if j not in movable:
-                    raise RobotError(
-                        f"robot {self.name!r}: joint {j!r} is not a movable joint of {self.urdf_path}."
-                        + _choices(j, movable)
-                    )
-            return list(spec.joints)
-        if spec.chain:
-            return self._chain_joints(*spec.chain)
-        if spec.group:
-            if srdf is None:
-                raise RobotError(f"robot {self.name!r}: group {spec.group!r} given but no SRDF")
-            joints: list[str] = []
-            for g in group_joints_direct(srdf, spec.group):
-                for j in g.joints:
-                    if j in self.mimic:
-                        continue  # follows its leader
-                    if j in movable and j not in joints:
-                        joints.append(j)
-                    elif j not in movable and j not in self.model.names and j not in {f.name for f in self.model.frames}:
-                        raise RobotError(
-                            f"SRDF {srdf.path}: group {g.name!r} names joint {j!r}, which the URDF lacks."
-                            + _choices(j, movable)
-                        )
-                for base, tip in g.chains:
-                    for lk in (base, tip):
-                        self._srdf_link(srdf, g.name, lk, "chain")
-                    for j in self._chain_joints(base, tip):
-                        if j not in joints:
-                            joints.append(j)
-                for lk in g.links:
-                    fid = self._srdf_link(srdf, g.name, lk, "link")
-                    jn = self.model.names[self.model.frames[fid].parentJoint]
-                    if jn in movable and jn not in joints and jn not in self.mimic:
-                        joints.append(jn)
-            # keep the model's (tree) order
-            order = {n: i for i, n in enumerate(movable)}
-            return sorted(joints, key=order.__getitem__)
-        return list(movable)
-
-    def _srdf_link(self, srdf: Srdf, group: str, link: str, what: str) -> int:
-        """The frame id of a link an SRDF group names, or a RobotError naming the SRDF and group."""
-        if not link or not self.model.existFrame(link):
-            links = [f.name for f in self.model.frames if f.type == self._pin.FrameType.BODY]
-            raise RobotError(
-                f"SRDF {srdf.path}: group {group!r} {what} names link {link!r}, which the URDF "
-                f"{self.urdf_path} lacks." + _choices(link, links)
-            )
-        return self.frame_id(link)
-
-    def _chain_joints(self, base: str, tip: str) -> list[str]:
-        m = self.model
-        fb, ft = self.frame_id(base), self.frame_id(tip)
-        jb = m.frames[fb].parentJoint
-        j = m.frames[ft].parentJoint
-        out = []
-        while j > jb:
-            out.append(m.names[j])
-            j = m.parents[j]
-        if j != jb:
-            raise RobotError(f"robot {self.name!r}: link {tip!r} is not below link {base!r}; no chain")
-        return [n for n in out[::-1] if n not in self.mimic]
-
-    def _group_tips(self, srdf: Srdf | None, spec: RobotSpec) -> list[str]:
-        """MoveIt-style tips of an SRDF group: per (sub)group, the end effector's parent link that
-        names the group as parent_group, else the tip of its last chain."""
-        if srdf is None or not spec.group or spec.joints or spec.chain or spec.group not in srdf.groups:
-            return [spec.chain[1]] if spec.chain else []
-        tips: list[str] = []
-        flat = group_joints_direct(srdf, spec.group)
-        for g in flat:
-            if g.subgroups and not g.chains and g is flat[0]:
-                continue  # a group of subgroups: its subgroups' tips
-            ee = [lk for lk, pg in srdf.end_effector_links if pg == g.name]
-            t = ee[0] if ee else (g.chains[-1][1] if g.chains else None)
-            if t and self.model.existFrame(t) and t not in tips:
-                tips.append(t)
-        return tips
-
-    def _setup_mimic(self, model: Any, infos: list[JointInfo]) -> None:
-        """Mimic joints (URDF ``<mimic>``): q_follower = multiplier * q_leader + offset. Followers of
-        group joints move with them (:meth:`to_pin`, group Jacobian columns); followers of held
-        joints are set with them."""
-        g_index = {j.name: k for k, j in enumerate(infos)}
-        gm = [(f, *m) for f, m in self.mimic.items() if m[0] in g_index]
-        self._mimic_group = bool(gm)
-        self._mf_iq = np.array([model.joints[model.getJointId(f)].idx_q for f, *_ in gm], dtype=int)
-        self._mf_g = np.array([g_index[lead] for _, lead, _, _ in gm], dtype=int)
-        self._mf_mult = np.array([m for *_, m, _ in gm], dtype=float)
-        self._mf_off = np.array([o for *_, o in gm], dtype=float)
-        # group velocities -> full velocity vector (nv, dof)
-        V = np.zeros((model.nv, len(infos)))
-        for k, j in enumerate(infos):
-            V[j.idx_v, k] = 1.0
-        for f, lead, mult, _ in gm:
-            V[model.joints[model.getJointId(f)].idx_v, g_index[lead]] += mult
-        self._v_map = V
-        self.mimic_of_group: list[str] = [f for f, *_ in gm]
-        if gm and any(j.continuous for j in infos if j.name in {lead for _, lead, _, _ in gm}):
-            raise RobotError(f"robot {self.name!r}: a continuous joint cannot be mimicked")
-
-    def _update_held_mimic(self) -> None:
-        m = self.model
-        for f, (lead, mult, off) in self.mimic.items():
-            if lead in self.joint_names:
-                continue
-            iq_l = m.joints[m.getJointId(lead)].idx_q
-            self._q_ref[m.joints[m.getJointId(f)].idx_q] = mult * self._q_ref[iq_l] + off
-
-    def group_columns(self, J_full: np.ndarray) -> np.ndarray:
-        """(rows, model.nv) → (rows, dof): the columns of the group joints (mimic followers of a
-        group joint add to their leader's column)."""
-        J_full = np.asarray(J_full)
-        if self._mimic_group:
-            return J_full @ self._v_map
-        return J_full[:, self._idx_v]
-
     def classify_joint_values(self, values: Mapping[str, Any], *, what: str = "joint state") -> JointValues:
         """Sort ``{joint: value}`` as MoveIt reads a robot state: group joints (planned), other
         movable joints (held at the value), URDF fixed joints (ignored; a warning if the value is
@@ -518,16 +365,6 @@ class Robot:
                              f"({mult:g} * {lv:g} + {off:g} = {mult * lv + off:g})")
         return replace(out, warnings=tuple(warns))
 
-    def _default_tip(self, srdf: Srdf | None, spec: RobotSpec) -> str:
-        if srdf is not None and spec.group and srdf.end_effectors.get(spec.group):
-            return srdf.end_effectors[spec.group]
-        if spec.chain:
-            return spec.chain[1]
-        # the last body frame attached to the last group joint
-        last = self.model.getJointId(self.joint_names[-1])
-        names = [f.name for f in self.model.frames if f.parentJoint == last and f.type == self._pin.FrameType.BODY]
-        return names[-1] if names else self.model.names[last]
-
     # ------------------------------------------------------------------ configuration
     def set_fixed_joints(self, values: dict[str, float]) -> None:
         """Set values of non-group joints (e.g. the MoveIt request's finger positions)."""
@@ -551,31 +388,6 @@ class Robot:
                 self._q_ref[jm.idx_q : jm.idx_q + 2] = (math.cos(v), math.sin(v))
             self.fixed_values[n] = float(v)
         self._update_held_mimic()
-
-    def to_pin(self, q: np.ndarray) -> np.ndarray:
-        """Group configuration (dof,) → Pinocchio configuration (model.nq,)."""
-        qp = self._q_ref.copy()
-        qp[self._iq_scalar] = q[self._g_scalar]
-        if len(self._g_cont):
-            a = q[self._g_cont]
-            qp[self._iq_cont] = np.cos(a)
-            qp[self._iq_cont + 1] = np.sin(a)
-        if self._mimic_group:
-            qp[self._mf_iq] = self._mf_mult * q[self._mf_g] + self._mf_off
-        return qp
-
-    def to_pin_batch(self, Q: np.ndarray) -> np.ndarray:
-        """(M, dof) group configurations → (M, nq) Pinocchio configurations."""
-        Q = np.atleast_2d(np.asarray(Q, dtype=float))
-        out = np.repeat(self._q_ref[None, :], len(Q), axis=0)
-        out[:, self._iq_scalar] = Q[:, self._g_scalar]
-        if len(self._g_cont):
-            a = Q[:, self._g_cont]
-            out[:, self._iq_cont] = np.cos(a)
-            out[:, self._iq_cont + 1] = np.sin(a)
-        if self._mimic_group:
-            out[:, self._mf_iq] = self._mf_mult * Q[:, self._mf_g] + self._mf_off
-        return out
 
     def q_from_dict(self, values: dict[str, float], *, what: str = "configuration") -> np.ndarray:
         """Group configuration from {joint: value}; every group joint must be present."""
@@ -611,139 +423,6 @@ class Robot:
         if self.named_states:
             return next(iter(self.named_states.values())).copy()
         return np.where(self.continuous, 0.0, 0.5 * (self.lower + self.upper))
-
-    def wrap(self, q: np.ndarray) -> np.ndarray:
-        """Wrap continuous joints into [-pi, pi)."""
-        q = np.array(q, dtype=float)
-        if self._any_continuous:
-            q[..., self.continuous] = (q[..., self.continuous] + math.pi) % (2 * math.pi) - math.pi
-        return q
-
-    def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> bool:
-        q = np.asarray(q)
-        b = self.continuous | ((q >= self.lower - tol) & (q <= self.upper + tol))
-        return bool(np.all(b))
-
-    def limit_violations(self, q: np.ndarray, tol: float = 1e-9) -> list[str]:
-        """Human-readable list of joints outside their position limits."""
-        out = []
-        for i, j in enumerate(self.joints):
-            if not j.continuous and not (j.lower - tol <= q[i] <= j.upper + tol):
-                out.append(f"{j.name}={q[i]:.4f} outside [{j.lower:.4f}, {j.upper:.4f}]")
-        return out
-
-    def random_q(self, rng: np.random.Generator, n: int | None = None) -> np.ndarray:
-        """Uniform random configuration(s) within the position limits."""
-        shape = (self.dof,) if n is None else (n, self.dof)
-        return rng.uniform(self.lower, self.upper, size=shape)
-
-    def distance(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        """Joint-space difference b - a, taking the short way round continuous joints."""
-        d = np.asarray(b, dtype=float) - np.asarray(a, dtype=float)
-        if self._any_continuous:
-            d[..., self.continuous] = (d[..., self.continuous] + math.pi) % (2 * math.pi) - math.pi
-        return d
-
-    # ------------------------------------------------------------------ kinematics
-    def frame_id(self, frame: str) -> int:
-        if not self.model.existFrame(frame):
-            raise RobotError(f"robot {self.name!r} has no frame {frame!r}." + _choices(frame, self.frame_names))
-        fid = self._frame_ids.get(frame)
-        if fid is None:
-            # URDF fixed joints and links may share a name: prefer the link (BODY) frame
-            pin = self._pin
-            if self.model.existFrame(frame, pin.FrameType.BODY):
-                fid = int(self.model.getFrameId(frame, pin.FrameType.BODY))
-            else:
-                fid = int(self.model.getFrameId(frame))
-            self._frame_ids[frame] = fid
-        return fid
-
-    def _check_q(self, q: np.ndarray) -> np.ndarray:
-        q = np.asarray(q, dtype=float)
-        if q.shape != (self.dof,):
-            raise RobotError(
-                f"robot {self.name!r}: expected {self.dof} joint values ({', '.join(self.joint_names)}), "
-                f"got shape {q.shape}"
-            )
-        return q
-
-    def fk_se3(self, q: np.ndarray, frame: str | None = None) -> pin.SE3:
-        """Pose of ``frame`` (default: the tip) in the world frame, as a ``pin.SE3``."""
-        pin = self._pin
-        fid = self.frame_id(frame or self.tip_frame)
-        pin.forwardKinematics(self.model, self.data, self.to_pin(self._check_q(q)))
-        return pin.updateFramePlacement(self.model, self.data, fid).copy()
-
-    def fk(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
-        """``T_world_frame``: 4x4 pose of ``frame`` (default: the tip) in the world frame."""
-        return self.fk_se3(q, frame).homogeneous
-
-    def jacobian(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
-        """World-aligned frame Jacobian (6, dof) of the group joints: [linear; angular]."""
-        pin = self._pin
-        fid = self.frame_id(frame or self.tip_frame)
-        J = pin.computeFrameJacobian(
-            self.model, self.data, self.to_pin(self._check_q(q)), fid, pin.LOCAL_WORLD_ALIGNED
-        )
-        # a model with one velocity coordinate comes back from eigenpy as a (6,) vector
-        return self.group_columns(np.asarray(J).reshape(6, -1))
-
-    def manipulability(self, q: np.ndarray, frame: str | None = None) -> float:
-        """Yoshikawa manipulability sqrt(det(J J^T)) of the group at ``q``."""
-        return manipulability_of(self.jacobian(q, frame))
-
-    def manipulability_per_tip(self, q: np.ndarray) -> dict[str, float]:
-        """Manipulability of each tip (:attr:`tip_frames`: one per chain of a multi-chain group),
-        each from the Jacobian columns of the joints that move that tip."""
-        out = {}
-        for t in self.tip_frames:
-            J = self.jacobian(q, t)
-            cols = np.flatnonzero(np.abs(J).sum(axis=0) > 1e-12)
-            out[t] = manipulability_of(J[:, cols]) if len(cols) else 0.0
-        return out
-
-    def singular_values(self, q: np.ndarray, frame: str | None = None) -> np.ndarray:
-        return np.linalg.svd(self.jacobian(q, frame), compute_uv=False)
-
-    def min_singular_value(self, q: np.ndarray, frame: str | None = None) -> float:
-        return float(self.singular_values(q, frame)[-1])
-
-    def condition_number(self, q: np.ndarray, frame: str | None = None) -> float:
-        s = self.singular_values(q, frame)
-        return float(s[0] / s[-1]) if s[-1] > 0 else math.inf
-
-    # ------------------------------------------------------------------ dynamics
-    def inverse_dynamics(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray) -> np.ndarray:
-        """Joint torques (dof,) [N m] of the group joints from RNEA (fixed joints at rest)."""
-        pin = self._pin
-        v = self._v_map @ np.asarray(qd, dtype=float)
-        a = self._v_map @ np.asarray(qdd, dtype=float)
-        tau = pin.rnea(self.model, self.data, self.to_pin(np.asarray(q, dtype=float)), v, a)
-        return self._v_map.T @ np.asarray(tau)  # generalized forces of the group coordinates
-
-    def inverse_dynamics_batch(self, Q: np.ndarray, QD: np.ndarray, QDD: np.ndarray) -> np.ndarray:
-        """(M, dof) torques [N m] of the group joints for (M, dof) q, qd, qdd: one call of
-        Pinocchio's ``rneaInParallel`` (~2 us per sample on a Panda against ~12 us per Python call)."""
-        pin = self._pin
-        Q = np.atleast_2d(np.asarray(Q, dtype=float))
-        M, nv = len(Q), self.model.nv
-        if M == 0:
-            return np.zeros((0, self.dof))
-        if M < 2 or nv < 2 or self.model.nq < 2:
-            # eigenpy reads a (1, M) or (n, 1) array as a vector: rneaInParallel would then write
-            # out of bounds (it segfaulted on a 1-DOF arm, pin 4.1.0). Per sample instead.
-            return np.array([self.inverse_dynamics(a, b, c) for a, b, c in zip(
-                Q, np.atleast_2d(np.asarray(QD, dtype=float)), np.atleast_2d(np.asarray(QDD, dtype=float)),
-                strict=True)]).reshape(M, -1)
-        QD = np.asarray(QD, dtype=float).reshape(M, self.dof)
-        QDD = np.asarray(QDD, dtype=float).reshape(M, self.dof)
-        V = np.ascontiguousarray((self._v_map @ QD.T).reshape(nv, M))  # mimic followers move too
-        A = np.ascontiguousarray((self._v_map @ QDD.T).reshape(nv, M))
-        pool = pin.ModelPool(self.model, 1)  # per call (~80 us): it copies the model, which must not go stale
-        tau = np.zeros((nv, M))
-        pin.rneaInParallel(1, pool, np.ascontiguousarray(self.to_pin_batch(Q).T), V, A, tau)
-        return (self._v_map.T @ tau).T  # generalized forces of the group coordinates
 
     def __repr__(self) -> str:
         return f"Robot({self.name!r}, dof={self.dof}, tip={self.tip_frame!r})"
@@ -812,10 +491,3 @@ def _check_overrides(o: dict[str, Any]) -> None:
         not isinstance(chain, list | tuple) or len(chain) != 2 or not all(isinstance(x, str) for x in chain)
     ):
         raise RobotError(f"robot override chain: expected (base_link, tip_link), got {chain!r}")
-
-
-def manipulability_of(J: np.ndarray) -> float:
-    """sqrt(det(J J^T)) computed from singular values (robust near singularities)."""
-    s = np.linalg.svd(J, compute_uv=False)
-    r = min(J.shape)
-    return float(np.prod(s[:r]))
