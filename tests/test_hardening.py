@@ -9,6 +9,7 @@ messages in docs/errors.md is taken from these cases.
 from __future__ import annotations
 
 import math
+import os
 import re
 import signal
 import sqlite3
@@ -25,7 +26,7 @@ from manipplan.errors import ManipplanError, PlanningError, RobotError, SceneErr
 
 REPO = Path(__file__).resolve().parents[1]
 PY = sys.executable
-MBM_SET = REPO.parent / "shared" / "mbm" / "panda" / "table_pick"
+MBM_SET = Path(os.environ.get("MANIPPLAN_MBM") or REPO.parent / "shared" / "mbm") / "panda" / "table_pick"
 
 
 def _panda_urdf() -> str:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import os
 import textwrap
 from pathlib import Path
 
@@ -21,7 +22,7 @@ from manipplan.scene import (
     planning_scene_from_dict,
 )
 
-MBM = Path(__file__).resolve().parents[2] / "shared" / "mbm"
+MBM = Path(os.environ.get("MANIPPLAN_MBM") or Path(__file__).resolve().parents[2] / "shared" / "mbm")
 MBM_SETS = ("table_pick", "box", "bookshelf_small", "table_under_pick")
 needs_mbm = pytest.mark.skipif(
     not (MBM / "panda").is_dir(),
