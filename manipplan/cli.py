@@ -27,6 +27,17 @@ def _version() -> str:
         return "unknown"
 
 
+class _VersionAction(argparse.Action):
+    """``--version``, reading the installed version only when asked (importlib.metadata ~20 ms)."""
+
+    def __init__(self, option_strings: list[str], dest: str = argparse.SUPPRESS, **kw: Any) -> None:
+        super().__init__(option_strings, dest=dest, nargs=0, default=argparse.SUPPRESS, **kw)
+
+    def __call__(self, parser: argparse.ArgumentParser, *_: Any) -> None:  # noqa: ANN401
+        sys.stdout.write(f"manipplan {_version()}\n")
+        parser.exit()
+
+
 def _add_problem_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("scene", nargs="?", help="scene.yaml (or use --moveit-scene/--moveit-request)")
     p.add_argument("--moveit-scene", metavar="S.yaml", help="moveit_msgs/PlanningScene YAML")
@@ -40,7 +51,7 @@ def _parser() -> argparse.ArgumentParser:
         description="Collision-free, time-optimal motion planning for robot arms.",
         epilog="Exit codes: 0 valid trajectory, 1 no valid trajectory (see status), 2 bad input or usage.",
     )
-    ap.add_argument("--version", action="version", version=f"manipplan {_version()}")
+    ap.add_argument("--version", action=_VersionAction, help="show the version and exit")
     ap.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
 
@@ -347,7 +358,12 @@ def main(argv: list[str] | None = None) -> int:
 
 def entry() -> None:
     """Console-script entry: exit without interpreter finalizers (OMPL's bindings report
-    reference cycles as "leaks" at exit)."""
+    reference cycles as "leaks" at exit). A one-shot process: numba's BLAS check is satisfied
+    without importing all of scipy.linalg (:func:`manipplan._lazy.preload_cython_blas`)."""
+    from ._lazy import preload_cython_blas
+
+    if len(sys.argv) > 1 and sys.argv[1] in ("plan", "check", "bench", "cspace"):
+        preload_cython_blas()
     code = main()
     sys.stdout.flush()
     sys.stderr.flush()

@@ -1,9 +1,11 @@
-"""Start-up helpers: the on-disk cache of derived data, and toppra imported without matplotlib."""
+"""Start-up helpers: the on-disk caches (derived data, numba kernels), toppra imported without
+matplotlib or scipy.interpolate, numba's BLAS check without scipy.linalg's package."""
 
 from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -30,6 +32,8 @@ def test_cached_balls_are_the_computed_ones(tmp_path, monkeypatch, panda):
     from manipplan.collision.broadphase import FastCoalChecker
     from manipplan.scene.model import Scene
 
+    from manipplan.collision import _kernels  # noqa: F401 - kernels decorated with the real cache folder
+
     monkeypatch.setenv("MANIPPLAN_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(fast, "_BALL_CACHE", {})
     a = FastCoalChecker(panda, Scene()).model
@@ -44,5 +48,59 @@ def test_toppra_without_matplotlib():
             "assert 'matplotlib' not in sys.modules and 'matplotlib.pyplot' not in sys.modules; "
             "import toppra.algorithm.algorithm as a; import matplotlib.pyplot as plt; "
             "assert a.plt.plot is plt.plot; print('ok')")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+def test_numba_kernels_cached_in_the_user_cache_folder(tmp_path):
+    """Kernels are cached under the manipplan cache folder (not next to the sources, which a fresh
+    install does not have), in a folder keyed by the sources' contents; NUMBA_CACHE_DIR wins."""
+    code = ("import sys; from manipplan.collision import _kernels as k; "
+            "print(k.flag_one._cache._cache_path); print(k._fk._cache._cache_path)")
+    env = {k: v for k, v in __import__("os").environ.items() if k != "NUMBA_CACHE_DIR"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         env={**env, "MANIPPLAN_CACHE_DIR": str(tmp_path)})
+    assert out.returncode == 0, out.stderr
+    paths = out.stdout.split()
+    assert len(paths) == 2 and paths[0] == paths[1]
+    folder = paths[0]
+    assert folder.startswith(str(tmp_path / "numba" / "collision__kernels-")), folder
+    from manipplan import _numba
+
+    src = str(Path(_numba.__file__).parent / "collision" / "_kernels.py")
+    assert folder.endswith(_numba._digest(src))
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120,
+                         env={**env, "MANIPPLAN_CACHE_DIR": str(tmp_path), "NUMBA_CACHE_DIR": str(tmp_path / "nb")})
+    assert out.returncode == 0 and out.stdout.split()[0].startswith(str(tmp_path / "nb")), out.stdout + out.stderr
+
+
+def test_numba_cache_key_follows_the_sources(tmp_path, monkeypatch):
+    from manipplan import _numba
+
+    a = tmp_path / "a.py"
+    a.write_text("x = 1\n")
+    d1 = _numba._digest(str(a))
+    a.write_text("x = 2\n")
+    _numba._digest.cache_clear()
+    assert _numba._digest(str(a)) != d1
+    assert _numba.numba_cache_folder(str(a)) is None  # not a manipplan source: numba's defaults
+    loc = _numba._locator_class()
+    assert loc is not None and loc.from_function(test_numba_cache_key_follows_the_sources, __file__) is None
+
+
+def test_toppra_without_scipy_interpolate_and_blas_preloaded():
+    """import_toppra loads neither scipy.interpolate nor scipy.sparse (toppra's spline classes still
+    work, importing scipy on first use); preload_cython_blas satisfies numba's BLAS check without
+    scipy.linalg's package, which a later import still loads completely."""
+    code = (
+        "import sys; from manipplan._lazy import import_toppra, preload_cython_blas; t = import_toppra(); "
+        "assert not {'scipy.interpolate', 'scipy.sparse'} & set(sys.modules), sorted(sys.modules); "
+        "assert preload_cython_blas(); import numba.np.arraymath as am; assert am._HAVE_BLAS; "
+        "assert 'scipy.linalg' not in sys.modules; "
+        "p = t.SplineInterpolator([0.0, 1.0, 2.0], [[0.0], [1.0], [0.0]]); assert abs(p(0.5)[0] - 0.75) < 1e-12; "
+        "import scipy.linalg, scipy.linalg.cython_blas, numpy as np; "
+        "assert scipy.linalg.cython_blas is sys.modules['scipy.linalg.cython_blas']; "
+        "assert np.allclose(scipy.linalg.solve(np.eye(2) * 2, np.ones(2)), 0.5); print('ok')"
+    )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr

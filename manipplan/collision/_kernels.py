@@ -11,7 +11,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from manipplan._numba import njit
 
 JT_FIXED, JT_REVOLUTE, JT_PRISMATIC = 0, 1, 2
 OB_BOX, OB_SPHERE, OB_CYLINDER, OB_CAPSULE = 0, 1, 2, 3

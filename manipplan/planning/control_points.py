@@ -157,9 +157,11 @@ def _clearance_kernel() -> Any:
     """:func:`_clearance_loop` compiled with numba (cached on disk), or None without numba."""
     if not _KERNEL:
         try:
-            import numba
+            import numba  # noqa: F401
 
-            _KERNEL.append(numba.njit(cache=True, nogil=True)(_clearance_loop))
+            from .._numba import njit
+
+            _KERNEL.append(njit(cache=True, nogil=True)(_clearance_loop))
         except ImportError:  # pragma: no cover - numba is a dependency of the fast checker
             _KERNEL.append(None)
     return _KERNEL[0]

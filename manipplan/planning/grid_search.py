@@ -217,7 +217,9 @@ def _search_kernel(free, shape, wrap, step, offsets, ocost, blocked, start, goal
 def _kernel() -> Callable[..., Any]:
     """The compiled search kernel (numba, cached on disk), or the Python one without numba."""
     try:
-        from numba import njit
+        import numba  # noqa: F401
+
+        from .._numba import njit
     except ImportError:  # pragma: no cover - numba is a dependency of the fast checker
         return _search_kernel
     return njit(cache=True, nogil=True)(_search_kernel)

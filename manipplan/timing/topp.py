@@ -1,6 +1,8 @@
 """TOPP-RA retiming: the toppra problem per rest-to-rest piece, validation and bounded repairs.
 
-toppra and scipy are imported lazily (``import toppra`` takes ~0.8 s, it imports matplotlib).
+toppra is imported lazily and without matplotlib or scipy.interpolate (:mod:`manipplan._lazy`);
+the geometric path is :class:`~manipplan.timing.spline.PiecewiseCubic` (numpy), which toppra
+evaluates directly.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ import numpy as np
 from manipplan.errors import TimingError
 from manipplan.timing.limits import LimitReport, _torques, check_limits
 from manipplan.timing.options import TimingOptions, TorqueFn
+from manipplan.timing.spline import PiecewiseCubic, not_a_knot
 from manipplan.timing.prepare import (
     _make_grid,
     _pieces,
@@ -37,7 +40,7 @@ def _interval_constraint_class() -> type:
     """A toppra LinearConstraint enforcing vel/acc limits at interior points of each interval."""
     from .._lazy import import_toppra
 
-    import_toppra()  # without matplotlib (start-up time)
+    import_toppra()  # without matplotlib and scipy.interpolate (start-up time)
     from toppra.constraint.linear_constraint import LinearConstraint
 
     class _IntervalKinematicConstraint(LinearConstraint):
@@ -114,12 +117,10 @@ def _trivial(prob: _Problem) -> Trajectory:
 def _static_torque_check(prob: _Problem, grid: np.ndarray) -> None:
     """Raise if some pose on the path cannot even be held at rest under the effort limits."""
     assert prob.torque_fn is not None and prob.effort is not None
-    from scipy.interpolate import CubicSpline
-
     q = np.empty((len(grid), prob.knots.shape[1]))
     for a, b in _pieces(prob.knot_stop):
         sel = (grid >= prob.s_knots[a]) & (grid <= prob.s_knots[b])
-        q[sel] = CubicSpline(prob.s_knots[a : b + 1], prob.knots[a : b + 1])(grid[sel])
+        q[sel] = not_a_knot(prob.s_knots[a : b + 1], prob.knots[a : b + 1])(grid[sel])
     z = np.zeros_like(q)
     tau = _torques(prob.torque_fn, q, z, z)
     ratio = np.abs(tau) / prob.effort[None, :]
@@ -148,7 +149,7 @@ def _kinematic_constraints(prob: _Problem) -> list[Any]:
 def _cached_kinematic_constraints(vbytes: bytes, abytes: bytes, n: int) -> tuple[Any, ...]:
     from .._lazy import import_toppra
 
-    import_toppra()  # without matplotlib (start-up time)
+    import_toppra()  # without matplotlib and scipy.interpolate (start-up time)
     import toppra.constraint as tcon
 
     vlim = np.frombuffer(vbytes, dtype=float, count=n).copy()
@@ -173,13 +174,13 @@ def _solve_piece(
     """TOPP-RA from rest to rest over knots a..b on ``grid``: (sd at grid, spline, wall time)."""
     from .._lazy import import_toppra
 
-    toppra = import_toppra()  # without matplotlib (start-up time)
+    import_toppra()  # without matplotlib and scipy.interpolate (start-up time)
     import toppra.algorithm as talgo
     import toppra.constraint as tcon
 
     t0 = time.perf_counter()
     try:
-        path = toppra.SplineInterpolator(prob.s_knots[a : b + 1], prob.knots[a : b + 1])
+        path = not_a_knot(prob.s_knots[a : b + 1], prob.knots[a : b + 1])  # toppra's default spline
         constraints = list(kinematic)
         if prob.torque_fn is not None and prob.effort is not None:
             e = prob.effort * effort_scale
@@ -226,7 +227,7 @@ def _solve_piece(
     sd = np.maximum(sd, 0.0)
     sd[0] = 0.0
     sd[-1] = 0.0
-    return sd, path.cspl, elapsed
+    return sd, path, elapsed
 
 
 def _check(prob: _Problem, traj: Trajectory) -> LimitReport:
@@ -252,16 +253,9 @@ def _assemble(
     **extra: Any,
 ) -> Trajectory:
     """One Trajectory from rest-to-rest pieces (shared grid point, sd = 0, at each stop)."""
-    from scipy.interpolate import PPoly
-
     grid = np.concatenate([grids[0]] + [g[1:] for g in grids[1:]])
     sd = np.concatenate([sds[0]] + [v[1:] for v in sds[1:]])
-    if len(splines) == 1:
-        spline = splines[0]
-    else:
-        x = np.concatenate([splines[0].x] + [sp.x[1:] for sp in splines[1:]])
-        c = np.concatenate([sp.c for sp in splines], axis=1)
-        spline = PPoly(c, x, extrapolate=True)
+    spline = PiecewiseCubic.join(splines)
     return Trajectory(
         joint_names=prob.names,
         waypoints=prob.knots,

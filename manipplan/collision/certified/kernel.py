@@ -102,7 +102,7 @@ def kernel():  # noqa: ANN202
     """The compiled :func:`_clearance_batch` (numba; cached on disk like the broadphase)."""
     global _KERNEL, _fk, _place, _obstacle_sd
     if _KERNEL is None:
-        from numba import njit
+        from ..._numba import njit
 
         from .. import _kernels
 

@@ -1,0 +1,52 @@
+"""The timing's numpy cubic spline against scipy's CubicSpline / PPoly (the reference it replaces)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.interpolate import CubicSpline, PPoly
+
+from manipplan.timing.spline import PiecewiseCubic, not_a_knot
+
+
+@pytest.mark.parametrize("n", [2, 3, 4, 5, 9, 40])
+def test_not_a_knot_matches_scipy(n):
+    rng = np.random.default_rng(n)
+    for _ in range(10):
+        x = np.cumsum(rng.uniform(1e-3, 2.0, n))
+        y = rng.normal(size=(n, 7))
+        ref, got = CubicSpline(x, y), not_a_knot(x, y)
+        np.testing.assert_allclose(got.c, ref.c, rtol=1e-9, atol=1e-9 * np.abs(ref.c).max())
+        s = np.linspace(x[0] - 0.3, x[-1] + 0.3, 101)  # inside, at the knots and extrapolated
+        s = np.concatenate([s, x])
+        for order in range(5):
+            np.testing.assert_allclose(got(s, order), ref(s, order), rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(got(x), y, atol=1e-12)  # interpolates
+
+
+def test_shapes_and_toppra_interface():
+    x = np.array([0.0, 0.5, 2.0, 2.5])
+    y = np.arange(12.0).reshape(4, 3) ** 1.5
+    sp = not_a_knot(x, y)
+    assert sp(1.0).shape == (3,) and sp(np.zeros((2, 5)), order=2).shape == (2, 5, 3)
+    assert sp.dof == 3 and list(sp.path_interval) == [0.0, 2.5]
+    s = np.linspace(0, 2.5, 7)
+    np.testing.assert_array_equal(sp.eval(s), sp(s, 0))
+    np.testing.assert_array_equal(sp.evald(s), sp(s, 1))
+    np.testing.assert_array_equal(sp.evaldd(s), sp(s, 2))
+    with pytest.raises(ValueError, match="strictly increasing"):
+        not_a_knot([0.0, 1.0, 1.0], np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="N >= 2"):
+        not_a_knot([0.0], np.zeros((1, 2)))
+
+
+def test_join_matches_ppoly():
+    rng = np.random.default_rng(3)
+    a = not_a_knot([0.0, 1.0, 2.0, 3.5], rng.normal(size=(4, 2)))
+    b = not_a_knot([3.5, 4.0, 5.0], rng.normal(size=(3, 2)))
+    j = PiecewiseCubic.join([a, b])
+    ref = PPoly(np.concatenate([a.c, b.c], axis=1), np.concatenate([a.x, b.x[1:]]))
+    s = np.linspace(-1, 6, 301)
+    for order in range(4):
+        np.testing.assert_allclose(j(s, order), ref(s, order), rtol=1e-12, atol=1e-12)
+    assert PiecewiseCubic.join([a]) is a
