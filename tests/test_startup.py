@@ -28,11 +28,10 @@ def test_cache_roundtrip_and_off(tmp_path, monkeypatch):
 
 
 def test_cached_balls_are_the_computed_ones(tmp_path, monkeypatch, panda):
+    from manipplan.collision import _kernels  # noqa: F401 - kernels decorated with the real cache folder
     from manipplan.collision import broadphase as fast
     from manipplan.collision.broadphase import FastCoalChecker
     from manipplan.scene.model import Scene
-
-    from manipplan.collision import _kernels  # noqa: F401 - kernels decorated with the real cache folder
 
     monkeypatch.setenv("MANIPPLAN_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(fast, "_BALL_CACHE", {})

@@ -19,7 +19,6 @@ import numpy as np
 from manipplan.errors import TimingError
 from manipplan.timing.limits import LimitReport, _torques, check_limits
 from manipplan.timing.options import TimingOptions, TorqueFn
-from manipplan.timing.spline import PiecewiseCubic, not_a_knot
 from manipplan.timing.prepare import (
     _make_grid,
     _pieces,
@@ -28,6 +27,7 @@ from manipplan.timing.prepare import (
     _refine_grid,
     _source_location,
 )
+from manipplan.timing.spline import PiecewiseCubic, not_a_knot
 from manipplan.timing.trajectory import Trajectory
 from manipplan.timing.trapezoid import trapezoidal
 
