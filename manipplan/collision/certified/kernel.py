@@ -103,7 +103,6 @@ def kernel():  # noqa: ANN202
     global _KERNEL, _fk, _place, _obstacle_sd
     if _KERNEL is None:
         from ..._numba import njit
-
         from .. import _kernels
 
         _fk, _place, _obstacle_sd = _kernels._fk, _kernels._place, _kernels._obstacle_sd
