@@ -35,12 +35,24 @@ def mesh_arrays(shape) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001 - scene
     return V * np.asarray(shape.scale, dtype=float), F
 
 
-_HULLS: dict[int, tuple[object, object]] = {}  # id(BVH) -> (BVH kept alive, its convex hull)
+_HULLS: dict[bytes, object] = {}  # digest of a mesh's vertices -> its convex hull
+_HULLS_MAX = 512  # meshes kept (robot links and scene meshes); the oldest is dropped beyond
+
+
+def _mesh_digest(geometry) -> bytes:  # noqa: ANN001 - coal BVHModelBase
+    """A digest of the mesh's vertices (its convex hull depends on nothing else)."""
+    import hashlib
+
+    return hashlib.blake2b(np.ascontiguousarray(geometry.vertices(), dtype=float).tobytes(),
+                           digest_size=20).digest()
 
 
 def convex_hull(geometry):  # noqa: ANN001, ANN201 - coal geometry in, coal geometry out
     """The convex hull of a coal triangle mesh (``BVHModelBase``) as a ``coal.Convex`` holding only
-    the hull's vertices, built once per mesh object; any other geometry is returned as it is.
+    the hull's vertices, built once per mesh (cached by a digest of its vertices:
+    Pinocchio hands out a new Python wrapper of the same coal mesh on every access, and every
+    problem's geometry model copies the robot's, so neither object identity would find it); any
+    other geometry is returned as it is.
 
     Not ``buildConvexRepresentation``: that wraps *every* mesh vertex in a Convex, and coal's
     hill-climbing support function then stops at interior vertices, so GJK over-estimates the
@@ -50,9 +62,10 @@ def convex_hull(geometry):  # noqa: ANN001, ANN201 - coal geometry in, coal geom
 
     if not isinstance(geometry, coal.BVHModelBase):
         return geometry
-    hit = _HULLS.get(id(geometry))
-    if hit is not None and hit[0] is geometry:
-        return hit[1]
+    key = _mesh_digest(geometry)
+    hull = _HULLS.get(key)
+    if hull is not None:
+        return hull
     try:
         geometry.buildConvexHull(False, "Qt")  # returns whether every vertex is on the hull
     except Exception as exc:  # noqa: BLE001 - qhull's errors for flat or degenerate meshes
@@ -60,5 +73,7 @@ def convex_hull(geometry):  # noqa: ANN001, ANN201 - coal geometry in, coal geom
     hull = geometry.convex
     if hull is None:
         raise ValueError("no convex hull for this mesh")
-    _HULLS[id(geometry)] = (geometry, hull)
+    if len(_HULLS) >= _HULLS_MAX:
+        del _HULLS[next(iter(_HULLS))]
+    _HULLS[key] = hull
     return hull
