@@ -96,33 +96,77 @@ def _place(oMi, joint, local, out):
 
 
 @njit(cache=True, inline="always")
-def _obstacle_sd(px, py, pz, k, otype, oinv, oparam):
-    """Signed distance from a point to solid obstacle k (<= 0 inside)."""
+def _primitive_sd_grad(t, x, y, z, p0, p1, p2):
+    """Signed distance (<= 0 inside) of the point (x, y, z), in a primitive's own frame, to the
+    solid primitive of type ``t`` with parameters ``p0, p1, p2`` (box: half extents; sphere:
+    radius; cylinder / capsule: radius, half length along z), and its unit gradient there
+    (one-sided on the medial set inside a box: the first axis of largest depth). The one
+    primitive SDF of the package: the broadphase, the certified bounds and the control points
+    of CHOMP and the potential field all evaluate it."""
+    gx, gy, gz = 0.0, 0.0, 1.0
+    if t == OB_BOX:
+        sx = -1.0 if x < 0 else 1.0
+        sy = -1.0 if y < 0 else 1.0
+        sz = -1.0 if z < 0 else 1.0
+        qx, qy, qz = abs(x) - p0, abs(y) - p1, abs(z) - p2
+        ox, oy, oz = max(qx, 0.0), max(qy, 0.0), max(qz, 0.0)
+        no = math.sqrt(ox * ox + oy * oy + oz * oz)
+        if no > 0.0:
+            return no, sx * ox / no, sy * oy / no, sz * oz / no
+        if qx >= qy and qx >= qz:
+            return qx, sx, 0.0, 0.0
+        if qy >= qz:
+            return qy, 0.0, sy, 0.0
+        return qz, 0.0, 0.0, sz
+    if t == OB_SPHERE:
+        nn = math.sqrt(x * x + y * y + z * z)
+        if nn > 0.0:
+            gx, gy, gz = x / nn, y / nn, z / nn
+        return nn - p0, gx, gy, gz
+    if t == OB_CYLINDER:
+        rxy = math.sqrt(x * x + y * y)
+        urx, ury = (x / rxy, y / rxy) if rxy > 0.0 else (1.0, 0.0)
+        uz = -1.0 if z < 0 else 1.0
+        dr = rxy - p0
+        dz = abs(z) - p1
+        a, b = max(dr, 0.0), max(dz, 0.0)
+        nn = math.sqrt(a * a + b * b)
+        if nn > 0.0:
+            return nn, a * urx / nn, a * ury / nn, b * uz / nn
+        if dr > dz:
+            return dr, urx, ury, 0.0
+        return dz, 0.0, 0.0, uz
+    # capsule along z
+    zc = min(max(z, -p1), p1)
+    vz = z - zc
+    nn = math.sqrt(x * x + y * y + vz * vz)
+    if nn > 0.0:
+        return nn - p0, x / nn, y / nn, vz / nn
+    return nn - p0, 1.0, 0.0, 0.0
+
+
+@njit(cache=True, inline="always")
+def _obstacle_sd_grad(px, py, pz, k, otype, oinv, oparam):
+    """Signed distance from a world point to solid obstacle k (<= 0 inside; ``oinv[k]``: world to
+    obstacle frame) and its unit gradient in the world frame."""
     x = oinv[k, 0, 0] * px + oinv[k, 0, 1] * py + oinv[k, 0, 2] * pz + oinv[k, 0, 3]
     y = oinv[k, 1, 0] * px + oinv[k, 1, 1] * py + oinv[k, 1, 2] * pz + oinv[k, 1, 3]
     z = oinv[k, 2, 0] * px + oinv[k, 2, 1] * py + oinv[k, 2, 2] * pz + oinv[k, 2, 3]
-    t = otype[k]
-    if t == OB_BOX:
-        qx = abs(x) - oparam[k, 0]
-        qy = abs(y) - oparam[k, 1]
-        qz = abs(z) - oparam[k, 2]
-        ox = max(qx, 0.0)
-        oy = max(qy, 0.0)
-        oz = max(qz, 0.0)
-        return math.sqrt(ox * ox + oy * oy + oz * oz) + min(max(qx, max(qy, qz)), 0.0)
-    if t == OB_SPHERE:
-        return math.sqrt(x * x + y * y + z * z) - oparam[k, 0]
-    if t == OB_CYLINDER:
-        dr = math.sqrt(x * x + y * y) - oparam[k, 0]
-        dz = abs(z) - oparam[k, 1]
-        a = max(dr, 0.0)
-        b = max(dz, 0.0)
-        return math.sqrt(a * a + b * b) + min(max(dr, dz), 0.0)
-    # capsule
-    hz = oparam[k, 1]
-    zc = min(max(z, -hz), hz)
-    dz = z - zc
-    return math.sqrt(x * x + y * y + dz * dz) - oparam[k, 0]
+    sd, gx, gy, gz = _primitive_sd_grad(otype[k], x, y, z, oparam[k, 0], oparam[k, 1], oparam[k, 2])
+    # world gradient: R^T g, with R = oinv[k, :3, :3] (world to obstacle)
+    wx = oinv[k, 0, 0] * gx + oinv[k, 1, 0] * gy + oinv[k, 2, 0] * gz
+    wy = oinv[k, 0, 1] * gx + oinv[k, 1, 1] * gy + oinv[k, 2, 1] * gz
+    wz = oinv[k, 0, 2] * gx + oinv[k, 1, 2] * gy + oinv[k, 2, 2] * gz
+    return sd, wx, wy, wz
+
+
+@njit(cache=True, inline="always")
+def _obstacle_sd(px, py, pz, k, otype, oinv, oparam):
+    """Signed distance from a world point to solid obstacle k (<= 0 inside)."""
+    x = oinv[k, 0, 0] * px + oinv[k, 0, 1] * py + oinv[k, 0, 2] * pz + oinv[k, 0, 3]
+    y = oinv[k, 1, 0] * px + oinv[k, 1, 1] * py + oinv[k, 1, 2] * pz + oinv[k, 1, 3]
+    z = oinv[k, 2, 0] * px + oinv[k, 2, 1] * py + oinv[k, 2, 2] * pz + oinv[k, 2, 3]
+    return _primitive_sd_grad(otype[k], x, y, z, oparam[k, 0], oparam[k, 1], oparam[k, 2])[0]
 
 
 @njit(cache=True)
@@ -370,3 +414,49 @@ def flag_one(q, parents, jplace, jtype, jaxis, jq,
                         otype, oinv, oparam, wp_g, wp_k, wp_pad, sp_a, sp_b,
                         g_grp, r_joint, r_local, r_r, gpad,
                         oMi, Ms, Ls, gc, bc, rc, rclear, out_pairs)
+
+
+
+# --------------------------------------------------------------------------- batch entry points
+# (the control points of CHOMP and the potential field: planning/control_points.py)
+@njit(cache=True)
+def fk_batch(Q, parents, jplace, jtype, jaxis, jq):
+    """World placements (N, njoints, 4, 4) of every joint at each row of Q: the kernel FK above."""
+    n = Q.shape[0]
+    oMi = np.empty((n, parents.shape[0], 4, 4))
+    M = np.empty((4, 4))
+    L = np.empty((4, 4))
+    for m in range(n):
+        _fk(Q[m], parents, jplace, jtype, jaxis, jq, oMi[m], M, L)
+    return oMi
+
+
+@njit(cache=True)
+def primitive_sdf_batch(t, prm, X, out_d, out_g):
+    """:func:`_primitive_sd_grad` of each row of X (N, 3), in the primitive's frame, with the
+    parameters ``prm[i]`` (N, 3)."""
+    for i in range(X.shape[0]):
+        sd, gx, gy, gz = _primitive_sd_grad(t, X[i, 0], X[i, 1], X[i, 2], prm[i, 0], prm[i, 1], prm[i, 2])
+        out_d[i] = sd
+        out_g[i, 0] = gx
+        out_g[i, 1] = gy
+        out_g[i, 2] = gz
+
+
+@njit(cache=True, nogil=True)
+def sphere_clearance(C, pb, pk, otype, oinv, oparam, radius, pad, d, g, near):
+    """For sphere centres C (N, B, 3) and (sphere ``pb[p]``, obstacle ``pk[p]``) pairs: the smallest
+    clearance of each sphere (surface to obstacle, minus ``pad``) into d (N, B) (pre-filled with
+    inf), its world gradient w.r.t. the centre into g (N, B, 3), the obstacle into near (N, B)."""
+    for n in range(C.shape[0]):
+        for p in range(pb.shape[0]):
+            b = pb[p]
+            k = pk[p]
+            sd, gx, gy, gz = _obstacle_sd_grad(C[n, b, 0], C[n, b, 1], C[n, b, 2], k, otype, oinv, oparam)
+            sd = sd - radius[b] - pad
+            if sd < d[n, b]:
+                d[n, b] = sd
+                near[n, b] = k
+                g[n, b, 0] = gx
+                g[n, b, 1] = gy
+                g[n, b, 2] = gz
