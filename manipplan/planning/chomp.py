@@ -190,6 +190,89 @@ class ChompRun:
     attempts: int
 
 
+@dataclass
+class _Best:
+    """The lowest-objective iterate that passed the dense check so far, and the last failed check."""
+
+    validate: Callable[[np.ndarray], PathCheck]
+    xi: np.ndarray | None = None
+    U: float = math.inf
+    last_check: PathCheck | None = None
+
+    def offer(self, xi: np.ndarray, U: float) -> None:
+        """Check ``xi`` (objective ``U`` at the base weight); keep it if valid and better."""
+        chk = self.validate(xi)
+        if chk.ok:
+            if U < self.U:
+                self.xi, self.U = xi.copy(), U
+        else:
+            self.last_check = chk
+
+
+@dataclass
+class _Descent:
+    """One descent attempt's settings (see :func:`optimise`) and the running step count."""
+
+    obj: ChompObjective
+    lower: np.ndarray
+    upper: np.ndarray
+    learning_rate: float
+    max_step: float
+    iterations: int
+    t_end: float
+    steps: int = 0
+
+    def line_search(self, xi: np.ndarray, direction: np.ndarray, scale: float, alpha: float, U: float,
+                    weight: float) -> tuple | None:
+        """Backtracking along ``direction``: the first step (halving ``alpha``) that lowers U (no
+        limit cycles); (cand, Us, Uo, Go, stats, alpha), or None at a (local) minimum."""
+        obj = self.obj
+        while alpha > 1e-3:
+            cand = np.clip(xi + alpha * scale * direction, self.lower, self.upper)
+            Us2, _ = obj.smoothness(cand)
+            Uo2, Go2, st2 = obj.obstacle(cand)
+            if Us2 + weight * Uo2 < U:
+                return cand, Us2, Uo2, Go2, st2, alpha
+            alpha *= 0.5
+        return None
+
+    def run(self, xi: np.ndarray, weight: float, best: _Best) -> tuple[np.ndarray, ObstacleStats, bool]:
+        """Covariant descent from ``xi`` at obstacle weight ``weight``, offering iterates to ``best``
+        (dense checks spaced as the module constants say). Returns (last iterate, its obstacle
+        statistics, timed out)."""
+        obj, base_w = self.obj, self.obj.weight
+        Us, _ = obj.smoothness(xi)
+        Uo, Go, stats = obj.obstacle(xi)
+        alpha, stall = 1.0, 0
+        for it in range(self.iterations):
+            if time.perf_counter() > self.t_end:
+                return xi, stats, True
+            U_base = Us + base_w * Uo
+            every = _CHECK_NEAR if best.xi is None and stats.min_clearance > -_CHECK_MARGIN else _CHECK_EVERY
+            if it % every == 0 and U_base < best.U - 1e-12:
+                best.offer(xi, U_base)
+            if Go is None:
+                raise PlanningError("CHOMP: the obstacle cost returned no gradient")
+            U = Us + weight * Uo
+            direction = -((xi - obj.line) + weight * obj.dt * (obj.A_inv @ Go))  # -M^-1 grad U
+            m = float(np.abs(direction).max())
+            if m < 1e-12:
+                break
+            scale = min(self.learning_rate, self.max_step / m)  # trust region: <= max_step per waypoint
+            self.steps += 1
+            found = self.line_search(xi, direction, scale, alpha, U, weight)
+            if found is None:  # no descent along the covariant direction: a (local) minimum
+                break
+            xi, Us2, Uo2, Go, stats, alpha = found
+            gain = U - (Us2 + weight * Uo2)
+            Us, Uo = Us2, Uo2
+            alpha = min(1.0, 2.0 * alpha)
+            stall = stall + 1 if gain <= _CONVERGED_RTOL * max(1.0, abs(U)) else 0
+            if stall >= _CONVERGED_ITERS:
+                break
+        return xi, stats, False
+
+
 def optimise(
     obj: ChompObjective,
     xi0: np.ndarray,
@@ -215,68 +298,20 @@ def optimise(
     rng = rng or np.random.default_rng(0)
     base_w = obj.weight
     xi = np.clip(xi0, lower, upper)
-    best_xi: np.ndarray | None = xi.copy() if start_valid else None
-    best_U = obj.value(xi) if start_valid else math.inf
-    last_check: PathCheck | None = None
-    stats: ObstacleStats | None = None
-    total = 0
+    best = _Best(validate)
+    if start_valid:
+        best.xi, best.U = xi.copy(), obj.value(xi)
+    descent = _Descent(obj, lower, upper, learning_rate, max_step, iterations, t_end)
     attempt = 0
     weight = base_w
-    timed_out = False
     L = np.linalg.cholesky(obj.A_inv)
     while True:
-        Us, _ = obj.smoothness(xi)
-        Uo, Go, stats = obj.obstacle(xi)
-        alpha, stall = 1.0, 0
-        for it in range(iterations):
-            if time.perf_counter() > t_end:
-                timed_out = True
-                break
-            U_base = Us + base_w * Uo
-            every = _CHECK_NEAR if best_xi is None and stats.min_clearance > -_CHECK_MARGIN else _CHECK_EVERY
-            want = it % every == 0 and U_base < best_U - 1e-12
-            if want:
-                chk = validate(xi)
-                if chk.ok:
-                    if U_base < best_U:
-                        best_xi, best_U = xi.copy(), U_base
-                else:
-                    last_check = chk
-            assert Go is not None
-            U = Us + weight * Uo
-            direction = -((xi - obj.line) + weight * obj.dt * (obj.A_inv @ Go))  # -M^-1 grad U
-            m = float(np.abs(direction).max())
-            if m < 1e-12:
-                break
-            scale = min(learning_rate, max_step / m)  # trust region: <= max_step per waypoint
-            total += 1
-            accepted = False
-            while alpha > 1e-3:  # backtracking: a step must lower U (no limit cycles)
-                cand = np.clip(xi + alpha * scale * direction, lower, upper)
-                Us2, _ = obj.smoothness(cand)
-                Uo2, Go2, st2 = obj.obstacle(cand)
-                if Us2 + weight * Uo2 < U:
-                    accepted = True
-                    break
-                alpha *= 0.5
-            if not accepted:  # no descent along the covariant direction: a (local) minimum
-                break
-            gain = U - (Us2 + weight * Uo2)
-            xi, Us, Uo, Go, stats = cand, Us2, Uo2, Go2, st2
-            alpha = min(1.0, 2.0 * alpha)
-            stall = stall + 1 if gain <= _CONVERGED_RTOL * max(1.0, abs(U)) else 0
-            if stall >= _CONVERGED_ITERS:
-                break
-        # the final iterate (after the last step)
-        if not timed_out or best_xi is None:
+        xi, stats, timed_out = descent.run(xi, weight, best)
+        if not timed_out or best.xi is None:  # the final iterate (after the last step)
             Uf = obj.smoothness(xi)[0] + base_w * obj.obstacle(xi, gradient=False)[0]
-            if Uf < best_U:
-                chk = validate(xi)
-                if chk.ok:
-                    best_xi, best_U = xi.copy(), Uf
-                else:
-                    last_check = chk
-        if best_xi is not None or timed_out or attempt >= restarts:
+            if Uf < best.U:
+                best.offer(xi, Uf)
+        if best.xi is not None or timed_out or attempt >= restarts:
             break
         attempt += 1
         if attempt == 1:
@@ -285,10 +320,10 @@ def optimise(
             noise = L @ rng.standard_normal(xi.shape)
             noise *= 0.5 / max(1e-9, float(np.abs(noise).max()))  # [rad] largest displacement
             xi = np.clip(obj.line + noise, lower, upper)
-    if best_xi is not None:
-        return ChompRun(best_xi, True, best_U, total, timed_out, None, stats, attempt + 1)
+    if best.xi is not None:
+        return ChompRun(best.xi, True, best.U, descent.steps, timed_out, None, stats, attempt + 1)
     U_last = obj.smoothness(xi)[0] + base_w * obj.obstacle(xi, gradient=False)[0]
-    return ChompRun(xi, False, U_last, total, timed_out, last_check, stats, attempt + 1)
+    return ChompRun(xi, False, U_last, descent.steps, timed_out, best.last_check, stats, attempt + 1)
 
 
 # --------------------------------------------------------------------------- helpers
