@@ -155,80 +155,73 @@ def _fmt_q(q: np.ndarray) -> str:
     return "[" + ", ".join(f"{v:.3f}" for v in q) + "]"
 
 
-def plan_apf(problem: PlanningProblem, context: PlanningContext | None = None) -> PlannerOutput:
-    """The "APF" planner (see the module docstring); ``context`` supplies the control points."""
-    refuse_constraints(problem, "APF")
-    from ..paths import segment_valid
-    from ..scene.model import PoseGoal
+@dataclass
+class _Walk:
+    """Where the descent of :func:`plan_apf` got to."""
 
-    s = problem.settings
-    t0 = time.perf_counter()
-    p = resolve_params("APF", spec_defaults("APF"), s.params)
-    robot = problem.robot
-    pc = problem.planner_checker
-    q = problem.q_start.copy()
-    qg = nearest_goal(problem, q)
-    goal = problem.goal
-    frame = goal.frame if isinstance(goal, PoseGoal) else None
-    T_goal = robot.fk(qg, frame)
-    points = context.control_points if context is not None else control_points(problem)
-    field = PotentialField(robot, points, qg, T_goal, frame, k_position=p["k_position"],
-                           k_orientation=p["k_orientation"], k_joint=p["k_joint"], eta=p["eta"], rho0=p["rho0"],
-                           goal_fade=p["goal_fade"])
-    # limits shrunk by a margin (widened to the goal): a step never moves closer to a limit
-    lo_m, hi_m = joint_box(robot, qg)
+    q: np.ndarray
+    path: list[np.ndarray]
+    status: str = ""  # "reached", "stuck" or "timeout"
+    why: str = ""
+    blocked: str = ""
+    walks: int = 0
+    iterations: int = 0
+
+
+def _descend(problem: PlanningProblem, field: PotentialField, p: dict[str, Any], qg: np.ndarray,
+             box: tuple[np.ndarray, np.ndarray], t0: float) -> _Walk:
+    """Steepest descent of ``field`` from the start, a random walk out of each local minimum
+    (stalled, or every shortened step collides) while ``random_walks`` remain."""
+    s, robot, pc = problem.settings, problem.robot, problem.planner_checker
     rng = np.random.default_rng(s.seed)
     step, res = float(p["step"]), s.resolution
     N, stall_tol = int(p["stall_iterations"]), float(p["stall_tolerance"])
-    path = [q.copy()]
-    window = [q.copy()]  # the configuration at the start of each iteration since the last escape
+    w = _Walk(problem.q_start.copy(), [problem.q_start.copy()])
+    window = [w.q.copy()]  # the configuration at the start of each iteration since the last escape
     walks_left = int(p["random_walks"])
-    walks = 0
-    blocked = ""
-    v0 = field.evaluate(q)
-    v = v0
-    status, why = "", ""
-    it = 0
-    for it in range(1, int(p["max_iterations"]) + 1):  # noqa: B007 - `it` is reported
+    for it in range(1, int(p["max_iterations"]) + 1):
+        w.iterations = it
         if time.perf_counter() - t0 > s.time_limit:
-            status, why = "timeout", f"time limit {s.time_limit:g} s reached"
-            break
-        if float(np.linalg.norm(robot.distance(q, qg))) < p["goal_tolerance"]:
-            status = "reached"
-            break
-        stuck = len(window) > N and float(np.linalg.norm(robot.distance(window[-1 - N], q))) < stall_tol
-        if stuck or blocked:
-            if walks_left > 0:  # randomized escape
-                walks_left -= 1
-                walks += 1
-                q = _random_walk(robot, pc, q, int(p["walk_steps"]), step, (lo_m, hi_m), res, rng, path)
-                window, blocked = [q.copy()], ""
-                v = field.evaluate(q)
-                continue
-            status = "stuck"
-            break
-        v = field.evaluate(q)
-        qn = _descent_step(robot, pc, q, -v.grad, step, (lo_m, hi_m), res)
-        if qn is None:
-            blocked = "every shortened descent step collides"
+            w.status, w.why = "timeout", f"time limit {s.time_limit:g} s reached"
+            return w
+        if float(np.linalg.norm(robot.distance(w.q, qg))) < p["goal_tolerance"]:
+            w.status = "reached"
+            return w
+        stuck = len(window) > N and float(np.linalg.norm(robot.distance(window[-1 - N], w.q))) < stall_tol
+        if stuck or w.blocked:
+            if walks_left <= 0:
+                w.status = "stuck"
+                return w
+            walks_left -= 1  # randomized escape
+            w.walks += 1
+            w.q = _random_walk(robot, pc, w.q, int(p["walk_steps"]), step, box, res, rng, w.path)
+            window, w.blocked = [w.q.copy()], ""
             continue
-        q = robot.wrap(qn)
-        path.append(q.copy())
-        window.append(q.copy())
-    else:
-        status, why = "timeout", f"max_iterations ({p['max_iterations']}) reached"
+        qn = _descent_step(robot, pc, w.q, -field.evaluate(w.q).grad, step, box, res)
+        if qn is None:
+            w.blocked = "every shortened descent step collides"
+            continue
+        w.q = robot.wrap(qn)
+        w.path.append(w.q.copy())
+        window.append(w.q.copy())
+    w.status, w.why = "timeout", f"max_iterations ({p['max_iterations']}) reached"
+    return w
 
+
+def _apf_output(problem: PlanningProblem, field: PotentialField, p: dict[str, Any], qg: np.ndarray,
+                w: _Walk, U_start: float) -> PlannerOutput:
+    """The planner output of a descent: the path (plus the last segment to the goal when it is
+    free), or TIMEOUT with where it stopped, why, and the nearest obstacle."""
+    from ..paths import segment_valid
+
+    robot, pc, res = problem.robot, problem.planner_checker, problem.settings.resolution
     params = {k: str(val) for k, val in p.items()}
-    extra: dict[str, Any] = {
-        "iterations": it,
-        "random_walks_used": walks,
-        "potential_start": v0.U,
-    }
+    extra: dict[str, Any] = {"iterations": w.iterations, "random_walks_used": w.walks, "potential_start": U_start}
+    q, status, why = w.q, w.status, w.why
     dist_q = float(np.linalg.norm(robot.distance(q, qg)))
     if status == "reached":
         if segment_valid(robot, pc.is_valid, q, qg, res) and pc.is_valid(qg):
-            path.append(qg.copy())
-            out = np.array(path)
+            out = np.array([*w.path, qg.copy()])
             extra.update(potential_end=field.evaluate(qg).U)
             return PlannerOutput(status=Status.SOLVED, path=out, params=params, vertices=len(out), extra=extra)
         status, why = "stuck", "the last segment to the goal collides"
@@ -237,12 +230,34 @@ def plan_apf(problem: PlanningProblem, context: PlanningContext | None = None) -
     where = (f"q={_fmt_q(q)}, tip {v.tip_error:.2f} m from the goal (joint distance {dist_q:.2f} rad), "
              f"{_nearest(problem, field.points, q)}")
     if status == "stuck":
-        cause = why or blocked or (f"moved less than {stall_tol:g} rad in {N} iterations")
-        esc = f" after {walks} random walk(s)" if walks else ""
-        msg = f"APF: potential field stuck in a local minimum at {where}{esc} ({cause}; {it} iterations)"
+        N, stall_tol = int(p["stall_iterations"]), float(p["stall_tolerance"])
+        cause = why or w.blocked or (f"moved less than {stall_tol:g} rad in {N} iterations")
+        esc = f" after {w.walks} random walk(s)" if w.walks else ""
+        msg = f"APF: potential field stuck in a local minimum at {where}{esc} ({cause}; {w.iterations} iterations)"
     else:
         msg = f"APF: {why} at {where}"
     return PlannerOutput(status=Status.TIMEOUT, message=msg, params=params, extra=extra)
+
+
+def plan_apf(problem: PlanningProblem, context: PlanningContext | None = None) -> PlannerOutput:
+    """The "APF" planner (see the module docstring); ``context`` supplies the control points."""
+    refuse_constraints(problem, "APF")
+    from ..scene.model import PoseGoal
+
+    t0 = time.perf_counter()
+    p = resolve_params("APF", spec_defaults("APF"), problem.settings.params)
+    robot = problem.robot
+    qg = nearest_goal(problem, problem.q_start)
+    goal = problem.goal
+    frame = goal.frame if isinstance(goal, PoseGoal) else None
+    points = context.control_points if context is not None else control_points(problem)
+    field = PotentialField(robot, points, qg, robot.fk(qg, frame), frame, k_position=p["k_position"],
+                           k_orientation=p["k_orientation"], k_joint=p["k_joint"], eta=p["eta"], rho0=p["rho0"],
+                           goal_fade=p["goal_fade"])
+    U_start = field.evaluate(problem.q_start).U
+    # limits shrunk by a margin (widened to the goal): a step never moves closer to a limit
+    walk = _descend(problem, field, p, qg, joint_box(robot, qg), t0)
+    return _apf_output(problem, field, p, qg, walk, U_start)
 
 
 def _box(q: np.ndarray, box: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
