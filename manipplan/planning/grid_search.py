@@ -297,6 +297,81 @@ def _fmt_shape(grid: CSpaceGrid) -> str:
             + " x ".join(f"{s:.3g}" for s in grid.step) + " rad")
 
 
+def _connect_ends(grid: CSpaceGrid, checker: CollisionChecker, q_start: np.ndarray, q_goals: Sequence[np.ndarray],
+                  resolution: float, res: GridSearchResult) -> tuple | None:
+    """Join the start and each goal to a free cell: (start cell, its segment cost, goal cells,
+    their segment costs, the goal index of each), or None with ``res.message`` saying which end
+    joins no cell."""
+    s_cell, s_cost, n = _connect(grid, checker, q_start, resolution)
+    res.states_checked += n
+    if s_cell < 0:
+        res.message = (f"no path in the C-space grid at this resolution ({_fmt_shape(grid)}): the start joins none "
+                       "of its nearest free cells by a collision-free segment; try more cells_per_joint")
+        res.closest = float(min(np.linalg.norm(grid.sub_distance(grid.project(q_start)[0], grid.project(g)[0]))
+                                for g in q_goals))
+        return None
+    goal_cells, goal_extra, goal_ids = [], [], []
+    for gi, qg in enumerate(q_goals):
+        c, cost, n = _connect(grid, checker, qg, resolution)
+        res.states_checked += n
+        if c >= 0:
+            goal_cells.append(c)
+            goal_extra.append(cost)
+            goal_ids.append(gi)
+    if not goal_cells:
+        res.message = (f"no path in the C-space grid at this resolution ({_fmt_shape(grid)}): the goal joins none "
+                       "of its nearest free cells by a collision-free segment; try more cells_per_joint")
+        return None
+    return s_cell, s_cost, np.array(goal_cells, dtype=np.int64), np.array(goal_extra), goal_ids
+
+
+def _search_rounds(grid: CSpaceGrid, checker: CollisionChecker, q_start: np.ndarray, q_goals: Sequence[np.ndarray],
+                   ends: tuple, res: GridSearchResult, *, astar: bool, resolution: float, time_limit: float,
+                   max_searches: int, t0: float) -> None:
+    """Search, check the found path's edges lazily, remove the colliding ones, search again, until
+    a path's edges are all free (SOLVED), no path is left (NO_PATH) or a budget runs out
+    (TIMEOUT); the outcome goes into ``res``."""
+    s_cell, s_cost, gcells, gextra, goal_ids = ends
+    edges = _EdgeState(grid, resolution)
+    while True:
+        if time.perf_counter() - t0 > time_limit:
+            res.status = Status.TIMEOUT
+            res.message = (f"grid search: time limit {time_limit:g} s reached after {res.searches} searches "
+                           f"({res.edges_rejected} colliding edges removed)")
+            return
+        if res.searches >= max_searches:
+            res.status = Status.TIMEOUT
+            res.message = (f"grid search: gave up after max_searches={max_searches} rounds of lazy edge checks "
+                           f"({res.edges_rejected} colliding edges removed); raise max_searches or use more cells")
+            return
+        parent, _g, closed, goal, total, nexp = _run_kernel(grid, edges.blocked, s_cell, gcells, gextra, astar)
+        res.searches += 1
+        res.expanded += int(nexp)
+        if goal < 0:
+            reach = np.flatnonzero(closed)
+            res.closest = float(heuristic(grid, reach, gcells).min()) if len(reach) else math.nan
+            res.message = (
+                f"no path in the C-space grid at this resolution ({_fmt_shape(grid)}): all {len(reach):,} free cells "
+                f"reachable from the start were expanded; the closest is {res.closest:.3g} rad from the goal cell. "
+                "A finer grid (cells_per_joint) may pass a gap narrower than a cell; a sampling planner has no grid"
+            )
+            return
+        cells = [int(goal)]
+        while cells[-1] != s_cell:
+            cells.append(int(parent[cells[-1]]))
+        cells.reverse()
+        if _check_edges(grid, checker, cells, edges, resolution, res):  # colliding edges were removed
+            continue
+        gi = int(np.flatnonzero(gcells == goal)[np.argmin(gextra[gcells == goal])])
+        res.goal_index = goal_ids[gi]
+        res.path = _grid_path(grid, cells, q_start, np.asarray(q_goals[res.goal_index], dtype=float))
+        res.cells = cells
+        res.cost = float(s_cost + total)
+        res.status = Status.SOLVED
+        res.message = ""
+        return
+
+
 def grid_search(
     grid: CSpaceGrid,
     checker: CollisionChecker,
@@ -318,67 +393,11 @@ def grid_search(
         raise PlanningError(f"grid: algorithm must be one of {ALGORITHMS}, got {algorithm!r}")
     t0 = time.perf_counter()
     res = GridSearchResult(status=Status.NO_PATH)  # until found: every exit below is exhaustive
-    s_cell, s_cost, n = _connect(grid, checker, q_start, resolution)
-    res.states_checked += n
-    if s_cell < 0:
-        res.message = (f"no path in the C-space grid at this resolution ({_fmt_shape(grid)}): the start joins none "
-                       "of its nearest free cells by a collision-free segment; try more cells_per_joint")
-        res.closest = float(min(np.linalg.norm(grid.sub_distance(grid.project(q_start)[0], grid.project(g)[0]))
-                                for g in q_goals))
+    ends = _connect_ends(grid, checker, q_start, q_goals, resolution, res)
+    if ends is None:
         return res
-    goal_cells, goal_extra, goal_ids = [], [], []
-    for gi, qg in enumerate(q_goals):
-        c, cost, n = _connect(grid, checker, qg, resolution)
-        res.states_checked += n
-        if c >= 0:
-            goal_cells.append(c)
-            goal_extra.append(cost)
-            goal_ids.append(gi)
-    if not goal_cells:
-        res.message = (f"no path in the C-space grid at this resolution ({_fmt_shape(grid)}): the goal joins none "
-                       "of its nearest free cells by a collision-free segment; try more cells_per_joint")
-        return res
-    gcells = np.array(goal_cells, dtype=np.int64)
-    gextra = np.array(goal_extra)
-    edges = _EdgeState(grid, resolution)
-    while True:
-        if time.perf_counter() - t0 > time_limit:
-            res.status = Status.TIMEOUT
-            res.message = (f"grid search: time limit {time_limit:g} s reached after {res.searches} searches "
-                           f"({res.edges_rejected} colliding edges removed)")
-            break
-        if res.searches >= max_searches:
-            res.status = Status.TIMEOUT
-            res.message = (f"grid search: gave up after max_searches={max_searches} rounds of lazy edge checks "
-                           f"({res.edges_rejected} colliding edges removed); raise max_searches or use more cells")
-            break
-        parent, g, closed, goal, total, nexp = _run_kernel(grid, edges.blocked, s_cell, gcells, gextra,
-                                                           algorithm == "astar")
-        res.searches += 1
-        res.expanded += int(nexp)
-        if goal < 0:
-            reach = np.flatnonzero(closed)
-            res.closest = float(heuristic(grid, reach, gcells).min()) if len(reach) else math.nan
-            res.message = (
-                f"no path in the C-space grid at this resolution ({_fmt_shape(grid)}): all {len(reach):,} free cells "
-                f"reachable from the start were expanded; the closest is {res.closest:.3g} rad from the goal cell. "
-                "A finer grid (cells_per_joint) may pass a gap narrower than a cell; a sampling planner has no grid"
-            )
-            break
-        cells = [int(goal)]
-        while cells[-1] != s_cell:
-            cells.append(int(parent[cells[-1]]))
-        cells.reverse()
-        if _check_edges(grid, checker, cells, edges, resolution, res):  # colliding edges were removed
-            continue
-        gi = int(np.flatnonzero(gcells == goal)[np.argmin(gextra[gcells == goal])])
-        res.goal_index = goal_ids[gi]
-        res.path = _grid_path(grid, cells, q_start, np.asarray(q_goals[res.goal_index], dtype=float))
-        res.cells = cells
-        res.cost = float(s_cost + total)
-        res.status = Status.SOLVED
-        res.message = ""
-        break
+    _search_rounds(grid, checker, q_start, q_goals, ends, res, astar=algorithm == "astar", resolution=resolution,
+                   time_limit=time_limit, max_searches=max_searches, t0=t0)
     res.search_time_s = time.perf_counter() - t0
     return res
 
