@@ -133,20 +133,9 @@ def _threshold_plot(title: str, T: float, t: Any, y: Any, cls: str, name: str, t
     return p.svg()
 
 
-def plots_html(out: Any, rep: dict[str, Any]) -> str:
-    traj = out.trajectory
-    if traj is None or not traj.duration > 0:
-        return '<section class="plots"><p class="note">No timed trajectory: nothing to plot.</p></section>'
-    robot = out.problem.robot
-    T = float(traj.duration)
-    rate = min(200.0, MAX_PLOT_POINTS / T)
-    t, q, qd, qdd = traj.sample_uniform(rate)
+def _top_plots(out: Any, rep: dict[str, Any], T: float) -> list[str]:  # noqa: ANN401
+    """Clearance, manipulability and σ_min over time."""
     opts = out.options
-    vmax, amax = np.asarray(robot.velocity_limits, float), np.asarray(robot.acceleration_limits, float)
-    vs, as_ = float(opts.velocity_scaling), float(opts.acceleration_scaling)
-    peaks = {(p.quantity, p.joint_index): p for p in (getattr(out.limit_report, "peaks", None) or ())}
-
-    # clearance, manipulability, sigma_min
     top: list[str] = []
     p = Plot("Clearance (robot – world)", "mm", T)
     if out.clearance is not None and out.clearance_t is not None and np.isfinite(out.clearance).any():
@@ -160,60 +149,79 @@ def plots_html(out: Any, rep: dict[str, Any]) -> str:
     else:
         p.empty_note = "no robot–world pairs to measure"
     top.append(p.svg())
-    sing = out.singularity
-    prof = getattr(sing, "profile", None)
+    prof = getattr(out.singularity, "profile", None)
     if prof is not None and prof.t is not None:
         top.append(_threshold_plot("Manipulability w = √det(J Jᵀ)", T, prof.t, prof.manipulability, "s0",
                                    "manipulability", float(opts.min_manipulability)))
         top.append(_threshold_plot("Smallest singular value σ_min of J", T, prof.t, prof.sigma_min, "s1",
                                    "sigma_min", float(opts.min_sigma)))
+    return top
 
-    # per joint: position, velocity, acceleration, and torque whenever it was checked (every robot
-    # with effort limits: the pipeline checks it at 1 kHz and re-times when it is exceeded)
+
+def _peak_mark(p: Plot, pk: Any) -> None:  # noqa: ANN401 - timing.limits peak
+    if pk is not None and pk.limit > 0:
+        p.mark(pk.time, pk.value, f"{100 * abs(pk.value) / pk.limit:.0f} %")
+
+
+def _joint_cells(robot: Any, j: int, T: float, t: Any, q: Any, qd: Any, qdd: Any, tau: Any,  # noqa: ANN401, PLR0913
+                 scales: tuple[float, float], peaks: dict) -> list[str]:
+    """Joint j's position, velocity, acceleration (and torque when ``tau`` is given) plots, each
+    against the limits it was timed and checked against."""
+    name, info = robot.joint_names[j], robot.joints[j]
+    lin = info.kind == "prismatic"
+    u = ("m", "m/s", "m/s²") if lin else ("rad", "rad/s", "rad/s²")
+    vmax, amax = np.asarray(robot.velocity_limits, float), np.asarray(robot.acceleration_limits, float)
+    cells = []
+    p = Plot(f"{name} position", u[0], T)
+    p.line(t, q[:, j], "s0")
+    if not info.continuous:
+        p.hline(float(robot.lower[j]), "lim", f"lower limit {robot.lower[j]:.4g} {u[0]}")
+        p.hline(float(robot.upper[j]), "lim", f"upper limit {robot.upper[j]:.4g} {u[0]}")
+    cells.append(p.svg())
+    for col, y, lim, scale, unit in (("velocity", qd[:, j], vmax[j], scales[0], u[1]),
+                                      ("acceleration", qdd[:, j], amax[j], scales[1], u[2])):
+        p = Plot(f"{name} {col}", unit, T)
+        p.line(t, y, "s0" if col == "velocity" else "s2")
+        p.hline(lim * scale, "lim", f"limit {lim * scale:.4g} {unit}" + (f" ({100 * scale:g} % of {lim:.4g})" if scale < 1 else ""))
+        p.hline(-lim * scale, "lim", f"limit −{lim * scale:.4g} {unit}")
+        if scale < 1:
+            p.hline(lim, "phys", f"robot limit {lim:.4g} {unit}")
+            p.hline(-lim, "phys", f"robot limit −{lim:.4g} {unit}")
+        _peak_mark(p, peaks.get((col, j)))
+        cells.append(p.svg())
+    if tau is not None:
+        eff = float(robot.effort_limits[j])
+        p = Plot(f"{name} torque", "N" if lin else "N m", T)
+        p.line(t, tau[:, j], "s1")
+        p.hline(eff, "lim", f"effort limit {eff:.4g}")
+        p.hline(-eff, "lim", f"effort limit −{eff:.4g}")
+        _peak_mark(p, peaks.get(("torque", j)))
+        cells.append(p.svg())
+    return cells
+
+
+def plots_html(out: Any, rep: dict[str, Any]) -> str:  # noqa: ANN401 - pipeline.Outcome
+    """The page's plots section: clearance and manipulability over time, then per joint its
+    position, velocity, acceleration and torque against the limits."""
+    traj = out.trajectory
+    if traj is None or not traj.duration > 0:
+        return '<section class="plots"><p class="note">No timed trajectory: nothing to plot.</p></section>'
+    robot = out.problem.robot
+    T = float(traj.duration)
+    rate = min(200.0, MAX_PLOT_POINTS / T)
+    t, q, qd, qdd = traj.sample_uniform(rate)
+    vs, as_ = float(out.options.velocity_scaling), float(out.options.acceleration_scaling)
+    peaks = {(p.quantity, p.joint_index): p for p in (getattr(out.limit_report, "peaks", None) or ())}
+    top = _top_plots(out, rep, T)
+    # torque whenever it was checked (every robot with effort limits: the pipeline checks it at
+    # 1 kHz and re-times when it is exceeded)
     from ..timing.checked import has_effort_limits
 
     with_torque = has_effort_limits(robot)
-    tau = None
-    if with_torque:
-        tau = robot.inverse_dynamics_batch(q, qd, qdd)
+    tau = robot.inverse_dynamics_batch(q, qd, qdd) if with_torque else None
     cols = ["position", "velocity", "acceleration"] + (["torque"] if with_torque else [])
-    rows = []
-    for j, name in enumerate(robot.joint_names):
-        info = robot.joints[j]
-        lin = info.kind == "prismatic"
-        u = ("m", "m/s", "m/s²") if lin else ("rad", "rad/s", "rad/s²")
-        cells = []
-        p = Plot(f"{name} position", u[0], T)
-        p.line(t, q[:, j], "s0")
-        if not info.continuous:
-            p.hline(float(robot.lower[j]), "lim", f"lower limit {robot.lower[j]:.4g} {u[0]}")
-            p.hline(float(robot.upper[j]), "lim", f"upper limit {robot.upper[j]:.4g} {u[0]}")
-        cells.append(p.svg())
-        for col, y, lim, scale, unit in (("velocity", qd[:, j], vmax[j], vs, u[1]),
-                                          ("acceleration", qdd[:, j], amax[j], as_, u[2])):
-            p = Plot(f"{name} {col}", unit, T)
-            p.line(t, y, "s0" if col == "velocity" else "s2")
-            p.hline(lim * scale, "lim", f"limit {lim * scale:.4g} {unit}" + (f" ({100 * scale:g} % of {lim:.4g})" if scale < 1 else ""))
-            p.hline(-lim * scale, "lim", f"limit −{lim * scale:.4g} {unit}")
-            if scale < 1:
-                p.hline(lim, "phys", f"robot limit {lim:.4g} {unit}")
-                p.hline(-lim, "phys", f"robot limit −{lim:.4g} {unit}")
-            pk = peaks.get((col, j))
-            if pk is not None and pk.limit > 0:
-                p.mark(pk.time, pk.value, f"{100 * abs(pk.value) / pk.limit:.0f} %")
-            cells.append(p.svg())
-        if with_torque and tau is not None:
-            eff = float(robot.effort_limits[j])
-            p = Plot(f"{name} torque", "N" if lin else "N m", T)
-            p.line(t, tau[:, j], "s1")
-            p.hline(eff, "lim", f"effort limit {eff:.4g}")
-            p.hline(-eff, "lim", f"effort limit −{eff:.4g}")
-            pk = peaks.get(("torque", j))
-            if pk is not None and pk.limit > 0:
-                p.mark(pk.time, pk.value, f"{100 * abs(pk.value) / pk.limit:.0f} %")
-            cells.append(p.svg())
-        rows.append("".join(f'<div class="cell">{c}</div>' for c in cells))
-
+    rows = ["".join(f'<div class="cell">{c}</div>' for c in _joint_cells(robot, j, T, t, q, qd, qdd, tau, (vs, as_), peaks))
+            for j in range(robot.dof)]
     scale_note = (f"Limits drawn solid red are the ones the trajectory was timed and checked against "
                   f"(velocity × {vs:g}, acceleration × {as_:g} of the robot's limits); dotted grey lines are the robot's own limits. "
                   "Markers show each joint's peak from the 1 kHz limit check, in % of its limit.")
