@@ -25,6 +25,9 @@ __version__ = "0.1.0"
 
 _LAZY = {
     "plan": "manipplan.api",
+    "plan_task": "manipplan.api",
+    "load_task": "manipplan.task",
+    "TaskResult": "manipplan.task",
     "Robot": "manipplan.robot",
     "available_robots": "manipplan.registry",
     "solve_ik": "manipplan.ik",

@@ -100,3 +100,40 @@ def _check_args(**kw: Any) -> None:
     p = kw["params"]
     if p is not None and (not isinstance(p, dict) or not all(isinstance(k, str) for k in p)):
         raise bad("params", "a mapping {name: value}")
+
+
+def plan_task(
+    task: str | Path | Any,
+    *,
+    planner: str | None = None,
+    time_limit: float | None = None,
+    seed: int | None = None,
+    velocity_scaling: float | None = None,
+    acceleration_scaling: float | None = None,
+    independent_check: bool = False,
+) -> Any:  # noqa: ANN401 (manipplan.task.TaskResult)
+    """Plan a task (a task file path or a loaded :class:`~manipplan.task.TaskSpec`): every stage
+    in order, each against the world as it is at that point; returns a
+    :class:`~manipplan.task.TaskResult` (``docs/tasks.md``). Keyword settings override the
+    file's. Bad input raises a :class:`~manipplan.errors.ManipplanError`; a stage that cannot be
+    planned is ``result.status`` with ``result.failed_stage`` and the reason in ``result.message``.
+    """
+    from .errors import PlanningError
+    from .task import TaskSpec
+    from .task import plan_task as _plan_task
+
+    if not isinstance(task, str | Path | TaskSpec):
+        raise PlanningError(f"plan_task(): task must be a task file path or a TaskSpec, got {type(task).__name__}")
+    if planner is not None and not isinstance(planner, str):
+        raise PlanningError("plan_task(): planner must be a planner name (see `manipplan planners`)")
+    if not isinstance(independent_check, bool):
+        raise PlanningError("plan_task(): independent_check must be True or False")
+    for name, v in (("velocity_scaling", velocity_scaling), ("acceleration_scaling", acceleration_scaling)):
+        if v is not None and not (isinstance(v, int | float) and not isinstance(v, bool) and 0 < v <= 1):
+            raise PlanningError(f"plan_task(): {name} must be in (0, 1], got {v!r}")
+    if time_limit is not None and not (isinstance(time_limit, int | float) and time_limit > 0):
+        raise PlanningError(f"plan_task(): time_limit must be a positive number of seconds, got {time_limit!r}")
+    if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool) or seed < 0):
+        raise PlanningError(f"plan_task(): seed must be a non-negative integer, got {seed!r}")
+    return _plan_task(task, planner=planner, time_limit=time_limit, seed=seed, velocity_scaling=velocity_scaling,
+                      acceleration_scaling=acceleration_scaling, independent_check=independent_check)

@@ -101,6 +101,9 @@ def _parser() -> argparse.ArgumentParser:
         pass
     else:
         add_bench_parser(sub)
+    from .task.cli import add_task_parser
+
+    add_task_parser(sub)
     try:
         from .viz.cspace_cli import add_cspace_parser
     except ImportError:

@@ -15,13 +15,14 @@ JSON schema: docs/json-schema.md.
 from manipplan.fileio import atomic_write
 from manipplan.report.build import REFERENCES, SCHEMA_VERSION, build_report, to_json_document
 from manipplan.report.files import write_csv, write_json
-from manipplan.report.terminal import render_terminal
+from manipplan.report.terminal import render_task, render_terminal
 
 __all__ = [
     "REFERENCES",
     "SCHEMA_VERSION",
     "atomic_write",
     "build_report",
+    "render_task",
     "render_terminal",
     "to_json_document",
     "write_csv",

@@ -125,3 +125,68 @@ def _timing_row(T: dict[str, Any], fmt: Any) -> str:
     elif mode == "constrained":
         text += "; timed under torque limits (--torque)"
     return text
+
+
+def render_task(rep: dict[str, Any], console: Any = None) -> None:
+    """The task report (``manipplan.task.report.task_report``): one row per stage."""
+    from rich.console import Console
+    from rich.table import Table
+
+    con = console
+    if con is None:
+        con = Console()
+        if not con.is_terminal:
+            con = Console(width=100_000, soft_wrap=False)
+    ok = rep["status"] == "solved"
+    color = "green" if ok else "red"
+    title = f"manipplan task — {rep['task']} ({rep['robot']}, tool {rep['tool']})"
+    t = Table(title=title, title_justify="left")
+    for col in ("#", "stage", "type", "status", "t [s]", "duration [s]", "planning [ms]", "details"):
+        t.add_column(col)
+    for s in rep["stages"]:
+        sc = "green" if s["status"] == "solved" else "red"
+        t.add_row(str(s["index"]), s["name"], s["type"], f"[{sc}]{s['status']}[/{sc}]",
+                  f"{s['t_start_s']:.2f}", f"{s['duration_s']:.2f}",
+                  "—" if s["planning_time_s"] is None else f"{1000 * s['planning_time_s']:.0f}",
+                  _stage_details(s))
+    for s in rep["not_planned"]:
+        t.add_row(str(s["index"]), s["name"], s["type"], "not planned", "", "", "", "")
+    con.print(t)
+    T = rep["timings_s"]
+    con.print(f"status: [{color}]{rep['status']}[/{color}]" + (f" — {rep['message']}" if rep["message"] else "")
+              + f"; {rep['stages_planned']} of {rep['stages_total']} stages planned; task duration "
+              f"{rep['duration_s']:.2f} s; planning {1000 * (T.get('planning') or 0):.0f} ms, "
+              f"whole answer {1000 * (T.get('total') or 0):.0f} ms")
+    for n in rep["notes"]:
+        con.print(f"note: {n}")
+
+
+def _stage_details(s: dict[str, Any]) -> str:
+    parts: list[str] = []
+    if s["status"] != "solved" and s["message"]:
+        parts.append(s["message"])
+    if "planner" in s and s["status"] == "solved":
+        parts.append(s["planner"])
+    ik = s.get("ik")
+    if ik and ik.get("used"):
+        parts.append(f"IK solution {ik['used']} of {ik['solutions']} ({ik['order']})"
+                     + (f"; {len(ik['rejected'])} rejected: " + "; ".join(
+                         f"{r['solution']}: {r['reason']}" for r in ik["rejected"][:2]) if ik["rejected"] else ""))
+    line = s.get("line")
+    if line and line.get("max_deviation_m") is not None:
+        parts.append(f"{1000 * line['length_m']:.0f} mm line of {line['frame']}, off it by at most "
+                     f"{1000 * line['max_deviation_m']:.3f} mm")
+    if s.get("held_joints"):
+        h = s["held_joints"]
+        parts.append(", ".join(f"{j} {h['from'].get(j, float('nan')):.3f} → {v:.3f}" for j, v in h["to"].items()
+                               if h["from"].get(j) != v))
+    for n, p in (s.get("placed") or {}).items():
+        parts.append(f"{n} left at [{', '.join(f'{v:.3f}' for v in p['position'])}]")
+    if s["type"] == "attach" and s["status"] == "solved":
+        parts.append("object now moves with the hand")
+    if s.get("min_clearance_m") is not None and s["status"] == "solved":
+        pair = s.get("clearance_pair") or ["", ""]
+        parts.append(f"clearance {1000 * s['min_clearance_m']:.1f} mm ({pair[0]} – {pair[1]})")
+    if s.get("allowed_pairs"):
+        parts.append("allowed: " + ", ".join(f"{a}–{b}" for a, b in s["allowed_pairs"]))
+    return "; ".join(parts)

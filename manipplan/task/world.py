@@ -1,0 +1,90 @@
+"""The world as it is at one point of a task: the robot (with its held joints, e.g. the fingers),
+the objects in the world and the objects attached to links. Stages change it: ``attach`` moves
+an obstacle onto a link where it is, ``detach`` leaves it in the world where it is, ``gripper``
+sets held joints. Immutable: every change returns a new :class:`WorldState`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from ..scene.model import AttachedObject, Obstacle, Pose, Scene
+
+if TYPE_CHECKING:
+    from ..collision.base import CollisionChecker
+    from ..robot import Robot
+
+
+@dataclass(frozen=True, eq=False)
+class WorldState:
+    """Robot + world objects + attached objects; ``base`` gives the allowed pairs and padding."""
+
+    robot: Robot
+    obstacles: tuple[Obstacle, ...]
+    attached: tuple[AttachedObject, ...]
+    base: Scene
+    _checkers: dict[Any, Any] = field(default_factory=dict, repr=False)
+
+    @staticmethod
+    def initial(robot: Robot, scene: Scene) -> WorldState:
+        return WorldState(robot, tuple(scene.obstacles), tuple(scene.attached), scene)
+
+    def scene(self, allow: tuple[tuple[str, str], ...] = ()) -> Scene:
+        """The planning scene of this state; ``allow``: pairs that may touch in addition."""
+        pairs = self.base.allowed_pairs | frozenset(frozenset(p) for p in allow)
+        return Scene(obstacles=self.obstacles, attached=self.attached, allowed_pairs=pairs,
+                     padding=self.base.padding, name=self.base.name)
+
+    def checker(self, allow: tuple[tuple[str, str], ...] = (), backend: str = "coal") -> CollisionChecker:
+        """A collision checker of this state (cached per ``allow`` and backend)."""
+        from ..collision import make_checker
+
+        key = (frozenset(frozenset(p) for p in allow), backend)
+        if key not in self._checkers:
+            self._checkers[key] = make_checker(self.robot, self.scene(allow), backend)
+        return self._checkers[key]
+
+    def held_object(self, name: str) -> AttachedObject | None:
+        return next((a for a in self.attached if a.name == name), None)
+
+    def obstacle(self, name: str) -> Obstacle | None:
+        return next((o for o in self.obstacles if o.name == name), None)
+
+    def object_pose(self, name: str, q: np.ndarray) -> np.ndarray:
+        """World pose (4x4) of object ``name`` with the robot at ``q``."""
+        a = self.held_object(name)
+        if a is not None:
+            return self.robot.fk(q, a.link) @ a.pose.matrix()
+        o = self.obstacle(name)
+        if o is None:
+            raise KeyError(name)
+        return o.pose.matrix()
+
+    def object_names(self) -> list[str]:
+        return [o.name for o in self.obstacles] + [a.name for a in self.attached]
+
+    def attach(self, name: str, link: str, touch_links: tuple[str, ...], q: np.ndarray) -> WorldState:
+        """``name`` (an obstacle) rigidly on ``link`` where it is at ``q``."""
+        o = self.obstacle(name)
+        if o is None:
+            raise KeyError(name)
+        T_link_obj = np.linalg.inv(self.robot.fk(q, link)) @ o.pose.matrix()
+        att = AttachedObject(o.name, link, o.shape, Pose.from_matrix(T_link_obj),
+                             tuple(dict.fromkeys([link, *touch_links])))
+        return WorldState(self.robot, tuple(x for x in self.obstacles if x.name != name),
+                          (*self.attached, att), self.base)
+
+    def detach(self, name: str, q: np.ndarray) -> WorldState:
+        """``name`` (attached) left in the world where it is at ``q``."""
+        a = self.held_object(name)
+        if a is None:
+            raise KeyError(name)
+        T = self.robot.fk(q, a.link) @ a.pose.matrix()
+        return WorldState(self.robot, (*self.obstacles, Obstacle(a.name, a.shape, Pose.from_matrix(T))),
+                          tuple(x for x in self.attached if x.name != name), self.base)
+
+    def with_held(self, values: dict[str, float]) -> WorldState:
+        """The same world with the robot's held joints set to ``values``."""
+        return replace(self, robot=self.robot.with_fixed_joints(values), _checkers={})
