@@ -212,3 +212,5 @@ def test_task_json_document(tmp_path):
     assert tl["t"][0] == 0 and abs(tl["t"][-1] - res.duration) < 1e-6  # rounded to 1 µs
     assert len(tl["q"]) == len(tl["t"]) == len(tl["stage"])
     assert doc["stages"][1]["line"]["max_deviation_m"] < 1e-3
+    assert doc["objects"] == {} and list(doc["static_objects"]) == ["post"]
+    assert doc["static_objects"]["post"]["position"] == [0.4535, 0.175, 0.0]

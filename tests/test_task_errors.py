@@ -92,6 +92,10 @@ def test_robot_names_checked_when_planning(tmp_path, ur5):
     with pytest.raises(SceneError, match=r"stages\[0\]\.joints\.finger_joint: not a held joint of robot 'ur5'"):
         plan_task(load_task(_write(tmp_path, d)))
     d = copy.deepcopy(ur5)
+    _stage(d, "home")["goal"] = {"shoulder_pan_joint": 0.0}
+    with pytest.raises(SceneError, match=r"stages\[8\]\.goal: missing joints shoulder_lift_joint"):
+        plan_task(load_task(_write(tmp_path, d)))
+    d = copy.deepcopy(ur5)
     _stage(d, "pick")["link"] = "tool1"
     with pytest.raises(SceneError, match=r"stages\[2\]\.link: robot 'ur5' has no link 'tool1'; did you mean 'tool0'\?"):
         plan_task(load_task(_write(tmp_path, d)))

@@ -188,8 +188,15 @@ def run_bench_command(args: argparse.Namespace) -> int:
         if not quiet:
             err.print(msg, markup=False)
 
+    from .tasks import split_task_args
+
     try:
+        task_files, args.problems = split_task_args(list(args.problems or []))
         opts, problems, report = _options(args)
+        if task_files and not args.summary_only:
+            code = _run_tasks(task_files, args, opts, report, out, say)
+            if not problems:
+                return code
         if args.summary_only:
             if not opts.db.is_file():
                 raise BenchError(f"--summary-only: no database at {opts.db}")
@@ -219,6 +226,24 @@ def run_bench_command(args: argparse.Namespace) -> int:
                   "and --resume", markup=False)
         return 130
     return code
+
+
+def _run_tasks(task_files: list[Path], args: argparse.Namespace, opts: Any, report: Path | None, out: Any,  # noqa: ANN401
+               say: Any) -> int:  # noqa: ANN401
+    """Task files (``stages:``): every task ``runs`` times, success per task and per stage, whole-task time."""
+    from .options import parse_planners
+    from .tasks import render_task_table, run_task_bench, write_task_results
+
+    planners: list[str | None] = [c.planner for c in parse_planners(args.planners)] if args.planners else [None]
+    say(f"tasks: {len(task_files)} task files × {len(planners)} planners × {opts.runs} runs")
+    rows = run_task_bench(task_files, runs=opts.runs, seed=opts.seed, planners=planners,
+                          time_limit=args.time_limit, independent_check=bool(args.independent_check), say=say)
+    if not args.quiet:
+        out.print(render_task_table(rows))
+    if report is not None:
+        report.mkdir(parents=True, exist_ok=True)
+        say(f"task results: {write_task_results(rows, report / 'tasks.json')}")
+    return 0
 
 
 def _finish(db: Path, report: Path | None, out: Any, say: Any, quiet: bool, *, title: str) -> int:

@@ -18,6 +18,7 @@ def add_task_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--time-limit", type=float, metavar="S", help="planning time limit per move stage [s]")
     p.add_argument("--seed", type=int, metavar="N", help="random seed (stage k plans with seed + k)")
     p.add_argument("--json", metavar="PATH", help="write the result as JSON (stages, timeline, object poses)")
+    p.add_argument("--html", metavar="PATH", help="write a self-contained HTML viewer playing the whole task")
     p.add_argument("--rate", type=float, default=100.0, metavar="HZ", help="JSON timeline sample rate (default 100)")
     p.add_argument("--independent-check", action="store_true",
                    help="also re-check every stage with python-fcl at 0.01 rad (slower)")
@@ -37,7 +38,7 @@ def cmd_task(args: argparse.Namespace) -> int:
     if args.seed is not None and not 0 <= args.seed <= SEED_MAX:
         raise ManipplanError(f"--seed must be an integer in 0 .. {SEED_MAX} (2^32 - 1), got {args.seed}")
     args.scene = args.task  # the output checks refuse overwriting the input
-    for k in ("csv", "ros_trajectory", "html"):
+    for k in ("csv", "ros_trajectory"):
         setattr(args, k, None)
     _check_outputs(args)
     if args.quiet:
@@ -57,6 +58,13 @@ def cmd_task(args: argparse.Namespace) -> int:
         render_task(rep)
     if args.json:
         _write("json", args.json, write_task_json, res, rep, args.json, rate_hz=args.rate)
+    if args.html:
+        if not res.ok:
+            _err(f"--html: the task did not solve ({res.status.value}); no file written")
+        else:
+            from ..viz.html import write_task_html
+
+            _write("html", args.html, write_task_html, res, rep, args.html)
     if not res.ok and not args.quiet:
         _err(f"no valid trajectory: {res.message or res.status.value}")
     return EXIT_OK if res.ok else EXIT_NO_TRAJECTORY

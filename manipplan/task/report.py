@@ -92,7 +92,8 @@ def task_report(res: TaskResult) -> dict[str, Any]:
 
 def task_document(res: TaskResult, rep: dict[str, Any] | None = None, *, rate_hz: float = 100.0) -> dict[str, Any]:
     """The JSON document: the report plus the combined timeline (``t``, joint values, held
-    joint values, stage index) and every object's pose at those times (when the task solved)."""
+    joint values, stage index), the pose at those times of every object attached at some point
+    (``objects``) and the pose of the others (``static_objects``), when the task solved."""
     doc = dict(rep or task_report(res))
     if res.ok and res.stages:
         ts = res.timeline(rate_hz)
@@ -104,7 +105,9 @@ def task_document(res: TaskResult, rep: dict[str, Any] | None = None, *, rate_hz
             "held": {n: [round(float(v), 6) for v in H[:, j]] for j, n in enumerate(res.held_names)},
             "stage": [int(i) for i in idx],
         }
-        doc["objects"] = {n: [_pose(T) for T in P] for n, P in poses.items()}
+        moving = {a.name for s in res.stages for w in (s.world, s.world_after) if w is not None for a in w.attached}
+        doc["objects"] = {n: [_pose(T) for T in P] for n, P in poses.items() if n in moving}
+        doc["static_objects"] = {n: _pose(P[0]) for n, P in poses.items() if n not in moving}
     return doc
 
 

@@ -522,6 +522,10 @@ def check_against_robot(spec: TaskSpec, robot: Any) -> None:  # noqa: ANN401 (a 
                     if j not in robot.joint_names:
                         raise spec.error(f"{key}.goal.{j}", f"unknown joint {j!r}{_suggest(j, robot.joint_names)}",
                                          expected="a planning-group joint (" + ", ".join(robot.joint_names) + ")")
+                missing = [j for j in robot.joint_names if j not in g.values]
+                if missing:
+                    raise spec.error(f"{key}.goal", f"missing joints {', '.join(missing)}",
+                                     expected="a value for every planning-group joint")
             if isinstance(g, JointListGoal) and len(g.values) != robot.dof:
                 raise spec.error(f"{key}.goal", f"expected {robot.dof} values in group order "
                                  f"({', '.join(robot.joint_names)})", list(g.values))

@@ -478,3 +478,11 @@ def _summary_table(rep: dict[str, Any], out: Any) -> str:
         rows.append(("note", str(n)))
     body = "".join(f'<tr class="{"warn" if k == "warning" else ""}"><th>{_e(k)}</th><td>{_e(v)}</td></tr>' for k, v in rows)
     return f'<table class="sum"><caption>Summary</caption>{body}</table>'
+
+
+def write_task_html(res: Any, rep: dict[str, Any], path: str | Path, **options: Any) -> Path:
+    """The viewer of a whole task (:mod:`manipplan.viz.task_html`): the combined timeline, carried
+    objects moving with the hand, stage boundaries as jump buttons and dashed plot lines."""
+    from .task_html import write_task_html as _write_task_html
+
+    return _write_task_html(res, rep, path, **options)
