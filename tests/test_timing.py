@@ -595,6 +595,23 @@ def test_validated_without_a_checker_respects_position_limits():
     assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
 
 
+def test_certified_retiming_respects_position_limits_without_sampling():
+    """With ``certify`` (here: every piece accepted), the position limits are checked on each
+    spline piece's exact joint range: the overshoots are densified away, and dense sampling of
+    the result finds every sample inside the limits."""
+    path, vmax, amax = random_problem(8, 6, k=6)
+    lo = np.min(path, axis=0) - 1e-3  # the polyline's own box: any overshoot is a violation
+    hi = np.max(path, axis=0) + 1e-3
+    plain = retime(path, vmax, amax, joint_names=names(6))
+    _, q0 = collision_samples(plain)
+    assert np.any(q0 < lo) or np.any(q0 > hi)  # the bare spline overshoots (the case is real)
+    traj = retime_validated(path, vmax, amax, joint_names=names(6), position_lower=lo, position_upper=hi,
+                            certify=lambda tr: np.zeros(0, dtype=int))
+    assert traj.path_repairs >= 1
+    _, q = collision_samples(traj, max_step=0.001)
+    assert np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
+
+
 # ---------------------------------------------------------------------------- trapezoidal baseline
 
 

@@ -50,3 +50,21 @@ def test_join_matches_ppoly():
     for order in range(4):
         np.testing.assert_allclose(j(s, order), ref(s, order), rtol=1e-12, atol=1e-12)
     assert PiecewiseCubic.join([a]) is a
+
+
+def test_piece_position_range_is_exact():
+    """The per-piece joint range used for the position limits of a certified timed spline: never
+    narrower than dense sampling finds, and equal to it (parabola pieces included, whose cubic
+    coefficient is round-off)."""
+    from manipplan.timing.validated import _piece_position_range
+
+    rng = np.random.default_rng(7)
+    for n in (2, 3, 3, 4, 9):
+        x = np.cumsum(rng.uniform(0.1, 1.0, n))
+        sp = not_a_knot(x, rng.normal(size=(n, 5)))
+        lo, hi = _piece_position_range(sp)
+        for k in range(n - 1):
+            q = sp(np.linspace(x[k], x[k + 1], 20001))
+            assert np.all(q.min(axis=0) >= lo[k] - 1e-12) and np.all(q.max(axis=0) <= hi[k] + 1e-12)
+            np.testing.assert_allclose(q.min(axis=0), lo[k], atol=1e-6)
+            np.testing.assert_allclose(q.max(axis=0), hi[k], atol=1e-6)

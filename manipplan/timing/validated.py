@@ -132,6 +132,59 @@ def _uncertified_samples(
     return out
 
 
+def _piece_position_range(sp: object) -> tuple[np.ndarray, np.ndarray]:
+    """Exact (K, n) minimum and maximum of every joint over every cubic piece of ``sp``
+    (``c`` (4, K, n), breakpoints ``x``): at the piece's ends and where its derivative vanishes."""
+    c = np.asarray(sp.c, dtype=float)  # type: ignore[attr-defined]
+    h = np.diff(np.asarray(sp.x, dtype=float))[:, None]  # type: ignore[attr-defined]
+    a, b, cc = 3.0 * c[0], 2.0 * c[1], c[2]  # q'(u) = a u^2 + b u + cc
+    disc = b * b - 4.0 * a * cc
+    real = disc >= 0.0
+    # the stable quadratic formula (a may be ~0: a parabola's cubic term is round-off)
+    qq = -0.5 * (b + np.where(b >= 0.0, 1.0, -1.0) * np.sqrt(np.where(real, disc, 0.0)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r1 = np.where(real & (a != 0.0), qq / a, 0.0)
+        r2 = np.where(real & (qq != 0.0), cc / qq, 0.0)
+    r1 = np.where(np.isfinite(r1), r1, 0.0)
+    r2 = np.where(np.isfinite(r2), r2, 0.0)
+    us = np.stack([np.zeros_like(h + a), np.broadcast_to(h, a.shape), np.clip(r1, 0.0, h), np.clip(r2, 0.0, h)])
+    q = ((c[0] * us + c[1]) * us + c[2]) * us + c[3]  # (4 candidates, K, n)
+    return q.min(axis=0), q.max(axis=0)
+
+
+def _certified_bad_segments(
+    traj: Trajectory,
+    prob: _Problem,
+    certify: Callable[[Trajectory], np.ndarray],
+    lower: np.ndarray | None,
+    upper: np.ndarray | None,
+    tol: float,
+) -> np.ndarray | None:
+    """The knot segments to densify when ``certify`` answers for the timed spline: the pieces it
+    refuses and those whose exact joint range leaves the position limits; no sampling (the spline's
+    pieces are the knot segments). None when the spline's pieces are not the knot segments (then
+    the caller samples)."""
+    sp = traj._spline
+    x = None if sp is None else np.asarray(sp.x, dtype=float)
+    if x is None or len(x) != len(prob.s_knots) or not np.allclose(x, prob.s_knots, rtol=0.0, atol=1e-12):
+        return None
+    try:
+        pieces = np.asarray(certify(traj), dtype=np.int64).reshape(-1)
+    except Exception as exc:
+        raise TimingError(f"certify(trajectory) raised: {exc}") from exc
+    if (pieces < 0).any() or (pieces >= len(x) - 1).any():
+        return None
+    bad = np.zeros(len(x) - 1, dtype=bool)
+    bad[pieces] = True
+    if lower is not None or upper is not None:
+        qmin, qmax = _piece_position_range(sp)
+        if lower is not None:
+            bad |= np.any(qmin < lower[None, :] - tol, axis=1)
+        if upper is not None:
+            bad |= np.any(qmax > upper[None, :] + tol, axis=1)
+    return np.flatnonzero(bad)
+
+
 def _densify(prob: _Problem, bad_segments: np.ndarray) -> tuple[_Problem, int]:
     """Bisect the marked knot segments; knots stay on the polyline.
 
@@ -229,6 +282,19 @@ def retime_validated(
         traj = _retime_problem(prob)
         if traj.duration == 0.0:
             return traj
+        if certify is not None and passes < opts.max_path_repairs:
+            # the certificate covers the whole spline, the position limits are exact per piece:
+            # no sampling needed (the sampled diagnosis below runs only for the error message)
+            segs = _certified_bad_segments(traj, prob, certify, lo, hi, opts.position_tolerance)
+            if segs is not None:
+                if not len(segs):
+                    return dataclasses.replace(traj, path_repairs=passes, inserted_waypoints=inserted)
+                marked = np.unique(np.concatenate([segs - 1, segs, segs + 1]))
+                marked = marked[(marked >= 0) & (marked < len(prob.knots) - 1)]
+                prob, k = _densify(prob, marked)
+                inserted += k
+                passes += 1
+                continue
         t, q = collision_samples(traj, max_step=opts.collision_step, rate_hz=opts.sample_rate_hz)
         sample_fn = is_collision_free if certify is None else None
         bad = _invalid_mask(q, sample_fn, lo, hi, opts.position_tolerance)
