@@ -4,7 +4,9 @@ For each set (``--mbm``, default ``../shared/mbm/panda``; every sub-folder), the
 ``--per-set`` problems are built with :func:`manipplan.problems.problem_from_moveit` and run through
 :func:`manipplan.pipeline.run` with the library's defaults (what ``manipplan plan`` does), after
 one warm-up run. Printed per set: valid problems, success %, medians (and p95 of the total) of
-every stage of ``Outcome.timings`` [ms], and how many returned trajectories an independent
+every stage of ``Outcome.timings`` [ms], the CPU time of the process per answer (``cpu``: less
+sensitive than wall time to other jobs on the machine) and the total minus the plan stage
+(``aft plan``: what follows the search), and how many returned trajectories an independent
 python-fcl check at ``--fcl-step`` rad (not timed, after the run) found in collision (must be 0).
 
 ``--independent-check`` times the python-fcl second opinion as part of the answer instead.
@@ -71,22 +73,25 @@ def main() -> int:
 
     print(f"robot {args.robot}, RRTConnect {args.time_limit:g} s, seed {args.seed}, "
           f"independent python-fcl check in the answer: {'yes' if args.independent_check else 'no'}")
-    head = f"{'set':<18} {'valid':>5} {'succ%':>6} " + " ".join(f"{s:>8}" for s in STAGES) + f" {'p95 tot':>8} {'fcl bad':>7}"
+    head = (f"{'set':<18} {'valid':>5} {'succ%':>6} " + " ".join(f"{s:>8}" for s in STAGES)
+            + f" {'p95 tot':>8} {'cpu':>6} {'aft plan':>8} {'fcl bad':>7}")
     print(head + "   (medians, ms)")
     rows: list[dict] = []
-    all_tot, all_plan, n_valid, n_ok, n_bad = [], [], 0, 0, 0
+    all_tot, all_plan, all_cpu, all_after, n_valid, n_ok, n_bad = [], [], [], [], 0, 0, 0
     for name in sets:
         pairs = mbm_pairs(root / name)
         if args.per_set:
             pairs = pairs[: args.per_set]
-        per: dict[str, list[float]] = {s: [] for s in STAGES}
+        per: dict[str, list[float]] = {s: [] for s in (*STAGES, "cpu", "after plan")}
         valid = solved = bad = 0
         for sc, rq in pairs:
             prob = problem_from_moveit(load_moveit(sc, rq), base, time_limit=args.time_limit, seed=args.seed, **extra)
             if prob.issue is not None:
                 continue
             valid += 1
+            c0 = time.process_time()
             out = run(prob, opts)
+            cpu = time.process_time() - c0
             row = {"set": name, "problem": rq.name, "status": out.status.value,
                    "timings_ms": {k: 1e3 * v for k, v in out.timings.items()}}
             rows.append(row)
@@ -95,6 +100,8 @@ def main() -> int:
             solved += 1
             for s in STAGES:
                 per[s].append(1e3 * out.timings.get(s, 0.0))
+            per["cpu"].append(1e3 * cpu)
+            per["after plan"].append(1e3 * (out.timings["total"] - out.timings.get("plan", 0.0)))
             if not args.no_audit:
                 fcl = make_checker(prob.robot, prob.scene, "fcl")
                 _t, qs = collision_samples(out.trajectory, max_step=args.fcl_step, rate_hz=100.0)
@@ -103,14 +110,18 @@ def main() -> int:
                 bad += not ok
         all_tot += per["total"]
         all_plan += per["plan"]
+        all_cpu += per["cpu"]
+        all_after += per["after plan"]
         n_valid += valid
         n_ok += solved
         n_bad += bad
         p95 = float(np.percentile(per["total"], 95)) if per["total"] else float("nan")
         print(f"{name:<18} {valid:>5} {100 * solved / max(valid, 1):>5.1f}% "
-              + " ".join(f"{med(per[s]):>8.1f}" for s in STAGES) + f" {p95:>8.1f} {bad:>7}")
+              + " ".join(f"{med(per[s]):>8.1f}" for s in STAGES)
+              + f" {p95:>8.1f} {med(per['cpu']):>6.1f} {med(per['after plan']):>8.1f} {bad:>7}")
     print(f"{'all':<18} {n_valid:>5} {100 * n_ok / max(n_valid, 1):>5.1f}%  median plan {med(all_plan):.1f} ms, "
-          f"median total {med(all_tot):.1f} ms; trajectories in collision under python-fcl: {n_bad}")
+          f"median total {med(all_tot):.1f} ms (CPU {med(all_cpu):.1f} ms), after the plan {med(all_after):.1f} ms; "
+          f"load average {' '.join(f'{x:.2f}' for x in __import__('os').getloadavg())}; trajectories in collision under python-fcl: {n_bad}")
     if args.json:
         Path(args.json).write_text(json.dumps({"when": time.strftime("%Y-%m-%dT%H:%M:%S"), "rows": rows}, indent=1))
     return 0 if n_bad == 0 else 1
