@@ -2,8 +2,10 @@
 
 Part 1 — states/s: every configuration the planner asked about while solving MBM problems
 (RRTConnect) is re-checked by the plain coal full-model check (``pin.computeCollisions``
-through Python, the straightforward baseline) and by ours (sphere broadphase + coal
-narrowphase), single-state calls for both; the disagreement count must be 0.
+through Python, the straightforward baseline), by the numba sphere broadphase + coal per pair
+from Python (the fallback), and by the compiled checker (sphere broadphase + coal narrowphase
+in C++, :mod:`manipplan.collision.native`; built now if missing), single-state calls
+(``is_valid``) for all, interleaved per problem; each one's disagreements with plain coal must be 0.
 
 Part 2 — per MBM set: success on valid problems, median and p95 of plan, simplify and retime
 times, with our default settings.
@@ -14,6 +16,7 @@ times, with our default settings.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import time
 from pathlib import Path
@@ -21,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from manipplan.collision import make_checker
+from manipplan.collision.broadphase import _warm_up
 from manipplan.planning import Status, solve
 from manipplan.problems import mbm_pairs, problem_from_moveit
 from manipplan.robot import Robot
@@ -71,25 +75,58 @@ def main() -> None:
                     Q = Q[rng.choice(len(Q), per_problem, replace=False)]
                 rows.append((prob, Q))
         n = sum(len(Q) for _, Q in rows)
-        t_plain = t_fast = 0.0
-        disagree = n_free = 0
+        from manipplan.collision import native
+
+        lib = native.library()
+        if lib is None and native.status().reason.startswith("not built"):
+            native.build()
+            native._STATE.clear()
+            lib = native.library()
+        print(f"compiled checker: {native.status().path or '-'} ({native.status().reason})")
+        # wall (perf_counter) and CPU time of this thread (thread_time: what one core spends,
+        # unaffected by other processes sharing the machine)
+        wall = {"plain": 0.0, "numba": 0.0, "native": 0.0}
+        cpu = dict(wall)
+        disagree = dis_nat = n_free = 0
+
+        def timed(kind: str, f, Q: np.ndarray) -> list[bool]:  # noqa: ANN001
+            w, c = time.perf_counter(), time.thread_time()
+            out = [f(q) for q in Q]
+            cpu[kind] += time.thread_time() - c
+            wall[kind] += time.perf_counter() - w
+            return out
+
         for prob, Q in rows:
             plain = make_checker(prob.robot, prob.scene, "coal", broadphase=False)
             fast = make_checker(prob.robot, prob.scene, "coal")
+            nat = fast.native
+            fast.native = None  # this one: numba + Python per pair
+            _warm_up(fast)
             fast.is_valid(Q[0])  # compile/warm
-            t0 = time.perf_counter()
-            a = [plain.is_valid(q) for q in Q]
-            t1 = time.perf_counter()
-            b = [fast.is_valid(q) for q in Q]
-            t2 = time.perf_counter()
-            t_plain += t1 - t0
-            t_fast += t2 - t1
+            a = timed("plain", plain.is_valid, Q)
+            b = timed("numba", fast.is_valid, Q)
             disagree += sum(x != y for x, y in zip(a, b, strict=True))
             n_free += sum(a)
-        print(f"states compared: {n} ({100 * n_free / max(n, 1):.1f}% free) from {len(rows)} problems")
-        print(f"plain coal (pin.computeCollisions): {n / t_plain:10.0f} states/s  ({1e6 * t_plain / n:.1f} us/state)")
-        print(f"ours (spheres + coal narrowphase):  {n / t_fast:10.0f} states/s  ({1e6 * t_fast / n:.1f} us/state)")
-        print(f"speed-up: {t_plain / t_fast:.1f}x   disagreements: {disagree}")
+            if nat is not None:
+                fast.native = nat
+                c = timed("native", fast.is_valid, Q)
+                dis_nat += sum(x != y for x, y in zip(a, c, strict=True))
+        print(f"states compared: {n} ({100 * n_free / max(n, 1):.1f}% free) from {len(rows)} problems; "
+              f"load average {os.getloadavg()[0]:.1f}")
+
+        def line(label: str, kind: str) -> str:
+            return (f"{label:<36}{n / cpu[kind]:10.0f} states/s CPU ({1e6 * cpu[kind] / n:.1f} us/state), "
+                    f"{n / wall[kind]:8.0f} wall")
+
+        print(line("plain coal (pin.computeCollisions):", "plain"))
+        print(line("numba spheres + coal per pair:", "numba")
+              + f"  {cpu['plain'] / cpu['numba']:.1f}x plain, disagreements: {disagree}")
+        if lib is not None:
+            print(line("compiled (C++ spheres + coal):", "native")
+                  + f"  {cpu['plain'] / cpu['native']:.1f}x plain, {cpu['numba'] / cpu['native']:.1f}x numba, "
+                  f"disagreements: {dis_nat}")
+        else:
+            print(f"compiled checker unavailable: {native.status().reason}")
 
     if args.skip_pipeline:
         if args.simplifier_per_set:

@@ -20,6 +20,11 @@ def _find_mbm() -> Path | None:
 
 MBM = _find_mbm()
 
+# The compiled exact checker (manipplan.collision.native): built at the first checker if missing
+# (instead of in the background), so every test in the run takes the same path; where it cannot
+# be built, every test runs the numba + Python fallback and tests/test_native.py says why.
+os.environ.setdefault("MANIPPLAN_NATIVE", "build")
+
 
 @pytest.fixture(scope="session")
 def panda():

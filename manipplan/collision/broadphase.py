@@ -11,6 +11,11 @@ at a fraction of the cost: most states far from obstacles never reach the narrow
 
 Whole segments are checked in one kernel call (the motion validator's inner loop in compiled
 code), and the narrowphase runs on flagged states in bisection order with early exit.
+
+When the compiled checker (:mod:`manipplan.collision.native`) is available, the same sphere test
+and coal's narrowphase on the same pin geometry objects run in C++, one call per state, batch or
+segment (no Python per pair); ``checker.native`` is then set, else ``checker.native_reason`` says
+why not and the numba kernels + ``pin.computeCollision`` per pair answer (the same answers).
 """
 
 from __future__ import annotations
@@ -235,11 +240,37 @@ class SphereBroadphaseChecker(CoalChecker):
         self._k = _kernels
         self.model = self._build()
         self._args = self.model.args()
-        self.n_exact = 0
-        self.n_broadphase_free = 0
+        self._n_exact = 0
+        self._n_free = 0
         self.record: list[np.ndarray] | None = None  # set to [] to keep every checked state
         self._pair_buf = np.empty(max(1, len(self.model.wp_g) + len(self.model.sp_a)), dtype=np.int64)
-        _warm_up(self)
+        self.native_reason: str | None = None
+        self.native = self._native_model()
+        if self.native is None:
+            _warm_up(self)
+
+    def _native_model(self):  # noqa: ANN202 - native.NativeModel | None
+        from . import native
+
+        m = native.for_checker(self)
+        if m is None and self.native_reason is None:
+            self.native_reason = native.status().reason
+        return m
+
+    @property
+    def narrowphase(self) -> str:
+        """Which exact checker answers, for reports."""
+        if self.native is not None:
+            return "compiled (C++ sphere broadphase + coal narrowphase, one call per state/segment)"
+        return f"numba sphere broadphase + coal per pair from Python ({self.native_reason})"
+
+    @property
+    def n_exact(self) -> int:
+        return self._n_exact + (self.native.counters()[1] if self.native is not None else 0)
+
+    @property
+    def n_broadphase_free(self) -> int:
+        return self._n_free + (self.native.counters()[2] if self.native is not None else 0)
 
     # ------------------------------------------------------------------ construction
     def _build(self) -> SphereModel:
@@ -411,29 +442,37 @@ class SphereBroadphaseChecker(CoalChecker):
         pin = self._pin
         pin.updateGeometryPlacements(self.robot.model, self.data, self.geom_model, self.geom_data, self.robot.to_pin(q))
         for pid in pair_ids:
-            self.n_exact += 1
+            self._n_exact += 1
             if pin.computeCollision(self.geom_model, self.geom_data, int(self._pid_to_pin[pid])):
                 return False
         return True
 
     def is_valid(self, q: np.ndarray) -> bool:
         self.n_checks += 1
+        if self.native is not None:
+            if self.record is not None:
+                self.record.append(np.array(q, dtype=float)[None])
+            return self.native.check(q)
         q = np.ascontiguousarray(q, dtype=float)
         if self.record is not None:
             self.record.append(q[None].copy())
         buf = self._pair_buf
         c = self._k.flag_one(q, *self._args, buf)
         if c == 0:
-            self.n_broadphase_free += 1
+            self._n_free += 1
             return True
         return self._exact(q, buf[:c].copy())
 
     def is_valid_batch(self, Q: np.ndarray) -> np.ndarray:
         Q = np.atleast_2d(np.asarray(Q, dtype=float))
         self.n_checks += len(Q)
+        if self.native is not None:
+            if self.record is not None:
+                self.record.append(Q.copy())
+            return self.native.check_batch(Q)
         counts, pairs = self.flags(Q)
         out = counts == 0
-        self.n_broadphase_free += int(out.sum())
+        self._n_free += int(out.sum())
         for m in np.flatnonzero(~out):
             out[m] = self._exact(Q[m], pairs[m, : counts[m]])
         return out
@@ -451,10 +490,14 @@ class SphereBroadphaseChecker(CoalChecker):
         if self.record is not None:
             self.record.append(a + d * (order[:, None] / n))
         i, total = 0, len(order)
+        if self.native is not None:
+            j = self.native.segment(a, d, float(n), order)
+            self.n_checks += min(j + 1, total)
+            return j >= total
         buf = self._pair_buf
         while i < total:
             j, c = self._k.segment_first_flag(a, d, float(n), order, i, *self._args, buf)
-            self.n_broadphase_free += j - i
+            self._n_free += j - i
             self.n_checks += min(j + 1, total) - i
             if j >= total:
                 return True

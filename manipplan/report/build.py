@@ -123,6 +123,7 @@ def build_report(out: Outcome, *, user_planner: bool = False, source: str | None
             "backend": f"{checker.backend}" + (" + sphere broadphase" if getattr(prob.planner_checker, "broadphase", None) else ""),
             "method": "GJK/EPA on primitives, BVH (OBBRSS) on meshes; compiled conservative sphere "
                       "broadphase decides the pairs it can clear",
+            "narrowphase": getattr(prob.planner_checker, "narrowphase", None),
             "collision_objects": len(checker.bodies),
             "world_objects": len(world),
             "checked_pairs": checker.n_pairs,

@@ -64,7 +64,8 @@ def render_terminal(rep: dict[str, Any], console: Any = None) -> None:
         t.add_row("result", f"found: {'yes, but not returned' if R['found'] else 'no'}; {planning}")
     K = rep["collision_checking"]
     t.add_row("collision", f"{K['backend']}; {K['collision_objects']} objects, {K['checked_pairs']} pairs; "
-                           f"{K['checks']} checks ({fmt(K['check_rate_khz'], ' kHz', 1)})")
+                           f"{K['checks']} checks ({fmt(K['check_rate_khz'], ' kHz', 1)})"
+                           + (f"; exact checker: {K['narrowphase'].split(' (')[0]}" if K.get("narrowphase") else ""))
     if K["validation"].get("checks"):
         t.add_row("checks passed", "; ".join(K["validation"]["checks"]))
     S = rep["simplification"]

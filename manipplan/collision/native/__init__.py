@@ -1,0 +1,384 @@
+"""The compiled exact checker: the sphere broadphase and coal's narrowphase in one C++ call per
+state, batch or segment walk (``mpnative.cpp`` beside this file, a C-ABI library loaded with
+ctypes; no Python headers, no OMPL ABI).
+
+It is compiled against the coal that ``pin`` ships (headers, ``libcoal.so`` and CMake configs under
+``site-packages/cmeel.prefix``; Eigen's headers from ``cmeel-eigen``) with the machine's C++
+compiler, into ``<cache>/native/mpnative-<key>.so`` (the cache folder of :mod:`manipplan._cache`),
+``<key>`` hashing the source, coal's version and its library file. The narrowphase runs on pin's
+own coal geometry objects (addresses from ``geometry.id()``, checked at load), with each pair's
+collision request copied field by field, so its answers are ``pin.computeCollision``'s.
+
+When it is built (``MANIPPLAN_NATIVE``):
+
+* ``auto`` (default): use the library if it is in the cache; if not, build it in a background
+  process (niced, once: a lock file and a ``.failed`` log keep other processes from repeating it)
+  and check with numba + Python in the meantime. A warm start pays a ``dlopen``, nothing more.
+* ``build``: build it now, in this process, if it is missing (tests, benchmarks).
+* ``off``: never use it.
+
+``python -m manipplan.collision.native`` builds it (or says why it cannot) and prints the status.
+:func:`status` tells which checker runs; reports name it (``collision_checking.narrowphase``).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import importlib.util
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+ABI = 1
+SOURCE = Path(__file__).with_name("mpnative.cpp")
+_DEFAULT_DEFS = ("COAL_HAS_OCTOMAP", "COAL_HAVE_OCTOMAP")
+
+
+class NativeUnavailable(RuntimeError):
+    """The compiled checker cannot be used (the message says why)."""
+
+
+@dataclass(frozen=True)
+class Status:
+    available: bool
+    path: str | None
+    reason: str  # why not, or how it was obtained ("cached", "built in 12.3 s")
+
+
+@dataclass(frozen=True)
+class _Toolchain:
+    prefix: Path  # the cmeel prefix holding coal's include/ and lib/
+    coal_version: str
+    eigen: Path | None
+    defs: tuple[str, ...]
+
+
+def _mode() -> str:
+    m = os.environ.get("MANIPPLAN_NATIVE", "auto").strip().lower()
+    if m in ("0", "off", "no", "false", "none"):
+        return "off"
+    if m in ("build", "1", "yes", "true", "on"):
+        return "build"
+    return "auto"
+
+
+def _toolchain() -> _Toolchain:
+    spec = importlib.util.find_spec("coal")
+    if spec is None or not spec.origin:
+        raise NativeUnavailable("the coal Python package is not installed")
+    for d in Path(spec.origin).resolve().parents:
+        if (d / "include" / "coal" / "config.hh").is_file() and (d / "lib" / "libcoal.so").exists():
+            prefix = d
+            break
+    else:
+        raise NativeUnavailable(f"coal's C++ headers and libcoal.so not found above {spec.origin}")
+    cfg = (prefix / "include" / "coal" / "config.hh").read_text(errors="replace")
+    mv = re.search(r'#\s*define\s+COAL_VERSION\s+"([^"]+)"', cfg)
+    eigen = next((p for p in (prefix / "include" / "eigen3", Path("/usr/include/eigen3"))
+                  if (p / "Eigen" / "Core").is_file()), None)
+    defs: tuple[str, ...] = _DEFAULT_DEFS
+    targets = prefix / "lib" / "cmake" / "coal" / "coalTargets.cmake"
+    if targets.is_file():  # the definitions coal was built with (they change class layouts)
+        md = re.search(r'INTERFACE_COMPILE_DEFINITIONS\s+"([^"]*)"', targets.read_text(errors="replace"))
+        if md:
+            defs = tuple(x for x in md.group(1).split(";") if x and "$<" not in x)
+    return _Toolchain(prefix, mv.group(1) if mv else "unknown", eigen, defs)
+
+
+def _key(tc: _Toolchain) -> str:
+    lib = tc.prefix / "lib" / "libcoal.so"
+    st = lib.stat()
+    h = hashlib.sha256(SOURCE.read_bytes())
+    for part in (ABI, tc.coal_version, str(tc.prefix), st.st_size, st.st_mtime_ns, tc.defs, sys.platform):
+        h.update(repr(part).encode() + b"\0")
+    return h.hexdigest()[:24]
+
+
+def _folder() -> Path | None:
+    from ... import _cache
+
+    d = _cache.cache_dir()
+    return None if d is None else d / "native"
+
+
+def _compiler() -> str | None:
+    for c in (os.environ.get("CXX"), "c++", "g++", "clang++"):
+        if c and shutil.which(c):
+            return c
+    return None
+
+
+def compile_command(tc: _Toolchain, out: Path) -> list[str]:
+    cxx = _compiler()
+    if cxx is None:
+        raise NativeUnavailable("no C++ compiler (c++, g++ or clang++; or set CXX)")
+    if tc.eigen is None:
+        raise NativeUnavailable("Eigen's headers not found (pip install cmeel-eigen)")
+    lib = tc.prefix / "lib"
+    return [cxx, "-O2", "-std=c++17", "-fPIC", "-shared", "-fvisibility=hidden", "-DNDEBUG",
+            "-Wno-deprecated-declarations", *(f"-D{d}" for d in tc.defs),
+            f"-I{tc.prefix / 'include'}", f"-I{tc.eigen}", str(SOURCE), "-o", str(out),
+            f"-L{lib}", "-lcoal", f"-Wl,-rpath,{lib}"]
+
+
+def build(force: bool = False) -> Status:
+    """Compile the library into the cache (waits for a build another process is running)."""
+    tc = _toolchain()
+    folder = _folder()
+    if folder is None:
+        raise NativeUnavailable("the manipplan cache is off (MANIPPLAN_CACHE_DIR=off): nowhere to build")
+    key = _key(tc)
+    target = folder / f"mpnative-{key}.so"
+    failed = target.with_suffix(".failed")
+    folder.mkdir(parents=True, exist_ok=True)
+    import fcntl
+
+    with open(target.with_suffix(".lock"), "w") as lk:
+        fcntl.flock(lk, fcntl.LOCK_EX)
+        if target.exists() and not force:
+            return Status(True, str(target), "cached")
+        cmd = compile_command(tc, target)
+        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".so.tmp")
+        os.close(fd)
+        cmd[cmd.index(str(target))] = tmp
+        t0 = time.perf_counter()
+        try:
+            r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
+        except (OSError, subprocess.TimeoutExpired) as exc:
+            r = subprocess.CompletedProcess(cmd, 1, "", str(exc))
+        if r.returncode != 0:
+            Path(tmp).unlink(missing_ok=True)
+            failed.write_text(" ".join(cmd) + "\n" + (r.stderr or r.stdout)[-20000:])
+            first = next((ln for ln in (r.stderr or "").splitlines() if "error" in ln), (r.stderr or "").strip()[:300])
+            raise NativeUnavailable(f"building the compiled checker failed (log: {failed}): {first}")
+        os.replace(tmp, target)
+        failed.unlink(missing_ok=True)
+        return Status(True, str(target), f"built in {time.perf_counter() - t0:.1f} s")
+
+
+def _spawn_background_build() -> None:
+    """Start ``python -m manipplan.collision.native --background`` detached (and niced)."""
+    try:
+        subprocess.Popen([sys.executable, "-m", "manipplan.collision.native", "--background"],
+                         stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                         start_new_session=True, close_fds=True)
+    except OSError:
+        pass
+
+
+_STATE: dict[str, object] = {}
+
+
+def _load(path: str) -> ctypes.CDLL:
+    import coal  # noqa: F401 - libcoal.so from the same place as the Python bindings, loaded first
+
+    lib = ctypes.CDLL(path)
+    if lib.mpn_abi_version() != ABI:
+        raise NativeUnavailable(f"{path}: ABI {lib.mpn_abi_version()}, expected {ABI}")
+    vp, i64, p = ctypes.c_void_p, ctypes.c_int64, ctypes.c_void_p
+    sigs = {
+        "mpn_abi_version": ([], i64),
+        "mpn_coal_version": ([], ctypes.c_char_p),
+        "mpn_last_error": ([], ctypes.c_char_p),
+        "mpn_probe": ([vp, p], i64),
+        "mpn_model_new": ([], vp),
+        "mpn_model_free": ([vp], None),
+        "mpn_model_set_kinematics": ([vp, i64, p, p, p, p, p], i64),
+        "mpn_model_set_spheres": ([vp, i64, p, p, p, p, p, p, i64, p, p, p, i64, p, p, p, ctypes.c_double], i64),
+        "mpn_model_set_obstacles": ([vp, i64, p, p, p], i64),
+        "mpn_model_add_geom": ([vp, vp, i64, p], i64),
+        "mpn_model_set_pairs": ([vp, i64, p, p, p, i64, p, p, p, p, p, p], i64),
+        "mpn_check": ([vp, p], i64),
+        "mpn_check_batch": ([vp, p, i64, i64, p], i64),
+        "mpn_segment": ([vp, p, p, i64, ctypes.c_double, p, i64, i64, p], i64),
+        "mpn_counters": ([vp, p], None),
+    }
+    for name, (args, res) in sigs.items():
+        f = getattr(lib, name)
+        f.argtypes, f.restype = args, res
+    # the library runs on pin's coal objects through their id(): check that id() is the address
+    b = coal.Box(1.0, 2.0, 3.0)
+    out = np.zeros(2)
+    if lib.mpn_probe(b.id(), out.ctypes.data) != 0 or int(out[0]) != int(b.getNodeType()) \
+            or abs(out[1] - b.aabb_radius) > 1e-12:
+        raise NativeUnavailable("coal's Python objects do not report their C++ address (geometry.id())")
+    return lib
+
+
+def library() -> ctypes.CDLL | None:
+    """The loaded library, or None (then :func:`status` says why). Decided once per process."""
+    if "lib" in _STATE:
+        return _STATE["lib"]  # type: ignore[return-value]
+    lib, st = None, None
+    mode = _mode()
+    try:
+        if mode == "off":
+            raise NativeUnavailable("turned off (MANIPPLAN_NATIVE=off)")
+        override = os.environ.get("MANIPPLAN_NATIVE_LIB")  # a given build (benchmarks, debugging)
+        if override:
+            _STATE["lib"], _STATE["status"] = _load(override), Status(True, override, "MANIPPLAN_NATIVE_LIB")
+            return _STATE["lib"]  # type: ignore[return-value]
+        tc = _toolchain()
+        folder = _folder()
+        if folder is None:
+            raise NativeUnavailable("the manipplan cache is off (MANIPPLAN_CACHE_DIR=off)")
+        target = folder / f"mpnative-{_key(tc)}.so"
+        if target.exists():
+            st = Status(True, str(target), "cached")
+        elif mode == "build":
+            st = build()
+        else:
+            failed = target.with_suffix(".failed")
+            if failed.exists():
+                raise NativeUnavailable(f"an earlier build failed (log: {failed}; rebuild with "
+                                        "`python -m manipplan.collision.native`)")
+            _spawn_background_build()
+            raise NativeUnavailable("not built yet: building it in the background for the next run "
+                                    "(or now: `python -m manipplan.collision.native`)")
+        lib = _load(str(st.path))
+    except (NativeUnavailable, OSError) as exc:
+        lib, st = None, Status(False, st.path if st else None, str(exc))
+    _STATE["lib"], _STATE["status"] = lib, st
+    return lib
+
+
+def status() -> Status:
+    library()
+    return _STATE["status"]  # type: ignore[return-value]
+
+
+def describe() -> str:
+    """One line for reports: which exact checker runs."""
+    st = status()
+    if st.available:
+        return "compiled (C++ sphere broadphase + coal narrowphase, one call per state/segment)"
+    return f"numba sphere broadphase + coal per pair from Python (compiled checker unavailable: {st.reason})"
+
+
+def _p(a: np.ndarray) -> int:
+    return a.ctypes.data
+
+
+class NativeModel:
+    """One checker's model in the library: kinematics, spheres, obstacles, pin's geometries and
+    pairs. ``check`` / ``check_batch`` / ``segment`` answer exactly as the Python path does."""
+
+    def __init__(self, lib: ctypes.CDLL, checker) -> None:  # noqa: ANN001 - SphereBroadphaseChecker
+        self._lib = lib
+        m = checker.model
+        gm, gd = checker.geom_model, checker.geom_data
+        self._keep = [gm]  # pin's geometries live as long as this model
+        h = lib.mpn_model_new()
+        if not h:
+            raise NativeUnavailable("mpn_model_new failed")
+        self._h = h
+        arrs: list[np.ndarray] = []
+
+        def c(a: np.ndarray, dtype: type) -> int:
+            x = np.ascontiguousarray(a, dtype=dtype)
+            arrs.append(x)
+            return _p(x) if x.size else 0
+
+        f, i = np.float64, np.int64
+        nj = len(m.parents)
+        self._ok(lib.mpn_model_set_kinematics(h, nj, c(m.parents, i), c(m.jplace, f), c(m.jtype, i),
+                                              c(m.jaxis, f), c(m.jq, i)))
+        self._ok(lib.mpn_model_set_spheres(
+            h, len(m.g_joint), c(m.g_joint, i), c(m.g_local, f), c(m.g_r, f), c(m.g_b0, i), c(m.g_b1, i),
+            c(m.g_grp, i), len(m.b_joint), c(m.b_joint, i), c(m.b_local, f), c(m.b_r, f),
+            len(m.r_joint), c(m.r_joint, i), c(m.r_local, f), c(m.r_r, f), float(m.gpad)))
+        self._ok(lib.mpn_model_set_obstacles(h, len(m.otype), c(m.otype, i), c(m.oinv, f), c(m.oparam, f)))
+        probe = np.zeros(2)
+        for go in gm.geometryObjects:
+            g = go.geometry
+            addr = int(g.id())
+            if lib.mpn_probe(addr, _p(probe)) != 0 or int(probe[0]) != int(g.getNodeType()):
+                raise NativeUnavailable(f"geometry {go.name}: its coal object cannot be read natively")
+            self._ok(lib.mpn_model_add_geom(h, addr, int(go.parentJoint), c(go.placement.homogeneous, f)))
+        pids = np.asarray(checker._pid_to_pin, dtype=np.int64)
+        g1 = np.array([int(gm.collisionPairs[int(k)].first) for k in pids], dtype=np.int64)
+        g2 = np.array([int(gm.collisionPairs[int(k)].second) for k in pids], dtype=np.int64)
+        dreq = np.zeros((len(pids), 5))
+        ireq = np.zeros((len(pids), 9), dtype=np.int64)
+        for n, k in enumerate(pids):
+            r = gd.collisionRequests[int(k)]
+            dreq[n, :4] = (r.security_margin, r.break_distance, r.gjk_tolerance, r.epa_tolerance)
+            ireq[n] = (r.num_max_contacts, bool(r.enable_contact), r.gjk_max_iterations, r.epa_max_iterations,
+                       int(r.gjk_variant), int(r.gjk_convergence_criterion),
+                       int(r.gjk_convergence_criterion_type), int(r.gjk_initial_guess),
+                       bool(_cached_guess(r)))
+        self._ok(lib.mpn_model_set_pairs(h, len(m.wp_g), c(m.wp_g, i), c(m.wp_k, i), c(m.wp_pad, f),
+                                         len(m.sp_a), c(m.sp_a, i), c(m.sp_b, i), c(g1, i), c(g2, i),
+                                         c(dreq, f), c(ireq, i)))
+        self.dof = int(checker.robot.dof)
+        self._q = np.zeros(self.dof)
+        self._qa = _p(self._q)
+        self._scratch = np.zeros(self.dof)
+        self._cnt = np.zeros(3, dtype=np.int64)
+        self._check = lib.mpn_check
+        self._seg = lib.mpn_segment
+
+    def _ok(self, r: int) -> None:
+        if r < 0:
+            raise NativeUnavailable(self._lib.mpn_last_error().decode(errors="replace"))
+
+    def __del__(self) -> None:
+        h, self._h = getattr(self, "_h", None), None
+        if h:
+            self._lib.mpn_model_free(h)
+
+    def check(self, q: np.ndarray) -> bool:
+        self._q[:] = q
+        r = self._check(self._h, self._qa)
+        if r < 0:
+            self._ok(r)
+        return r == 1
+
+    def check_batch(self, Q: np.ndarray) -> np.ndarray:
+        Q = np.ascontiguousarray(Q, dtype=float)
+        out = np.zeros(len(Q), dtype=np.uint8)
+        self._ok(self._lib.mpn_check_batch(self._h, _p(Q), len(Q), self.dof, _p(out)))
+        return out.astype(bool)
+
+    def segment(self, a: np.ndarray, d: np.ndarray, n: float, order: np.ndarray, start: int = 0) -> int:
+        """Index in ``order`` of the first state a + d * order[i] / n in collision, else len(order)."""
+        r = self._seg(self._h, _p(a), _p(d), self.dof, float(n), _p(order), start, len(order),
+                      _p(self._scratch))
+        if r < 0:
+            self._ok(r)
+        return int(r)
+
+    def counters(self) -> tuple[int, int, int]:
+        """(states checked, exact pair calls, states the spheres cleared)."""
+        self._lib.mpn_counters(self._h, _p(self._cnt))
+        return int(self._cnt[0]), int(self._cnt[1]), int(self._cnt[2])
+
+
+def _cached_guess(r) -> bool:  # noqa: ANN001 - coal.CollisionRequest (the field is deprecated)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        return bool(r.enable_cached_gjk_guess)
+
+
+def for_checker(checker) -> NativeModel | None:  # noqa: ANN001
+    """The compiled model of a sphere-broadphase checker, or None when the library is unavailable
+    (:func:`status` says why) or cannot take this model (``checker.native_reason`` says why)."""
+    lib = library()
+    if lib is None:
+        return None
+    try:
+        return NativeModel(lib, checker)
+    except NativeUnavailable as exc:
+        checker.native_reason = str(exc)
+        return None

@@ -1,0 +1,559 @@
+// manipplan's compiled exact collision checker: the sphere broadphase of
+// manipplan/collision/_kernels.py (same arrays, same tests, same margins) in front of coal's exact
+// narrowphase, called through coal's C++ API, one call per state, per batch or per segment walk.
+//
+// C ABI only (loaded with ctypes; no Python headers, no OMPL): see manipplan/collision/native/
+// __init__.py for the build (at first use, into the user's cache folder) and the Python side.
+//
+// The narrowphase of a pair is what pinocchio's computeCollision(geom_model, geom_data, pair) does:
+// coal::ComputeCollision(o1, o2)(oM1, oM2, request, result) with the pair's collision request (the
+// caller passes every field of pin's request), distance_upper_bound = security_margin + 1e-6 as
+// pinocchio sets it, placements oMg = oMi[parent joint] * geometry placement, on pin's own coal
+// geometry objects (their addresses come from Python: ``geometry.id()``), not copies.
+
+#include <coal/collision.h>
+#include <coal/config.hh>
+
+#include <cmath>
+#include <cstdint>
+#include <cstring>
+#include <exception>
+#include <memory>
+#include <string>
+#include <vector>
+
+#define MPN_API extern "C" __attribute__((visibility("default")))
+
+namespace {
+
+constexpr int JT_FIXED = 0, JT_REVOLUTE = 1, JT_PRISMATIC = 2;
+constexpr int OB_BOX = 0, OB_SPHERE = 1, OB_CYLINDER = 2;  // else capsule
+constexpr double EPS = 1e-7;  // [m] as _kernels.EPS
+
+thread_local std::string g_error;
+
+struct Placed {
+  int64_t joint;
+  double M[16];  // joint -> geometry, row-major 4x4
+  const coal::CollisionGeometry* g;  // owned by the caller's pin.GeometryModel
+};
+
+struct Pair {
+  int64_t g1, g2;  // geometry indices (pin order: first, second)
+  coal::CollisionRequest req;
+  std::unique_ptr<coal::ComputeCollision> cc;
+};
+
+template <class T>
+std::vector<T> copy(const T* p, int64_t n) {
+  return n > 0 ? std::vector<T>(p, p + n) : std::vector<T>();
+}
+
+struct Model {
+  // kinematics (see broadphase.kinematic_arrays)
+  int64_t nj = 0;
+  std::vector<int64_t> parents, jtype, jq;
+  std::vector<double> jplace, jaxis;  // (nj,4,4), (nj,3)
+  // spheres (see broadphase.SphereModel)
+  int64_t ng = 0, nb = 0, nr = 0, no = 0, nw = 0, ns = 0;
+  std::vector<int64_t> g_joint, b_joint, g_b0, g_b1, g_grp, r_joint, otype, wp_g, wp_k, sp_a, sp_b;
+  std::vector<double> g_local, g_r, b_local, b_r, r_local, r_r, oinv, oparam, wp_pad;
+  std::vector<double> oaabb;  // (no, 6): world AABB of each obstacle (lo, hi), for a cheap pre-test
+  double gpad = 0.0;
+  // exact geometry (pin geometry order) and pairs (pair id order: world pairs, then self pairs)
+  std::vector<Placed> geoms;
+  std::vector<Pair> pairs;
+  // scratch
+  std::vector<double> oMi, gc, bc, rc;
+  std::vector<int64_t> rk_start, rk_pairs;  // world pairs by (group, obstacle): CSR
+  std::vector<coal::Transform3s> oMg;
+  std::vector<uint64_t> placed_at, balls_at;
+  uint64_t epoch = 0;
+  coal::CollisionResult res;
+  // counters: states checked, pair narrowphase calls, states decided by the spheres alone
+  int64_t n_states = 0, n_exact = 0, n_free = 0;
+  bool ready = false;
+};
+
+inline void fk(Model& m, const double* q) {
+  double* o = m.oMi.data();
+  const double* P = m.jplace.data();
+  for (int a = 0; a < 16; ++a) o[a] = (a % 5 == 0) ? 1.0 : 0.0;
+  double Mm[16], L[16];
+  for (int64_t j = 1; j < m.nj; ++j) {
+    const double* op = o + 16 * m.parents[j];
+    const double* jp = P + 16 * j;
+    double* oj = o + 16 * j;
+    const int64_t t = m.jtype[j];
+    if (t == JT_FIXED) {
+      for (int a = 0; a < 3; ++a)
+        for (int b = 0; b < 4; ++b) {
+          double acc = 0.0;
+          for (int k = 0; k < 4; ++k) acc += op[4 * a + k] * jp[4 * k + b];
+          oj[4 * a + b] = acc;
+        }
+      oj[12] = oj[13] = oj[14] = 0.0;
+      oj[15] = 1.0;
+      continue;
+    }
+    for (int a = 0; a < 16; ++a) Mm[a] = (a % 5 == 0) ? 1.0 : 0.0;
+    const double* ax = m.jaxis.data() + 3 * j;
+    if (t == JT_REVOLUTE) {
+      const double th = q[m.jq[j]];
+      const double x = ax[0], y = ax[1], z = ax[2];
+      const double c = std::cos(th), s = std::sin(th), C = 1.0 - c;
+      Mm[0] = c + x * x * C;
+      Mm[1] = x * y * C - z * s;
+      Mm[2] = x * z * C + y * s;
+      Mm[4] = y * x * C + z * s;
+      Mm[5] = c + y * y * C;
+      Mm[6] = y * z * C - x * s;
+      Mm[8] = z * x * C - y * s;
+      Mm[9] = z * y * C + x * s;
+      Mm[10] = c + z * z * C;
+    } else if (t == JT_PRISMATIC) {
+      const double d = q[m.jq[j]];
+      Mm[3] = ax[0] * d;
+      Mm[7] = ax[1] * d;
+      Mm[11] = ax[2] * d;
+    }
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 4; ++b) {
+        double acc = 0.0;
+        for (int k = 0; k < 4; ++k) acc += jp[4 * a + k] * Mm[4 * k + b];
+        L[4 * a + b] = acc;
+      }
+    L[12] = L[13] = L[14] = 0.0;
+    L[15] = 1.0;
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 4; ++b) {
+        double acc = 0.0;
+        for (int k = 0; k < 4; ++k) acc += op[4 * a + k] * L[4 * k + b];
+        oj[4 * a + b] = acc;
+      }
+    oj[12] = oj[13] = oj[14] = 0.0;
+    oj[15] = 1.0;
+  }
+}
+
+inline void place(const Model& m, const std::vector<int64_t>& joint, const std::vector<double>& local,
+                  std::vector<double>& out) {
+  const double* o = m.oMi.data();
+  for (size_t i = 0; i < joint.size(); ++i) {
+    const double* T = o + 16 * joint[i];
+    const double x = local[3 * i], y = local[3 * i + 1], z = local[3 * i + 2];
+    for (int a = 0; a < 3; ++a) out[3 * i + a] = T[4 * a] * x + T[4 * a + 1] * y + T[4 * a + 2] * z + T[4 * a + 3];
+  }
+}
+
+inline double obstacle_sd(const Model& m, double px, double py, double pz, int64_t k) {
+  const double* I = m.oinv.data() + 16 * k;
+  const double x = I[0] * px + I[1] * py + I[2] * pz + I[3];
+  const double y = I[4] * px + I[5] * py + I[6] * pz + I[7];
+  const double z = I[8] * px + I[9] * py + I[10] * pz + I[11];
+  const double* p = m.oparam.data() + 3 * k;
+  const int64_t t = m.otype[k];
+  if (t == OB_BOX) {
+    const double qx = std::abs(x) - p[0], qy = std::abs(y) - p[1], qz = std::abs(z) - p[2];
+    const double ox = std::max(qx, 0.0), oy = std::max(qy, 0.0), oz = std::max(qz, 0.0);
+    return std::sqrt(ox * ox + oy * oy + oz * oz) + std::min(std::max(qx, std::max(qy, qz)), 0.0);
+  }
+  if (t == OB_SPHERE) return std::sqrt(x * x + y * y + z * z) - p[0];
+  if (t == OB_CYLINDER) {
+    const double dr = std::sqrt(x * x + y * y) - p[0], dz = std::abs(z) - p[1];
+    const double a = std::max(dr, 0.0), b = std::max(dz, 0.0);
+    return std::sqrt(a * a + b * b) + std::min(std::max(dr, dz), 0.0);
+  }
+  const double hz = p[1];
+  const double zc = std::min(std::max(z, -hz), hz);
+  const double dz = z - zc;
+  return std::sqrt(x * x + y * y + dz * dz) - p[0];
+}
+
+// World AABB of obstacle k (a superset of the solid): its local box, cylinder or capsule extents
+// through the obstacle's pose (the inverse of oinv[k]).
+void obstacle_aabb(const Model& m, int64_t k, double* out) {
+  const double* I = m.oinv.data() + 16 * k;
+  const double* p = m.oparam.data() + 3 * k;
+  double h[3];
+  const int64_t t = m.otype[k];
+  if (t == OB_BOX) {
+    h[0] = p[0], h[1] = p[1], h[2] = p[2];
+  } else if (t == OB_SPHERE) {
+    h[0] = h[1] = h[2] = p[0];
+  } else if (t == OB_CYLINDER) {
+    h[0] = h[1] = p[0], h[2] = p[1];
+  } else {  // capsule
+    h[0] = h[1] = p[0], h[2] = p[1] + p[0];
+  }
+  // pose = inverse of I: R = I_R^T, c = -I_R^T I_t
+  for (int a = 0; a < 3; ++a) {
+    double c = 0.0, e = 0.0;
+    for (int b = 0; b < 3; ++b) {
+      c -= I[4 * b + a] * I[4 * b + 3];
+      e += std::abs(I[4 * b + a]) * h[b];
+    }
+    e = e * (1.0 + 1e-12) + 1e-12;
+    out[a] = c - e;
+    out[3 + a] = c + e;
+  }
+}
+
+// True iff the ball (x, r) is farther than `margin` from obstacle k's world AABB (so from k).
+inline bool aabb_clear(const Model& m, double x, double y, double z, double r, int64_t k) {
+  const double* A = m.oaabb.data() + 6 * k;
+  const double dx = std::max(std::max(A[0] - x, x - A[3]), 0.0);
+  const double dy = std::max(std::max(A[1] - y, y - A[4]), 0.0);
+  const double dz = std::max(std::max(A[2] - z, z - A[5]), 0.0);
+  return dx * dx + dy * dy + dz * dz > r * r;
+}
+
+inline void place_balls(Model& m, int64_t g) {
+  if (m.balls_at[g] == m.epoch) return;
+  const double* o = m.oMi.data();
+  for (int64_t i = m.g_b0[g]; i < m.g_b1[g]; ++i) {
+    const double* T = o + 16 * m.b_joint[i];
+    const double x = m.b_local[3 * i], y = m.b_local[3 * i + 1], z = m.b_local[3 * i + 2];
+    for (int a = 0; a < 3; ++a) m.bc[3 * i + a] = T[4 * a] * x + T[4 * a + 1] * y + T[4 * a + 2] * z + T[4 * a + 3];
+  }
+  m.balls_at[g] = m.epoch;
+}
+
+inline const coal::Transform3s& placement(Model& m, int64_t g) {
+  if (m.placed_at[g] != m.epoch) {
+    const Placed& G = m.geoms[g];
+    const double* T = m.oMi.data() + 16 * G.joint;
+    coal::Matrix3s R;
+    coal::Vec3s t;
+    for (int a = 0; a < 3; ++a) {
+      for (int b = 0; b < 3; ++b) {
+        double acc = 0.0;
+        for (int k = 0; k < 3; ++k) acc += T[4 * a + k] * G.M[4 * k + b];
+        R(a, b) = acc;
+      }
+      t[a] = T[4 * a] * G.M[3] + T[4 * a + 1] * G.M[7] + T[4 * a + 2] * G.M[11] + T[4 * a + 3];
+    }
+    m.oMg[g] = coal::Transform3s(R, t);
+    m.placed_at[g] = m.epoch;
+  }
+  return m.oMg[g];
+}
+
+// true iff pair pid is in collision under coal (pinocchio's computeCollision)
+inline bool exact(Model& m, int64_t pid) {
+  Pair& P = m.pairs[pid];
+  ++m.n_exact;
+  const coal::Transform3s& t1 = placement(m, P.g1);
+  const coal::Transform3s& t2 = placement(m, P.g2);
+  m.res.clear();
+  (*P.cc)(t1, t2, P.req, m.res);
+  return m.res.isCollision();
+}
+
+// The sphere test of _kernels._state_flags, each flagged pair decided by coal at once:
+// returns true iff q is collision-free.
+bool check_state(Model& m, const double* q) {
+  ++m.n_states;
+  ++m.epoch;
+  fk(m, q);
+  place(m, m.g_joint, m.g_local, m.gc);
+  place(m, m.r_joint, m.r_local, m.rc);
+  const double* gc = m.gc.data();
+  const double* bc = m.bc.data();
+  // rigid group r vs obstacle k (the AABB test first: it clears most without a transform), then
+  // the world pairs of that group and obstacle: the geometry's bounding sphere, its balls, coal
+  bool flagged = false;
+  for (int64_t r = 0; r < m.nr; ++r) {
+    const double x = m.rc[3 * r], y = m.rc[3 * r + 1], z = m.rc[3 * r + 2];
+    const double reach = m.r_r[r] + m.gpad + EPS;
+    for (int64_t k = 0; k < m.no; ++k) {
+      const int64_t s0 = m.rk_start[r * m.no + k], s1 = m.rk_start[r * m.no + k + 1];
+      if (s0 == s1 || aabb_clear(m, x, y, z, reach, k) || obstacle_sd(m, x, y, z, k) - m.r_r[r] > m.gpad + EPS)
+        continue;
+      for (int64_t s = s0; s < s1; ++s) {
+        const int64_t i = m.rk_pairs[s];
+        const int64_t g = m.wp_g[i];
+        const double mg = m.wp_pad[i] + EPS;
+        if (aabb_clear(m, gc[3 * g], gc[3 * g + 1], gc[3 * g + 2], m.g_r[g] + mg, k) ||
+            obstacle_sd(m, gc[3 * g], gc[3 * g + 1], gc[3 * g + 2], k) - m.g_r[g] > mg)
+          continue;
+        place_balls(m, g);
+        for (int64_t b = m.g_b0[g]; b < m.g_b1[g]; ++b) {
+          if (obstacle_sd(m, bc[3 * b], bc[3 * b + 1], bc[3 * b + 2], k) - m.b_r[b] <= mg) {
+            flagged = true;
+            if (exact(m, i)) return false;
+            break;
+          }
+        }
+      }
+    }
+  }
+  for (int64_t i = 0; i < m.ns; ++i) {
+    const int64_t a = m.sp_a[i], c = m.sp_b[i];
+    double dx = gc[3 * a] - gc[3 * c], dy = gc[3 * a + 1] - gc[3 * c + 1], dz = gc[3 * a + 2] - gc[3 * c + 2];
+    double rr = m.g_r[a] + m.g_r[c] + EPS;
+    if (dx * dx + dy * dy + dz * dz > rr * rr) continue;
+    place_balls(m, a);
+    place_balls(m, c);
+    bool hit = false;
+    for (int64_t ba = m.g_b0[a]; ba < m.g_b1[a] && !hit; ++ba) {
+      dx = bc[3 * ba] - gc[3 * c];
+      dy = bc[3 * ba + 1] - gc[3 * c + 1];
+      dz = bc[3 * ba + 2] - gc[3 * c + 2];
+      rr = m.b_r[ba] + m.g_r[c] + EPS;
+      if (dx * dx + dy * dy + dz * dz > rr * rr) continue;
+      for (int64_t bb = m.g_b0[c]; bb < m.g_b1[c]; ++bb) {
+        dx = bc[3 * ba] - bc[3 * bb];
+        dy = bc[3 * ba + 1] - bc[3 * bb + 1];
+        dz = bc[3 * ba + 2] - bc[3 * bb + 2];
+        rr = m.b_r[ba] + m.b_r[bb] + EPS;
+        if (dx * dx + dy * dy + dz * dz <= rr * rr) {
+          hit = true;
+          break;
+        }
+      }
+    }
+    if (hit) {
+      flagged = true;
+      if (exact(m, m.nw + i)) return false;
+    }
+  }
+  if (!flagged) ++m.n_free;
+  return true;
+}
+
+template <class F>
+int64_t guarded(F&& f) {
+  try {
+    return f();
+  } catch (const std::exception& e) {
+    g_error = e.what();
+  } catch (...) {
+    g_error = "unknown C++ exception";
+  }
+  return -1;
+}
+
+}  // namespace
+
+// ------------------------------------------------------------------------------------------ C ABI
+
+MPN_API int64_t mpn_abi_version() { return 1; }
+
+MPN_API const char* mpn_coal_version() { return COAL_VERSION; }
+
+MPN_API const char* mpn_last_error() { return g_error.c_str(); }
+
+// Reads a coal geometry through the address its Python object reports (``geometry.id()``): its
+// node type and AABB radius, for the caller to compare with what Python reads (a guard against a
+// binding whose id() is not the object's address). Returns 0, or -1 if it is not a geometry.
+MPN_API int64_t mpn_probe(const void* g, double* out) {
+  return guarded([&] {
+    const auto* cg = static_cast<const coal::CollisionGeometry*>(g);
+    if (cg == nullptr) return int64_t(-1);
+    out[0] = static_cast<double>(cg->getNodeType());
+    out[1] = cg->aabb_radius;
+    return int64_t(0);
+  });
+}
+
+MPN_API void* mpn_model_new() { return new Model(); }
+
+MPN_API void mpn_model_free(void* h) { delete static_cast<Model*>(h); }
+
+MPN_API int64_t mpn_model_set_kinematics(void* h, int64_t nj, const int64_t* parents, const double* jplace,
+                                         const int64_t* jtype, const double* jaxis, const int64_t* jq) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    m.nj = nj;
+    m.parents = copy(parents, nj);
+    m.jplace = copy(jplace, 16 * nj);
+    m.jtype = copy(jtype, nj);
+    m.jaxis = copy(jaxis, 3 * nj);
+    m.jq = copy(jq, nj);
+    m.oMi.assign(16 * std::max<int64_t>(nj, 1), 0.0);
+    return int64_t(0);
+  });
+}
+
+MPN_API int64_t mpn_model_set_spheres(void* h, int64_t ng, const int64_t* g_joint, const double* g_local,
+                                      const double* g_r, const int64_t* g_b0, const int64_t* g_b1,
+                                      const int64_t* g_grp, int64_t nb, const int64_t* b_joint,
+                                      const double* b_local, const double* b_r, int64_t nr,
+                                      const int64_t* r_joint, const double* r_local, const double* r_r,
+                                      double gpad) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    m.ng = ng;
+    m.g_joint = copy(g_joint, ng);
+    m.g_local = copy(g_local, 3 * ng);
+    m.g_r = copy(g_r, ng);
+    m.g_b0 = copy(g_b0, ng);
+    m.g_b1 = copy(g_b1, ng);
+    m.g_grp = copy(g_grp, ng);
+    m.nb = nb;
+    m.b_joint = copy(b_joint, nb);
+    m.b_local = copy(b_local, 3 * nb);
+    m.b_r = copy(b_r, nb);
+    m.nr = nr;
+    m.r_joint = copy(r_joint, nr);
+    m.r_local = copy(r_local, 3 * nr);
+    m.r_r = copy(r_r, nr);
+    m.gpad = gpad;
+    m.gc.assign(3 * ng, 0.0);
+    m.bc.assign(3 * nb, 0.0);
+    m.rc.assign(3 * nr, 0.0);
+    return int64_t(0);
+  });
+}
+
+MPN_API int64_t mpn_model_set_obstacles(void* h, int64_t no, const int64_t* otype, const double* oinv,
+                                        const double* oparam) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    m.no = no;
+    m.otype = copy(otype, no);
+    m.oinv = copy(oinv, 16 * no);
+    m.oparam = copy(oparam, 3 * no);
+    m.oaabb.assign(6 * no, 0.0);
+    for (int64_t k = 0; k < no; ++k) obstacle_aabb(m, k, m.oaabb.data() + 6 * k);
+    return int64_t(0);
+  });
+}
+
+// Geometry g (pin order): the coal geometry at address `geom` (pin's own object, which the caller
+// keeps alive) on joint `joint` at placement M (row-major 4x4, joint -> geometry).
+MPN_API int64_t mpn_model_add_geom(void* h, const void* geom, int64_t joint, const double* M) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    Placed p;
+    p.joint = joint;
+    std::memcpy(p.M, M, sizeof(p.M));
+    p.g = static_cast<const coal::CollisionGeometry*>(geom);
+    m.geoms.push_back(std::move(p));
+    return static_cast<int64_t>(m.geoms.size() - 1);
+  });
+}
+
+// The broadphase pairs: world pairs (robot-side sphere geometry wp_g, obstacle wp_k, padding
+// wp_pad), self pairs (sp_a, sp_b); pair id = world index, or nw + self index. For each pair id:
+// its geometries (g1, g2, pin order) and collision request: dreq (npid, 5) = security_margin,
+// break_distance, gjk_tolerance, epa_tolerance, (unused); ireq (npid, 9) = num_max_contacts,
+// enable_contact, gjk_max_iterations, epa_max_iterations, gjk_variant, gjk_convergence_criterion,
+// gjk_convergence_criterion_type, gjk_initial_guess, enable_cached_gjk_guess.
+MPN_API int64_t mpn_model_set_pairs(void* h, int64_t nw, const int64_t* wp_g, const int64_t* wp_k,
+                                    const double* wp_pad, int64_t ns, const int64_t* sp_a,
+                                    const int64_t* sp_b, const int64_t* g1, const int64_t* g2,
+                                    const double* dreq, const int64_t* ireq) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    m.nw = nw;
+    m.wp_g = copy(wp_g, nw);
+    m.wp_k = copy(wp_k, nw);
+    m.wp_pad = copy(wp_pad, nw);
+    m.ns = ns;
+    m.sp_a = copy(sp_a, ns);
+    m.sp_b = copy(sp_b, ns);
+    const int64_t np = nw + ns;
+    m.pairs.clear();
+    m.pairs.resize(static_cast<size_t>(np));
+    const int64_t ngeom = static_cast<int64_t>(m.geoms.size());
+    for (int64_t p = 0; p < np; ++p) {
+      Pair& P = m.pairs[p];
+      if (g1[p] < 0 || g1[p] >= ngeom || g2[p] < 0 || g2[p] >= ngeom) {
+        g_error = "pair " + std::to_string(p) + ": geometry index out of range";
+        return int64_t(-1);
+      }
+      P.g1 = g1[p];
+      P.g2 = g2[p];
+      const double* d = dreq + 5 * p;
+      const int64_t* i = ireq + 9 * p;
+      coal::CollisionRequest r(coal::NO_REQUEST, static_cast<size_t>(i[0]));
+      r.enable_contact = i[1] != 0;
+      r.security_margin = d[0];
+      r.break_distance = d[1];
+      r.gjk_tolerance = d[2];
+      r.epa_tolerance = d[3];
+      r.gjk_max_iterations = static_cast<size_t>(i[2]);
+      r.epa_max_iterations = static_cast<size_t>(i[3]);
+      r.gjk_variant = static_cast<coal::GJKVariant>(i[4]);
+      r.gjk_convergence_criterion = static_cast<coal::GJKConvergenceCriterion>(i[5]);
+      r.gjk_convergence_criterion_type = static_cast<coal::GJKConvergenceCriterionType>(i[6]);
+      r.gjk_initial_guess = static_cast<coal::GJKInitialGuess>(i[7]);
+      COAL_COMPILER_DIAGNOSTIC_PUSH
+      COAL_COMPILER_DIAGNOSTIC_IGNORED_DEPRECECATED_DECLARATIONS
+      r.enable_cached_gjk_guess = i[8] != 0;
+      COAL_COMPILER_DIAGNOSTIC_POP
+      r.distance_upper_bound = r.security_margin + 1e-6;  // as pinocchio's computeCollision sets it
+      P.req = r;
+      P.cc.reset(new coal::ComputeCollision(m.geoms[P.g1].g, m.geoms[P.g2].g));
+    }
+    m.oMg.assign(m.geoms.size(), coal::Transform3s());
+    m.placed_at.assign(m.geoms.size(), 0);
+    m.balls_at.assign(static_cast<size_t>(m.ng), 0);
+    // world pairs grouped by (rigid group of the robot-side geometry, obstacle)
+    m.rk_start.assign(static_cast<size_t>(m.nr * m.no + 1), 0);
+    for (int64_t i = 0; i < nw; ++i) {
+      const int64_t g = m.wp_g[i], k = m.wp_k[i];
+      if (g < 0 || g >= m.ng || k < 0 || k >= m.no || m.g_grp[g] < 0 || m.g_grp[g] >= m.nr) {
+        g_error = "world pair " + std::to_string(i) + ": index out of range";
+        return int64_t(-1);
+      }
+      ++m.rk_start[m.g_grp[g] * m.no + k + 1];
+    }
+    for (int64_t c = 0; c < m.nr * m.no; ++c) m.rk_start[c + 1] += m.rk_start[c];
+    m.rk_pairs.assign(static_cast<size_t>(nw), 0);
+    std::vector<int64_t> fill(m.rk_start.begin(), m.rk_start.end() - 1);
+    for (int64_t i = 0; i < nw; ++i) m.rk_pairs[fill[m.g_grp[m.wp_g[i]] * m.no + m.wp_k[i]]++] = i;
+    m.ready = true;
+    return int64_t(0);
+  });
+}
+
+// 1 if q (the planning group's joint values) is collision-free, 0 if not, -1 on error.
+MPN_API int64_t mpn_check(void* h, const double* q) {
+  Model& m = *static_cast<Model*>(h);
+  if (!m.ready) {
+    g_error = "model not finished (mpn_model_set_pairs not called)";
+    return -1;
+  }
+  return guarded([&] { return int64_t(check_state(m, q)); });
+}
+
+// out[i] = 1/0 for each row of Q (n, dof); returns the number of free rows, -1 on error.
+MPN_API int64_t mpn_check_batch(void* h, const double* Q, int64_t n, int64_t dof, uint8_t* out) {
+  Model& m = *static_cast<Model*>(h);
+  if (!m.ready) return -1;
+  return guarded([&] {
+    int64_t free = 0;
+    for (int64_t i = 0; i < n; ++i) {
+      out[i] = check_state(m, Q + dof * i) ? 1 : 0;
+      free += out[i];
+    }
+    return free;
+  });
+}
+
+// Walk the states a + d * order[i] / n for i in [start, norder): returns the first i whose state is
+// in collision, norder if all are free, -1 on error. q is a (dof,) scratch buffer.
+MPN_API int64_t mpn_segment(void* h, const double* a, const double* d, int64_t dof, double n,
+                            const double* order, int64_t start, int64_t norder, double* q) {
+  Model& m = *static_cast<Model*>(h);
+  if (!m.ready) return -1;
+  return guarded([&] {
+    for (int64_t i = start; i < norder; ++i) {
+      const double s = order[i] / n;
+      for (int64_t k = 0; k < dof; ++k) q[k] = a[k] + d[k] * s;
+      if (!check_state(m, q)) return i;
+    }
+    return norder;
+  });
+}
+
+// counters: out[0] states checked, out[1] exact pair calls, out[2] states the spheres cleared
+MPN_API void mpn_counters(void* h, int64_t* out) {
+  const Model& m = *static_cast<Model*>(h);
+  out[0] = m.n_states;
+  out[1] = m.n_exact;
+  out[2] = m.n_free;
+}

@@ -1,0 +1,136 @@
+"""The compiled exact checker (manipplan.collision.native) against coal's own full-model check
+(``pin.computeCollisions``): the same answer on every state, batch and segment of MBM problems and
+of the bundled scenes; and its build/fallback reporting."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from manipplan.collision import make_checker, native
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def lib():
+    got = native.library()
+    if got is None and native.status().reason.startswith("not built"):
+        try:
+            native.build()
+        except native.NativeUnavailable as exc:
+            pytest.skip(f"the compiled checker cannot be built here: {exc}")
+        native._STATE.clear()
+        got = native.library()
+    if got is None:
+        pytest.skip(f"the compiled checker is unavailable: {native.status().reason}")
+    return got
+
+
+def _states(robot, rng, n: int) -> np.ndarray:
+    """Uniform states plus short random walks from them (many near-contact states)."""
+    Q = np.array([robot.random_q(rng) for _ in range(n // 2)])
+    W = np.clip(Q + rng.normal(scale=0.15, size=Q.shape), robot.lower, robot.upper)
+    return np.ascontiguousarray(np.vstack([Q, W]))
+
+
+def _agree(robot, scene, rng, n: int = 400, n_seg: int = 40) -> tuple[int, int, int]:
+    """Compare on n states and n_seg segments; returns (free, colliding, exact pair calls)."""
+    nat = make_checker(robot, scene, "coal")
+    assert nat.native is not None, nat.native_reason
+    plain = make_checker(robot, scene, "coal", broadphase=False)
+    Q = _states(robot, rng, n)
+    want = np.array([plain.is_valid(q) for q in Q])
+    got = np.array([nat.is_valid(q) for q in Q])
+    bad = np.flatnonzero(want != got)
+    assert len(bad) == 0, f"{len(bad)} disagreements with coal, e.g. q={Q[bad[0]].tolist()} coal={want[bad[0]]}"
+    np.testing.assert_array_equal(nat.is_valid_batch(Q), want)
+    fallback = make_checker(robot, scene, "coal")
+    fallback.native = None  # numba kernels + pin.computeCollision per pair
+    for a, b in zip(Q[:n_seg], Q[n_seg:2 * n_seg], strict=True):
+        b = a + 0.3 * (b - a)
+        assert nat.segment_valid(a, b, 0.02) == fallback.segment_valid(a, b, 0.02)
+    return int(want.sum()), int((~want).sum()), nat.n_exact
+
+
+def test_matches_coal_on_mbm_problems(lib, mbm_dir, panda):
+    from manipplan.problems import mbm_pairs, problem_from_moveit
+    from manipplan.scene import load_moveit
+
+    rng = np.random.default_rng(7)
+    free = hit = exact = 0
+    for set_dir in sorted(p for p in (mbm_dir / "panda").iterdir() if p.is_dir()):
+        for sc, rq in mbm_pairs(set_dir)[:2]:
+            prob = problem_from_moveit(load_moveit(sc, rq), panda, time_limit=1.0, validation_backend="coal")
+            if prob.issue is not None:
+                continue
+            f, h, x = _agree(prob.robot, prob.scene, rng)
+            free, hit, exact = free + f, hit + h, exact + x
+    # the comparison means something: both answers occur and coal decided many pairs
+    assert free > 500 and hit > 200 and exact > 1000, (free, hit, exact)
+
+
+@pytest.mark.parametrize("name", ["panda_bookshelf", "panda_cage", "panda_narrow_passage", "panda_shelf",
+                                  "panda_table", "panda_thin_wall", "ur5_table", "xarm7_shelf"])
+def test_matches_coal_on_bundled_scenes(lib, name):
+    from manipplan.problems import problem_from_spec
+    from manipplan.scene import load_scene
+
+    prob = problem_from_spec(load_scene(REPO / "scenes" / f"{name}.yaml"))
+    free, hit, exact = _agree(prob.robot, prob.scene, np.random.default_rng(3), n=300, n_seg=30)
+    assert free > 0 and hit > 0 and exact > 0, (free, hit, exact)
+
+
+def test_attached_objects_and_padding(lib, panda):
+    """Box and mesh obstacles, an attached cylinder (on the hand), with and without padding (the
+    requests' security margins)."""
+    from manipplan.scene.model import AttachedObject, Obstacle, Pose, Scene, Shape
+
+    T = panda.fk(panda.home)
+    obs = tuple(Obstacle(f"b{i}", Shape("box", size=(0.3, 0.3, 0.3)), Pose(tuple(T[:3, 3] + off)))
+                for i, off in enumerate(([0.25, 0.0, 0.0], [0.0, -0.3, 0.1], [0.0, 0.25, -0.3])))
+    V = [(x, y, z) for x in (-0.1, 0.1) for y in (-0.05, 0.05) for z in (-0.2, 0.2)]
+    F = [(0, 1, 3), (0, 3, 2), (4, 6, 7), (4, 7, 5), (0, 4, 5), (0, 5, 1), (2, 3, 7), (2, 7, 6),
+         (0, 2, 6), (0, 6, 4), (1, 5, 7), (1, 7, 3)]
+    mesh = Obstacle("slab", Shape("mesh", mesh_vertices=tuple(V), mesh_triangles=tuple(F)),
+                    Pose(tuple(T[:3, 3] + [-0.2, 0.2, 0.0])))
+    obs = (*obs, mesh)
+    att = (AttachedObject("tool", "panda_hand", Shape("cylinder", radius=0.03, length=0.2), Pose((0.0, 0.0, 0.15))),)
+    for pad in (0.0, 0.02):
+        scene = Scene(obstacles=obs, attached=att, padding=pad)
+        free, hit, _ = _agree(panda, scene, np.random.default_rng(11), n=300, n_seg=20)
+        assert free > 0 and hit > 0
+
+
+def test_reports_which_checker_runs(lib, panda, monkeypatch):
+    from manipplan.scene.model import Scene
+
+    chk = make_checker(panda, Scene(), "coal")
+    assert chk.native is not None and chk.narrowphase.startswith("compiled")
+    monkeypatch.setattr(native, "_STATE", {})
+    monkeypatch.setenv("MANIPPLAN_NATIVE", "off")
+    off = make_checker(panda, Scene(), "coal")
+    assert off.native is None and "MANIPPLAN_NATIVE=off" in off.narrowphase
+    q = panda.home
+    assert off.is_valid(q) == chk.is_valid(q)
+
+
+def test_failed_build_is_reported_not_retried(tmp_path, monkeypatch):
+    """A compiler that fails: build() raises with the log's path, and the default mode then falls
+    back with that reason instead of rebuilding in every process."""
+    monkeypatch.setenv("MANIPPLAN_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("CXX", "false")
+    monkeypatch.setattr(native, "_STATE", {})
+    try:
+        native._toolchain()
+    except native.NativeUnavailable as exc:
+        pytest.skip(f"no coal headers to build against: {exc}")
+    with pytest.raises(native.NativeUnavailable, match="failed"):
+        native.build()
+    assert list((tmp_path / "native").glob("*.failed"))
+    monkeypatch.setenv("MANIPPLAN_NATIVE", "auto")
+    assert native.library() is None
+    assert "earlier build failed" in native.status().reason
+    assert not list((tmp_path / "native").glob("*.so"))
