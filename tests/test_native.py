@@ -134,3 +134,36 @@ def test_failed_build_is_reported_not_retried(tmp_path, monkeypatch):
     assert native.library() is None
     assert "earlier build failed" in native.status().reason
     assert not list((tmp_path / "native").glob("*.so"))
+
+
+def test_pair_distances_match_pin_compute_distance(lib, mbm_dir, panda):
+    """The certified validator's per-pair distances (meshes and convex hulls), compiled, against
+    pin.computeDistance on the same geometry models."""
+    from manipplan.collision.certified import CertifiedValidator
+    from manipplan.problems import mbm_pairs, problem_from_moveit
+    from manipplan.scene import load_moveit
+
+    sc, rq = mbm_pairs(mbm_dir / "panda" / "bookshelf_small")[0]
+    prob = problem_from_moveit(load_moveit(sc, rq), panda, time_limit=1.0, validation_backend="coal")
+    v = CertifiedValidator(make_checker(prob.robot, prob.scene, "coal"))
+    pd = v.distances
+    assert pd._native is not None and pd._native_hull is not None
+    rng = np.random.default_rng(5)
+    pairs = np.arange(len(pd.pin_idx))
+    n_neg, viol = 0, 0.0
+    for q in _states(prob.robot, rng, 40):
+        nat_m, nat_h = pd.exact_raw(q, pairs), pd.hull_raw(q, pairs)
+        keep = pd._native, pd._native_hull
+        pd._native = pd._native_hull = None  # Python: pin.updateGeometryPlacements + computeDistance
+        try:
+            py_m, py_h = pd.exact_raw(q, pairs), pd.hull_raw(q, pairs)
+        finally:
+            pd._native, pd._native_hull = keep
+        np.testing.assert_allclose(nat_m, py_m, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(nat_h, py_h, rtol=0, atol=1e-9)
+        viol = max(viol, float(np.max(nat_h - nat_m)))
+        n_neg += int((nat_m < 0).sum())
+    from manipplan.collision.certified.distances import _EXACT_TOL
+
+    assert viol < _EXACT_TOL  # a hull's distance bounds its mesh's from below, within the tolerance
+    assert n_neg > 0  # some states in contact: the signed (penetration) side is compared too

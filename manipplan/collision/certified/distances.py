@@ -53,6 +53,11 @@ class PairDistances:
                 req = gd.distanceRequests[k]
                 req.rel_err = 0.0
                 req.abs_err = 0.0
+        # the same distances in one compiled call per configuration (manipplan.collision.native)
+        from .. import native
+
+        self._native = native.distances_for(robot, gm, self._gdata, pin_idx)
+        self._native_hull = native.distances_for(robot, gm_h, self._gdata_hull, pin_idx, meshes=gm)
         cps = gm.collisionPairs
         # pairs whose hull distance is their exact distance (no mesh on either side)
         self.hull_exact = np.array(
@@ -61,6 +66,9 @@ class PairDistances:
 
     def exact_raw(self, q: np.ndarray, pairs: np.ndarray) -> np.ndarray:
         """coal's distance of each listed pair at q [m]."""
+        if self._native is not None:
+            self.n_exact += len(pairs)
+            return self._native.distances(q, pairs)
         pin = self._pin
         pin.updateGeometryPlacements(self.robot.model, self._data, self._gm, self._gdata, self.robot.to_pin(q))
         out = np.empty(len(pairs))
@@ -72,6 +80,9 @@ class PairDistances:
     def hull_raw(self, q: np.ndarray, pairs: np.ndarray) -> np.ndarray:
         """coal's distance of the convex hulls of each listed pair at q [m]: a lower bound on the
         pair's distance (exact for pairs of primitives)."""
+        if self._native_hull is not None:
+            self.n_hull += len(pairs)
+            return self._native_hull.distances(q, pairs)
         pin = self._pin
         pin.updateGeometryPlacements(self.robot.model, self._data, self._gm_hull, self._gdata_hull,
                                      self.robot.to_pin(q))

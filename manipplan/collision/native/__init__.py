@@ -201,6 +201,10 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_check_batch": ([vp, p, i64, i64, p], i64),
         "mpn_segment": ([vp, p, p, i64, ctypes.c_double, p, i64, i64, p], i64),
         "mpn_counters": ([vp, p], None),
+        "mpn_model_set_distance_pairs": ([vp, i64, p, p, p, p], i64),
+        "mpn_distances": ([vp, p, p, i64, p], i64),
+        "mpn_probe_hull": ([vp, p], i64),
+        "mpn_model_add_hull": ([vp, vp, i64, p], i64),
     }
     for name, (args, res) in sigs.items():
         f = getattr(lib, name)
@@ -315,7 +319,7 @@ class NativeModel:
             ireq[n] = (r.num_max_contacts, bool(r.enable_contact), r.gjk_max_iterations, r.epa_max_iterations,
                        int(r.gjk_variant), int(r.gjk_convergence_criterion),
                        int(r.gjk_convergence_criterion_type), int(r.gjk_initial_guess),
-                       bool(_cached_guess(r)))
+                       bool(_deprecated(r, "enable_cached_gjk_guess")))
         self._ok(lib.mpn_model_set_pairs(h, len(m.wp_g), c(m.wp_g, i), c(m.wp_k, i), c(m.wp_pad, f),
                                          len(m.sp_a), c(m.sp_a, i), c(m.sp_b, i), c(g1, i), c(g2, i),
                                          c(dreq, f), c(ireq, i)))
@@ -363,12 +367,106 @@ class NativeModel:
         return int(self._cnt[0]), int(self._cnt[1]), int(self._cnt[2])
 
 
-def _cached_guess(r) -> bool:  # noqa: ANN001 - coal.CollisionRequest (the field is deprecated)
+class NativeDistances:
+    """coal's distances of single pairs of a pin geometry model, as ``pin.computeDistance`` after
+    ``pin.updateGeometryPlacements`` gives them, in one C++ call per configuration."""
+
+    def __init__(self, lib: ctypes.CDLL, robot, gm, gd, pin_idx: np.ndarray,  # noqa: ANN001
+                 meshes=None) -> None:  # noqa: ANN001
+        """``meshes``: the model ``gm`` was copied from with its meshes replaced by their convex
+        hulls (coal's Python ConvexBase has no id(): the hull is reached through its mesh)."""
+        from ..broadphase import kinematic_arrays
+        from ...errors import BackendNotFound
+
+        self._lib = lib
+        self._keep = [gm]
+        try:
+            parents, jplace, jtype, jaxis, jq = kinematic_arrays(robot)
+        except BackendNotFound as exc:
+            raise NativeUnavailable(str(exc)) from exc
+        h = lib.mpn_model_new()
+        if not h:
+            raise NativeUnavailable("mpn_model_new failed")
+        self._h = h
+        keep: list[np.ndarray] = []
+
+        def c(a: np.ndarray, dtype: type) -> int:
+            x = np.ascontiguousarray(a, dtype=dtype)
+            keep.append(x)
+            return _p(x) if x.size else 0
+
+        f, i = np.float64, np.int64
+        self._ok(lib.mpn_model_set_kinematics(h, len(parents), c(parents, i), c(jplace, f), c(jtype, i),
+                                              c(jaxis, f), c(jq, i)))
+        probe = np.zeros(5)
+        for k, go in enumerate(gm.geometryObjects):
+            g = go.geometry
+            M = c(go.placement.homogeneous, f)
+            if hasattr(g, "id"):
+                if lib.mpn_probe(int(g.id()), _p(probe)) != 0 or int(probe[0]) != int(g.getNodeType()):
+                    raise NativeUnavailable(f"geometry {go.name}: its coal object cannot be read natively")
+                self._ok(lib.mpn_model_add_geom(h, int(g.id()), int(go.parentJoint), M))
+                continue
+            src = meshes.geometryObjects[k].geometry if meshes is not None else None
+            pts = np.asarray(g.points()) if hasattr(g, "points") else None
+            if src is None or not hasattr(src, "id") or pts is None or len(pts) == 0 \
+                    or lib.mpn_probe_hull(int(src.id()), _p(probe)) != 0 \
+                    or int(probe[0]) != int(g.getNodeType()) or int(probe[1]) != len(pts) \
+                    or not np.array_equal(probe[2:], pts[0]):
+                raise NativeUnavailable(f"geometry {go.name}: its coal object cannot be reached natively")
+            self._ok(lib.mpn_model_add_hull(h, int(src.id()), int(go.parentJoint), M))
+        pin_idx = np.asarray(pin_idx, dtype=np.int64)
+        g1 = np.array([int(gm.collisionPairs[int(k)].first) for k in pin_idx], dtype=np.int64)
+        g2 = np.array([int(gm.collisionPairs[int(k)].second) for k in pin_idx], dtype=np.int64)
+        dreq = np.zeros((len(pin_idx), 4))
+        ireq = np.zeros((len(pin_idx), 9), dtype=np.int64)
+        for n, k in enumerate(pin_idx):
+            r = gd.distanceRequests[int(k)]
+            dreq[n] = (r.rel_err, r.abs_err, r.gjk_tolerance, r.epa_tolerance)
+            ireq[n] = (bool(_deprecated(r, "enable_nearest_points")), bool(r.enable_signed_distance),
+                       r.gjk_max_iterations, r.epa_max_iterations, int(r.gjk_variant),
+                       int(r.gjk_convergence_criterion), int(r.gjk_convergence_criterion_type),
+                       int(r.gjk_initial_guess), bool(_deprecated(r, "enable_cached_gjk_guess")))
+        self._ok(lib.mpn_model_set_distance_pairs(h, len(pin_idx), c(g1, i), c(g2, i), c(dreq, f), c(ireq, i)))
+        self._q = np.zeros(int(robot.dof))
+        self._dist = lib.mpn_distances
+
+    _ok = NativeModel._ok
+
+    def __del__(self) -> None:
+        h, self._h = getattr(self, "_h", None), None
+        if h:
+            self._lib.mpn_model_free(h)
+
+    def distances(self, q: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+        """Distance [m] of each listed pair (indices into the ``pin_idx`` given) at q."""
+        pairs = np.ascontiguousarray(pairs, dtype=np.int64)
+        self._q[:] = q
+        out = np.empty(len(pairs))
+        r = self._dist(self._h, _p(self._q), _p(pairs), len(pairs), _p(out))
+        if r < 0:
+            self._ok(r)
+        return out
+
+
+def distances_for(robot, gm, gd, pin_idx: np.ndarray, meshes=None) -> NativeDistances | None:  # noqa: ANN001
+    """Compiled per-pair distances of ``gm`` (requests from ``gd``), or None when unavailable
+    (``meshes``: see :class:`NativeDistances`)."""
+    lib = library()
+    if lib is None:
+        return None
+    try:
+        return NativeDistances(lib, robot, gm, gd, pin_idx, meshes)
+    except NativeUnavailable:
+        return None
+
+
+def _deprecated(r, name: str) -> bool:  # noqa: ANN001 - a coal request field marked deprecated
     import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", DeprecationWarning)
-        return bool(r.enable_cached_gjk_guess)
+        return bool(getattr(r, name))
 
 
 def for_checker(checker) -> NativeModel | None:  # noqa: ANN001

@@ -13,6 +13,9 @@
 
 #include <coal/collision.h>
 #include <coal/config.hh>
+#include <coal/distance.h>
+#include <coal/BVH/BVH_model.h>
+#include <coal/shape/convex.h>
 
 #include <cmath>
 #include <cstdint>
@@ -44,6 +47,12 @@ struct Pair {
   std::unique_ptr<coal::ComputeCollision> cc;
 };
 
+struct DPair {
+  int64_t g1, g2;
+  coal::DistanceRequest req;
+  std::unique_ptr<coal::ComputeDistance> cd;
+};
+
 template <class T>
 std::vector<T> copy(const T* p, int64_t n) {
   return n > 0 ? std::vector<T>(p, p + n) : std::vector<T>();
@@ -70,6 +79,8 @@ struct Model {
   std::vector<uint64_t> placed_at, balls_at;
   uint64_t epoch = 0;
   coal::CollisionResult res;
+  std::vector<DPair> dpairs;  // distance queries (pin.computeDistance), by the caller's pair index
+  coal::DistanceResult dres;
   // counters: states checked, pair narrowphase calls, states decided by the spheres alone
   int64_t n_states = 0, n_exact = 0, n_free = 0;
   bool ready = false;
@@ -357,6 +368,39 @@ MPN_API int64_t mpn_probe(const void* g, double* out) {
   });
 }
 
+// The convex hull a coal mesh holds (``BVHModelBase::convex``, which buildConvexHull set: the
+// object manipplan.collision.meshes.convex_hull returns, whose Python wrapper has no id()).
+// out = node type, number of points, first point; returns 0, or -1 if the mesh holds no hull.
+MPN_API int64_t mpn_probe_hull(const void* bvh, double* out) {
+  return guarded([&] {
+    const auto* b = dynamic_cast<const coal::BVHModelBase*>(static_cast<const coal::CollisionGeometry*>(bvh));
+    if (b == nullptr || !b->convex) return int64_t(-1);
+    const coal::ConvexBase& c = *b->convex;
+    out[0] = static_cast<double>(c.getNodeType());
+    out[1] = static_cast<double>(c.num_points);
+    for (int a = 0; a < 3; ++a) out[2 + a] = c.num_points ? (*c.points)[0][a] : 0.0;
+    return int64_t(0);
+  });
+}
+
+// Geometry g: the convex hull held by the coal mesh at address `bvh` (see mpn_probe_hull).
+MPN_API int64_t mpn_model_add_hull(void* h, const void* bvh, int64_t joint, const double* M) {
+  return guarded([&] {
+    const auto* b = dynamic_cast<const coal::BVHModelBase*>(static_cast<const coal::CollisionGeometry*>(bvh));
+    if (b == nullptr || !b->convex) {
+      g_error = "mesh holds no convex hull";
+      return int64_t(-1);
+    }
+    Model& m = *static_cast<Model*>(h);
+    Placed p;
+    p.joint = joint;
+    std::memcpy(p.M, M, sizeof(p.M));
+    p.g = b->convex.get();
+    m.geoms.push_back(std::move(p));
+    return static_cast<int64_t>(m.geoms.size() - 1);
+  });
+}
+
 MPN_API void* mpn_model_new() { return new Model(); }
 
 MPN_API void mpn_model_free(void* h) { delete static_cast<Model*>(h); }
@@ -547,6 +591,75 @@ MPN_API int64_t mpn_segment(void* h, const double* a, const double* d, int64_t d
       if (!check_state(m, q)) return i;
     }
     return norder;
+  });
+}
+
+// Distance pairs (for pin.computeDistance's answers): for each pair, its geometries (g1, g2) and
+// distance request: dreq (n, 4) = rel_err, abs_err, gjk_tolerance, epa_tolerance; ireq (n, 9) =
+// enable_nearest_points, enable_signed_distance, gjk_max_iterations, epa_max_iterations,
+// gjk_variant, gjk_convergence_criterion, gjk_convergence_criterion_type, gjk_initial_guess,
+// enable_cached_gjk_guess. Needs the kinematics and the geometries (not the spheres).
+MPN_API int64_t mpn_model_set_distance_pairs(void* h, int64_t n, const int64_t* g1, const int64_t* g2,
+                                             const double* dreq, const int64_t* ireq) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    const int64_t ngeom = static_cast<int64_t>(m.geoms.size());
+    m.dpairs.clear();
+    m.dpairs.resize(static_cast<size_t>(n));
+    for (int64_t p = 0; p < n; ++p) {
+      if (g1[p] < 0 || g1[p] >= ngeom || g2[p] < 0 || g2[p] >= ngeom) {
+        g_error = "distance pair " + std::to_string(p) + ": geometry index out of range";
+        return int64_t(-1);
+      }
+      DPair& P = m.dpairs[p];
+      P.g1 = g1[p];
+      P.g2 = g2[p];
+      const double* d = dreq + 4 * p;
+      const int64_t* i = ireq + 9 * p;
+      coal::DistanceRequest r(i[0] != 0, i[1] != 0, d[0], d[1]);
+      r.gjk_tolerance = d[2];
+      r.epa_tolerance = d[3];
+      r.gjk_max_iterations = static_cast<size_t>(i[2]);
+      r.epa_max_iterations = static_cast<size_t>(i[3]);
+      r.gjk_variant = static_cast<coal::GJKVariant>(i[4]);
+      r.gjk_convergence_criterion = static_cast<coal::GJKConvergenceCriterion>(i[5]);
+      r.gjk_convergence_criterion_type = static_cast<coal::GJKConvergenceCriterionType>(i[6]);
+      r.gjk_initial_guess = static_cast<coal::GJKInitialGuess>(i[7]);
+      COAL_COMPILER_DIAGNOSTIC_PUSH
+      COAL_COMPILER_DIAGNOSTIC_IGNORED_DEPRECECATED_DECLARATIONS
+      r.enable_cached_gjk_guess = i[8] != 0;
+      COAL_COMPILER_DIAGNOSTIC_POP
+      P.req = r;
+      P.cd.reset(new coal::ComputeDistance(m.geoms[P.g1].g, m.geoms[P.g2].g));
+    }
+    m.oMg.assign(m.geoms.size(), coal::Transform3s());
+    m.placed_at.assign(m.geoms.size(), 0);
+    return int64_t(0);
+  });
+}
+
+// out[i] = coal's distance of distance pair pairs[i] at q (pin.computeDistance's min_distance);
+// returns 0, -1 on error.
+MPN_API int64_t mpn_distances(void* h, const double* q, const int64_t* pairs, int64_t n, double* out) {
+  Model& m = *static_cast<Model*>(h);
+  return guarded([&] {
+    ++m.epoch;
+    fk(m, q);
+    const int64_t np = static_cast<int64_t>(m.dpairs.size());
+    for (int64_t i = 0; i < n; ++i) {
+      const int64_t p = pairs[i];
+      if (p < 0 || p >= np) {
+        g_error = "distance pair index out of range";
+        return int64_t(-1);
+      }
+      DPair& P = m.dpairs[p];
+      const coal::Transform3s& t1 = placement(m, P.g1);
+      const coal::Transform3s& t2 = placement(m, P.g2);
+      m.dres.clear();
+      (*P.cd)(t1, t2, P.req, m.dres);
+      out[i] = m.dres.min_distance;
+    }
+    return int64_t(0);
   });
 }
 
