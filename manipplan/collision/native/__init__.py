@@ -375,8 +375,8 @@ class NativeDistances:
                  meshes=None) -> None:  # noqa: ANN001
         """``meshes``: the model ``gm`` was copied from with its meshes replaced by their convex
         hulls (coal's Python ConvexBase has no id(): the hull is reached through its mesh)."""
-        from ..broadphase import kinematic_arrays
         from ...errors import BackendNotFound
+        from ..broadphase import kinematic_arrays
 
         self._lib = lib
         self._keep = [gm]
