@@ -40,6 +40,8 @@ def _agree(robot, scene, rng, n: int = 400, n_seg: int = 40) -> tuple[int, int, 
     """Compare on n states and n_seg segments; returns (free, colliding, exact pair calls)."""
     nat = make_checker(robot, scene, "coal")
     assert nat.native is not None, nat.native_reason
+    # the native request table takes the first request's fields and each pair's margin
+    assert native.request_fields_uniform(nat.geom_data.collisionRequests, nat._pid_to_pin) == []
     plain = make_checker(robot, scene, "coal", broadphase=False)
     Q = _states(robot, rng, n)
     want = np.array([plain.is_valid(q) for q in Q])
@@ -148,6 +150,8 @@ def test_pair_distances_match_pin_compute_distance(lib, mbm_dir, panda):
     v = CertifiedValidator(make_checker(prob.robot, prob.scene, "coal"))
     pd = v.distances
     assert pd._native is not None and pd._native_hull is not None
+    for gd in (pd._gdata, pd._gdata_hull):
+        assert native.request_fields_uniform(gd.distanceRequests, pd.pin_idx, distance=True) == []
     rng = np.random.default_rng(5)
     pairs = np.arange(len(pd.pin_idx))
     n_neg, viol = 0, 0.0

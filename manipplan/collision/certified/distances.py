@@ -56,8 +56,10 @@ class PairDistances:
         # the same distances in one compiled call per configuration (manipplan.collision.native)
         from .. import native
 
-        self._native = native.distances_for(robot, gm, self._gdata, pin_idx)
-        self._native_hull = native.distances_for(robot, gm_h, self._gdata_hull, pin_idx, meshes=gm)
+        geoms = native.pair_geometries(gm, pin_idx) if native.library() is not None else None
+        self._native = native.distances_for(robot, gm, self._gdata, pin_idx, pair_geoms=geoms)
+        self._native_hull = native.distances_for(robot, gm_h, self._gdata_hull, pin_idx, meshes=gm,
+                                                 pair_geoms=geoms)
         cps = gm.collisionPairs
         # pairs whose hull distance is their exact distance (no mesh on either side)
         self.hull_exact = np.array(

@@ -309,24 +309,20 @@ class NativeModel:
                 raise NativeUnavailable(f"geometry {go.name}: its coal object cannot be read natively")
             self._ok(lib.mpn_model_add_geom(h, addr, int(go.parentJoint), c(go.placement.homogeneous, f)))
         pids = np.asarray(checker._pid_to_pin, dtype=np.int64)
-        g1 = np.array([int(gm.collisionPairs[int(k)].first) for k in pids], dtype=np.int64)
-        g2 = np.array([int(gm.collisionPairs[int(k)].second) for k in pids], dtype=np.int64)
-        dreq = np.zeros((len(pids), 5))
-        ireq = np.zeros((len(pids), 9), dtype=np.int64)
-        for n, k in enumerate(pids):
-            r = gd.collisionRequests[int(k)]
-            dreq[n, :4] = (r.security_margin, r.break_distance, r.gjk_tolerance, r.epa_tolerance)
-            ireq[n] = (r.num_max_contacts, bool(r.enable_contact), r.gjk_max_iterations, r.epa_max_iterations,
-                       int(r.gjk_variant), int(r.gjk_convergence_criterion),
-                       int(r.gjk_convergence_criterion_type), int(r.gjk_initial_guess),
-                       bool(_deprecated(r, "enable_cached_gjk_guess")))
+        info = checker._pair_info  # pin pair index -> (first, second, is_world)
+        g1 = np.array([info[int(k)][0] for k in pids], dtype=np.int64)
+        g2 = np.array([info[int(k)][1] for k in pids], dtype=np.int64)
+        dreq, ireq = collision_request_table(gd.collisionRequests, pids)
         self._ok(lib.mpn_model_set_pairs(h, len(m.wp_g), c(m.wp_g, i), c(m.wp_k, i), c(m.wp_pad, f),
                                          len(m.sp_a), c(m.sp_a, i), c(m.sp_b, i), c(g1, i), c(g2, i),
                                          c(dreq, f), c(ireq, i)))
         self.dof = int(checker.robot.dof)
+        # persistent buffers and their addresses (``ndarray.ctypes.data`` costs ~1 µs a call)
         self._q = np.zeros(self.dof)
         self._qa = _p(self._q)
-        self._scratch = np.zeros(self.dof)
+        self._a, self._d, self._scratch = np.zeros(self.dof), np.zeros(self.dof), np.zeros(self.dof)
+        self._aa, self._da, self._sa = _p(self._a), _p(self._d), _p(self._scratch)
+        self._orders: dict[int, tuple[np.ndarray, int]] = {}
         self._cnt = np.zeros(3, dtype=np.int64)
         self._check = lib.mpn_check
         self._seg = lib.mpn_segment
@@ -354,9 +350,16 @@ class NativeModel:
         return out.astype(bool)
 
     def segment(self, a: np.ndarray, d: np.ndarray, n: float, order: np.ndarray, start: int = 0) -> int:
-        """Index in ``order`` of the first state a + d * order[i] / n in collision, else len(order)."""
-        r = self._seg(self._h, _p(a), _p(d), self.dof, float(n), _p(order), start, len(order),
-                      _p(self._scratch))
+        """Index in ``order`` of the first state a + d * order[i] / n in collision, else len(order)
+        (``order``: a float64 array that is not modified afterwards, e.g. broadphase._segment_order's)."""
+        self._a[:] = a
+        self._d[:] = d
+        hit = self._orders.get(id(order))
+        if hit is None or hit[0] is not order:
+            if len(self._orders) > 256:
+                self._orders.clear()
+            hit = self._orders[id(order)] = (order, _p(order))
+        r = self._seg(self._h, self._aa, self._da, self.dof, float(n), hit[1], start, len(order), self._sa)
         if r < 0:
             self._ok(r)
         return int(r)
@@ -372,7 +375,7 @@ class NativeDistances:
     ``pin.updateGeometryPlacements`` gives them, in one C++ call per configuration."""
 
     def __init__(self, lib: ctypes.CDLL, robot, gm, gd, pin_idx: np.ndarray,  # noqa: ANN001
-                 meshes=None) -> None:  # noqa: ANN001
+                 meshes=None, pair_geoms: tuple[np.ndarray, np.ndarray] | None = None) -> None:  # noqa: ANN001
         """``meshes``: the model ``gm`` was copied from with its meshes replaced by their convex
         hulls (coal's Python ConvexBase has no id(): the hull is reached through its mesh)."""
         from ...errors import BackendNotFound
@@ -381,7 +384,7 @@ class NativeDistances:
         self._lib = lib
         self._keep = [gm]
         try:
-            parents, jplace, jtype, jaxis, jq = kinematic_arrays(robot)
+            parents, jplace, jtype, jaxis, jq = _kinematics(robot, kinematic_arrays)
         except BackendNotFound as exc:
             raise NativeUnavailable(str(exc)) from exc
         h = lib.mpn_model_new()
@@ -416,19 +419,13 @@ class NativeDistances:
                 raise NativeUnavailable(f"geometry {go.name}: its coal object cannot be reached natively")
             self._ok(lib.mpn_model_add_hull(h, int(src.id()), int(go.parentJoint), M))
         pin_idx = np.asarray(pin_idx, dtype=np.int64)
-        g1 = np.array([int(gm.collisionPairs[int(k)].first) for k in pin_idx], dtype=np.int64)
-        g2 = np.array([int(gm.collisionPairs[int(k)].second) for k in pin_idx], dtype=np.int64)
-        dreq = np.zeros((len(pin_idx), 4))
-        ireq = np.zeros((len(pin_idx), 9), dtype=np.int64)
-        for n, k in enumerate(pin_idx):
-            r = gd.distanceRequests[int(k)]
-            dreq[n] = (r.rel_err, r.abs_err, r.gjk_tolerance, r.epa_tolerance)
-            ireq[n] = (bool(_deprecated(r, "enable_nearest_points")), bool(r.enable_signed_distance),
-                       r.gjk_max_iterations, r.epa_max_iterations, int(r.gjk_variant),
-                       int(r.gjk_convergence_criterion), int(r.gjk_convergence_criterion_type),
-                       int(r.gjk_initial_guess), bool(_deprecated(r, "enable_cached_gjk_guess")))
+        g1, g2 = pair_geoms if pair_geoms is not None else pair_geometries(gm, pin_idx)
+        dreq, ireq = distance_request_table(gd.distanceRequests, pin_idx)
         self._ok(lib.mpn_model_set_distance_pairs(h, len(pin_idx), c(g1, i), c(g2, i), c(dreq, f), c(ireq, i)))
         self._q = np.zeros(int(robot.dof))
+        self._pairs = np.zeros(max(1, len(pin_idx)), dtype=np.int64)
+        self._out = np.zeros(max(1, len(pin_idx)))
+        self._qa, self._pa, self._oa = _p(self._q), _p(self._pairs), _p(self._out)
         self._dist = lib.mpn_distances
 
     _ok = NativeModel._ok
@@ -440,33 +437,113 @@ class NativeDistances:
 
     def distances(self, q: np.ndarray, pairs: np.ndarray) -> np.ndarray:
         """Distance [m] of each listed pair (indices into the ``pin_idx`` given) at q."""
-        pairs = np.ascontiguousarray(pairs, dtype=np.int64)
+        n = len(pairs)
+        if n > len(self._pairs):  # a pair listed more than once
+            return np.concatenate([self.distances(q, pairs[k:k + len(self._pairs)])
+                                   for k in range(0, n, len(self._pairs))])
         self._q[:] = q
-        out = np.empty(len(pairs))
-        r = self._dist(self._h, _p(self._q), _p(pairs), len(pairs), _p(out))
+        self._pairs[:n] = pairs
+        r = self._dist(self._h, self._qa, self._pa, n, self._oa)
         if r < 0:
             self._ok(r)
-        return out
+        return self._out[:n].copy()
 
 
-def distances_for(robot, gm, gd, pin_idx: np.ndarray, meshes=None) -> NativeDistances | None:  # noqa: ANN001
+def pair_geometries(gm, pin_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
+    """(first, second) geometry indices of the collision pairs ``pin_idx`` of ``gm``."""
+    cps = list(gm.collisionPairs)
+    return (np.array([int(cps[int(k)].first) for k in pin_idx], dtype=np.int64),
+            np.array([int(cps[int(k)].second) for k in pin_idx], dtype=np.int64))
+
+
+def distances_for(robot, gm, gd, pin_idx: np.ndarray, meshes=None,  # noqa: ANN001
+                  pair_geoms: tuple[np.ndarray, np.ndarray] | None = None) -> NativeDistances | None:
     """Compiled per-pair distances of ``gm`` (requests from ``gd``), or None when unavailable
-    (``meshes``: see :class:`NativeDistances`)."""
+    (``meshes``: see :class:`NativeDistances`; ``pair_geoms``: :func:`pair_geometries`, if known)."""
     lib = library()
     if lib is None:
         return None
     try:
-        return NativeDistances(lib, robot, gm, gd, pin_idx, meshes)
+        return NativeDistances(lib, robot, gm, gd, pin_idx, meshes, pair_geoms)
     except NativeUnavailable:
         return None
 
 
-def _deprecated(r, name: str) -> bool:  # noqa: ANN001 - a coal request field marked deprecated
-    import warnings
+def _read(r, names: tuple[str, ...]) -> tuple:  # noqa: ANN001 - a coal request
+    # Two of the fields are marked deprecated in coal 3 (still honoured by its C++): reading them
+    # warns (ignored by Python's default filters, filtered in pytest's config). Not inside
+    # warnings.catch_warnings(): that costs ~1 ms a time (it invalidates the warning registries).
+    return tuple(getattr(r, n) for n in names)
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", DeprecationWarning)
-        return bool(getattr(r, name))
+
+_COLL_D = ("security_margin", "break_distance", "gjk_tolerance", "epa_tolerance")
+_COLL_I = ("num_max_contacts", "enable_contact", "gjk_max_iterations", "epa_max_iterations", "gjk_variant",
+           "gjk_convergence_criterion", "gjk_convergence_criterion_type", "gjk_initial_guess",
+           "enable_cached_gjk_guess")
+_DIST_D = ("rel_err", "abs_err", "gjk_tolerance", "epa_tolerance")
+_DIST_I = ("enable_nearest_points", "enable_signed_distance", "gjk_max_iterations", "epa_max_iterations",
+           "gjk_variant", "gjk_convergence_criterion", "gjk_convergence_criterion_type", "gjk_initial_guess",
+           "enable_cached_gjk_guess")
+
+
+def _ints(vals: tuple) -> list[int]:
+    return [int(bool(v)) if isinstance(v, bool) else int(v) for v in vals]
+
+
+def collision_request_table(reqs, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
+    """(dreq (n, 5), ireq (n, 9)) of the collision requests ``reqs[idx]`` for mpn_model_set_pairs.
+
+    Reading ~13 fields of each of ~150 requests through boost.python costs milliseconds per
+    checker, so the fields are read from the first request and only ``security_margin`` from
+    each: the requests manipplan sets (``CoalChecker``: padding on world pairs, 0 on self pairs,
+    the same GJK settings everywhere) differ in nothing else, which ``request_fields_uniform``
+    checks (tests/test_native.py calls it on every checker it builds)."""
+    n = len(idx)
+    dreq = np.zeros((n, 5))
+    ireq = np.zeros((n, len(_COLL_I)), dtype=np.int64)
+    if n:
+        r0 = reqs[int(idx[0])]
+        dreq[:, :4] = _read(r0, _COLL_D)
+        ireq[:] = _ints(_read(r0, _COLL_I))
+        dreq[:, 0] = [reqs[int(k)].security_margin for k in idx]
+    return dreq, ireq
+
+
+def distance_request_table(reqs, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
+    """(dreq (n, 4), ireq (n, 9)) of the distance requests ``reqs[idx]`` (all alike: the first
+    one's fields; see :func:`collision_request_table`)."""
+    n = len(idx)
+    dreq = np.zeros((n, len(_DIST_D)))
+    ireq = np.zeros((n, len(_DIST_I)), dtype=np.int64)
+    if n:
+        r0 = reqs[int(idx[0])]
+        dreq[:] = _read(r0, _DIST_D)
+        ireq[:] = _ints(_read(r0, _DIST_I))
+    return dreq, ireq
+
+
+def request_fields_uniform(reqs, idx: np.ndarray, distance: bool = False) -> list[str]:  # noqa: ANN001
+    """The fields (other than ``security_margin``) in which some of ``reqs[idx]`` differ from the
+    first: what the request tables above would get wrong (empty = none)."""
+    names = (_DIST_D + _DIST_I) if distance else (_COLL_D[1:] + _COLL_I)
+    rows = [_read(reqs[int(k)], names) for k in idx]
+    return [n for j, n in enumerate(names) if any(r[j] != rows[0][j] for r in rows)]
+
+
+_KIN: dict[int, tuple] = {}
+
+
+def _kinematics(robot, build):  # noqa: ANN001, ANN202 - kinematic_arrays, once per robot model
+    key = id(robot.model)
+    hit = _KIN.get(key)
+    stamp = (tuple(robot.joint_names), tuple(np.asarray(robot.home, dtype=float)))
+    if hit is not None and hit[0] is robot.model and hit[1] == stamp:
+        return hit[2]
+    arrs = build(robot)
+    if len(_KIN) > 16:
+        _KIN.clear()
+    _KIN[key] = (robot.model, stamp, arrs)
+    return arrs
 
 
 def for_checker(checker) -> NativeModel | None:  # noqa: ANN001
