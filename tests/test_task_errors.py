@@ -111,6 +111,9 @@ def test_lin_into_an_obstacle_fails_that_stage_with_its_reason(tmp_path, ur5):
     assert "LIN: the line collides" in s.message and "wall" in s.message
     assert "stage 3 'lift' (lin) failed" in res.message
     assert len(res.stages) == 4  # nothing after the failed stage is planned
+    # no pregrasp IK solution lets the lift through: the pregrasp says so and goes on with the first
+    ik = res.stages[0].ik
+    assert ik["used"] == 1 and "look-ahead" in ik["note"] and "'lift'" in ik["note"]
 
 
 def test_attach_into_contact_names_the_pair(tmp_path, ur5):

@@ -169,7 +169,9 @@ def _stage_details(s: dict[str, Any]) -> str:
     if "planner" in s and s["status"] == "solved":
         parts.append(s["planner"])
     ik = s.get("ik")
-    if ik and ik.get("used"):
+    if ik and ik.get("used") and ik.get("note"):
+        parts.append(f"IK solution {ik['used']} of {ik['solutions']}: {ik['note']}")
+    elif ik and ik.get("used"):
         parts.append(f"IK solution {ik['used']} of {ik['solutions']} ({ik['order']})"
                      + (f"; {len(ik['rejected'])} rejected: " + "; ".join(
                          f"{r['solution']}: {r['reason']}" for r in ik["rejected"][:2]) if ik["rejected"] else ""))

@@ -263,8 +263,9 @@ def _gripper_sweep(world: WorldState, values: dict[str, float]) -> list[dict[str
     now = {j: r.fixed_values.get(j, 0.0) for j in values}
     n = 1
     for j, v in values.items():
-        jm = r.model.joints[r.model.getJointId(j)]
-        step = GRIPPER_STEP_M if "Prismatic" in jm.shortname() or "P" in jm.shortname()[-2:] else GRIPPER_STEP_RAD
+        kind = r.model.joints[r.model.getJointId(j)].shortname()  # JointModelPX / PY / PZ / PrismaticUnaligned
+        prismatic = kind.startswith("JointModelP") and not kind.startswith("JointModelPlanar")
+        step = GRIPPER_STEP_M if prismatic else GRIPPER_STEP_RAD
         n = max(n, int(math.ceil(abs(v - now[j]) / step)))
     return [{j: now[j] + (v - now[j]) * (i / n) for j, v in values.items()} for i in range(1, n + 1)]
 
@@ -441,8 +442,9 @@ def _run_move(ctx: _Ctx, k: int, st: MoveStage, world: WorldState, q: np.ndarray
         if qg is None:  # none passed the look-ahead: go on with the most promising one, so that
             if passed or not cands:  # the stage that cannot be done fails itself, with its reason
                 break
-            ik["note"] = ("no IK solution passed the look-ahead of the following stages; planned to "
-                          "solution 1, the stage named in the reasons fails with its own")
+            first = ik["rejected"][0]["reason"] if ik["rejected"] else ""
+            ik["note"] = (f"none of them passed the look-ahead of the following stages (solution 1: {first}); "
+                          "planned to solution 1, so that the stage that cannot be done fails with its own reason")
             i, qg = 0, cands[0]
         else:
             tl = time.perf_counter()

@@ -539,8 +539,9 @@ def check_against_robot(spec: TaskSpec, robot: Any) -> None:  # noqa: ANN401 (a 
                     what = " (a planning-group joint: plan it with a move stage)" if j in robot.joint_names else ""
                     raise spec.error(f"{key}.joints.{j}", f"not a held joint of robot {robot.name!r}{what}"
                                      f"{_suggest(j, robot.fixed_joint_names)}", j,
-                                     expected="one of " + (", ".join(robot.fixed_joint_names) or "(none: this robot "
-                                                           "holds no joints)"))
+                                     expected=("one of " + ", ".join(robot.fixed_joint_names)) if robot.fixed_joint_names
+                                     else "a held joint, but this robot holds none (robot.fixed_joints, or a start "
+                                          "state naming joints outside the group, make joints held)")
                 lo, hi = held_joint_limits(robot, j)
                 if not lo - 1e-9 <= v <= hi + 1e-9:
                     raise spec.error(f"{key}.joints.{j}", "outside the joint limits", v, expected=f"[{lo:g}, {hi:g}]")
