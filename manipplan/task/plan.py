@@ -59,6 +59,7 @@ class _Ctx:
 
     def __init__(self, spec: TaskSpec, settings: PlannerSettings, options: PipelineOptions, tool: str) -> None:
         self.spec, self.settings, self.options, self.tool = spec, settings, options, tool
+        self.lin_cache: dict[Any, Any] = {}
         from ..planning.registry import PLANNERS
 
         d = PLANNERS["LIN"].defaults
@@ -309,7 +310,11 @@ def _lin_geometry(ctx: _Ctx, world: WorldState, q: np.ndarray, st: LinStage) -> 
     from ..planning.cartesian import plan_lin
 
     T, frame = _lin_target(ctx, world, q, st)
-    return plan_lin(world.robot, q, T, frame=frame, options=ctx.lin_options), T, frame
+    # the same line from the same state is asked for by the look-ahead, then by the stage itself
+    key = (np.round(q, 9).tobytes(), np.round(T, 9).tobytes(), frame, tuple(sorted(world.robot.fixed_values.items())))
+    if key not in ctx.lin_cache:
+        ctx.lin_cache[key] = plan_lin(world.robot, q, T, frame=frame, options=ctx.lin_options)
+    return ctx.lin_cache[key], T, frame
 
 
 def _run_lin(ctx: _Ctx, k: int, st: LinStage, world: WorldState, q: np.ndarray, sr: StageResult) -> StageResult:
