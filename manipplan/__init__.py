@@ -51,8 +51,8 @@ _LAZY = {
     "PipelineOptions": "manipplan.pipeline",
     "Outcome": "manipplan.pipeline",
     "run": "manipplan.pipeline",
-    "problem_from_spec": "manipplan.problems",
-    "problem_from_moveit": "manipplan.problems",
+    "problem_from_spec": "manipplan.resolve",
+    "problem_from_moveit": "manipplan.resolve",
     "retime": "manipplan.timing",
     "Trajectory": "manipplan.timing",
 }

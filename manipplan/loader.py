@@ -9,7 +9,7 @@ the same thing everywhere: the file's planner block and limits, then the caller'
 
 Parsing stays with :mod:`manipplan.scene` (``load_scene``, ``load_moveit``) and robots with
 :class:`~manipplan.robot.Robot`; resolving a file against its robot (joint names, frames,
-constraints) with :mod:`manipplan.problems`.
+constraints) with :mod:`manipplan.resolve`.
 """
 
 from __future__ import annotations
@@ -101,7 +101,7 @@ def load(
 def robot_of(spec: SceneSpec) -> Robot:
     """The robot a scene.yaml names, with its overrides (URDF, SRDF, group, joints, tip, fixed
     joints); pass it back as ``load(spec, robot=...)`` to load it once."""
-    from .problems import robot_for_spec
+    from .resolve import robot_for_spec
 
     return robot_for_spec(spec)
 
@@ -118,14 +118,14 @@ def _options(defaults: dict[str, Any], pipeline: dict[str, Any] | None) -> Pipel
 
 
 def _check(name: str, params: dict[str, Any], where: str) -> None:
-    from .problems import check_planner_params
+    from .resolve import check_planner_params
 
     check_planner_params(name, params, where=where)
 
 
 def _from_spec(spec: SceneSpec, overrides: dict[str, Any], pipeline: dict[str, Any] | None, *,
                robot: Any, check: bool, where: str) -> Loaded:
-    from .problems import problem_from_spec
+    from .resolve import problem_from_spec
     from .robot import Robot
 
     if check:
@@ -140,7 +140,7 @@ def _from_spec(spec: SceneSpec, overrides: dict[str, Any], pipeline: dict[str, A
 def _from_moveit(mp: MoveItProblem, overrides: dict[str, Any], pipeline: dict[str, Any] | None, *,
                  robot: Any, check: bool, where: str) -> Loaded:
     from .planning.problem import PlannerSettings
-    from .problems import problem_from_moveit
+    from .resolve import problem_from_moveit
 
     if check:
         _check(overrides.get("name", PlannerSettings().name), overrides.get("params", {}), where)

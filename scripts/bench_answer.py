@@ -1,7 +1,7 @@
 """The whole answer, stage by stage: ``manipplan.run`` on MotionBenchMaker problems, warm process.
 
 For each set (``--mbm``, default ``../shared/mbm/panda``; every sub-folder), the first
-``--per-set`` problems are built with :func:`manipplan.problems.problem_from_moveit` and run through
+``--per-set`` problems are built with :func:`manipplan.resolve.problem_from_moveit` and run through
 :func:`manipplan.pipeline.run` with the library's defaults (what ``manipplan plan`` does), after
 one warm-up run. Printed per set: valid problems, success %, medians (and p95 of the total) of
 every stage of ``Outcome.timings`` [ms], the CPU time of the process per answer (``cpu``: less
@@ -57,7 +57,7 @@ def main() -> int:
     from manipplan.collision import make_checker
     from manipplan.pipeline import PipelineOptions, run
     from manipplan.planning import Status
-    from manipplan.problems import mbm_pairs, problem_from_moveit
+    from manipplan.resolve import mbm_pairs, problem_from_moveit
     from manipplan.robot import Robot
     from manipplan.scene import load_moveit
     from manipplan.timing import collision_samples

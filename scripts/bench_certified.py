@@ -31,7 +31,7 @@ from manipplan.collision import make_checker
 from manipplan.collision.certified import CertifiedValidator, make_certified_checker
 from manipplan.paths import validate_path
 from manipplan.planning.context import PlanningContext
-from manipplan.problems import mbm_pairs, problem_from_moveit
+from manipplan.resolve import mbm_pairs, problem_from_moveit
 from manipplan.robot import Robot
 from manipplan.scene import load_moveit
 
@@ -129,7 +129,7 @@ def _print_row(name: str, n_probs: int, rows: list[dict], builds: list[float]) -
 
 def thin_wall(seed: int) -> None:
     """The bundled tunnelling scene through the whole pipeline, per edge_validation mode."""
-    from manipplan.problems import problem_from_spec
+    from manipplan.resolve import problem_from_spec
     from manipplan.scene import load_scene
 
     spec = load_scene(Path(__file__).resolve().parents[1] / "scenes" / "panda_thin_wall.yaml")

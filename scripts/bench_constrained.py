@@ -22,7 +22,7 @@ def main() -> int:
 
     from manipplan.pipeline import run
     from manipplan.planning import Status
-    from manipplan.problems import problem_from_spec
+    from manipplan.resolve import problem_from_spec
     from manipplan.scene import load_scene
 
     spec = load_scene(args.scene)

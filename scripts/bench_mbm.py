@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from manipplan.planning import Status, solve
-from manipplan.problems import mbm_pairs, problem_from_moveit
+from manipplan.resolve import mbm_pairs, problem_from_moveit
 from manipplan.robot import Robot
 from manipplan.scene import load_moveit
 

@@ -31,7 +31,7 @@ import numpy as np
 from manipplan.collision import make_checker
 from manipplan.mbm import mbm_pairs
 from manipplan.pipeline import PipelineOptions, run
-from manipplan.problems import problem_from_moveit
+from manipplan.resolve import problem_from_moveit
 from manipplan.robot import Robot
 from manipplan.scene import load_moveit
 

@@ -112,7 +112,7 @@ def main() -> int:
 
     from manipplan.pipeline import PipelineOptions, run
     from manipplan.planning import Status
-    from manipplan.problems import mbm_pairs, problem_from_moveit
+    from manipplan.resolve import mbm_pairs, problem_from_moveit
     from manipplan.robot import Robot
     from manipplan.scene import load_moveit
 

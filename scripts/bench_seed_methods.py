@@ -39,7 +39,7 @@ def run_one(mp: Any, robot: Any, method: str, time_limit: float, seed: int, timi
     """Plan (and time) one MBM problem with one method; a flat record."""
     from manipplan import pipeline
     from manipplan.planning import solve
-    from manipplan.problems import problem_from_moveit
+    from manipplan.resolve import problem_from_moveit
 
     prob = problem_from_moveit(mp, robot, time_limit=time_limit, validation_backend="coal", name=method,
                                seed=seed, params=dict(params or {}))
@@ -81,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--params", default="{}", help='JSON: method -> planner params, e.g. \'{"APF": {"random_walks": 10}}\'')
     args = ap.parse_args(argv)
 
-    from manipplan.problems import mbm_pairs
+    from manipplan.resolve import mbm_pairs
     from manipplan.robot import Robot
     from manipplan.scene import load_moveit
 

@@ -26,7 +26,7 @@ import numpy as np
 from manipplan.collision import make_checker
 from manipplan.collision.broadphase import _warm_up
 from manipplan.planning import Status, solve
-from manipplan.problems import mbm_pairs, problem_from_moveit
+from manipplan.resolve import mbm_pairs, problem_from_moveit
 from manipplan.robot import Robot
 from manipplan.scene import load_moveit
 

@@ -41,7 +41,7 @@ def main() -> int:
     )
     robot = None
     if args.validate:
-        from manipplan.problems import problem_from_moveit
+        from manipplan.resolve import problem_from_moveit
         from manipplan.robot import Robot
 
         robot = Robot.load(args.robot)

@@ -7,7 +7,7 @@ numbers / unicode, lists made too short or too long, nodes wrapped or turned int
 corrupted YAML text. Each document goes through
 
 * ``scene``: :func:`manipplan.scene.parse_scene`, then (when it parses)
-  :func:`manipplan.problems.problem_from_spec`;
+  :func:`manipplan.resolve.problem_from_spec`;
 * ``scene_text``: :func:`manipplan.scene.load_scene` on corrupted YAML text;
 * ``moveit``: :func:`planning_scene_from_dict` + :func:`motion_plan_request_from_dict`, then
   :func:`moveit_problem` and :func:`problem_from_moveit` (Panda) when both parse;
@@ -366,7 +366,7 @@ class Context:
 
 def _robot_for(ctx: Context, spec: Any) -> Any:
     from manipplan.errors import ManipplanError
-    from manipplan.problems import robot_for_spec
+    from manipplan.resolve import robot_for_spec
 
     key = repr(spec.robot)
     if key not in ctx.robots:
@@ -381,7 +381,7 @@ def _robot_for(ctx: Context, spec: Any) -> Any:
 
 
 def check_scene(ctx: Context, doc: Any) -> None:
-    from manipplan.problems import problem_from_spec
+    from manipplan.resolve import problem_from_spec
     from manipplan.scene import parse_scene
 
     spec = parse_scene(doc, source=ctx.tmp / "scene.yaml")
@@ -402,7 +402,7 @@ def check_scene_text(ctx: Context, text: str) -> None:
 
 
 def check_moveit(ctx: Context, pair: tuple[Any, Any]) -> None:
-    from manipplan.problems import problem_from_moveit
+    from manipplan.resolve import problem_from_moveit
     from manipplan.robot import Robot
     from manipplan.scene import (
         motion_plan_request_from_dict,

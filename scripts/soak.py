@@ -4,7 +4,7 @@ Runs come from two sources, interleaved:
 
 * MotionBenchMaker problems (``--mbm``, default ``../shared/mbm/panda``: every ``<set>/sceneNNNN`` +
   ``requestNNNN`` pair, cycled with a new seed each time), loaded with
-  :func:`manipplan.scene.load_moveit` and :func:`manipplan.problems.problem_from_moveit`;
+  :func:`manipplan.scene.load_moveit` and :func:`manipplan.resolve.problem_from_moveit`;
 * random scenes: a random robot of the registry, 1-6 random boxes / spheres / cylinders around it,
   a random collision-free start and goal within the joint limits, random limit scalings.
 
@@ -144,7 +144,7 @@ def _random_problem(task: Task) -> tuple[Any, float, float, str]:
 
 
 def _mbm_problem(task: Task) -> tuple[Any, float, float, str]:
-    from manipplan.problems import problem_from_moveit
+    from manipplan.resolve import problem_from_moveit
     from manipplan.scene import load_moveit
 
     mp = load_moveit(task.scene, task.request)
@@ -217,7 +217,7 @@ def make_tasks(n: int, *, seed: int, time_limit: float, simplify_time_limit: flo
                mbm_fraction: float) -> list[Task]:
     import random
 
-    from manipplan.problems import mbm_pairs
+    from manipplan.resolve import mbm_pairs
 
     pairs: list[tuple[Path, Path]] = []
     if mbm is not None and mbm.is_dir():

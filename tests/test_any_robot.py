@@ -19,7 +19,7 @@ import pytest
 
 from manipplan.collision import make_checker
 from manipplan.planning import solve
-from manipplan.problems import problem_from_moveit
+from manipplan.resolve import problem_from_moveit
 from manipplan.robot import Robot
 from manipplan.scene.moveit import (
     motion_plan_request_from_dict,
@@ -304,7 +304,7 @@ def test_scene_file_start_names_any_joint(tmp_path: Path) -> None:
     """A scene.yaml start may name held, fixed and mimic joints too (MoveIt robot-state
     semantics); an unknown name is an error naming the key; the goal stays strict."""
     from manipplan.errors import SceneError
-    from manipplan.problems import problem_from_spec
+    from manipplan.resolve import problem_from_spec
     from manipplan.scene import load_scene
 
     urdf = gripper_arm(tmp_path)

@@ -100,7 +100,7 @@ def test_moveit_request_attempts_plan_twice_and_keep_the_shortest(mbm_dir, panda
     the one simplified and returned; the report's notes say so. --attempts-like override: 1."""
     from manipplan.paths import path_length
     from manipplan.planning.solve import solve
-    from manipplan.problems import mbm_pairs, problem_from_moveit
+    from manipplan.resolve import mbm_pairs, problem_from_moveit
     from manipplan.scene import load_moveit
 
     sc, rq = mbm_pairs(mbm_dir / "panda" / "bookshelf_small")[0]

@@ -21,7 +21,7 @@ SCENES = Path(__file__).resolve().parents[1] / "scenes"
 @pytest.fixture(scope="module")
 def wall():
     """(robot, scene, checker, validator, q_start, q_goal) of scenes/panda_thin_wall.yaml."""
-    from manipplan.problems import robot_for_spec
+    from manipplan.resolve import robot_for_spec
     from manipplan.scene import load_scene
 
     spec = load_scene(SCENES / "panda_thin_wall.yaml")
@@ -34,7 +34,7 @@ def wall():
 
 @pytest.fixture(scope="module")
 def table_pick(mbm_dir):
-    from manipplan.problems import mbm_pairs, problem_from_moveit
+    from manipplan.resolve import mbm_pairs, problem_from_moveit
     from manipplan.robot import Robot
     from manipplan.scene import load_moveit
 
@@ -194,7 +194,7 @@ def test_self_collisions_are_caught(panda):
 
 def test_attached_objects_move_with_their_link():
     """The cup held in scenes/panda_upright_cup.yaml is part of the moving robot."""
-    from manipplan.problems import robot_for_spec
+    from manipplan.resolve import robot_for_spec
     from manipplan.scene import load_scene
 
     spec = load_scene(SCENES / "panda_upright_cup.yaml")
@@ -351,7 +351,7 @@ def test_convex_hulls_bound_mesh_distances_from_below(mbm_dir):
     (MBM UR5 bookshelf_small 0036) read 25.7 mm. Every hull distance must be <= the mesh distance,
     and that state must be refused."""
     from manipplan.collision.certified import _EXACT_TOL
-    from manipplan.problems import mbm_pairs, problem_from_moveit
+    from manipplan.resolve import mbm_pairs, problem_from_moveit
     from manipplan.robot import Robot
     from manipplan.scene import load_moveit
 

@@ -119,7 +119,7 @@ def test_unknown_backend(panda):
 
 def test_backends_agree_in_mbm_scenes(mbm_dir):
     """Small version of scripts/bench_backends.py: plain coal, fast coal and python-fcl agree."""
-    from manipplan.problems import mbm_pairs, problem_from_moveit
+    from manipplan.resolve import mbm_pairs, problem_from_moveit
     from manipplan.scene import load_moveit
 
     base = Robot.load("panda")

@@ -41,7 +41,7 @@ def _share(img: np.ndarray, rgb: tuple[float, float, float], tol: float = 0.03) 
 
 @pytest.fixture(scope="module")
 def posts():
-    from manipplan.problems import problem_from_spec
+    from manipplan.resolve import problem_from_spec
     from manipplan.scene import load_scene
 
     prob = problem_from_spec(load_scene(POSTS))
@@ -65,7 +65,7 @@ def test_slice_labels_each_obstacle(posts):
 
 
 def test_self_collision_label_planar_3r():
-    from manipplan.problems import problem_from_spec
+    from manipplan.resolve import problem_from_spec
     from manipplan.scene import load_scene
 
     prob = problem_from_spec(load_scene(SHELF3))

@@ -29,7 +29,7 @@ BLOCKED = REPO / "scenes" / "planar_2r_blocked.yaml"
 
 
 def _problem(path: Path, **settings):
-    from manipplan.problems import problem_from_spec
+    from manipplan.resolve import problem_from_spec
     from manipplan.scene import load_scene
 
     return problem_from_spec(load_scene(path), **settings)
@@ -221,7 +221,7 @@ def test_registered_and_cli_plan():
 def test_coal_answers_do_not_depend_on_query_history(r2):
     """Regression: Pinocchio enables coal's cached GJK guess; with it, a 25 mm box-box penetration
     was sometimes reported free depending on the previous query. The checker turns it off."""
-    from manipplan.problems import robot_for_spec
+    from manipplan.resolve import robot_for_spec
     from manipplan.scene import load_scene
 
     spec = load_scene(BLOCKED)

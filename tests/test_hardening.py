@@ -448,7 +448,7 @@ def test_interrupted_bench_keeps_every_finished_run(tmp_path: Path) -> None:
 
 def test_scene_and_settings_bounds_agree(tmp_path: Path) -> None:
     from manipplan.planning import problem
-    from manipplan.problems import problem_from_spec
+    from manipplan.resolve import problem_from_spec
     from manipplan.scene import parse_scene
     from manipplan.scene import spec as scene_spec
 

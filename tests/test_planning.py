@@ -234,7 +234,7 @@ def test_upright_cup_scene_solves_with_the_cup_upright_at_every_sample():
     from pathlib import Path
 
     from manipplan.pipeline import run
-    from manipplan.problems import problem_from_spec
+    from manipplan.resolve import problem_from_spec
     from manipplan.scene import load_scene
     from manipplan.timing import collision_samples
 

@@ -75,8 +75,8 @@ def test_ik_puts_the_offset_point_on_the_target(panda):
 @pytest.mark.parametrize("oriented", [True, False])
 def test_planned_trajectory_ends_with_the_point_in_the_region(panda, oriented):
     from manipplan.pipeline import run
-    from manipplan.problems import problem_from_moveit
     from manipplan.report.build import build_report
+    from manipplan.resolve import problem_from_moveit
 
     q_ref = panda.home.copy()
     q_ref[0] -= 0.4

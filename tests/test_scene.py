@@ -94,7 +94,7 @@ def test_example_joint_values_within_limits() -> None:
     """Every example's joint start/goal names the robot's group joints and is within its limits."""
     import numpy as np
 
-    from manipplan.problems import robot_for_spec
+    from manipplan.resolve import robot_for_spec
 
     for path in SCENES:
         spec = load_scene(path)
@@ -580,7 +580,7 @@ def test_robot_joints_subset(tmp_path: Path) -> None:
     """`robot.joints` plans a subset of joints; the others are held at the config's home values."""
     import numpy as np
 
-    from manipplan.problems import problem_from_spec, robot_for_spec
+    from manipplan.resolve import problem_from_spec, robot_for_spec
 
     p = write(tmp_path, """\
         robot: {name: panda, joints: [panda_joint1, panda_joint2]}

@@ -23,7 +23,7 @@ _WHERE = {
     "RUN_PROPERTIES": "arena", "STATUS_ENUM": "arena", "ArenaDB": "arena", "write_logs": "arena",
     "BenchError": "errors",
     "BenchOptions": "options", "PlannerConfig": "options", "parse_planners": "options",
-    "ProblemRef": "problems", "expand_path": "problems", "expand_problems": "problems",
+    "ProblemRef": "problem_sets", "expand_path": "problem_sets", "expand_problems": "problem_sets",
     "BatchResult": "runner", "plan_tasks": "runner", "run_batch": "runner",
     "Suite": "suite", "load_suite": "suite", "parse_suite": "suite",
     "SummaryRow": "summary", "summarize": "summary",

@@ -24,7 +24,7 @@ from .errors import BenchError
 
 if TYPE_CHECKING:
     from .options import BenchOptions, PlannerConfig
-    from .problems import ProblemRef
+    from .problem_sets import ProblemRef
 
 #: Per-run properties, ``(name, type)`` as in an OMPL log; the DB column is the name with "_".
 RUN_PROPERTIES: tuple[tuple[str, str], ...] = (

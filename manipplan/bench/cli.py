@@ -70,7 +70,7 @@ def add_bench_parser(subparsers: Any) -> argparse.ArgumentParser:
 def _options(args: argparse.Namespace) -> tuple[Any, list[Any], Path | None]:
     """(BenchOptions, problems, report dir) from the suite file and the flags (flags win)."""
     from .options import BenchOptions, parse_planners
-    from .problems import expand_problems
+    from .problem_sets import expand_problems
     from .suite import load_suite
 
     suite = load_suite(args.suite) if args.suite else None

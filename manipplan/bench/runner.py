@@ -29,7 +29,7 @@ from typing import Any
 from .arena import ArenaDB, write_logs
 from .errors import BenchError
 from .options import BenchOptions
-from .problems import ProblemRef
+from .problem_sets import ProblemRef
 from .worker import RunTask, fault_record
 
 #: Called with (task, record) after each run is committed.

@@ -40,7 +40,7 @@ from typing import Any
 from ..errors import PlanningError, SceneError
 from .errors import BenchError
 from .options import PlannerConfig, check_unique
-from .problems import ProblemRef, dedupe, expand_path
+from .problem_sets import ProblemRef, dedupe, expand_path
 
 TOP_KEYS = ("name", "problems", "robot", "limit", "planners", "runs", "time_limit", "seed", "db", "log_dir",
             "report", "workers", "backend", "ray_address", "independent_check", "validation_backend",

@@ -18,7 +18,7 @@ from typing import Any
 
 from .arena import STATUS_CODE
 from .options import PlannerConfig
-from .problems import ProblemRef
+from .problem_sets import ProblemRef
 
 _ROBOTS: dict[str, Any] = {}
 _SOURCES: dict[tuple[str, ...], Any] = {}
