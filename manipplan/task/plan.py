@@ -104,13 +104,13 @@ def plan_task(
     """
     from ..loader import PIPELINE_KEYS  # noqa: F401 (the same option names as plan())
     from ..pipeline import PipelineOptions
-    from ..problems import problem_from_spec, robot_for_spec, settings_from_spec
+    from ..resolve import problem_from_spec, robot_for_spec, settings_from_spec
 
     t0 = time.perf_counter()
     spec = task if isinstance(task, TaskSpec) else load_task(task)
     robot = robot_for_spec(spec.scene)
     check_params = {"name": planner, "time_limit": time_limit, "seed": seed}
-    from ..problems import check_planner_params
+    from ..resolve import check_planner_params
 
     sset = settings_from_spec(spec.scene, **check_params)
     check_planner_params(sset.name, sset.params if planner is None else {},
