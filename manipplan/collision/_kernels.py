@@ -296,6 +296,18 @@ def segment_first_flag(a, d, n, order, start, parents, jplace, jtype, jaxis, jq,
     return order.shape[0], 0
 
 
+@njit(cache=True, inline="always")
+def _frame_axis(oMi, j, frame_rot, axis, r):
+    """Component r of a frame's axis in the world: (R_joint j @ frame_rot @ axis)[r]."""
+    acc = 0.0
+    for c in range(3):
+        rr = 0.0
+        for k in range(3):
+            rr += oMi[j, r, k] * frame_rot[k, c]
+        acc += rr * axis[c]
+    return acc
+
+
 @njit(cache=True)
 def axis_eval(q, parents, jplace, jtype, jaxis, jq, frame_joint, frame_rot, axis, basis, gj, anc,
               oMi, out_a, out_f, out_J, want_j):
@@ -308,15 +320,8 @@ def axis_eval(q, parents, jplace, jtype, jaxis, jq, frame_joint, frame_rot, axis
     M = np.empty((4, 4))
     L = np.empty((4, 4))
     _fk(q, parents, jplace, jtype, jaxis, jq, oMi, M, L)
-    j = frame_joint
     for r in range(3):
-        acc = 0.0
-        for c in range(3):
-            rr = 0.0
-            for k in range(3):
-                rr += oMi[j, r, k] * frame_rot[k, c]
-            acc += rr * axis[c]
-        out_a[r] = acc
+        out_a[r] = _frame_axis(oMi, frame_joint, frame_rot, axis, r)
     for m in range(basis.shape[0]):
         out_f[m] = basis[m, 0] * out_a[0] + basis[m, 1] * out_a[1] + basis[m, 2] * out_a[2]
     if not want_j:
@@ -349,13 +354,7 @@ def axis_angles(Q, parents, jplace, jtype, jaxis, jq, frame_joint, frame_rot, ax
         _fk(Q[m], parents, jplace, jtype, jaxis, jq, oMi, M, L)
         c = 0.0
         for r in range(3):
-            acc = 0.0
-            for cc in range(3):
-                rr = 0.0
-                for k in range(3):
-                    rr += oMi[frame_joint, r, k] * frame_rot[k, cc]
-                acc += rr * axis[cc]
-            c += acc * direction[r]
+            c += _frame_axis(oMi, frame_joint, frame_rot, axis, r) * direction[r]
         out[m] = math.acos(min(1.0, max(-1.0, c)))
     return out
 
