@@ -164,6 +164,23 @@ def test_bundled_tasks_lines_and_placement(solved):
         assert np.linalg.norm(end[:3, 3] - np.array(last_place.target.pose.position)) < 1e-3
 
 
+def test_stage_limits(solved):
+    """A stage's `limits` scale that stage's velocity limits (the Panda's approach at 0.2)."""
+    spec, results = solved
+    for st in spec.stages:
+        lim = getattr(st, "limits", None)
+        if not lim:
+            continue
+        for res in results:
+            s = res.stages[spec.stages.index(st)]
+            r = s.world.robot
+            traj = s.trajectory
+            qd = traj.sample(np.linspace(0.0, traj.duration, 500))[1]
+            vmax = r.velocity_limits * lim["velocity_scaling"]
+            assert np.all(np.abs(qd) <= vmax * (1 + 1e-3) + 1e-9), s.name
+            assert s.outcome.options.velocity_scaling == lim["velocity_scaling"]
+
+
 def test_carried_object_moves_with_the_hand(solved):
     _, res = solved[0], solved[1][0]
     attach = next(s for s in res.stages if s.kind == "attach")

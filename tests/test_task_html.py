@@ -60,3 +60,27 @@ def test_carried_object_moves_with_the_hand(page):
     assert any(g["name"] == "suction_cup" and g["slot"] >= 0 for g in D["geoms"])
     # static obstacles are not animated
     assert all(g["slot"] == -1 for g in D["geoms"] if g["name"] in ("table", "wall"))
+
+
+def test_task_page_renders_in_chromium(page, tmp_path):
+    """The viewer script runs on the task page: the 3D view renders every geometry entry."""
+    import shutil
+    import subprocess
+
+    exe = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome") if shutil.which(n)), None)
+    if exe is None:
+        pytest.skip("no Chromium binary on PATH; cannot check that the 3D view renders")
+    _res, text = page
+    f = tmp_path / "task.html"
+    f.write_text(text, encoding="utf-8")
+    flags = ["--headless", "--no-sandbox", "--disable-gpu", "--no-first-run", "--use-angle=swiftshader",
+             "--enable-unsafe-swiftshader", "--window-size=1200,900", "--virtual-time-budget=5000",
+             f"--user-data-dir={tmp_path / 'profile'}"]
+    dom = subprocess.run([exe, *flags, "--dump-dom", f.as_uri() + "#t=3.0"], capture_output=True, text=True,
+                         timeout=90)
+    m = re.search(r"<html([^>]*)>", dom.stdout)
+    assert m, f"chromium printed no DOM (exit {dom.returncode}): {dom.stderr[-2000:]}"
+    attrs = dict(re.findall(r'(data-mp-[a-z-]+)="([^"]*)"', m.group(1)))
+    assert attrs.get("data-mp-state") == "rendered", attrs
+    assert int(attrs["data-mp-meshes"]) == len(_data(text)["geoms"])
+    assert float(attrs["data-mp-fg"]) > 0.05, attrs

@@ -69,6 +69,11 @@ class _Ctx:
                                       max_rotation_step=float(d["max_rotation_step"]),
                                       max_joint_step=float(d["max_joint_step"]))
 
+    def stage_options(self, k: int) -> PipelineOptions:
+        """The pipeline options of stage ``k``: the task's, with the stage's ``limits``."""
+        lim = getattr(self.spec.stages[k], "limits", None)
+        return replace(self.options, **lim) if lim else self.options
+
     def stage_settings(self, k: int, stage: Stage) -> PlannerSettings:
         from ..settings import SEED_MAX
 
@@ -350,7 +355,7 @@ def _finish_motion(ctx: _Ctx, prob: Any, world: WorldState, sr: StageResult, *, 
     """Run the pipeline on ``prob`` (unless ``outcome`` is given) and fill the stage from it."""
     from ..pipeline import run
 
-    out = outcome if outcome is not None else run(prob, ctx.options)
+    out = outcome if outcome is not None else run(prob, ctx.stage_options(sr.index))
     sr.outcome = out
     sr.notes += list(out.warnings) + list(out.plan.notes) + list(prob.notes)
     if not out.ok:
@@ -460,7 +465,7 @@ def _run_move(ctx: _Ctx, k: int, st: MoveStage, world: WorldState, q: np.ndarray
                 continue
             passed += 1
         sub = replace(prob, q_goals=(qg,))
-        out = run(sub, ctx.options)
+        out = run(sub, ctx.stage_options(k))
         if out.ok:
             ik["used"] = i + 1
             ik["q"] = [float(x) for x in qg]

@@ -42,6 +42,7 @@ from ..scene.spec_fields import (
     Position,
     PosNum,
     Quat,
+    Scaling,
     Seed,
     SimplifyLimit,
     TimeLimit,
@@ -104,6 +105,7 @@ class MoveStage:
     goal: JointGoal | NamedGoal | JointListGoal | ToolTarget | PlaceTarget
     planner: dict[str, Any] = field(default_factory=dict)  # PlannerSettings fields for this stage
     allow: tuple[tuple[str, str], ...] = ()  # pairs allowed to touch during this stage
+    limits: dict[str, float] = field(default_factory=dict)  # velocity/acceleration_scaling for this stage
     kind: str = "move"
 
 
@@ -117,6 +119,7 @@ class LinStage:
     axes: str = "tool"
     target: ToolTarget | PlaceTarget | None = None
     allow: tuple[tuple[str, str], ...] = ()
+    limits: dict[str, float] = field(default_factory=dict)  # velocity/acceleration_scaling for this stage
     kind: str = "lin"
 
 
@@ -238,6 +241,11 @@ def _one_of(m: Any, keys: tuple[str, ...], what: str) -> None:
                    + (f" (got {', '.join(given)})" if given else ""))
 
 
+class _StageLimitsIn(_Strict):
+    velocity_scaling: Scaling | None = None
+    acceleration_scaling: Scaling | None = None
+
+
 class _MoveIn(_StageBase):
     type: Literal["move"]
     goal: StartIn | None = None  # joint values: named state, {joint: value} or a list
@@ -245,6 +253,7 @@ class _MoveIn(_StageBase):
     place: _PlaceIn | None = None
     planner: _StagePlannerIn | None = None
     allow: list[Pair] = []
+    limits: _StageLimitsIn | None = None
 
     @model_validator(mode="after")
     def _target(self) -> _MoveIn:
@@ -259,6 +268,7 @@ class _LinIn(_StageBase):
     pose: _ToolPoseIn | None = None
     place: _PlaceIn | None = None
     allow: list[Pair] = []
+    limits: _StageLimitsIn | None = None
 
     @model_validator(mode="before")
     @classmethod
@@ -431,15 +441,20 @@ def _stage(s: Any, i: int) -> Stage:
             goal = NamedGoal(str(s.goal))
         planner = {} if s.planner is None else {k: getattr(s.planner, k) for k in s.planner.model_fields_set
                                                 if getattr(s.planner, k) is not None}
-        return MoveStage(name, goal, planner, allow)
+        return MoveStage(name, goal, planner, allow, _limits(s.limits))
     if isinstance(s, _LinIn):
         target = s.pose.convert() if s.pose is not None else s.place.convert() if s.place is not None else None
-        return LinStage(name, s.by, s.axes, target, allow)
+        return LinStage(name, s.by, s.axes, target, allow, _limits(s.limits))
     if isinstance(s, _AttachIn):
         return AttachStage(name, s.object, s.link, tuple(dict.fromkeys(s.touch_links)))
     if isinstance(s, _DetachIn):
         return DetachStage(name, s.object)
     return GripperStage(name, dict(s.joints), float(s.duration), allow)
+
+
+def _limits(m: Any) -> dict[str, float]:  # noqa: ANN401
+    return {} if m is None else {k: float(v) for k in ("velocity_scaling", "acceleration_scaling")
+                                 if (v := getattr(m, k)) is not None}
 
 
 def check_sequence(spec: TaskSpec) -> None:

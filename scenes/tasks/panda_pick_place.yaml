@@ -22,7 +22,7 @@ stages:
   - type: move
     name: pregrasp
     pose: {relative_to: box, position: [0, 0, 0.13], rpy: [3.14159265, 0, 1.57079633]}   # TCP 10 cm above the grasp, z down, fingers along x
-  - {type: lin, name: approach, by: [0, 0, 0.10]}                              # along the tool z (down)
+  - {type: lin, name: approach, by: [0, 0, 0.10], limits: {velocity_scaling: 0.2}}   # along the tool z (down), slowly
   - type: gripper
     name: close
     joints: {panda_finger_joint1: 0.025}                                       # the box is 5 cm wide
