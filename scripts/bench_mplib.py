@@ -22,8 +22,10 @@ acceleration limits and the same planning budget (``--time-limit``, 1 s). manipp
 plans once); ``--planner request`` uses the requests' planner_id and num_planning_attempts.
 
 Printed per set: problems, solved by each, medians [ms] of manipplan's plan and total and of
-MPLib's plan, plan + simplify, TOPP-RA and the answer (plan + simplify + TOPP-RA), and the ratios of the medians (manipplan / MPLib):
-plan (target <= 0.1) and whole answer (target <= 0.3). Also the same over all problems.
+MPLib's plan, plan + simplify, TOPP-RA and the answer (plan + simplify + TOPP-RA), each over the
+problems that system solved, and the ratios (manipplan / MPLib) of the medians over the problems
+both solved: plan (target <= 0.1) and whole answer (target <= 0.3). Also the ratios over all sets
+and how many problems each solved within the budget.
 
     python scripts/bench_mplib.py [--per-set 25] [--sets box,table_pick] [--mplib-python PY]
 """
@@ -154,12 +156,13 @@ def main() -> int:
             f"{'ML p+s':>8} {'ML topp':>8} {'ML sum':>8} | {'plan x':>6} {'total x':>7}")
     print(head + "   (medians, ms; x = manipplan / MPLib)")
     rows: list[dict] = []
-    agg: dict[str, list[float]] = {k: [] for k in ("mp_plan", "mp_total", "ml_plan", "ml_total")}
+    agg: dict[str, list[float]] = {k: [] for k in ("mp_plan", "mp_total", "ml_plan", "ml_total")}  # both solved
     for name in sets:
         pairs = mbm_pairs(root / name)
         if args.per_set:
             pairs = pairs[: args.per_set]
         per: dict[str, list[float]] = {k: [] for k in ("mp_plan", "mp_total", "ml_plan", "ml_ps", "ml_topp", "ml_total")}
+        pair: dict[str, list[float]] = {k: [] for k in ("mp_plan", "mp_total", "ml_plan", "ml_total")}
         n = ok_mp = ok_ml = 0
         for sc, rq in pairs:
             prob = problem_from_moveit(load_moveit(sc, rq), base, **settings)
@@ -178,6 +181,12 @@ def main() -> int:
                    "mplib_status": ml.get("status"),
                    "mplib_ms": {k[:-2]: 1e3 * v for k, v in ml.items() if k.endswith("_s")}}
             rows.append(row)
+            both = out.status is Status.SOLVED and "total_s" in ml
+            if both:  # the ratios compare the problems both solved
+                pair["mp_plan"].append(1e3 * out.timings["plan"])
+                pair["mp_total"].append(1e3 * out.timings["total"])
+                pair["ml_plan"].append(1e3 * ml["plan_s"])
+                pair["ml_total"].append(1e3 * ml["total_s"])
             if out.status is Status.SOLVED:
                 ok_mp += 1
                 per["mp_plan"].append(1e3 * out.timings["plan"])
@@ -190,15 +199,19 @@ def main() -> int:
                 per["ml_topp"].append(1e3 * ml["topp_s"])
                 per["ml_total"].append(1e3 * ml["total_s"])
         for k in agg:
-            agg[k] += per[k]
+            agg[k] += pair[k]
         m = {k: med(v) for k, v in per.items()}
+        r = {k: med(v) for k, v in pair.items()}
         print(f"{name:<17} {n:>3} {ok_mp:>5} {ok_ml:>5} | {m['mp_plan']:>8.1f} {m['mp_total']:>8.1f} | "
               f"{m['ml_plan']:>8.1f} {m['ml_ps']:>8.1f} {m['ml_topp']:>8.1f} {m['ml_total']:>8.1f} | "
-              f"{m['mp_plan'] / m['ml_plan']:>6.2f} {m['mp_total'] / m['ml_total']:>7.2f}")
-    m = {k: med(v) for k, v in agg.items()}
-    print(f"{'all':<17} {len(rows):>3} {len(agg['mp_total']):>5} {len(agg['ml_total']):>5} | {m['mp_plan']:>8.1f} "
-          f"{m['mp_total']:>8.1f} | {m['ml_plan']:>8.1f} {'':>8} {'':>8} {m['ml_total']:>8.1f} | "
-          f"{m['mp_plan'] / m['ml_plan']:>6.2f} {m['mp_total'] / m['ml_total']:>7.2f}")
+              f"{r['mp_plan'] / r['ml_plan']:>6.2f} {r['mp_total'] / r['ml_total']:>7.2f}")
+    r = {k: med(v) for k, v in agg.items()}
+    print(f"{'all (both solved)':<17} {len(agg['mp_total']):>3} {'':>5} {'':>5} | {r['mp_plan']:>8.1f} "
+          f"{r['mp_total']:>8.1f} | {r['ml_plan']:>8.1f} {'':>8} {'':>8} {r['ml_total']:>8.1f} | "
+          f"{r['mp_plan'] / r['ml_plan']:>6.2f} {r['mp_total'] / r['ml_total']:>7.2f}")
+    n_all = len(rows)
+    print(f"solved at {args.time_limit:g} s: manipplan {sum(r_['manipplan_status'] == 'solved' for r_ in rows)}/{n_all}, "
+          f"MPLib {sum('total' in r_['mplib_ms'] for r_ in rows)}/{n_all}")
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     worker.stdin.close()
     worker.wait(timeout=30)
