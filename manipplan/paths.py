@@ -72,6 +72,29 @@ def bisection_order(n: int) -> np.ndarray:
     return _bisection_order(int(n))
 
 
+@cache
+def _segment_order(n: int) -> np.ndarray:
+    out = np.concatenate([_bisection_order(n), [n, 0]]).astype(int)
+    out.setflags(write=False)
+    return out
+
+
+def segment_order(n: int) -> np.ndarray:
+    """The one walk of a segment of ``n`` steps (points 0..n): the interior coarse to fine
+    (:func:`bisection_order`), then the end n, then the start 0: both ends are checked. Every
+    segment check walks in this order (the fallbacks here, in the OMPL bridge, the singularity
+    guard, the checker base class and the broadphase kernel). Cached per n."""
+    return _segment_order(int(n))
+
+
+def walk_segment(robot: Robot, ok: Callable[[np.ndarray], bool], a: np.ndarray, b: np.ndarray,
+                 resolution: float) -> bool:
+    """True iff ``ok(q)`` for every configuration on a→b at ``resolution`` (both ends included),
+    asked in :func:`segment_order`; stops at the first False."""
+    pts = segment_points(robot, a, b, resolution)
+    return all(ok(pts[i]) for i in segment_order(len(pts) - 1))
+
+
 def segment_valid(
     robot: Robot,
     is_valid: Callable[[np.ndarray], bool],
@@ -79,7 +102,7 @@ def segment_valid(
     b: np.ndarray,
     resolution: float,
 ) -> bool:
-    """True iff every configuration on a→b at ``resolution`` is valid (ends not re-checked).
+    """True iff every configuration on a→b at ``resolution`` is valid (both ends included).
 
     ``is_valid`` may be a checker's bound ``is_valid``; when that checker declares a native
     segment check (``capabilities.segment``: the sphere broadphase, the certified checker), the
@@ -90,11 +113,7 @@ def segment_valid(
     native = caps.segment if caps is not None else hasattr(owner, "segment_valid")
     if native:
         return bool(owner.segment_valid(a, b, resolution))  # type: ignore[union-attr]
-    pts = segment_points(robot, a, b, resolution)
-    for i in bisection_order(len(pts) - 1):
-        if not is_valid(pts[i]):
-            return False
-    return True
+    return walk_segment(robot, is_valid, a, b, resolution)
 
 
 @dataclass(frozen=True)

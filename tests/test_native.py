@@ -58,7 +58,7 @@ def _agree(robot, scene, rng, n: int = 400, n_seg: int = 40) -> tuple[int, int, 
 
 
 def test_matches_coal_on_mbm_problems(lib, mbm_dir, panda):
-    from manipplan.problems import mbm_pairs, problem_from_moveit
+    from manipplan.resolve import mbm_pairs, problem_from_moveit
     from manipplan.scene import load_moveit
 
     rng = np.random.default_rng(7)
@@ -77,7 +77,7 @@ def test_matches_coal_on_mbm_problems(lib, mbm_dir, panda):
 @pytest.mark.parametrize("name", ["panda_bookshelf", "panda_cage", "panda_narrow_passage", "panda_shelf",
                                   "panda_table", "panda_thin_wall", "ur5_table", "xarm7_shelf"])
 def test_matches_coal_on_bundled_scenes(lib, name):
-    from manipplan.problems import problem_from_spec
+    from manipplan.resolve import problem_from_spec
     from manipplan.scene import load_scene
 
     prob = problem_from_spec(load_scene(REPO / "scenes" / f"{name}.yaml"))
@@ -142,7 +142,7 @@ def test_pair_distances_match_pin_compute_distance(lib, mbm_dir, panda):
     """The certified validator's per-pair distances (meshes and convex hulls), compiled, against
     pin.computeDistance on the same geometry models."""
     from manipplan.collision.certified import CertifiedValidator
-    from manipplan.problems import mbm_pairs, problem_from_moveit
+    from manipplan.resolve import mbm_pairs, problem_from_moveit
     from manipplan.scene import load_moveit
 
     sc, rq = mbm_pairs(mbm_dir / "panda" / "bookshelf_small")[0]

@@ -198,12 +198,12 @@ class CheckerProtocol(ABC):
         order), the end b, then a; the first invalid one stops the walk."""
         import math
 
-        from ..paths import bisection_order
+        from ..paths import segment_order
 
         a = np.asarray(a, dtype=float)
         d = self._segment_delta(a, np.asarray(b, dtype=float))
         n = max(1, math.ceil(float(np.linalg.norm(d)) / resolution))
-        for i in (*bisection_order(n), n, 0):
+        for i in segment_order(n):
             if not self.is_valid(self._segment_point(a, d, i / n)):
                 return False
         return True

@@ -212,10 +212,11 @@ def _warm_up(checker: SphereBroadphaseChecker) -> None:
 
 @functools.cache
 def _segment_order(n: int) -> np.ndarray:
-    """Interior indices 1..n-1 coarse to fine, then the end n and the start 0."""
-    from ..paths import bisection_order
+    """:func:`manipplan.paths.segment_order` (interior coarse to fine, the end n, the start 0) as
+    floats for the kernel."""
+    from ..paths import segment_order
 
-    out = np.concatenate([bisection_order(n), [n, 0]]).astype(float)
+    out = segment_order(n).astype(float)
     out.setflags(write=False)
     return out
 

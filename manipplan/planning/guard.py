@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from ..paths import bisection_order, segment_points
+from ..paths import walk_segment
 from ..robot import manipulability_of
 
 
@@ -46,11 +46,9 @@ class SingularityGuard:
         return out
 
     def segment_valid(self, a: np.ndarray, b: np.ndarray, resolution: float) -> bool:
-        pts = segment_points(self.robot, a, b, resolution)
-        for i in np.concatenate([bisection_order(len(pts) - 1), [len(pts) - 1]]):
-            if not self.manipulability_ok(pts[int(i)]):
-                return False
+        if not walk_segment(self.robot, self.manipulability_ok, a, b, resolution):
+            return False
         inner = getattr(self._inner, "segment_valid", None)
         if inner is not None:
             return bool(inner(a, b, resolution))
-        return all(self._inner.is_valid(p) for p in pts)
+        return walk_segment(self.robot, self._inner.is_valid, a, b, resolution)

@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import PlanningError
-from ..paths import bisection_order, segment_points
+from ..paths import walk_segment
 from .problem import PlanningProblem, Status
 from .protocol import PlannerOutput, unknown_parameter
 
@@ -177,9 +177,12 @@ class OmplBridge:
         self.n_motion = 0
         bridge = self
 
-        def is_valid(state: Any) -> bool:
+        def is_valid_np(q: np.ndarray) -> bool:
             bridge.n_valid += 1
-            return bool(checker.is_valid(bridge.to_np(state)))
+            return bool(checker.is_valid(q))
+
+        def is_valid(state: Any) -> bool:
+            return is_valid_np(bridge.to_np(state))
 
         seg = getattr(checker, "segment_valid", None)
 
@@ -188,14 +191,7 @@ class OmplBridge:
                 bridge.n_motion += 1
                 if seg is not None:  # compiled: the whole segment in one call
                     return bool(seg(bridge.to_np(s1), bridge.to_np(s2), res))
-                pts = segment_points(robot, bridge.to_np(s1), bridge.to_np(s2), res)
-                for i in bisection_order(len(pts) - 1):
-                    bridge.n_valid += 1
-                    if not checker.is_valid(pts[i]):
-                        return False
-                # the end state (OMPL expects it checked by the motion validator too)
-                bridge.n_valid += 1
-                return bool(checker.is_valid(pts[-1]))
+                return walk_segment(robot, is_valid_np, bridge.to_np(s1), bridge.to_np(s2), res)
 
         si.setStateValidityChecker(is_valid)
         self._mv = _Motion(si)
@@ -240,9 +236,12 @@ class OmplBridge:
         self.n_valid = 0
         self.n_motion = 0
 
-        def is_valid(state: Any) -> bool:
+        def is_valid_np(q: np.ndarray) -> bool:
             bridge.n_valid += 1
-            return bool(checker.is_valid(bridge.to_np(state)))
+            return bool(checker.is_valid(q))
+
+        def is_valid(state: Any) -> bool:
+            return is_valid_np(bridge.to_np(state))
 
         csi.setStateValidityChecker(is_valid)
         csi.setup()
