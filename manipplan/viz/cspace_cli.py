@@ -9,6 +9,7 @@ but no path (start/goal invalid, or the planner found none); 2 bad input (one li
 from __future__ import annotations
 
 import argparse
+from dataclasses import dataclass, field
 from typing import Any
 
 EXIT_OK, EXIT_NO_PATH, EXIT_BAD_INPUT = 0, 1, 2
@@ -38,16 +39,10 @@ def add_cspace_parser(sub: Any) -> argparse.ArgumentParser:
     return p
 
 
-def cmd_cspace(args: argparse.Namespace) -> int:  # noqa: C901, PLR0912, PLR0915
-    """Run ``manipplan cspace``; returns the exit code, raises ManipplanError for bad input."""
+def _check_args(args: argparse.Namespace) -> None:
     import os
 
-    import numpy as np
-
     from ..errors import ManipplanError
-    from ..loader import load, robot_of
-    from ..scene import load_scene
-    from .cspace import cspace_slice, render_png
 
     if args.resolution < 4 or args.resolution > 2048:
         raise ManipplanError(f"--resolution must be 4..2048 cells per joint, got {args.resolution}")
@@ -55,8 +50,82 @@ def cmd_cspace(args: argparse.Namespace) -> int:  # noqa: C901, PLR0912, PLR0915
         raise ManipplanError(f"--time-limit must be > 0 s, got {args.time_limit}")
     if os.path.isdir(args.png):
         raise ManipplanError(f"--png {args.png}: is a directory; give a file path")
-    from ..planning.params import parse_param_items
 
+
+@dataclass
+class _SlicePlan:
+    """What planning on the drawn slice gave (nothing planned: all empty)."""
+
+    q_goals: list[Any]
+    status: str = ""
+    message: str = ""
+    summary: str = ""
+    paths: list[Any] = field(default_factory=list)
+    labels: list[str] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+
+def _plan_on_slice(problem: Any, robot: Any, joints: list[str], idx: Any, params: dict[str, Any],  # noqa: ANN401
+                   resolution: int) -> _SlicePlan:
+    """Solve ``problem`` for the picture: a grid planner plans in the drawn slice (the goal's other
+    joints set to the start values), any other planner as given; the raw and returned paths."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from ..planning import solve
+    from ..planning.problem import build_problem
+
+    others = np.setdiff1d(np.arange(robot.dof), idx)
+    out = _SlicePlan(list(problem.q_goals))
+    name = problem.settings.name
+    grid_planner = name in ("GridAstar", "GridDijkstra")
+    prob = problem
+    if grid_planner:
+        p = {"cells_per_joint": resolution, **params, "joints": ",".join(joints)}
+        # plan in the drawn slice: the goal's other joints are set to the start values
+        goals_sub = []
+        for q in out.q_goals:
+            qs = problem.q_start.copy()
+            qs[idx] = q[idx]
+            goals_sub.append(qs)
+        if len(others) and np.abs(robot.distance(problem.q_start, out.q_goals[0])[others]).max() > 1e-9:
+            out.notes.append("the goal moves other joints too; planned to its projection on the drawn slice "
+                             "(other joints at the start values)")
+        out.q_goals = goals_sub
+        prob = build_problem(robot, problem.scene, problem.q_start, goals_sub[0],
+                             replace(problem.settings, params=p), checker=problem.checker)
+    elif params:
+        prob = replace(problem, settings=replace(problem.settings, params=params))
+    res = solve(prob)
+    out.status, out.message = res.status.value, res.message
+    if res.raw_path is not None:
+        out.paths.append(res.raw_path)
+        out.labels.append(f"{res.planner} path" + (" (grid)" if grid_planner else ""))
+    if res.path is not None and (res.raw_path is None or res.path.shape != res.raw_path.shape
+                                 or not np.allclose(res.path, res.raw_path)):
+        out.paths.append(res.path)
+        out.labels.append("after shortcutting")
+    if res.solved:
+        out.summary = f"{res.planner}: length {res.length_raw:.3f} rad (raw), {res.length:.3f} rad (returned)"
+        if grid_planner:
+            out.summary += (f"; {res.extra.get('expanded', res.planner_data_vertices):,} cells expanded, "
+                            f"grid {res.extra.get('grid_build_s', 0):.3f} s, search {res.extra.get('search_s', 0):.3f} s")
+        if len(others) and res.path is not None and np.abs(
+                robot.distance(res.path[:1], res.path)[:, others]).max() > 1e-9:
+            out.notes.append("the path moves other joints: it is drawn projected on the two joints, over the "
+                             "C-obstacles of the slice at the start values")
+    return out
+
+
+def cmd_cspace(args: argparse.Namespace) -> int:
+    """Run ``manipplan cspace``; returns the exit code, raises ManipplanError for bad input."""
+    from ..loader import load, robot_of
+    from ..planning.params import parse_param_items
+    from ..scene import load_scene
+    from .cspace import cspace_slice, render_png
+
+    _check_args(args)
     params: dict[str, Any] = parse_param_items(args.param)
     spec = load_scene(args.scene)
     robot = robot_of(spec)
@@ -70,74 +139,29 @@ def cmd_cspace(args: argparse.Namespace) -> int:  # noqa: C901, PLR0912, PLR0915
     problem = load(spec, robot=robot, settings=overrides, check_params=False).problem
     sl = cspace_slice(robot, problem.scene, joints, problem.q_start, cells_per_joint=args.resolution,
                       backend=problem.settings.backend, label=not args.no_labels)
-    idx = sl.grid.joint_indices
-    others = np.setdiff1d(np.arange(robot.dof), idx)
-    q_goals = list(problem.q_goals)
-    notes: list[str] = []
-    paths: list[np.ndarray] = []
-    labels: list[str] = []
-    status, message, summary = "", "", ""
     if problem.issue is not None:
-        status, message = problem.issue.value, problem.evidence
+        plan = _SlicePlan(list(problem.q_goals), problem.issue.value, problem.evidence)
     elif planner is not None:
-        from dataclasses import replace
-
-        from ..planning import solve
-        from ..planning.problem import build_problem
-
-        name = problem.settings.name
-        grid_planner = name in ("GridAstar", "GridDijkstra")
-        prob = problem
-        if grid_planner:
-            p = {"cells_per_joint": args.resolution, **params, "joints": ",".join(joints)}
-            # plan in the drawn slice: the goal's other joints are set to the start values
-            goals_sub = []
-            for q in q_goals:
-                qs = problem.q_start.copy()
-                qs[idx] = q[idx]
-                goals_sub.append(qs)
-            if len(others) and np.abs(robot.distance(problem.q_start, q_goals[0])[others]).max() > 1e-9:
-                notes.append("the goal moves other joints too; planned to its projection on the drawn slice "
-                             "(other joints at the start values)")
-            q_goals = goals_sub
-            prob = build_problem(robot, problem.scene, problem.q_start, goals_sub[0],
-                                 replace(problem.settings, params=p), checker=problem.checker)
-        elif params:
-            prob = replace(problem, settings=replace(problem.settings, params=params))
-        res = solve(prob)
-        status, message = res.status.value, res.message
-        if res.raw_path is not None:
-            paths.append(res.raw_path)
-            labels.append(f"{res.planner} path" + (" (grid)" if grid_planner else ""))
-        if res.path is not None and (res.raw_path is None or res.path.shape != res.raw_path.shape
-                                     or not np.allclose(res.path, res.raw_path)):
-            paths.append(res.path)
-            labels.append("after shortcutting")
-        if res.solved:
-            summary = f"{res.planner}: length {res.length_raw:.3f} rad (raw), {res.length:.3f} rad (returned)"
-            if grid_planner:
-                summary += (f"; {res.extra.get('expanded', res.planner_data_vertices):,} cells expanded, "
-                            f"grid {res.extra.get('grid_build_s', 0):.3f} s, search {res.extra.get('search_s', 0):.3f} s")
-            if len(others) and res.path is not None and np.abs(
-                    robot.distance(res.path[:1], res.path)[:, others]).max() > 1e-9:
-                notes.append("the path moves other joints: it is drawn projected on the two joints, over the "
-                             "C-obstacles of the slice at the start values")
+        plan = _plan_on_slice(problem, robot, joints, sl.grid.joint_indices, params, args.resolution)
+    else:
+        plan = _SlicePlan(list(problem.q_goals))
     title = f"{spec.name}: C-space of {joints[0]}, {joints[1]}"
-    if planner is not None and status:
-        title += f" — {problem.settings.name}: {status}"
-    render_png(sl, args.png, q_start=problem.q_start, q_goals=q_goals[:1] if q_goals else [], paths=paths,
-               path_labels=labels, title=title, workspace=not args.no_workspace, engine="raw" if args.raw else "auto")
+    if planner is not None and plan.status:
+        title += f" — {problem.settings.name}: {plan.status}"
+    render_png(sl, args.png, q_start=problem.q_start, q_goals=plan.q_goals[:1] if plan.q_goals else [],
+               paths=plan.paths, path_labels=plan.labels, title=title, workspace=not args.no_workspace,
+               engine="raw" if args.raw else "auto")
     occ = ", ".join(f"{n} {100 * c / sl.grid.n_cells:.1f}%" for n, c in sl.counts.items()) or "none"
     print(f"wrote {args.png}: {sl.grid.shape[0]} x {sl.grid.shape[1]} cells of {joints[0]}, {joints[1]} in "
           f"{sl.time_s:.2f} s; occupied {100 * sl.occupied_fraction:.1f}% ({occ})")
-    if summary:
-        print(summary)
-    for n in notes:
+    if plan.summary:
+        print(plan.summary)
+    for n in plan.notes:
         print(f"note: {n}")
-    if problem.issue is not None or (planner is not None and status != "solved"):
+    if problem.issue is not None or (planner is not None and plan.status != "solved"):
         import sys
 
-        sys.stderr.write(f"manipplan: no path: {status}" + (f": {message}" if message else "") + "\n")
+        sys.stderr.write(f"manipplan: no path: {plan.status}" + (f": {plan.message}" if plan.message else "") + "\n")
         return EXIT_NO_PATH
     return EXIT_OK
 
