@@ -231,3 +231,23 @@ def test_task_json_document(tmp_path):
     assert doc["stages"][1]["line"]["max_deviation_m"] < 1e-3
     assert doc["objects"] == {} and list(doc["static_objects"]) == ["post"]
     assert doc["static_objects"]["post"]["position"] == [0.4535, 0.175, 0.0]
+
+
+def test_place_relative_to_another_object(tmp_path):
+    """A place pose in the frame of another object (the table): the box lands there, within 1 mm."""
+    import yaml
+
+    d = yaml.safe_load((TASKS / "ur5_pick_place.yaml").read_text())
+    table = np.array([0.55, 0.0, -0.02])  # the table's pose in the file (identity rotation)
+    for st in d["stages"]:
+        if st.get("name") in ("over_wall", "lower"):
+            p = np.array(st["place"]["position"])
+            st["place"]["position"] = (p - table).tolist()
+            st["place"]["relative_to"] = "table"
+    f = tmp_path / "rel.yaml"
+    f.write_text(yaml.safe_dump(d, sort_keys=False))
+    res = plan_task(f)
+    assert res.ok, res.message
+    end = res.object_poses(np.array([res.duration]))["box"][0]
+    assert np.linalg.norm(end[:3, 3] - np.array([0.45, 0.28, 0.04])) < 1e-3
+    assert independent_check(res) > 100

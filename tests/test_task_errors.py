@@ -63,6 +63,12 @@ def test_attach_twice_and_place_without_object(tmp_path, ur5):
         load_task(_write(tmp_path, d))
 
 
+def test_place_relative_to_unknown_object(tmp_path, ur5):
+    _stage(ur5, "lower")["place"]["relative_to"] = "tabel"
+    with pytest.raises(SceneError, match=r"stages\[5\]\.place\.relative_to: unknown object 'tabel'; did you mean 'table'"):
+        load_task(_write(tmp_path, ur5))
+
+
 def test_unknown_stage_type_and_keys(tmp_path, ur5):
     d = copy.deepcopy(ur5)
     d["stages"][0]["type"] = "moev"

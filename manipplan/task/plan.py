@@ -189,7 +189,8 @@ def _target(ctx: _Ctx, world: WorldState, q: np.ndarray, t: ToolTarget | PlaceTa
         att = world.held_object(name)
         if att is None:  # check_sequence makes this impossible for task files
             raise KeyError(name)
-        return t.pose.matrix() @ np.linalg.inv(att.pose.matrix()), att.link
+        T_place = t.pose.matrix() if t.relative_to is None else world.object_pose(t.relative_to, q) @ t.pose.matrix()
+        return T_place @ np.linalg.inv(att.pose.matrix()), att.link
     T = t.pose.matrix()
     if t.relative_to is not None:
         T = world.object_pose(t.relative_to, q) @ T

@@ -88,13 +88,15 @@ class ToolTarget:
 
 @dataclass(frozen=True)
 class PlaceTarget:
-    """A world pose for an attached ``object`` (None: the one object in hand): the link it is
-    attached to is moved so that the object lands there."""
+    """A world pose for an attached ``object`` (None: the one object in hand), or a pose in the
+    frame of the object ``relative_to`` as it is at that point: the link ``object`` is attached to
+    is moved so that the object lands there."""
 
     pose: Pose
     object: str | None = None
     position_tolerance: float = POSITION_TOLERANCE
     orientation_tolerance: float = ORIENTATION_TOLERANCE
+    relative_to: str | None = None  # the pose is in this object's frame (as it is then), e.g. a tray
 
 
 @dataclass(frozen=True)
@@ -215,10 +217,11 @@ class _ToolPoseIn(_TargetBase):
 
 class _PlaceIn(_TargetBase):
     object: Name | None = None
+    relative_to: Name | None = None
 
     def convert(self) -> PlaceTarget:
         return PlaceTarget(Pose(self.position, _rotation(self)), self.object,
-                           self.position_tolerance, self.orientation_tolerance)
+                           self.position_tolerance, self.orientation_tolerance, self.relative_to)
 
 
 class _StagePlannerIn(_Strict):
@@ -505,6 +508,11 @@ def check_sequence(spec: TaskSpec) -> None:
                 if obj not in held:
                     raise spec.error(f"{key}.place.object", f"place needs {obj!r} in hand, but it is not attached "
                                      "at this point (attach it in an earlier stage)", obj)
+                if t.relative_to is not None and t.relative_to not in world | held:
+                    raise unknown(f"{key}.place.relative_to", t.relative_to)
+                if t.relative_to == obj:
+                    raise spec.error(f"{key}.place.relative_to", "a place pose cannot be relative to the object "
+                                     "being placed", t.relative_to)
 
 
 def check_against_robot(spec: TaskSpec, robot: Any) -> None:  # noqa: ANN401 (a Robot)
