@@ -171,3 +171,20 @@ def test_pair_distances_match_pin_compute_distance(lib, mbm_dir, panda):
 
     assert viol < _EXACT_TOL  # a hull's distance bounds its mesh's from below, within the tolerance
     assert n_neg > 0  # some states in contact: the signed (penetration) side is compared too
+
+
+def test_auto_mode_builds_in_the_background_and_falls_back(tmp_path, monkeypatch):
+    """Library missing, default mode: this process falls back at once (saying why) and starts one
+    background build for the next process."""
+    monkeypatch.setenv("MANIPPLAN_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("MANIPPLAN_NATIVE", "auto")
+    monkeypatch.setattr(native, "_STATE", {})
+    try:
+        native._toolchain()
+    except native.NativeUnavailable as exc:
+        pytest.skip(f"no coal headers to build against: {exc}")
+    calls = []
+    monkeypatch.setattr(native, "_spawn_background_build", lambda: calls.append(1))
+    assert native.library() is None and calls == [1]
+    assert "background" in native.status().reason
+    assert native.library() is None and calls == [1]  # decided once per process
