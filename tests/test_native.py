@@ -188,3 +188,22 @@ def test_auto_mode_builds_in_the_background_and_falls_back(tmp_path, monkeypatch
     assert native.library() is None and calls == [1]
     assert "background" in native.status().reason
     assert native.library() is None and calls == [1]  # decided once per process
+
+
+@pytest.mark.parametrize("name", ["kinova", "z1", "ur10", "talos_arm"])
+def test_matches_coal_on_other_registry_robots(lib, name):
+    """Other arms (kinova has continuous joints; talos_arm is a group of a humanoid whose other
+    joints are held), among boxes, a sphere and a cylinder placed around the arm's reach."""
+    from manipplan.robot import Robot
+    from manipplan.scene.model import Obstacle, Pose, Scene, Shape
+
+    robot = Robot.load(name)
+    rng = np.random.default_rng(21)
+    tip = robot.fk(robot.home)[:3, 3]
+    reach = max(0.3, float(np.linalg.norm(tip - robot.fk(robot.home * 0.0)[:3, 3])) + 0.2)
+    shapes = [Shape("box", size=(0.2, 0.3, 0.15)), Shape("sphere", radius=0.1),
+              Shape("cylinder", radius=0.06, length=0.4), Shape("box", size=(0.4, 0.1, 0.3))]
+    obs = tuple(Obstacle(f"o{i}", s, Pose(tuple(tip + rng.uniform(-reach, reach, 3) * 0.5)))
+                for i, s in enumerate(shapes))
+    free, hit, exact = _agree(robot, Scene(obstacles=obs), rng, n=300, n_seg=20)
+    assert free > 0 and hit > 0 and exact > 0, (free, hit, exact)
