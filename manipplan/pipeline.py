@@ -213,11 +213,17 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None, *,
         out.trapezoidal_duration = float(trapezoidal(path, scaled_v, scaled_a).duration)
     except TimingError as exc:  # pragma: no cover - same inputs as retime
         out.warnings.append(f"trapezoidal baseline failed: {exc}")
-    from .singularity import SingularityOptions, SingularityStatus, filter_trajectory
+    from .singularity import (
+        SingularityOptions,
+        SingularityStatus,
+        filter_trajectory,
+        robot_jacobians,
+    )
 
     sopts = SingularityOptions(policy=opts.singularity_policy,
                                min_manipulability=opts.min_manipulability, min_sigma=opts.min_sigma)
-    sing = filter_trajectory(traj, robot.jacobian, options=sopts, rate_hz=opts.analysis_rate_hz)
+    sing = filter_trajectory(traj, robot.jacobian, options=sopts, rate_hz=opts.analysis_rate_hz,
+                             jacobians_fn=robot_jacobians(robot))
     out.singularity = sing
     n = max(2, opts.clearance_samples)
     ts = np.linspace(0.0, traj.duration, n)

@@ -192,16 +192,26 @@ def manipulability_profile(
     joint_names: Sequence[str] | None = None,
     rate_hz: float = 100.0,
     task_rows: Sequence[int] | None = None,
+    jacobians_fn: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> ManipulabilityProfile:
     """Manipulability, sigma_min and null direction at each sample.
 
     ``traj_or_q`` is a timed trajectory (anything with ``sample_uniform(rate_hz)`` and
     ``joint_names``; sampled at ``rate_hz``) or an (M, n) array of configurations.
+    ``jacobians_fn(q (M, n)) -> (M, m, n)``, when given, replaces the per-sample ``jacobian_fn``
+    calls (the same Jacobians, e.g. :func:`robot_jacobians`).
     """
     t, q, names = _samples(traj_or_q, rate_hz, joint_names)
     n = q.shape[1]
     jac = []
-    for k in range(len(q)):
+    if jacobians_fn is not None:  # all samples in one call
+        try:
+            jac = list(np.asarray(jacobians_fn(q), dtype=float))
+        except Exception as exc:
+            raise SingularityError(f"jacobians_fn(q (M, n)) failed: {exc}") from exc
+        if len(jac) != len(q) or any(J.ndim != 2 or J.shape[1] != n for J in jac[:1]):
+            raise SingularityError(f"jacobians_fn must return {len(q)} (m, {n}) Jacobians")
+    for k in range(len(q) if jacobians_fn is None else 0):
         try:
             J = np.asarray(jacobian_fn(q[k]), dtype=float)
         except Exception as exc:
@@ -362,11 +372,14 @@ def filter_trajectory(
     joint_names: Sequence[str] | None = None,
     options: SingularityOptions | None = None,
     rate_hz: float = 100.0,
+    jacobians_fn: Callable[[np.ndarray], np.ndarray] | None = None,
 ) -> SingularityResult:
-    """Profile ``traj_or_q`` and apply the policy: OK, or WARNED / REJECTED below a threshold."""
+    """Profile ``traj_or_q`` and apply the policy: OK, or WARNED / REJECTED below a threshold.
+    ``jacobians_fn``: see :func:`manipulability_profile`."""
     opts = SingularityOptions() if options is None else options
     profile = manipulability_profile(
-        traj_or_q, jacobian_fn, joint_names=joint_names, rate_hz=rate_hz, task_rows=opts.task_rows
+        traj_or_q, jacobian_fn, joint_names=joint_names, rate_hz=rate_hz, task_rows=opts.task_rows,
+        jacobians_fn=jacobians_fn,
     )
     report = singularity_report(profile, opts)
     if not report.below_threshold:
@@ -391,3 +404,23 @@ def filter_trajectory(
     return SingularityResult(
         status=status, policy=opts.policy, report=report, profile=profile, message=message
     )
+
+
+def robot_jacobians(robot: Any, frame: str | None = None) -> Callable[[np.ndarray], np.ndarray]:  # noqa: ANN401
+    """``q (M, dof) -> (M, 6, dof)``: ``robot.jacobian(q, frame)`` of every row (world-aligned, at
+    ``frame``, default the tip), with the per-call set-up (frame lookup, configuration maps) done
+    once for the batch."""
+    import pinocchio as pin
+
+    fid = robot.frame_id(frame or robot.tip_frame)
+    model, data = robot.model, robot.data
+
+    def jacobians(Q: np.ndarray) -> np.ndarray:
+        P = robot.to_pin_batch(np.asarray(Q, dtype=float))
+        out = np.empty((len(P), 6, robot.dof))
+        for k, qp in enumerate(P):
+            J = pin.computeFrameJacobian(model, data, qp, fid, pin.LOCAL_WORLD_ALIGNED)
+            out[k] = robot.group_columns(np.asarray(J).reshape(6, -1))
+        return out
+
+    return jacobians

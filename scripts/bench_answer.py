@@ -71,7 +71,8 @@ def main() -> int:
     sc, rq = mbm_pairs(root / sets[0])[0]
     run(problem_from_moveit(load_moveit(sc, rq), base, time_limit=args.time_limit, **extra), opts)
 
-    print(f"robot {args.robot}, RRTConnect {args.time_limit:g} s, seed {args.seed}, "
+    print(f"robot {args.robot}, the requests' planner_id and num_planning_attempts, {args.time_limit:g} s budget, "
+          f"seed {args.seed}, "
           f"independent python-fcl check in the answer: {'yes' if args.independent_check else 'no'}")
     head = (f"{'set':<18} {'valid':>5} {'succ%':>6} " + " ".join(f"{s:>8}" for s in STAGES)
             + f" {'p95 tot':>8} {'cpu':>6} {'aft plan':>8} {'fcl bad':>7}")

@@ -173,3 +173,19 @@ def test_ur5_elbow_singularity(ur5):
     ).report
     assert rep.kind == "elbow" and rep.implicated_joints[0] == "elbow_joint"
     assert rep.min_index == 10
+
+
+def test_batched_jacobians_are_the_robots(panda):
+    """robot_jacobians (the pipeline's batch) gives robot.jacobian's Jacobians, and the profile
+    computed from them is the per-sample one."""
+    from manipplan.singularity import manipulability_profile, robot_jacobians
+
+    q = np.random.default_rng(3).uniform(panda.lower, panda.upper, (25, panda.dof))
+    Js = robot_jacobians(panda)(q)
+    assert Js.shape == (25, 6, panda.dof)
+    for k in range(len(q)):
+        np.testing.assert_allclose(Js[k], panda.jacobian(q[k]), atol=1e-12)
+    a = manipulability_profile(q, panda.jacobian, joint_names=panda.joint_names)
+    b = manipulability_profile(q, panda.jacobian, joint_names=panda.joint_names, jacobians_fn=robot_jacobians(panda))
+    np.testing.assert_allclose(a.manipulability, b.manipulability, rtol=1e-12)
+    np.testing.assert_allclose(a.null_direction, b.null_direction, atol=1e-12)
