@@ -73,7 +73,7 @@ def _replan_segment(problem: PlanningProblem, path: np.ndarray, k: int, deadline
         return None
     sub = replace(problem, q_start=path[k], q_goals=(path[k + 1],),
                   settings=replace(s, name="RRTConnect", params={}, seed=s.seed + 7919 * (k + 1),
-                                   resolution=min(s.resolution, s.validation_resolution), time_limit=budget))
+                                   resolution=min(s.resolution, s.validation_resolution), time_limit=budget, attempts=1))
     if certified:
         from ..collision.certified import CertifiedChecker
 
