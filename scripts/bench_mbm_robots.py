@@ -15,8 +15,10 @@ no more than 0.01 rad apart (max over joints), position limits at those samples,
 acceleration limits (times the request's scaling) at 1 kHz; the report's robot name and DOF are
 compared with the expected ones (--expect-dof).
 
-Prints one row per set: n, valid, solved, success % of valid, median/p95 planning time [s], median
-total (plan + time + validate) [s], and the independent check's failures (must be 0).
+Prints one row per set: n, valid, solved, success % of valid, median/p95 planning time [s] (all
+attempts), median total (plan + time + validate) [s], median returned path length [rad], and the
+independent check's failures (must be 0). ``--attempts N`` overrides the requests'
+num_planning_attempts (e.g. 1 against the requests' 2, to see what the attempts cost and gain).
 """
 
 from __future__ import annotations
@@ -82,6 +84,8 @@ def main() -> None:
     ap.add_argument("--limit", type=int, default=0, help="problems per set (0 = all)")
     ap.add_argument("--time-limit", type=float, default=1.0)
     ap.add_argument("--planner", default=None, help="default: each request's planner_id")
+    ap.add_argument("--attempts", type=int, default=None,
+                    help="planning attempts (default: each request's num_planning_attempts)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--expect-dof", type=int, default=None)
     ap.add_argument("--clearance-samples", type=int, default=2)
@@ -90,19 +94,21 @@ def main() -> None:
     root = Path(args.mbm)
     sets = args.sets.split(",") if args.sets else sorted(p.name for p in root.iterdir() if mbm_pairs(p))
     print(f"robot {args.robot}; planner {args.planner or 'request planner_id'}; time limit {args.time_limit:g} s; "
-          f"seed {args.seed}")
+          f"attempts {args.attempts or 'request num_planning_attempts'}; seed {args.seed}")
     print(f"{'set':<18} {'n':>4} {'valid':>5} {'solved':>6} {'succ%':>6} {'plan med':>9} {'p95':>7} "
-          f"{'total med':>9} {'check fails':>11}  robot/DOF")
+          f"{'total med':>9} {'len med':>7} {'check fails':>11}  robot/DOF")
     base = Robot.load(args.robot)
     for name in sets:
         pairs = mbm_pairs(root / name)[: args.limit or None]
         n_valid = n_solved = n_bad = 0
         plan_t: list[float] = []
         total_t: list[float] = []
+        lengths: list[float] = []
         seen: set[str] = set()
         for sc, rq in pairs:
             mp = load_moveit(sc, rq)
-            prob = problem_from_moveit(mp, base, name=args.planner, time_limit=args.time_limit, seed=args.seed)
+            prob = problem_from_moveit(mp, base, name=args.planner, time_limit=args.time_limit, seed=args.seed,
+                                       attempts=args.attempts)
             out = run(prob, PipelineOptions(velocity_scaling=mp.velocity_scaling,
                                             acceleration_scaling=mp.acceleration_scaling,
                                             clearance_samples=args.clearance_samples))
@@ -123,6 +129,7 @@ def main() -> None:
             n_solved += 1
             plan_t.append(out.plan.timings.get("plan", math.nan))
             total_t.append(out.timings["total"])
+            lengths.append(out.plan.length)
             bad = check_trajectory(out)
             if bad:
                 n_bad += 1
@@ -131,8 +138,9 @@ def main() -> None:
         med = statistics.median(plan_t) if plan_t else float("nan")
         p95 = float(np.percentile(plan_t, 95)) if plan_t else float("nan")
         tot = statistics.median(total_t) if total_t else float("nan")
+        lmed = statistics.median(lengths) if lengths else float("nan")
         print(f"{name:<18} {len(pairs):>4} {n_valid:>5} {n_solved:>6} {succ:>6.1f} {med:>9.3f} {p95:>7.3f} "
-              f"{tot:>9.3f} {n_bad:>11}  {', '.join(sorted(seen))}", flush=True)
+              f"{tot:>9.3f} {lmed:>7.3f} {n_bad:>11}  {', '.join(sorted(seen))}", flush=True)
 
 
 if __name__ == "__main__":
