@@ -149,3 +149,14 @@ def test_cli_exit_codes(tmp_path, ur5, capsys):
     assert main(["task", str(tmp_path / "missing.yaml")]) == 2
     assert "task file not found" in capsys.readouterr().err
     assert main(["task", str(SECOND_IK), "--json", str(SECOND_IK)]) == 2  # would overwrite the input
+
+
+def test_cli_start_up_does_not_load_the_task_planner():
+    import subprocess
+    import sys
+
+    code = ("import sys, manipplan.cli as c; c._parser(); "
+            "bad = [m for m in ('manipplan.task.plan', 'manipplan.task.spec', 'pydantic') if m in sys.modules]; "
+            "print(', '.join(bad)); sys.exit(1 if bad else 0)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
