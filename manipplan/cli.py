@@ -365,7 +365,8 @@ def entry() -> None:
     without importing all of scipy.linalg (:func:`manipplan._lazy.preload_cython_blas`)."""
     from ._lazy import preload_cython_blas
 
-    if len(sys.argv) > 1 and sys.argv[1] in ("plan", "check", "bench", "cspace"):
+    command = next((a for a in sys.argv[1:] if not a.startswith("-")), None)
+    if command in ("plan", "check", "task", "bench", "cspace"):  # the commands that run numba kernels
         preload_cython_blas()
     code = main()
     sys.stdout.flush()
