@@ -22,7 +22,7 @@ if TYPE_CHECKING:
     from .validator import CertifiedValidator
 
 
-def _max_abs_quadratic(a: np.ndarray, b: np.ndarray, c: np.ndarray, h: float) -> np.ndarray:
+def _max_abs_quadratic(a: np.ndarray, b: np.ndarray, c: np.ndarray, h: float | np.ndarray) -> np.ndarray:
     """max over u ∈ [0, h] of |a u² + b u + c|, per component (exact: ends and the vertex)."""
     f0 = np.abs(c)
     fh = np.abs((a * h + b) * h + c)
@@ -97,7 +97,7 @@ class _Search:
 
     def _over_budget(self) -> None:
         """Refuse the curves whose next level would exceed the configuration budget; drop them."""
-        if self.n_piece is None:  # one curve
+        if self.n_piece is None or self.piece_min is None:  # one curve
             if self.n_eval + len(self.G) <= self.budget:
                 return
             over = np.zeros(1, dtype=np.int64)
@@ -278,7 +278,7 @@ def certify_segments(v: CertifiedValidator, A: np.ndarray, D: np.ndarray) -> Res
     if len(A) == 1:
         a, d = A[0], D[0]
 
-        def line(s: np.ndarray, _G: np.ndarray) -> np.ndarray:
+        def line(s: np.ndarray, G: np.ndarray) -> np.ndarray:  # noqa: ARG001 - one curve: G is all 0
             return np.ascontiguousarray(a[None, :] + s[:, None] * d[None, :])
     else:
 
