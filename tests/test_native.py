@@ -75,7 +75,8 @@ def test_matches_coal_on_mbm_problems(lib, mbm_dir, panda):
 
 
 @pytest.mark.parametrize("name", ["panda_bookshelf", "panda_cage", "panda_narrow_passage", "panda_shelf",
-                                  "panda_table", "panda_thin_wall", "ur5_table", "xarm7_shelf"])
+                                  "panda_table", "panda_thin_wall", "panda_upright_cup", "ur5_table",
+                                  "xarm7_shelf", "planar_2r_posts", "planar_3r_shelf"])
 def test_matches_coal_on_bundled_scenes(lib, name):
     from manipplan.resolve import problem_from_spec
     from manipplan.scene import load_scene
