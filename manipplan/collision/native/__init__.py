@@ -420,6 +420,9 @@ class NativeDistances:
                     or int(probe[0]) != int(g.getNodeType()) or int(probe[1]) != len(pts) \
                     or not np.array_equal(probe[2:], pts[0]):
                 raise NativeUnavailable(f"geometry {go.name}: its coal object cannot be reached natively")
+            # hold the hull the mesh holds now (a shared_ptr through its Python wrapper): if the
+            # mesh's hull were rebuilt later, the object the library points at stays alive
+            self._keep.append(src.convex)
             self._ok(lib.mpn_model_add_hull(h, int(src.id()), int(go.parentJoint), M))
         pin_idx = np.asarray(pin_idx, dtype=np.int64)
         g1, g2 = pair_geoms if pair_geoms is not None else pair_geometries(gm, pin_idx)
