@@ -261,8 +261,8 @@ inline bool exact(Model& m, int64_t pid) {
   return m.res.isCollision();
 }
 
-// The sphere test of _kernels._state_flags, each flagged pair decided by coal at once:
-// returns true iff q is collision-free.
+// The sphere tests of _kernels._state_flags, each flagged pair decided by coal at once (so the
+// first colliding pair ends the state): returns true iff q is collision-free.
 bool check_state(Model& m, const double* q) {
   ++m.n_states;
   ++m.epoch;
