@@ -1,13 +1,17 @@
 // manipplan's compiled exact collision checker: the sphere broadphase of
-// manipplan/collision/_kernels.py (same arrays, same tests, same margins) in front of coal's exact
-// narrowphase, called through coal's C++ API, one call per state, per batch or per segment walk.
+// manipplan/collision/_kernels.py (same arrays and margins; its sphere tests, with obstacle AABB
+// pre-tests in front and the world pairs grouped by rigid group and obstacle) in front of coal's
+// exact narrowphase, called through coal's C++ API, one call per state, per batch or per segment
+// walk; and single-pair distances (pin.computeDistance) in one call per configuration. A pair the
+// spheres clear is free under coal (the balls contain every triangle, obstacles are solids,
+// padding and EPS are added), so the answers are coal's.
 //
 // C ABI only (loaded with ctypes; no Python headers, no OMPL): see manipplan/collision/native/
 // __init__.py for the build (at first use, into the user's cache folder) and the Python side.
 //
 // The narrowphase of a pair is what pinocchio's computeCollision(geom_model, geom_data, pair) does:
 // coal::ComputeCollision(o1, o2)(oM1, oM2, request, result) with the pair's collision request (the
-// caller passes every field of pin's request), distance_upper_bound = security_margin + 1e-6 as
+// caller passes the fields of pin's requests), distance_upper_bound = security_margin + 1e-6 as
 // pinocchio sets it, placements oMg = oMi[parent joint] * geometry placement, on pin's own coal
 // geometry objects (their addresses come from Python: ``geometry.id()``), not copies.
 
