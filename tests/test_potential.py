@@ -72,8 +72,11 @@ def test_apf_gets_stuck_behind_a_wall_and_says_so(panda):
 
 def test_apf_is_deterministic_with_the_seed(panda):
     qs, qg = _mirror_pair(panda)
-    a = _apf(panda, WALL, qs, qg, seed=4, params={"random_walks": 2, "max_iterations": 400})
-    b = _apf(panda, WALL, qs, qg, seed=4, params={"random_walks": 2, "max_iterations": 400})
+    # the iteration budget ends both runs, not the clock: a time limit reached at different
+    # iterations on a loaded machine would make two seeded runs differ
+    kw = dict(seed=4, time_limit=60.0, params={"random_walks": 2, "max_iterations": 400})
+    a = _apf(panda, WALL, qs, qg, **kw)
+    b = _apf(panda, WALL, qs, qg, **kw)
     assert a.status == b.status and a.message == b.message
     assert a.extra["iterations"] == b.extra["iterations"]
     assert a.extra["random_walks_used"] >= 1
