@@ -3,4 +3,4 @@ its robot) is the module now; every name is still importable from here, with a w
 
 from ._moved import moved
 
-__getattr__, __dir__ = moved(__name__, "manipplan.resolve")
+__getattr__, __dir__, __all__ = moved(__name__, "manipplan.resolve")

@@ -26,3 +26,6 @@ def test_old_module_path_warns_and_reexports(old, new, names):
         assert getattr(mod, name) is getattr(target, name)
     with pytest.raises(AttributeError):
         mod.no_such_name  # noqa: B018
+    star: dict = {}
+    exec(f"from {old} import *", star)  # noqa: S102 - the star import of the old path, as user code does it
+    assert all(star[name] is getattr(target, name) for name in names if not name.startswith("_"))
