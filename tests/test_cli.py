@@ -157,3 +157,15 @@ def test_moveit_pair_form(mbm_dir, tmp_path):
             "--robot", "panda", "--time-limit", "2", "--quiet", "--json", str(js))
     assert p.returncode == 0, p.stdout + p.stderr
     assert json.loads(js.read_text())["solved"] is True
+
+
+def test_independent_check_keeps_the_certified_path_label(tmp_path):
+    """--independent-check re-checks the certified path with python-fcl: the checks list says
+    both (the certified proof and the independent dense check), not a dense coal check."""
+    js = tmp_path / "o.json"
+    p = run("plan", "scenes/panda_table.yaml", "--independent-check", "--json", str(js), "--quiet")
+    assert p.returncode == 0, p.stderr
+    checks = json.loads(js.read_text())["report"]["collision_checking"]["validation"]["checks"]
+    assert any(c.startswith("path: certified free") for c in checks), checks
+    assert any(c.startswith("path: independent fcl check") for c in checks), checks
+    assert not any(c.startswith("path: coal at") for c in checks), checks

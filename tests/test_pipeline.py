@@ -116,4 +116,8 @@ def test_checks_that_ran_are_reported_and_clearance_is_computed_once():
     assert out2.status is Status.SOLVED, out2.message
     assert out2.independent_samples > 0
     assert any("independent fcl" in c and c.startswith("path") for c in out2.checks)
+    # the path was certified, then re-checked by fcl: both say so (not "coal at 0.01 rad")
+    assert any(c.startswith("path: certified free") for c in out2.checks), out2.checks
+    assert not any(c.startswith(f"path: {prob2.checker.backend} at") for c in out2.checks), out2.checks
+    assert build_report(out2)["collision_checking"]["validation"]["states"] > 0
     assert any("independent fcl" in c and c.startswith("timed trajectory") for c in out2.checks)

@@ -104,6 +104,7 @@ class TaskResult:
         """Joint values (N, dof), held joint values (N, len(held_names)) and the stage index (N,)
         at the times ``ts`` of the combined timeline."""
         ts = np.atleast_1d(np.asarray(ts, dtype=float))
+        offsets = self.turn_offsets()
         Q = np.zeros((len(ts), len(self.joint_names)))
         H = np.zeros((len(ts), len(self.held_names)))
         idx = np.zeros(len(ts), dtype=int)
@@ -115,11 +116,35 @@ class TaskResult:
                 Q[i] = s.trajectory.sample(tau)[0]
             else:
                 Q[i] = s.q_start if s.q_start is not None else np.nan
+            Q[i] += offsets.get(s.index, 0.0)
             u = tau / s.duration if s.duration > 0 else 1.0
             for j, n in enumerate(self.held_names):
                 a, b = s.held_start.get(n, math.nan), s.held_end.get(n, math.nan)
                 H[i, j] = (1 - u) * a + u * b
         return Q, H, idx
+
+    def turn_offsets(self) -> dict[int, np.ndarray]:
+        """Per stage index, the whole turns (2πk, continuous joints only) added to its joint
+        values on the combined timeline. A stage ends where its trajectory ends (a continuous
+        joint may have gone past ±π) and the next one starts from the wrapped value; the
+        timeline adds these offsets so that it is continuous across stage boundaries."""
+        timed = [s for s in self.stages if s.q_start is not None]
+        robot = next((s.world.robot for s in timed if s.world is not None), None)
+        if robot is None or not bool(np.any(robot.continuous)):
+            return {}
+        cont = np.asarray(robot.continuous, dtype=bool)
+        out: dict[int, np.ndarray] = {}
+        prev_end: np.ndarray | None = None  # on the timeline
+        for s in timed:
+            traj = s.trajectory
+            q0 = np.asarray(traj.sample(0.0)[0] if traj is not None else s.q_start, dtype=float)
+            q1 = np.asarray(traj.sample(traj.duration)[0] if traj is not None else s.q_start, dtype=float)
+            off = np.zeros(len(q0))
+            if prev_end is not None:
+                off[cont] = 2 * math.pi * np.round((prev_end[cont] - q0[cont]) / (2 * math.pi))
+            out[s.index] = off
+            prev_end = q1 + off
+        return out
 
     def object_poses(self, ts: np.ndarray) -> dict[str, np.ndarray]:
         """World pose (N, 4, 4) of every object of the task at the times ``ts``: carried ones
