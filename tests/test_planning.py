@@ -239,8 +239,10 @@ def test_upright_cup_scene_solves_with_the_cup_upright_at_every_sample():
     from manipplan.timing import collision_samples
 
     spec = load_scene(Path(__file__).resolve().parents[1] / "scenes" / "panda_upright_cup.yaml")
+    # the properties, not the speed: a budget well above the scene's 5 s keeps the test
+    # deterministic on a loaded machine (10/10 seeds at 5 s: scripts/bench_constrained.py)
     for seed in (0, 7):
-        prob = problem_from_spec(spec, seed=seed)
+        prob = problem_from_spec(spec, seed=seed, time_limit=30.0)
         out = run(prob)
         assert out.status is Status.SOLVED, out.message
         (c,) = prob.constraints
