@@ -1,0 +1,49 @@
+"""Task layer fixes from review: a continuous timeline across stage boundaries on continuous
+joints, LIN line tolerance enforced, gripper durations against the held joints' velocity limits,
+held continuous joints' limits, the payload reported honestly."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from manipplan.task import plan_task
+
+DATA = Path(__file__).resolve().parent / "data"
+
+
+@pytest.fixture(scope="module")
+def wrap_res():
+    return plan_task(DATA / "task_wrap_kinova.yaml")
+
+
+def test_continuous_joint_timeline_has_no_2pi_jump(wrap_res):
+    """kinova joint_1 (continuous) 3.0 -> -3.0 (the short way, past +pi) -> -2.5: the stages'
+    own trajectories are unwrapped and the next stage starts wrapped; the combined timeline
+    (JSON, HTML, sample) must stay continuous at 1 kHz."""
+    res = wrap_res
+    assert res.ok, res.message
+    a, b = res.stages[0], res.stages[1]
+    assert a.trajectory.sample(a.duration)[0][0] > math.pi  # went past +pi: the case under test
+    ts = np.linspace(0.0, res.duration, int(math.ceil(res.duration * 1000)) + 1)
+    ts = np.unique(np.concatenate([ts, [b.t_start]]))
+    Q, _, idx = res.sample(ts)
+    assert set(idx) == {0, 1}
+    step = np.abs(np.diff(Q, axis=0)).max()
+    vmax = float(np.max(a.world.robot.velocity_limits))
+    assert step <= vmax * 1.01e-3 + 1e-9, step  # no 2*pi jump: at most one 1 ms step at full speed
+    # the timeline still means the same configurations (FK equal to the stages' own)
+    r = a.world.robot
+    for t in (0.5 * a.duration, b.t_start + 0.5 * b.duration):
+        s = res.stage_at(t)
+        q_own = s.trajectory.sample(t - s.t_start)[0]
+        q_line = res.sample(np.array([t]))[0][0]
+        assert np.allclose(r.fk(q_own, r.tip_frame), r.fk(q_line, r.tip_frame), atol=1e-9)
+    # and the JSON timeline too
+    from manipplan.task.report import task_document
+
+    q = np.array(task_document(res, rate_hz=200)["timeline"]["q"])
+    assert np.abs(np.diff(q, axis=0)).max() < 0.1
