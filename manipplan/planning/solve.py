@@ -56,7 +56,10 @@ def validate_for_return(problem: PlanningProblem, path: np.ndarray,  # noqa: ANN
     indep = context.validator
     if indep is problem.checker:
         return first
-    return validate_path(problem.robot, indep, path, res)
+    # the independent check passing keeps the first result (it says how the path was proven:
+    # certified or dense, and its counts); a failing one is returned for its message
+    second = validate_path(problem.robot, indep, path, res)
+    return first if second.ok else second
 
 
 def _replan_segment(problem: PlanningProblem, path: np.ndarray, k: int, deadline: float,
