@@ -47,3 +47,41 @@ def test_continuous_joint_timeline_has_no_2pi_jump(wrap_res):
 
     q = np.array(task_document(res, rate_hz=200)["timeline"]["q"])
     assert np.abs(np.diff(q, axis=0)).max() < 0.1
+
+
+def _second_ik_with(tmp_path, **lin):
+    import yaml
+
+    d = yaml.safe_load((DATA / "task_second_ik.yaml").read_text())
+    d["stages"][1].update(lin)
+    f = tmp_path / "lin_tol.yaml"
+    f.write_text(yaml.safe_dump(d, sort_keys=False))
+    return f
+
+
+def test_lin_line_tolerance_is_enforced(tmp_path):
+    """A lin stage whose timed tool position leaves the line by more than its line_tolerance
+    (default 1 mm) fails with INVALID_PATH naming the measured deviation; within it, the stage
+    solves and says the figure in its checks."""
+    from manipplan.planning.problem import Status
+    from manipplan.task.plan import _line_deviation
+
+    ok = plan_task(DATA / "task_second_ik.yaml")
+    assert ok.ok, ok.message
+    lin = ok.stages[1]
+    dev = _line_deviation(lin.world.robot, lin.trajectory, lin.line, lin.line_frame)
+    assert 0 < dev < 1e-3 and lin.line_deviation == dev
+    assert any("line_tolerance 1.000 mm" in c for c in lin.checks)
+    tight = plan_task(_second_ik_with(tmp_path, line_tolerance=dev / 10))  # the same plan (same seeds)
+    assert tight.status is Status.INVALID_PATH and tight.failed_stage == 1
+    assert "leaves the line by" in tight.message and "line_tolerance" in tight.message
+    assert f"{1000 * dev:.3f} mm" in tight.message
+
+
+def test_lin_line_tolerance_must_be_positive(tmp_path):
+    from manipplan.errors import SceneError
+    from manipplan.task import load_task
+
+    with pytest.raises(SceneError, match=r"stages\[1\]\.line_tolerance"):
+        load_task(_second_ik_with(tmp_path, line_tolerance=0))
+    assert load_task(_second_ik_with(tmp_path, line_tolerance=0.002)).stages[1].line_tolerance == 0.002

@@ -348,7 +348,17 @@ def _run_lin(ctx: _Ctx, k: int, st: LinStage, world: WorldState, q: np.ndarray, 
             return sr
     pos_tol, rot_tol = _tolerances(st.target) if st.target is not None else (1e-4, 1e-3)
     prob = replace(prob, goal=PoseGoal(Pose.from_matrix(T), frame, pos_tol, rot_tol))
-    return _finish_motion(ctx, prob, world, sr, line=True)
+    sr = _finish_motion(ctx, prob, world, sr, line=True)
+    if sr.ok and not sr.line_deviation <= st.line_tolerance:  # NaN fails too
+        sr.status = Status.INVALID_PATH
+        sr.message = (f"LIN: the timed tool position leaves the line by {1000 * sr.line_deviation:.3f} mm "
+                      f"(1 kHz samples), more than the stage's line_tolerance {1000 * st.line_tolerance:.3f} mm; "
+                      "the timed spline bends between the line's IK waypoints; raise the stage's line_tolerance if that is acceptable")
+        sr.world_after = None
+    elif sr.ok:
+        sr.checks.append(f"line: the timed tool position within {1000 * sr.line_deviation:.3f} mm of the line "
+                         f"(≤ line_tolerance {1000 * st.line_tolerance:.3f} mm, 1 kHz)")
+    return sr
 
 
 def _finish_motion(ctx: _Ctx, prob: Any, world: WorldState, sr: StageResult, *, line: bool = False,  # noqa: ANN401

@@ -63,6 +63,8 @@ __all__ = ["AttachStage", "DetachStage", "GripperStage", "LinStage", "MoveStage"
            "TaskSpec", "ToolTarget", "check_against_robot", "load_task", "parse_task"]
 
 STAGE_TYPES: tuple[str, ...] = ("move", "lin", "attach", "detach", "gripper")
+#: default largest distance [m] of the timed tool position from a lin stage's line (issue 17: 1 mm)
+LINE_TOLERANCE = 1e-3
 #: default tolerances of task pose goals (tighter than a scene's: a placed object must land within 1 mm)
 POSITION_TOLERANCE = 1e-4  # [m]
 ORIENTATION_TOLERANCE = 1e-3  # [rad]
@@ -122,6 +124,7 @@ class LinStage:
     target: ToolTarget | PlaceTarget | None = None
     allow: tuple[tuple[str, str], ...] = ()
     limits: dict[str, float] = field(default_factory=dict)  # velocity/acceleration_scaling for this stage
+    line_tolerance: float = LINE_TOLERANCE  # [m] the timed tool position's largest distance from the line
     kind: str = "lin"
 
 
@@ -272,6 +275,7 @@ class _LinIn(_StageBase):
     place: _PlaceIn | None = None
     allow: list[Pair] = []
     limits: _StageLimitsIn | None = None
+    line_tolerance: PosNum = LINE_TOLERANCE
 
     @model_validator(mode="before")
     @classmethod
@@ -447,7 +451,7 @@ def _stage(s: Any, i: int) -> Stage:
         return MoveStage(name, goal, planner, allow, _limits(s.limits))
     if isinstance(s, _LinIn):
         target = s.pose.convert() if s.pose is not None else s.place.convert() if s.place is not None else None
-        return LinStage(name, s.by, s.axes, target, allow, _limits(s.limits))
+        return LinStage(name, s.by, s.axes, target, allow, _limits(s.limits), float(s.line_tolerance))
     if isinstance(s, _AttachIn):
         return AttachStage(name, s.object, s.link, tuple(dict.fromkeys(s.touch_links)))
     if isinstance(s, _DetachIn):
