@@ -208,3 +208,47 @@ def test_matches_coal_on_other_registry_robots(lib, name):
                 for i, s in enumerate(shapes))
     free, hit, exact = _agree(robot, Scene(obstacles=obs), rng, n=300, n_seg=20)
     assert free > 0 and hit > 0 and exact > 0, (free, hit, exact)
+
+
+@pytest.mark.parametrize("missing", ["compiler", "eigen"])
+def test_missing_toolchain_is_reported_not_rebuilt_forever(tmp_path, monkeypatch, missing):
+    """No C++ compiler (CXX=/nonexistent, empty PATH) or no Eigen headers: the default mode falls
+    back with that reason and starts no background build; build() records it in ``.failed`` (so a
+    build started anyway is not repeated by every later process); stale ``.so.tmp`` files go."""
+    import dataclasses
+    import os
+    import re
+    import time
+
+    monkeypatch.setenv("MANIPPLAN_CACHE_DIR", str(tmp_path))
+    monkeypatch.setenv("MANIPPLAN_NATIVE", "auto")
+    monkeypatch.setattr(native, "_STATE", {})
+    try:
+        tc = native._toolchain()
+    except native.NativeUnavailable as exc:
+        pytest.skip(f"no coal headers to build against: {exc}")
+    if missing == "compiler":
+        monkeypatch.setenv("CXX", "/nonexistent")
+        monkeypatch.setenv("PATH", "")
+        needle = "no C++ compiler"
+    else:
+        monkeypatch.setattr(native, "_toolchain", lambda: dataclasses.replace(tc, eigen=None))
+        needle = "Eigen"
+    calls = []
+    monkeypatch.setattr(native, "_spawn_background_build", lambda: calls.append(1))
+    assert native.library() is None and calls == []
+    assert needle in native.status().reason and "background" not in native.status().reason
+    assert "compiled checker unavailable" in native.describe() and needle in native.describe()
+
+    folder = tmp_path / "native"
+    folder.mkdir()
+    stale = folder / "mpnative-old.so.tmp"
+    stale.write_bytes(b"x")
+    os.utime(stale, (time.time() - 7200, time.time() - 7200))
+    fresh = folder / "mpnative-new.so.tmp"  # perhaps another build running now: kept
+    fresh.write_bytes(b"x")
+    with pytest.raises(native.NativeUnavailable, match=re.escape(needle)):
+        native.build()
+    failed = list(folder.glob("*.failed"))
+    assert len(failed) == 1 and needle in failed[0].read_text()
+    assert not stale.exists() and fresh.exists()

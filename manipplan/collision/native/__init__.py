@@ -149,9 +149,15 @@ def build(force: bool = False) -> Status:
         fcntl.flock(lk, fcntl.LOCK_EX)
         if target.exists() and not force:
             return Status(True, str(target), "cached")
-        cmd = compile_command(tc, target)
-        fd, tmp = tempfile.mkstemp(dir=folder, suffix=".so.tmp")
-        os.close(fd)
+        _remove_stale_tmp(folder)
+        try:
+            cmd = compile_command(tc, target)
+            fd, tmp = tempfile.mkstemp(dir=folder, suffix=".so.tmp")
+            os.close(fd)
+        except (NativeUnavailable, OSError) as exc:
+            # recorded like a failed compile, so that no later process starts another build
+            failed.write_text(f"no build started: {exc}\n")
+            raise NativeUnavailable(f"cannot build the compiled checker (log: {failed}): {exc}") from exc
         cmd[cmd.index(str(target))] = tmp
         t0 = time.perf_counter()
         try:
@@ -166,6 +172,17 @@ def build(force: bool = False) -> Status:
         os.replace(tmp, target)
         failed.unlink(missing_ok=True)
         return Status(True, str(target), f"built in {time.perf_counter() - t0:.1f} s")
+
+
+def _remove_stale_tmp(folder: Path, age_s: float = 1800.0) -> None:
+    """Delete ``*.so.tmp`` files left by builds that died (older than any build's 900 s timeout)."""
+    now = time.time()
+    for f in folder.glob("*.so.tmp"):
+        try:
+            if now - f.stat().st_mtime > age_s:
+                f.unlink()
+        except OSError:
+            pass
 
 
 def _spawn_background_build() -> None:
@@ -248,6 +265,8 @@ def library() -> ctypes.CDLL | None:
             if failed.exists():
                 raise NativeUnavailable(f"an earlier build failed (log: {failed}; rebuild with "
                                         "`python -m manipplan.collision.native`)")
+            # no compiler or no Eigen: say so now, rather than start a build that cannot run
+            compile_command(tc, target)
             _spawn_background_build()
             raise NativeUnavailable("not built yet: building it in the background for the next run "
                                     "(or now: `python -m manipplan.collision.native`)")
