@@ -85,3 +85,35 @@ def test_lin_line_tolerance_must_be_positive(tmp_path):
     with pytest.raises(SceneError, match=r"stages\[1\]\.line_tolerance"):
         load_task(_second_ik_with(tmp_path, line_tolerance=0))
     assert load_task(_second_ik_with(tmp_path, line_tolerance=0.002)).stages[1].line_tolerance == 0.002
+
+
+def _panda_with(tmp_path, stage: int, **keys):
+    import yaml
+
+    d = yaml.safe_load((DATA.parent.parent / "scenes" / "tasks" / "panda_pick_place.yaml").read_text())
+    d["stages"][stage].update(keys)
+    f = tmp_path / "panda.yaml"
+    f.write_text(yaml.safe_dump(d, sort_keys=False))
+    return f
+
+
+def test_gripper_duration_positive_and_within_velocity_limits(tmp_path):
+    """Panda 'close' (stages[2]): the finger goes 0.04 -> 0.025 m, URDF velocity limit 0.2 m/s, so
+    it needs >= 0.075 s. Zero is a schema error, 0.05 s a velocity-limit error, both at
+    stages[2].duration, before anything is planned; 0.08 s is accepted."""
+    from manipplan.errors import SceneError
+    from manipplan.resolve import problem_from_spec, robot_for_spec
+    from manipplan.task import load_task
+    from manipplan.task.spec import check_against_robot
+
+    with pytest.raises(SceneError, match=r"stages\[2\]\.duration: expected a number > 0"):
+        load_task(_panda_with(tmp_path, 2, duration=0))
+    with pytest.raises(SceneError, match=r"stages\[2\]\.duration: too short: panda_finger_joint1 moves 0\.015 in "
+                                         r"0\.05 s .*velocity limit 0\.2/s.*at least 0\.075 s"):
+        plan_task(_panda_with(tmp_path, 2, duration=0.05))
+    spec = load_task(_panda_with(tmp_path, 2, duration=0.08))
+    robot = problem_from_spec(spec.scene, robot=robot_for_spec(spec.scene)).robot
+    check_against_robot(spec, robot)  # no error
+    # the 'open' stage (stages[8]) is checked from the value 'close' left: 0.025 -> 0.04 m
+    with pytest.raises(SceneError, match=r"stages\[8\]\.duration: too short: panda_finger_joint1 moves 0\.015"):
+        check_against_robot(load_task(_panda_with(tmp_path, 8, duration=0.05)), robot)

@@ -306,7 +306,7 @@ class _DetachIn(_StageBase):
 class _GripperIn(_StageBase):
     type: Literal["gripper"]
     joints: dict[Name, Annotated[float, BeforeValidator(lambda v: _finite(v))]]
-    duration: NonNegNum = 0.5
+    duration: PosNum = 0.5
     allow: list[Pair] = []
 
     @model_validator(mode="after")
@@ -531,6 +531,7 @@ def check_against_robot(spec: TaskSpec, robot: Any) -> None:  # noqa: ANN401 (a 
             raise spec.error(key, f"robot {robot.name!r} has no frame {name!r}{_suggest(name, frames)}", name)
 
     frame_ok("tool", spec.tool)
+    held_now = dict(robot.fixed_values)  # the held joints' values at this point of the task
     for i, st in enumerate(spec.stages):
         key = f"stages[{i}]"
         if isinstance(st, AttachStage):
@@ -572,11 +573,32 @@ def check_against_robot(spec: TaskSpec, robot: Any) -> None:  # noqa: ANN401 (a 
                 lo, hi = held_joint_limits(robot, j)
                 if not lo - 1e-9 <= v <= hi + 1e-9:
                     raise spec.error(f"{key}.joints.{j}", "outside the joint limits", v, expected=f"[{lo:g}, {hi:g}]")
+            _check_gripper_speed(spec, key, st, robot, held_now)
+            held_now.update(st.joints)
         for m, pair in enumerate(getattr(st, "allow", ())):
             for n in pair:
                 if n not in objects and n not in links:
                     raise spec.error(f"{key}.allow[{m}]", f"unknown object or link {n!r}"
                                      f"{_suggest(n, sorted(objects) + links)}", list(pair))
+
+
+def _check_gripper_speed(spec: TaskSpec, key: str, st: GripperStage, robot: Any,  # noqa: ANN401
+                         held_now: dict[str, float]) -> None:
+    """A gripper stage moves its joints linearly over ``duration``: |Δ| / duration must not exceed
+    any moved joint's URDF velocity limit (none given, i.e. 0 or infinite: not checked)."""
+    need, worst = 0.0, ""
+    for j, v in st.joints.items():
+        jm = robot.model.joints[robot.model.getJointId(j)]
+        vlim = float(robot.model.velocityLimit[jm.idx_v])
+        if not (0.0 < vlim < float("inf")):
+            continue
+        delta = abs(v - float(held_now.get(j, 0.0)))
+        if delta / vlim > need:
+            need, worst = delta / vlim, f"{j} moves {delta:g} in {st.duration:g} s ({delta / st.duration:g}/s), " \
+                f"over its URDF velocity limit {vlim:g}/s"
+    if need > st.duration * (1 + 1e-9):
+        raise spec.error(f"{key}.duration", f"too short: {worst}", st.duration,
+                         expected=f"a duration of at least {need:.3g} s")
 
 
 def held_joint_limits(robot: Any, joint: str) -> tuple[float, float]:  # noqa: ANN401
