@@ -117,3 +117,28 @@ def test_gripper_duration_positive_and_within_velocity_limits(tmp_path):
     # the 'open' stage (stages[8]) is checked from the value 'close' left: 0.025 -> 0.04 m
     with pytest.raises(SceneError, match=r"stages\[8\]\.duration: too short: panda_finger_joint1 moves 0\.015"):
         check_against_robot(load_task(_panda_with(tmp_path, 8, duration=0.05)), robot)
+
+
+def test_held_continuous_joint_has_no_position_limit(tmp_path):
+    """A held continuous joint (kinova j2s6s200_joint_6: two coordinates, cos/sin, in pinocchio)
+    takes any angle in a gripper stage; the sweep is checked and the held value is 2.5 rad."""
+    from manipplan.errors import SceneError
+    from manipplan.task.spec import held_joint_limits
+
+    res = plan_task(DATA / "task_held_continuous.yaml")
+    assert res.ok, res.message
+    s = res.stages[0]
+    assert s.held_end["j2s6s200_joint_6"] == 2.5 and s.held_start["j2s6s200_joint_6"] == 0.0
+    assert held_joint_limits(s.world.robot, "j2s6s200_joint_6") == (-math.inf, math.inf)
+    r = s.world_after.robot
+    assert np.allclose(r.fk(s.q_end, "j2s6s200_end_effector"), s.world.robot.with_fixed_joints(
+        {"j2s6s200_joint_6": 2.5}).fk(s.q_end, "j2s6s200_end_effector"))
+    # the velocity limit still applies to it: 2.5 rad at 0.838 rad/s needs 2.98 s
+    import yaml
+
+    d = yaml.safe_load((DATA / "task_held_continuous.yaml").read_text())
+    d["stages"][0]["duration"] = 1.0
+    f = tmp_path / "fast.yaml"
+    f.write_text(yaml.safe_dump(d))
+    with pytest.raises(SceneError, match=r"stages\[0\]\.duration: too short.*at least 2\.98 s"):
+        plan_task(f)

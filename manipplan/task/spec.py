@@ -15,6 +15,7 @@ what needs the robot (links, joints, frames, named states) is checked by
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
@@ -590,7 +591,7 @@ def _check_gripper_speed(spec: TaskSpec, key: str, st: GripperStage, robot: Any,
     for j, v in st.joints.items():
         jm = robot.model.joints[robot.model.getJointId(j)]
         vlim = float(robot.model.velocityLimit[jm.idx_v])
-        if not (0.0 < vlim < float("inf")):
+        if not (0.0 < vlim < math.inf):
             continue
         delta = abs(v - float(held_now.get(j, 0.0)))
         if delta / vlim > need:
@@ -602,7 +603,12 @@ def _check_gripper_speed(spec: TaskSpec, key: str, st: GripperStage, robot: Any,
 
 
 def held_joint_limits(robot: Any, joint: str) -> tuple[float, float]:  # noqa: ANN401
-    """Position limits [rad or m] of a held (non-group) joint from the URDF."""
+    """Position limits [rad or m] of a held (non-group) joint from the URDF; a continuous joint
+    (two coordinates in pinocchio, cos and sin, whose "limits" are not angles) has none:
+    (-inf, inf)."""
     jid = robot.model.getJointId(joint)
-    iq = robot.model.joints[jid].idx_q
+    jm = robot.model.joints[jid]
+    if jm.nq != 1:
+        return -math.inf, math.inf
+    iq = jm.idx_q
     return float(robot.model.lowerPositionLimit[iq]), float(robot.model.upperPositionLimit[iq])
