@@ -200,6 +200,9 @@ class Robot(RobotKinematics, RobotGroups):
         self._q_ref = q_ref
         self._setup_mimic(model, infos)
         self.fixed_values: dict[str, float] = {}
+        # bumped by every change of a held (non-group) joint value: checkers that bake the held
+        # values into their tables compare it and rebuild them
+        self.held_version = 0
         srdf_held: dict[str, float] = {}
         if srdf is not None:
             for states in srdf.group_states.values():
@@ -388,6 +391,7 @@ class Robot(RobotKinematics, RobotGroups):
                 self._q_ref[jm.idx_q : jm.idx_q + 2] = (math.cos(v), math.sin(v))
             self.fixed_values[n] = float(v)
         self._update_held_mimic()
+        self.held_version += 1
 
     def q_from_dict(self, values: dict[str, float], *, what: str = "configuration") -> np.ndarray:
         """Group configuration from {joint: value}; every group joint must be present."""

@@ -239,6 +239,7 @@ class SphereBroadphaseChecker(CoalChecker):
         except ImportError as exc:  # pragma: no cover - numba missing
             raise BackendNotFound("the fast checker needs numba: pip install numba") from exc
         self._k = _kernels
+        self._held_version = getattr(robot, "held_version", 0)
         self.model = self._build()
         self._args = self.model.args()
         self._n_exact = 0
@@ -249,6 +250,22 @@ class SphereBroadphaseChecker(CoalChecker):
         self.native = self._native_model()
         if self.native is None:
             _warm_up(self)
+
+    def _sync(self) -> bool:
+        """Rebuild the tables (sphere model, kinematic tables, compiled model) if a held joint
+        value changed since they were built (``Robot.set_fixed_joints``): the held joints'
+        transforms, the rigid groups' bounds and the dropped static pairs depend on them.
+        True if it rebuilt."""
+        v = getattr(self.robot, "held_version", 0)
+        if v == self._held_version:
+            return False
+        self._held_version = v
+        self.model = self._build()
+        self._args = self.model.args()
+        self._pair_buf = np.empty(max(1, len(self.model.wp_g) + len(self.model.sp_a)), dtype=np.int64)
+        self.native_reason = None
+        self.native = self._native_model()
+        return True
 
     def _native_model(self):  # noqa: ANN202 - native.NativeModel | None
         from . import native
@@ -433,6 +450,7 @@ class SphereBroadphaseChecker(CoalChecker):
     # ------------------------------------------------------------------ queries
     def flags(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(counts, pair ids) of the pairs the broadphase cannot clear, per row of Q."""
+        self._sync()
         Q = np.ascontiguousarray(np.atleast_2d(Q), dtype=float)
         if self.record is not None:
             self.record.append(Q.copy())
@@ -450,6 +468,8 @@ class SphereBroadphaseChecker(CoalChecker):
 
     def is_valid(self, q: np.ndarray) -> bool:
         self.n_checks += 1
+        if self._held_version != getattr(self.robot, "held_version", 0):
+            self._sync()
         if self.native is not None:
             if self.record is not None:
                 self.record.append(np.array(q, dtype=float)[None])
@@ -467,6 +487,7 @@ class SphereBroadphaseChecker(CoalChecker):
     def is_valid_batch(self, Q: np.ndarray) -> np.ndarray:
         Q = np.atleast_2d(np.asarray(Q, dtype=float))
         self.n_checks += len(Q)
+        self._sync()
         if self.native is not None:
             if self.record is not None:
                 self.record.append(Q.copy())
@@ -484,6 +505,7 @@ class SphereBroadphaseChecker(CoalChecker):
         The kernel walks the segment in bisection order and stops at the first state the
         spheres cannot clear; only that state goes to the narrowphase, then the walk goes on.
         """
+        self._sync()
         a = np.ascontiguousarray(a, dtype=float)
         d = np.ascontiguousarray(self.robot.distance(a, b), dtype=float)
         n = max(1, math.ceil(float(np.linalg.norm(d)) / resolution))

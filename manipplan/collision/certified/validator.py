@@ -59,10 +59,37 @@ class CertifiedValidator:
         self.n_queries = 0  # configurations evaluated
         self.n_segments = 0
         self._certified_splines: list[tuple[Any, CertifiedPathCheck]] = []  # (spline, result)
-        self.tables: PairTables = build_tables(src)
-        self.r_max = self.tables.r_max  # (n_side_bodies, dof) [m], or 1 for prismatic joints
-        self.distances = PairDistances(self.robot, src.geom_model, self.tables.pin_idx)
+        self._held_version = getattr(self.robot, "held_version", 0)
+        self._tables: PairTables = build_tables(src)
+        self._distances = PairDistances(self.robot, src.geom_model, self._tables.pin_idx)
         self._kern = kernel()
+
+    def _sync(self) -> None:
+        """Rebuild the pair tables and distances if a held joint value changed since they were
+        built (``Robot.set_fixed_joints``; see :meth:`SphereBroadphaseChecker._sync`)."""
+        v = getattr(self.robot, "held_version", 0)
+        if v != self._held_version:
+            self._held_version = v
+            self.source._sync()
+            n_exact, n_hull = self._distances.n_exact, self._distances.n_hull
+            self._tables = build_tables(self.source)
+            self._distances = PairDistances(self.robot, self.source.geom_model, self._tables.pin_idx)
+            self._distances.n_exact, self._distances.n_hull = n_exact, n_hull
+
+    @property
+    def tables(self) -> PairTables:
+        self._sync()
+        return self._tables
+
+    @property
+    def distances(self) -> PairDistances:
+        self._sync()
+        return self._distances
+
+    @property
+    def r_max(self) -> np.ndarray:
+        """(n_side_bodies, dof) [m], or 1 for prismatic joints."""
+        return self.tables.r_max
 
     # ------------------------------------------------------------------ counters, pair tables
     @property

@@ -561,7 +561,9 @@ _KIN: dict[int, tuple] = {}
 def _kinematics(robot, build):  # noqa: ANN001, ANN202 - kinematic_arrays, once per robot model
     key = id(robot.model)
     hit = _KIN.get(key)
-    stamp = (tuple(robot.joint_names), tuple(np.asarray(robot.home, dtype=float)))
+    # the held joints' values are baked into the tables (their constant transforms)
+    stamp = (tuple(robot.joint_names), tuple(np.asarray(robot.home, dtype=float)),
+             np.asarray(robot.to_pin(robot.home), dtype=float).tobytes())
     if hit is not None and hit[0] is robot.model and hit[1] == stamp:
         return hit[2]
     arrs = build(robot)
