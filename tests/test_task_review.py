@@ -142,3 +142,73 @@ def test_held_continuous_joint_has_no_position_limit(tmp_path):
     f.write_text(yaml.safe_dump(d))
     with pytest.raises(SceneError, match=r"stages\[0\]\.duration: too short.*at least 2\.98 s"):
         plan_task(f)
+
+
+def test_payload_not_modelled_is_said(tmp_path):
+    """Without mass on the attach stage the carrying stages' torque figures are arm-only, and the
+    report says so (checks, JSON, terminal)."""
+    from manipplan.report.terminal import _stage_details
+    from manipplan.task.report import task_report
+
+    res = plan_task(DATA.parent.parent / "scenes" / "tasks" / "panda_pick_place.yaml", seed=0)
+    assert res.ok, res.message
+    rep = task_report(res)
+    carrying = [s for s in res.stages if s.trajectory is not None and s.world.attached]
+    assert [s.name for s in carrying] == ["lift", "preplace", "insert", "lower"]
+    for s in carrying:
+        assert any(c.startswith("torque:") and "arm only (payload not modelled: box has no mass)" in c
+                   for c in s.checks), s.checks
+        d = rep["stages"][s.index]
+        assert d["torque_model"].startswith("arm only") and d["peak_torque_pct"] > 0
+        assert "arm only (payload not modelled" in _stage_details(d)
+    assert "torque_model" not in rep["stages"][0]  # nothing carried
+
+
+def _numeric_point_jacobian(f, q, h=1e-6):
+    return np.array([(f(q + h * e) - f(q - h * e)) / (2 * h) for e in np.eye(len(q))]).T
+
+
+def test_payload_mass_is_in_the_torque_check(tmp_path):
+    """mass: 8 kg on the Panda's grasp: the carrying stages' dynamics carry it (held at rest, the
+    torque difference is J_p^T m g at the box's centre, by a numeric Jacobian of the box's
+    position), the lift is re-timed under the effort limits and stays within them at 1 kHz; after
+    detach the robot is the bare one again."""
+    res = plan_task(_panda_with(tmp_path, 3, mass=8.0), seed=0)
+    assert res.ok, res.message
+    bare = res.stages[0].world.robot
+    lift = next(s for s in res.stages if s.name == "lift")
+    r = lift.world.robot
+    q = lift.q_start
+    z = np.zeros(r.dof)
+    J = _numeric_point_jacobian(lambda x: lift.world.object_pose("box", x)[:3, 3], q)
+    extra = J.T @ np.array([0.0, 0.0, 8.0 * 9.81])
+    assert np.allclose(r.inverse_dynamics(q, z, z) - bare.inverse_dynamics(q, z, z), extra, atol=1e-4)
+    # the torque check binds: the lift is re-timed under the effort limits, and holds them
+    assert lift.outcome.timing.torque == "retimed"
+    tr = lift.trajectory
+    ts = np.linspace(0.0, tr.duration, int(np.ceil(tr.duration * 1000)) + 1)
+    Q, QD, QDD = tr.sample(ts)
+    tau = r.inverse_dynamics_batch(Q, QD, QDD)
+    assert np.all(np.abs(tau) <= r.effort_limits * (1 + 2e-3))
+    assert np.abs(bare.inverse_dynamics_batch(Q, QD, QDD)).max(axis=0).max() < np.abs(tau).max()
+    assert any("payload modelled: box 8 kg" in c for c in lift.checks)
+    # gripper 'open' keeps the payload; after detach, the bare dynamics again
+    opened = next(s for s in res.stages if s.name == "open")
+    assert np.allclose(opened.world_after.robot.inverse_dynamics(q, z, z), r.inverse_dynamics(q, z, z))
+    retreat = next(s for s in res.stages if s.name == "retreat")
+    assert np.allclose(retreat.world.robot.inverse_dynamics(q, z, z), bare.inverse_dynamics(q, z, z))
+
+
+def test_payload_schema(tmp_path):
+    from manipplan.errors import SceneError
+    from manipplan.task import load_task
+
+    with pytest.raises(SceneError, match=r"stages\[3\].*center_of_mass needs mass"):
+        load_task(_panda_with(tmp_path, 3, center_of_mass=[0, 0, 0.01]))
+    with pytest.raises(SceneError, match=r"stages\[3\]\.inertia.*not a physical inertia"):
+        load_task(_panda_with(tmp_path, 3, mass=1.0, inertia=[1, 0.1, 0.1, 0, 0, 0]))
+    with pytest.raises(SceneError, match=r"stages\[3\]\.mass: expected a number > 0"):
+        load_task(_panda_with(tmp_path, 3, mass=0))
+    st = load_task(_panda_with(tmp_path, 3, mass=1.5, center_of_mass=[0, 0, 0.01],
+                               inertia=[0.002, 0.002, 0.001, 0, 0, 0])).stages[3]
+    assert st.payload.mass == 1.5 and st.payload.center_of_mass == (0, 0, 0.01)

@@ -190,6 +190,8 @@ def _stage_details(s: dict[str, Any]) -> str:
     if s.get("min_clearance_m") is not None and s["status"] == "solved":
         pair = s.get("clearance_pair") or ["", ""]
         parts.append(f"clearance {1000 * s['min_clearance_m']:.1f} mm ({pair[0]} – {pair[1]})")
+    if s.get("torque_model") and s.get("peak_torque_pct") is not None and s["status"] == "solved":
+        parts.append(f"torque {s['peak_torque_pct']:.0f} % of the effort limit, {s['torque_model']}")
     if s.get("allowed_pairs"):
         parts.append("allowed: " + ", ".join(f"{a}–{b}" for a, b in s["allowed_pairs"]))
     return "; ".join(parts)

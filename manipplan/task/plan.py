@@ -245,7 +245,7 @@ def _run_attach_detach(ctx: _Ctx, k: int, st: AttachStage | DetachStage, world: 
             sr.status, sr.message = Status.INVALID_GOAL, (
                 f"attach: the tool frame {link!r} is not a link of robot {world.robot.name!r}; give link:")
             return sr
-        after = world.attach(st.object, link, st.touch_links, q)
+        after = world.attach(st.object, link, st.touch_links, q, st.payload)
         what = f"after attaching {st.object!r} to {link}"
     else:
         after = world.detach(st.object, q)
@@ -374,6 +374,9 @@ def _finish_motion(ctx: _Ctx, prob: Any, world: WorldState, sr: StageResult, *, 
         return sr
     sr.status = Status.SOLVED
     sr.checks += list(out.checks)
+    carried = world.payload_text()
+    if carried and math.isfinite(out.peak_torque_pct):
+        sr.checks.append(f"torque: {out.peak_torque_pct:.0f} % of the URDF effort limit, {carried}")
     sr.duration = float(out.trajectory.duration)
     # wrapped: continuous joints are unwrapped along the trajectory, the next stage starts wrapped
     sr.q_end = world.robot.wrap(np.asarray(out.trajectory.sample(out.trajectory.duration)[0], dtype=float))
@@ -418,7 +421,7 @@ def _lookahead(ctx: _Ctx, k: int, world: WorldState, q: np.ndarray) -> str:
                 return f"{label} (lin): the line collides at {100 * frac:.0f}%: {chk.evidence or chk.limit_violation}"
             q = res.path[-1]
         elif isinstance(st, AttachStage):
-            world = world.attach(st.object, st.link or ctx.tool, st.touch_links, q)
+            world = world.attach(st.object, st.link or ctx.tool, st.touch_links, q, st.payload)
         elif isinstance(st, DetachStage):
             world = world.detach(st.object, q)
         elif isinstance(st, GripperStage):

@@ -46,6 +46,9 @@ def _stage(s: StageResult) -> dict[str, Any]:
         d["path"] = None if s.path is None else [[round(float(v), 6) for v in q] for q in s.path]
         d["min_clearance_m"] = _f(o.min_clearance)
         d["clearance_pair"] = list(o.min_clearance_pair) if o.min_clearance_pair[0] else None
+        d["peak_torque_pct"] = _f(o.peak_torque_pct)  # None: not checked (no effort limits)
+        if s.world is not None and s.world.attached:
+            d["torque_model"] = s.world.payload_text()
     if s.ik is not None:
         d["ik"] = {k: v for k, v in s.ik.items()}
     if s.line is not None:

@@ -60,7 +60,7 @@ from ..scene.spec_schema import (
     _Strict,
 )
 
-__all__ = ["AttachStage", "DetachStage", "GripperStage", "LinStage", "MoveStage", "PlaceTarget", "Stage",
+__all__ = ["AttachStage", "DetachStage", "GripperStage", "LinStage", "MoveStage", "Payload", "PlaceTarget", "Stage",
            "TaskSpec", "ToolTarget", "check_against_robot", "load_task", "parse_task"]
 
 STAGE_TYPES: tuple[str, ...] = ("move", "lin", "attach", "detach", "gripper")
@@ -130,6 +130,17 @@ class LinStage:
 
 
 @dataclass(frozen=True)
+class Payload:
+    """Mass properties of an attached object: ``mass`` [kg], ``center_of_mass`` [m] in the object's
+    frame, ``inertia`` [kg m²] about the centre of mass in the object's axes as (ixx, iyy, izz, ixy,
+    ixz, iyz) (zero: a point mass)."""
+
+    mass: float
+    center_of_mass: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    inertia: tuple[float, float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
 class AttachStage:
     """``object`` (a world obstacle) becomes part of the robot, rigidly on ``link`` (None: the
     tool's link) where it is now; ``touch_links`` (and ``link``) may touch it."""
@@ -138,6 +149,7 @@ class AttachStage:
     object: str
     link: str | None = None
     touch_links: tuple[str, ...] = ()
+    payload: Payload | None = None  # mass properties for the carrying stages' dynamics (None: not modelled)
     kind: str = "attach"
 
 
@@ -297,6 +309,16 @@ class _AttachIn(_StageBase):
     object: Name
     link: Name | None = None
     touch_links: list[Name] = []
+    mass: PosNum | None = None
+    center_of_mass: Position | None = None
+    inertia: Annotated[tuple[float, float, float, float, float, float], BeforeValidator(lambda v: _inertia(v))] | None = None
+
+    @model_validator(mode="after")
+    def _mass_given(self) -> _AttachIn:
+        for k in ("center_of_mass", "inertia"):
+            if getattr(self, k) is not None and self.mass is None:
+                raise _err("payload", f"{k} needs mass [kg] beside it", key=k, no_got=True)
+        return self
 
 
 class _DetachIn(_StageBase):
@@ -315,6 +337,23 @@ class _GripperIn(_StageBase):
         if not self.joints:
             raise _err("empty", "a gripper stage needs joints: {joint: value}")
         return self
+
+
+def _inertia(v: Any) -> Any:  # noqa: ANN401
+    """(ixx, iyy, izz, ixy, ixz, iyz) [kg m²]: finite, and a physical inertia (positive
+    semi-definite, triangle inequality within 1e-9)."""
+    import numpy as np
+
+    if not isinstance(v, list | tuple) or len(v) != 6:
+        raise _err("inertia", "expected [ixx, iyy, izz, ixy, ixz, iyz] [kg m²] about the centre of mass")
+    x = [_finite(a) for a in v]
+    ixx, iyy, izz, ixy, ixz, iyz = x
+    inertia = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+    ev = np.linalg.eigvalsh(inertia)
+    if ev[0] < -1e-9 or any(ev[i] + ev[j] < ev[k] - 1e-9 for i, j, k in ((0, 1, 2), (0, 2, 1), (1, 2, 0))):
+        raise _err("inertia", "not a physical inertia (principal moments must be >= 0 and satisfy the "
+                   "triangle inequality)")
+    return tuple(x)
 
 
 def _finite(v: Any) -> float:
@@ -454,7 +493,12 @@ def _stage(s: Any, i: int) -> Stage:
         target = s.pose.convert() if s.pose is not None else s.place.convert() if s.place is not None else None
         return LinStage(name, s.by, s.axes, target, allow, _limits(s.limits), float(s.line_tolerance))
     if isinstance(s, _AttachIn):
-        return AttachStage(name, s.object, s.link, tuple(dict.fromkeys(s.touch_links)))
+        com = s.center_of_mass or (0.0, 0.0, 0.0)
+        ine = s.inertia or (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        payload = None if s.mass is None else Payload(
+            float(s.mass), (float(com[0]), float(com[1]), float(com[2])),
+            (ine[0], ine[1], ine[2], ine[3], ine[4], ine[5]))
+        return AttachStage(name, s.object, s.link, tuple(dict.fromkeys(s.touch_links)), payload)
     if isinstance(s, _DetachIn):
         return DetachStage(name, s.object)
     return GripperStage(name, dict(s.joints), float(s.duration), allow)
