@@ -252,3 +252,20 @@ def test_missing_toolchain_is_reported_not_rebuilt_forever(tmp_path, monkeypatch
     failed = list(folder.glob("*.failed"))
     assert len(failed) == 1 and needle in failed[0].read_text()
     assert not stale.exists() and fresh.exists()
+
+
+def test_check_batch_rejects_rows_of_the_wrong_width(lib, panda):
+    """NativeModel.check_batch reads len(Q) * dof values: another width is a ValueError (it
+    would read past the array, or answer for misaligned states), the right one still works."""
+    from manipplan.scene.model import Scene
+
+    chk = make_checker(panda, Scene(), "coal")
+    assert chk.native is not None, chk.native_reason
+    Q = np.array([panda.home, panda.home])
+    with pytest.raises(ValueError, match=rf"shape \(n, {panda.dof}\), got \(2, {panda.dof - 1}\)"):
+        chk.native.check_batch(Q[:, :-1])
+    with pytest.raises(ValueError, match="got \\(2, 9\\)"):
+        chk.native.check_batch(np.hstack([Q, Q[:, :2]]))
+    with pytest.raises(ValueError, match="shape"):
+        chk.native.check_batch(panda.home)  # one state, not a batch
+    np.testing.assert_array_equal(chk.native.check_batch(Q), [chk.is_valid(q) for q in Q])

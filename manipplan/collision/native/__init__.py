@@ -366,7 +366,11 @@ class NativeModel:
         return r == 1
 
     def check_batch(self, Q: np.ndarray) -> np.ndarray:
+        """Free (True) or not, per row of Q (n, dof)."""
         Q = np.ascontiguousarray(Q, dtype=float)
+        if Q.ndim != 2 or Q.shape[1] != self.dof:
+            # the library reads len(Q) * dof values: any other shape would be read out of bounds
+            raise ValueError(f"check_batch: expected configurations of shape (n, {self.dof}), got {Q.shape}")
         out = np.zeros(len(Q), dtype=np.uint8)
         self._ok(self._lib.mpn_check_batch(self._h, _p(Q), len(Q), self.dof, _p(out)))
         return out.astype(bool)
