@@ -450,6 +450,10 @@ class SphereBroadphaseChecker(CoalChecker):
     # ------------------------------------------------------------------ queries
     def flags(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(counts, pair ids) of the pairs the broadphase cannot clear, per row of Q."""
+        with self._lock:
+            return self._flags(Q)
+
+    def _flags(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         self._sync()
         Q = np.ascontiguousarray(np.atleast_2d(Q), dtype=float)
         if self.record is not None:
@@ -466,38 +470,43 @@ class SphereBroadphaseChecker(CoalChecker):
                 return False
         return True
 
+    # The queries below use scratch shared by the checker (the pair buffer, pin's Data and
+    # GeometryData, the compiled model's buffers; ctypes releases the GIL): one lock per checker
+    # makes concurrent calls from several threads safe (they run one at a time).
     def is_valid(self, q: np.ndarray) -> bool:
-        self.n_checks += 1
-        if self._held_version != getattr(self.robot, "held_version", 0):
-            self._sync()
-        if self.native is not None:
+        with self._lock:
+            self.n_checks += 1
+            if self._held_version != getattr(self.robot, "held_version", 0):
+                self._sync()
+            if self.native is not None:
+                if self.record is not None:
+                    self.record.append(np.array(q, dtype=float)[None])
+                return self.native.check(q)
+            q = np.ascontiguousarray(q, dtype=float)
             if self.record is not None:
-                self.record.append(np.array(q, dtype=float)[None])
-            return self.native.check(q)
-        q = np.ascontiguousarray(q, dtype=float)
-        if self.record is not None:
-            self.record.append(q[None].copy())
-        buf = self._pair_buf
-        c = self._k.flag_one(q, *self._args, buf)
-        if c == 0:
-            self._n_free += 1
-            return True
-        return self._exact(q, buf[:c].copy())
+                self.record.append(q[None].copy())
+            buf = self._pair_buf
+            c = self._k.flag_one(q, *self._args, buf)
+            if c == 0:
+                self._n_free += 1
+                return True
+            return self._exact(q, buf[:c].copy())
 
     def is_valid_batch(self, Q: np.ndarray) -> np.ndarray:
         Q = np.atleast_2d(np.asarray(Q, dtype=float))
-        self.n_checks += len(Q)
-        self._sync()
-        if self.native is not None:
-            if self.record is not None:
-                self.record.append(Q.copy())
-            return self.native.check_batch(Q)
-        counts, pairs = self.flags(Q)
-        out = counts == 0
-        self._n_free += int(out.sum())
-        for m in np.flatnonzero(~out):
-            out[m] = self._exact(Q[m], pairs[m, : counts[m]])
-        return out
+        with self._lock:
+            self.n_checks += len(Q)
+            self._sync()
+            if self.native is not None:
+                if self.record is not None:
+                    self.record.append(Q.copy())
+                return self.native.check_batch(Q)
+            counts, pairs = self._flags(Q)
+            out = counts == 0
+            self._n_free += int(out.sum())
+            for m in np.flatnonzero(~out):
+                out[m] = self._exact(Q[m], pairs[m, : counts[m]])
+            return out
 
     def segment_valid(self, a: np.ndarray, b: np.ndarray, resolution: float) -> bool:
         """Every configuration on a→b at ``resolution`` (both ends included) is valid.
@@ -505,6 +514,10 @@ class SphereBroadphaseChecker(CoalChecker):
         The kernel walks the segment in bisection order and stops at the first state the
         spheres cannot clear; only that state goes to the narrowphase, then the walk goes on.
         """
+        with self._lock:
+            return self._segment_valid(a, b, resolution)
+
+    def _segment_valid(self, a: np.ndarray, b: np.ndarray, resolution: float) -> bool:
         self._sync()
         a = np.ascontiguousarray(a, dtype=float)
         d = np.ascontiguousarray(self.robot.distance(a, b), dtype=float)

@@ -60,9 +60,13 @@ class CoalChecker(CollisionChecker):
 
     def __init__(self, robot, scene) -> None:  # noqa: ANN001
         super().__init__(robot, scene)
+        import threading
+
         import pinocchio as pin
 
         self._pin = pin
+        # the queries share pin's Data/GeometryData (and a subclass's scratch): one at a time
+        self._lock = threading.Lock()
         model = robot.model
         gm = robot.collision_model.copy()
         for a in scene.attached:
@@ -105,13 +109,18 @@ class CoalChecker(CollisionChecker):
         self._hulls: dict[int, object] = {}
 
     def is_valid(self, q: np.ndarray) -> bool:
-        self.n_checks += 1
         pin = self._pin
-        return not pin.computeCollisions(
-            self.robot.model, self.data, self.geom_model, self.geom_data, self.robot.to_pin(q), True
-        )
+        with self._lock:
+            self.n_checks += 1
+            return not pin.computeCollisions(
+                self.robot.model, self.data, self.geom_model, self.geom_data, self.robot.to_pin(q), True
+            )
 
     def contacts(self, q: np.ndarray) -> list[Contact]:
+        with self._lock:
+            return self._contacts(q)
+
+    def _contacts(self, q: np.ndarray) -> list[Contact]:
         pin = self._pin
         pin.computeCollisions(self.robot.model, self.data, self.geom_model, self.geom_data, self.robot.to_pin(q), False)
         out = []
@@ -155,6 +164,10 @@ class CoalChecker(CollisionChecker):
 
     def closest(self, q: np.ndarray, *, include_self: bool = False) -> tuple[float, str, str]:
         """(clearance [m], owner a, owner b) of the closest robot–world (or any checked) pair."""
+        with self._lock:
+            return self._closest(q, include_self)
+
+    def _closest(self, q: np.ndarray, include_self: bool) -> tuple[float, str, str]:
         pin = self._pin
         gd = self._dist_all if include_self else self._dist_world
         if not any(gd.activeCollisionPairs):
@@ -170,6 +183,10 @@ class CoalChecker(CollisionChecker):
         return best, self.bodies[i].owner, self.bodies[j].owner
 
     def min_distance(self, q: np.ndarray, *, include_self: bool = False) -> float:
+        with self._lock:
+            return self._min_distance(q, include_self)
+
+    def _min_distance(self, q: np.ndarray, include_self: bool) -> float:
         pin = self._pin
         gd = self._dist_all if include_self else self._dist_world
         if not any(gd.activeCollisionPairs):

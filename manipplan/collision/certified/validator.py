@@ -70,7 +70,8 @@ class CertifiedValidator:
         v = getattr(self.robot, "held_version", 0)
         if v != self._held_version:
             self._held_version = v
-            self.source._sync()
+            with self.source._lock:
+                self.source._sync()
             n_exact, n_hull = self._distances.n_exact, self._distances.n_hull
             self._tables = build_tables(self.source)
             self._distances = PairDistances(self.robot, self.source.geom_model, self._tables.pin_idx)
