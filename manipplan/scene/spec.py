@@ -362,6 +362,16 @@ def _unencodable_text(data: Any) -> tuple[str | int, ...] | None:
     return None
 
 
+
+def joint_values_goal(value: dict[str, float] | list[float] | str) -> JointGoal | JointListGoal | NamedGoal:
+    """A goal given as joint values, as scene and task files write it: ``{joint: value}``, a list
+    in the group's joint order, or the name of a named state."""
+    if isinstance(value, dict):
+        return JointGoal(dict(value))
+    if isinstance(value, list | tuple):
+        return JointListGoal(tuple(value))
+    return NamedGoal(str(value))
+
 def parse_scene(data: Any, source: str | Path | None = None) -> SceneSpec:
     """Validate the parsed YAML of a ``scene.yaml`` and build a :class:`SceneSpec`.
 
@@ -441,15 +451,7 @@ def parse_scene(data: Any, source: str | Path | None = None) -> SceneSpec:
     else:
         start = m.start
 
-    goal: SpecGoal
-    if isinstance(m.goal, _PoseGoalIn):
-        goal = m.goal.to_goal()
-    elif isinstance(m.goal, dict):
-        goal = JointGoal(dict(m.goal))
-    elif isinstance(m.goal, list):
-        goal = JointListGoal(tuple(m.goal))
-    else:
-        goal = NamedGoal(m.goal)
+    goal: SpecGoal = m.goal.to_goal() if isinstance(m.goal, _PoseGoalIn) else joint_values_goal(m.goal)
 
     p = m.planner
     return SceneSpec(

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import difflib
 from collections.abc import Mapping
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, ClassVar, Literal, Union
 
 from pydantic import (
     BaseModel,
@@ -353,27 +353,35 @@ class _OrientationConstraintIn(_Strict):
     tolerance: PosNum = 0.05
 
 
-class _SceneFileIn(_Strict):
+class _WorldFileIn(_Strict):
+    """The keys a scene file and a task file share: the robot, its start and the world."""
+
     name: Name | None = None
     description: Annotated[str, BeforeValidator(lambda v: "" if v is None else v)] = ""
     robot: Annotated[_RobotIn, BeforeValidator(_robot_shorthand)]
     start: StartIn
-    goal: GoalIn
     obstacles: list[ObstacleIn] = []  # type: ignore[valid-type]
     attached: list[AttachedIn] = []  # type: ignore[valid-type]
     allowed_collisions: list[Pair] = []
     padding: NonNegNum = 0.0
     planner: _PlannerIn = _PlannerIn()
     limits: _LimitsIn = _LimitsIn()
-    constraints: list[_OrientationConstraintIn] = []
+    #: the keys whose YAML null (``obstacles:`` with nothing after it) reads as "none"
+    _nullable: ClassVar[frozenset[str]] = frozenset({"obstacles", "attached", "allowed_collisions", "planner",
+                                                     "limits"})
 
     @model_validator(mode="before")
     @classmethod
     def _nulls(cls, data: Any) -> Any:
-        # `obstacles:` with nothing after it is YAML null; read it as "none".
         if isinstance(data, dict):
-            data = {k: v for k, v in data.items() if not (v is None and k in _OPTIONAL_LISTS)}
+            data = {k: v for k, v in data.items() if not (v is None and k in cls._nullable)}
         return data
 
 
-_OPTIONAL_LISTS = frozenset({"obstacles", "attached", "allowed_collisions", "planner", "limits", "constraints"})
+class _SceneFileIn(_WorldFileIn):
+    goal: GoalIn
+    constraints: list[_OrientationConstraintIn] = []
+    _nullable: ClassVar[frozenset[str]] = _WorldFileIn._nullable | {"constraints"}
+
+
+_OPTIONAL_LISTS = _SceneFileIn._nullable

@@ -31,13 +31,13 @@ from ..scene.spec import (
     SceneSpec,
     _format_validation_error,
     _unencodable_text,
+    joint_values_goal,
     parse_scene,
 )
 from ..scene.spec_fields import (
     RPY,
     Bool,
     Name,
-    NonNegNum,
     Pair,
     Param,
     Position,
@@ -50,14 +50,9 @@ from ..scene.spec_fields import (
     _err,
 )
 from ..scene.spec_schema import (
-    AttachedIn,
-    ObstacleIn,
     StartIn,
-    _LimitsIn,
-    _PlannerIn,
-    _robot_shorthand,
-    _RobotIn,
     _Strict,
+    _WorldFileIn,
 )
 
 __all__ = ["AttachStage", "DetachStage", "GripperStage", "LinStage", "MoveStage", "Payload", "PlaceTarget", "Stage",
@@ -397,27 +392,9 @@ StageIn: Any = Annotated[
 ]
 
 
-class _TaskFileIn(_Strict):
-    name: Name | None = None
-    description: Annotated[str, BeforeValidator(lambda v: "" if v is None else v)] = ""
-    robot: Annotated[_RobotIn, BeforeValidator(_robot_shorthand)]
-    start: StartIn
+class _TaskFileIn(_WorldFileIn):
     tool: Name | None = None
-    obstacles: list[ObstacleIn] = []  # type: ignore[valid-type]
-    attached: list[AttachedIn] = []  # type: ignore[valid-type]
-    allowed_collisions: list[Pair] = []
-    padding: NonNegNum = 0.0
-    planner: _PlannerIn = _PlannerIn()
-    limits: _LimitsIn = _LimitsIn()
     stages: list[StageIn]  # type: ignore[valid-type]
-
-    @model_validator(mode="before")
-    @classmethod
-    def _nulls(cls, data: Any) -> Any:
-        if isinstance(data, dict):
-            data = {k: v for k, v in data.items()
-                    if not (v is None and k in ("obstacles", "attached", "allowed_collisions", "planner", "limits"))}
-        return data
 
     @model_validator(mode="after")
     def _nonempty(self) -> _TaskFileIn:
@@ -480,12 +457,8 @@ def _stage(s: Any, i: int) -> Stage:
             goal = s.pose.convert()
         elif s.place is not None:
             goal = s.place.convert()
-        elif isinstance(s.goal, dict):
-            goal = JointGoal(dict(s.goal))
-        elif isinstance(s.goal, list):
-            goal = JointListGoal(tuple(s.goal))
         else:
-            goal = NamedGoal(str(s.goal))
+            goal = joint_values_goal(s.goal)
         planner = {} if s.planner is None else {k: getattr(s.planner, k) for k in s.planner.model_fields_set
                                                 if getattr(s.planner, k) is not None}
         return MoveStage(name, goal, planner, allow, _limits(s.limits))
