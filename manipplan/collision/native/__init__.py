@@ -294,30 +294,57 @@ def _p(a: np.ndarray) -> int:
     return a.ctypes.data
 
 
-class NativeModel:
-    """One checker's model in the library: kinematics, spheres, obstacles, pin's geometries and
-    pairs. ``check`` / ``check_batch`` / ``segment`` answer exactly as the Python path does."""
+class _LibModel:
+    """A model handle of the library: created with the robot's kinematic tables, freed with the
+    Python object; ``_c`` hands the library a contiguous array (it copies what it keeps)."""
 
-    def __init__(self, lib: ctypes.CDLL, checker) -> None:  # noqa: ANN001 - SphereBroadphaseChecker
+    def __init__(self, lib: ctypes.CDLL, kinematics: tuple[np.ndarray, ...], keep: object) -> None:
         self._lib = lib
-        m = checker.model
-        gm, gd = checker.geom_model, checker.geom_data
-        self._keep = [gm]  # pin's geometries live as long as this model
+        self._keep = [keep]  # pin's geometries live as long as this model
+        self._arrs: list[np.ndarray] = []
         h = lib.mpn_model_new()
         if not h:
             raise NativeUnavailable("mpn_model_new failed")
         self._h = h
-        arrs: list[np.ndarray] = []
-
-        def c(a: np.ndarray, dtype: type) -> int:
-            x = np.ascontiguousarray(a, dtype=dtype)
-            arrs.append(x)
-            return _p(x) if x.size else 0
-
+        parents, jplace, jtype, jaxis, jq = kinematics
         f, i = np.float64, np.int64
-        nj = len(m.parents)
-        self._ok(lib.mpn_model_set_kinematics(h, nj, c(m.parents, i), c(m.jplace, f), c(m.jtype, i),
-                                              c(m.jaxis, f), c(m.jq, i)))
+        self._ok(lib.mpn_model_set_kinematics(h, len(parents), self._c(parents, i), self._c(jplace, f),
+                                              self._c(jtype, i), self._c(jaxis, f), self._c(jq, i)))
+
+    def _c(self, a: np.ndarray, dtype: type) -> int:
+        x = np.ascontiguousarray(a, dtype=dtype)
+        self._arrs.append(x)
+        return _p(x) if x.size else 0
+
+    def _add_geom(self, go, probe: np.ndarray) -> None:  # noqa: ANN001 - pin.GeometryObject
+        """Add pin's own coal object of ``go`` (by address, checked by reading its node type)."""
+        g = go.geometry
+        addr = int(g.id())
+        if self._lib.mpn_probe(addr, _p(probe)) != 0 or int(probe[0]) != int(g.getNodeType()):
+            raise NativeUnavailable(f"geometry {go.name}: its coal object cannot be read natively")
+        self._ok(self._lib.mpn_model_add_geom(self._h, addr, int(go.parentJoint),
+                                              self._c(go.placement.homogeneous, np.float64)))
+
+    def _ok(self, r: int) -> None:
+        if r < 0:
+            raise NativeUnavailable(self._lib.mpn_last_error().decode(errors="replace"))
+
+    def __del__(self) -> None:
+        h, self._h = getattr(self, "_h", None), None
+        if h:
+            self._lib.mpn_model_free(h)
+
+
+class NativeModel(_LibModel):
+    """One checker's model in the library: kinematics, spheres, obstacles, pin's geometries and
+    pairs. ``check`` / ``check_batch`` / ``segment`` answer exactly as the Python path does."""
+
+    def __init__(self, lib: ctypes.CDLL, checker) -> None:  # noqa: ANN001 - SphereBroadphaseChecker
+        m = checker.model
+        gm, gd = checker.geom_model, checker.geom_data
+        super().__init__(lib, (m.parents, m.jplace, m.jtype, m.jaxis, m.jq), gm)
+        h, c = self._h, self._c
+        f, i = np.float64, np.int64
         self._ok(lib.mpn_model_set_spheres(
             h, len(m.g_joint), c(m.g_joint, i), c(m.g_local, f), c(m.g_r, f), c(m.g_b0, i), c(m.g_b1, i),
             c(m.g_grp, i), len(m.b_joint), c(m.b_joint, i), c(m.b_local, f), c(m.b_r, f),
@@ -325,11 +352,7 @@ class NativeModel:
         self._ok(lib.mpn_model_set_obstacles(h, len(m.otype), c(m.otype, i), c(m.oinv, f), c(m.oparam, f)))
         probe = np.zeros(2)
         for go in gm.geometryObjects:
-            g = go.geometry
-            addr = int(g.id())
-            if lib.mpn_probe(addr, _p(probe)) != 0 or int(probe[0]) != int(g.getNodeType()):
-                raise NativeUnavailable(f"geometry {go.name}: its coal object cannot be read natively")
-            self._ok(lib.mpn_model_add_geom(h, addr, int(go.parentJoint), c(go.placement.homogeneous, f)))
+            self._add_geom(go, probe)
         pids = np.asarray(checker._pid_to_pin, dtype=np.int64)
         info = checker._pair_info  # pin pair index -> (first, second, is_world)
         g1 = np.array([info[int(k)][0] for k in pids], dtype=np.int64)
@@ -348,15 +371,7 @@ class NativeModel:
         self._cnt = np.zeros(3, dtype=np.int64)
         self._check = lib.mpn_check
         self._seg = lib.mpn_segment
-
-    def _ok(self, r: int) -> None:
-        if r < 0:
-            raise NativeUnavailable(self._lib.mpn_last_error().decode(errors="replace"))
-
-    def __del__(self) -> None:
-        h, self._h = getattr(self, "_h", None), None
-        if h:
-            self._lib.mpn_model_free(h)
+        self._arrs.clear()  # the library copied them
 
     def check(self, q: np.ndarray) -> bool:
         self._q[:] = q
@@ -396,7 +411,7 @@ class NativeModel:
         return int(self._cnt[0]), int(self._cnt[1]), int(self._cnt[2])
 
 
-class NativeDistances:
+class NativeDistances(_LibModel):
     """coal's distances of single pairs of a pin geometry model, as ``pin.computeDistance`` after
     ``pin.updateGeometryPlacements`` gives them, in one C++ call per configuration."""
 
@@ -407,35 +422,20 @@ class NativeDistances:
         from ...errors import BackendNotFound
         from ..broadphase import kinematic_arrays
 
-        self._lib = lib
-        self._keep = [gm]
         try:
-            parents, jplace, jtype, jaxis, jq = _kinematics(robot, kinematic_arrays)
+            kin = _kinematics(robot, kinematic_arrays)
         except BackendNotFound as exc:
             raise NativeUnavailable(str(exc)) from exc
-        h = lib.mpn_model_new()
-        if not h:
-            raise NativeUnavailable("mpn_model_new failed")
-        self._h = h
-        keep: list[np.ndarray] = []
-
-        def c(a: np.ndarray, dtype: type) -> int:
-            x = np.ascontiguousarray(a, dtype=dtype)
-            keep.append(x)
-            return _p(x) if x.size else 0
-
+        super().__init__(lib, kin, gm)
+        h, c = self._h, self._c
         f, i = np.float64, np.int64
-        self._ok(lib.mpn_model_set_kinematics(h, len(parents), c(parents, i), c(jplace, f), c(jtype, i),
-                                              c(jaxis, f), c(jq, i)))
         probe = np.zeros(5)
         for k, go in enumerate(gm.geometryObjects):
             g = go.geometry
-            M = c(go.placement.homogeneous, f)
             if hasattr(g, "id"):
-                if lib.mpn_probe(int(g.id()), _p(probe)) != 0 or int(probe[0]) != int(g.getNodeType()):
-                    raise NativeUnavailable(f"geometry {go.name}: its coal object cannot be read natively")
-                self._ok(lib.mpn_model_add_geom(h, int(g.id()), int(go.parentJoint), M))
+                self._add_geom(go, probe)
                 continue
+            M = c(go.placement.homogeneous, f)
             src = meshes.geometryObjects[k].geometry if meshes is not None else None
             pts = np.asarray(g.points()) if hasattr(g, "points") else None
             if src is None or not hasattr(src, "id") or pts is None or len(pts) == 0 \
@@ -456,13 +456,7 @@ class NativeDistances:
         self._out = np.zeros(max(1, len(pin_idx)))
         self._qa, self._pa, self._oa = _p(self._q), _p(self._pairs), _p(self._out)
         self._dist = lib.mpn_distances
-
-    _ok = NativeModel._ok
-
-    def __del__(self) -> None:
-        h, self._h = getattr(self, "_h", None), None
-        if h:
-            self._lib.mpn_model_free(h)
+        self._arrs.clear()  # the library copied them
 
     def distances(self, q: np.ndarray, pairs: np.ndarray) -> np.ndarray:
         """Distance [m] of each listed pair (indices into the ``pin_idx`` given) at q."""

@@ -39,6 +39,23 @@ constexpr double EPS = 1e-7;  // [m] as _kernels.EPS
 
 thread_local std::string g_error;
 
+// The GJK/EPA settings collision and distance requests share (coal::QueryRequest), from a row of
+// the request tables Python builds: d[2..3] tolerances, i[2..8] iterations, variants, guesses.
+void set_query_fields(coal::QueryRequest& r, const double* d, const int64_t* i) {
+  r.gjk_tolerance = d[2];
+  r.epa_tolerance = d[3];
+  r.gjk_max_iterations = static_cast<size_t>(i[2]);
+  r.epa_max_iterations = static_cast<size_t>(i[3]);
+  r.gjk_variant = static_cast<coal::GJKVariant>(i[4]);
+  r.gjk_convergence_criterion = static_cast<coal::GJKConvergenceCriterion>(i[5]);
+  r.gjk_convergence_criterion_type = static_cast<coal::GJKConvergenceCriterionType>(i[6]);
+  r.gjk_initial_guess = static_cast<coal::GJKInitialGuess>(i[7]);
+  COAL_COMPILER_DIAGNOSTIC_PUSH
+  COAL_COMPILER_DIAGNOSTIC_IGNORED_DEPRECECATED_DECLARATIONS
+  r.enable_cached_gjk_guess = i[8] != 0;
+  COAL_COMPILER_DIAGNOSTIC_POP
+}
+
 struct Placed {
   int64_t joint;
   double M[16];  // joint -> geometry, row-major 4x4
@@ -520,18 +537,7 @@ MPN_API int64_t mpn_model_set_pairs(void* h, int64_t nw, const int64_t* wp_g, co
       r.enable_contact = i[1] != 0;
       r.security_margin = d[0];
       r.break_distance = d[1];
-      r.gjk_tolerance = d[2];
-      r.epa_tolerance = d[3];
-      r.gjk_max_iterations = static_cast<size_t>(i[2]);
-      r.epa_max_iterations = static_cast<size_t>(i[3]);
-      r.gjk_variant = static_cast<coal::GJKVariant>(i[4]);
-      r.gjk_convergence_criterion = static_cast<coal::GJKConvergenceCriterion>(i[5]);
-      r.gjk_convergence_criterion_type = static_cast<coal::GJKConvergenceCriterionType>(i[6]);
-      r.gjk_initial_guess = static_cast<coal::GJKInitialGuess>(i[7]);
-      COAL_COMPILER_DIAGNOSTIC_PUSH
-      COAL_COMPILER_DIAGNOSTIC_IGNORED_DEPRECECATED_DECLARATIONS
-      r.enable_cached_gjk_guess = i[8] != 0;
-      COAL_COMPILER_DIAGNOSTIC_POP
+      set_query_fields(r, d, i);
       r.distance_upper_bound = r.security_margin + 1e-6;  // as pinocchio's computeCollision sets it
       P.req = r;
       P.cc.reset(new coal::ComputeCollision(m.geoms[P.g1].g, m.geoms[P.g2].g));
@@ -621,18 +627,7 @@ MPN_API int64_t mpn_model_set_distance_pairs(void* h, int64_t n, const int64_t* 
       const double* d = dreq + 4 * p;
       const int64_t* i = ireq + 9 * p;
       coal::DistanceRequest r(i[0] != 0, i[1] != 0, d[0], d[1]);
-      r.gjk_tolerance = d[2];
-      r.epa_tolerance = d[3];
-      r.gjk_max_iterations = static_cast<size_t>(i[2]);
-      r.epa_max_iterations = static_cast<size_t>(i[3]);
-      r.gjk_variant = static_cast<coal::GJKVariant>(i[4]);
-      r.gjk_convergence_criterion = static_cast<coal::GJKConvergenceCriterion>(i[5]);
-      r.gjk_convergence_criterion_type = static_cast<coal::GJKConvergenceCriterionType>(i[6]);
-      r.gjk_initial_guess = static_cast<coal::GJKInitialGuess>(i[7]);
-      COAL_COMPILER_DIAGNOSTIC_PUSH
-      COAL_COMPILER_DIAGNOSTIC_IGNORED_DEPRECECATED_DECLARATIONS
-      r.enable_cached_gjk_guess = i[8] != 0;
-      COAL_COMPILER_DIAGNOSTIC_POP
+      set_query_fields(r, d, i);
       P.req = r;
       P.cd.reset(new coal::ComputeDistance(m.geoms[P.g1].g, m.geoms[P.g2].g));
     }
