@@ -107,6 +107,18 @@ struct Model {
   bool ready = false;
 };
 
+// out = A * B for rigid transforms stored as row-major 4x4 (the last row is [0 0 0 1]).
+inline void compose(const double* A, const double* B, double* out) {
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 4; ++b) {
+      double acc = 0.0;
+      for (int k = 0; k < 4; ++k) acc += A[4 * a + k] * B[4 * k + b];
+      out[4 * a + b] = acc;
+    }
+  out[12] = out[13] = out[14] = 0.0;
+  out[15] = 1.0;
+}
+
 inline void fk(Model& m, const double* q) {
   double* o = m.oMi.data();
   const double* P = m.jplace.data();
@@ -118,14 +130,7 @@ inline void fk(Model& m, const double* q) {
     double* oj = o + 16 * j;
     const int64_t t = m.jtype[j];
     if (t == JT_FIXED) {
-      for (int a = 0; a < 3; ++a)
-        for (int b = 0; b < 4; ++b) {
-          double acc = 0.0;
-          for (int k = 0; k < 4; ++k) acc += op[4 * a + k] * jp[4 * k + b];
-          oj[4 * a + b] = acc;
-        }
-      oj[12] = oj[13] = oj[14] = 0.0;
-      oj[15] = 1.0;
+      compose(op, jp, oj);
       continue;
     }
     for (int a = 0; a < 16; ++a) Mm[a] = (a % 5 == 0) ? 1.0 : 0.0;
@@ -149,22 +154,8 @@ inline void fk(Model& m, const double* q) {
       Mm[7] = ax[1] * d;
       Mm[11] = ax[2] * d;
     }
-    for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 4; ++b) {
-        double acc = 0.0;
-        for (int k = 0; k < 4; ++k) acc += jp[4 * a + k] * Mm[4 * k + b];
-        L[4 * a + b] = acc;
-      }
-    L[12] = L[13] = L[14] = 0.0;
-    L[15] = 1.0;
-    for (int a = 0; a < 3; ++a)
-      for (int b = 0; b < 4; ++b) {
-        double acc = 0.0;
-        for (int k = 0; k < 4; ++k) acc += op[4 * a + k] * L[4 * k + b];
-        oj[4 * a + b] = acc;
-      }
-    oj[12] = oj[13] = oj[14] = 0.0;
-    oj[15] = 1.0;
+    compose(jp, Mm, L);
+    compose(op, L, oj);
   }
 }
 
