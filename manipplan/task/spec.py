@@ -457,7 +457,8 @@ def _stage(s: Any, i: int) -> Stage:
             goal = s.pose.convert()
         elif s.place is not None:
             goal = s.place.convert()
-        else:
+        else:  # _MoveIn._target: exactly one of goal, pose, place
+            assert s.goal is not None
             goal = joint_values_goal(s.goal)
         planner = {} if s.planner is None else {k: getattr(s.planner, k) for k in s.planner.model_fields_set
                                                 if getattr(s.planner, k) is not None}
