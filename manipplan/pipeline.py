@@ -112,71 +112,136 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None, *,
     out = Outcome(res.status, res.message, problem, res, opts, replanned=context.replan_round > 0)
     out.timings.update(res.timings)
     if not res.solved:
-        out.timings["total"] = time.perf_counter() - t_start
-        return out
-    robot = problem.robot
-    path = res.path
-    assert path is not None  # res.solved
-    if robot.continuous.any():  # continuous joints: unwrap so the spline takes the short way round
-        path = path.copy()
-        path[:, robot.continuous] = np.unwrap(path[:, robot.continuous], axis=0)
-    lower = np.where(robot.continuous, -1e9, robot.lower)  # continuous joints: no position limit
-    upper = np.where(robot.continuous, 1e9, robot.upper)
-    from .timing import TimingOptions, collision_samples, trapezoidal
-    from .timing.checked import time_path
-
-    t0 = time.perf_counter()
-    checker = problem.checker
-    valid_fn = checker.is_valid_batch
-    if problem.constraints:
-        from .planning.constraints import path_angles
-
-        def valid_fn(Q: np.ndarray) -> np.ndarray:  # collision-free and on the constraint
-            ok = checker.is_valid_batch(Q)
-            for c in problem.constraints:
-                ok &= path_angles(robot, c, Q) <= c.tolerance + 1e-9
-            return ok
-    # the timed spline is certified piece by piece while retiming (continuous motion; the pieces
-    # refused are densified), instead of sampled and certified again afterwards
+        return _finish(out, t_start)
+    assert res.path is not None  # res.solved
+    path, lower, upper = _timing_path(problem.robot, res.path)
     certified = _certified(problem, context)
     dense_path = certified is not None and bool(res.extra.get("grazing_segments"))
     if dense_path:  # the path itself passes within the certificate's tolerance (0.1 mm) of a body
         certified = None  # and was checked densely: so is its timed spline (no proof possible)
+    timed = _retime(out, path, lower, upper, certified)
+    if timed is None or not _check_answer(out, timed, context, certified, dense_path):
+        return _finish(out, t_start)
+    t2 = time.perf_counter()
+    sing = _analyse(out, path, certified)
+    out.timings["analysis"] = time.perf_counter() - t2
+    out.trajectory = timed.trajectory
+    from .singularity import SingularityStatus
+
+    if sing.status is SingularityStatus.REJECTED and opts.singularity_policy is SingularityPolicy.REPLAN \
+            and context.replan_round == 0:
+        return _replan_away(out, context, sing.message)
+    if sing.status is SingularityStatus.REJECTED:
+        out.status = Status.REJECTED_SINGULARITY
+        out.message = sing.message
+    elif sing.status is SingularityStatus.WARNED:
+        out.warnings.append(sing.message)
+    return _finish(out, t_start)
+
+
+def _finish(out: Outcome, t_start: float) -> Outcome:
+    """``out`` with its total wall time since ``t_start``."""
+    out.timings["total"] = time.perf_counter() - t_start
+    return out
+
+
+def _timing_path(robot: Any, path: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # noqa: ANN401
+    """The path to time (continuous joints unwrapped, so the spline takes the short way round) and
+    its position bounds (none for continuous joints)."""
+    if robot.continuous.any():
+        path = path.copy()
+        path[:, robot.continuous] = np.unwrap(path[:, robot.continuous], axis=0)
+    lower = np.where(robot.continuous, -1e9, robot.lower)
+    upper = np.where(robot.continuous, 1e9, robot.upper)
+    return path, lower, upper
+
+
+def _collision_free_fn(problem: PlanningProblem) -> Any:  # noqa: ANN401
+    """``Q (M, n) -> bool (M,)``: the checker's batch check, and on the constraints when the
+    problem has any."""
+    checker, robot = problem.checker, problem.robot
+    if not problem.constraints:
+        return checker.is_valid_batch
+    from .planning.constraints import path_angles
+
+    def valid_fn(Q: np.ndarray) -> np.ndarray:  # collision-free and on the constraint
+        ok = checker.is_valid_batch(Q)
+        for c in problem.constraints:
+            ok &= path_angles(robot, c, Q) <= c.tolerance + 1e-9
+        return ok
+
+    return valid_fn
+
+
+def _retime(out: Outcome, path: np.ndarray, lower: np.ndarray, upper: np.ndarray,
+            certified: Any) -> Any:  # noqa: ANN401
+    """TOPP-RA, then limits at 1 kHz (torque whenever the robot has effort limits), jerk: the
+    ``TimedResult``, or None with ``out`` saying why. The timed spline is certified piece by piece
+    while retiming (continuous motion; the pieces refused are densified), instead of sampled and
+    certified again afterwards."""
+    from .timing.checked import time_path
+
+    problem, opts = out.problem, out.options
+    t0 = time.perf_counter()
     certify = certified.uncertified_pieces if certified is not None and not problem.constraints else None
-    try:  # TOPP-RA, then limits at 1 kHz (torque whenever the robot has effort limits), jerk
+    try:
         timed = time_path(
-            robot, path, velocity_scaling=opts.velocity_scaling,
+            problem.robot, path, velocity_scaling=opts.velocity_scaling,
             acceleration_scaling=opts.acceleration_scaling, torque=opts.torque_limits,
-            jerk=opts.jerk_scaling, is_collision_free=valid_fn,
+            jerk=opts.jerk_scaling, is_collision_free=_collision_free_fn(problem),
             position_lower=lower, position_upper=upper, certify=certify,
         )
     except TimingError as exc:
         out.status, out.message = Status.TIMING_FAILED, f"time parameterization failed: {exc}"
         out.timings["retime"] = time.perf_counter() - t0
-        out.timings["total"] = time.perf_counter() - t_start
-        return out
+        return None
     out.timing = timed
-    traj, lim = timed.trajectory, timed.limits
+    traj = timed.trajectory
     out.timings["retime"] = time.perf_counter() - t0 - timed.timings.get("check", 0.0)
     if traj.path_repairs:
         out.warnings.append(
             f"the timed spline cut a corner into collision; repaired by densifying the path "
             f"({traj.path_repairs} passes, {traj.inserted_waypoints} waypoints inserted)"
         )
+    return timed
+
+
+def _check_answer(out: Outcome, timed: Any, context: PlanningContext, certified: Any,  # noqa: ANN401
+                  dense_path: bool) -> bool:
+    """The checks of the timed trajectory (limits, collision, the independent one on request),
+    recorded in ``out``: False (with the status and message set) when one fails."""
     t1 = time.perf_counter() - timed.timings.get("check", 0.0)
-    scaled_v = robot.velocity_limits * opts.velocity_scaling
-    scaled_a = robot.acceleration_limits * opts.acceleration_scaling
+    ok = _check_limits(out, timed) and _check_collisions(out, timed.trajectory, context, certified, dense_path)
+    if ok:
+        out.timings["check"] = time.perf_counter() - t1
+    return ok
+
+
+def _check_limits(out: Outcome, timed: Any) -> bool:  # noqa: ANN401
+    """The limit report of the timed trajectory (checked at 1 kHz while timing) and the torque
+    utilisation; False when a limit is violated or it does not start and end at rest."""
+    lim = timed.limits
+    robot = out.problem.robot
     out.limit_report = lim
     if not lim.ok or not lim.at_rest:
         out.status = Status.TIMING_FAILED
         out.message = f"the timed trajectory violates a limit: {lim.summary()}"
-        out.timings["total"] = time.perf_counter() - t_start
-        return out
+        return False
     util = lim.torque_utilisation  # checked at 1 kHz whenever the robot has effort limits
     if util is not None:
         out.torque_per_joint_pct = {n: 100.0 * float(u) for n, u in zip(robot.joint_names, util, strict=True)}
         out.peak_torque_pct = max(out.torque_per_joint_pct.values())
-    out.checks.extend(_path_checks(problem, res))
+    return True
+
+
+def _check_collisions(out: Outcome, traj: Any, context: PlanningContext, certified: Any,  # noqa: ANN401
+                      dense_path: bool) -> bool:
+    """The collision checks of the path and of the timed trajectory, listed in ``out.checks``;
+    False when the timed trajectory fails one."""
+    from .timing import TimingOptions, collision_samples
+
+    problem, opts = out.problem, out.options
+    out.checks.extend(_path_checks(problem, out.plan))
     # the timed spline, certified free as a continuous motion (it leaves the checked polyline);
     # free when retiming certified this very spline
     if certified is not None:
@@ -184,42 +249,43 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None, *,
         if not tc.ok:
             out.status = Status.INVALID_PATH
             out.message = f"the timed trajectory failed the certified check on spline piece {tc.segment}: {tc.evidence}"
-            out.timings["total"] = time.perf_counter() - t_start
-            return out
+            return False
         out.checks.append("timed trajectory: certified free (continuous motion, coal + sphere bounds)")
     else:
-        out.checks.append(f"timed trajectory: {checker.backend} at {TimingOptions().collision_step:g} rad "
+        out.checks.append(f"timed trajectory: {problem.checker.backend} at {TimingOptions().collision_step:g} rad "
                           "(during retiming)" + ("; not certifiable: its path grazes a body" if dense_path else ""))
+    if not opts.independent_check:
+        return True
     # independent collision check along the timed spline
-    if opts.independent_check:
-        indep = context.validator
-        _t, qs = collision_samples(traj, max_step=opts.independent_step, rate_hz=100.0)
-        ok = indep.is_valid_batch(qs)
-        out.independent_samples = len(qs)
-        if not ok.all():
-            k = int(np.argmin(ok))
-            out.status = Status.INVALID_PATH
-            out.message = (f"the timed trajectory failed the independent {indep.backend} check at "
-                           f"t={_t[k]:.3f} s: {indep.explain(qs[k])}")
-            out.timings["total"] = time.perf_counter() - t_start
-            return out
-        out.checks.append(f"timed trajectory: independent {indep.backend} check at {opts.independent_step:g} rad "
-                          f"({len(qs)} samples)")
-    out.timings["check"] = time.perf_counter() - t1
+    indep = context.validator
+    _t, qs = collision_samples(traj, max_step=opts.independent_step, rate_hz=100.0)
+    ok = indep.is_valid_batch(qs)
+    out.independent_samples = len(qs)
+    if not ok.all():
+        k = int(np.argmin(ok))
+        out.status = Status.INVALID_PATH
+        out.message = (f"the timed trajectory failed the independent {indep.backend} check at "
+                       f"t={_t[k]:.3f} s: {indep.explain(qs[k])}")
+        return False
+    out.checks.append(f"timed trajectory: independent {indep.backend} check at {opts.independent_step:g} rad "
+                      f"({len(qs)} samples)")
+    return True
 
-    # analysis: trapezoidal baseline, singularities, clearance
-    t2 = time.perf_counter()
+
+def _analyse(out: Outcome, path: np.ndarray, certified: Any) -> Any:  # noqa: ANN401
+    """Analysis of the checked trajectory: trapezoidal baseline, singularities (the
+    ``SingularityResult``, returned and kept in ``out``), clearance."""
+    from .singularity import SingularityOptions, filter_trajectory, robot_jacobians
+    from .timing import trapezoidal
+
+    problem, opts = out.problem, out.options
+    robot, traj = problem.robot, out.timing.trajectory
+    scaled_v = robot.velocity_limits * opts.velocity_scaling
+    scaled_a = robot.acceleration_limits * opts.acceleration_scaling
     try:
         out.trapezoidal_duration = float(trapezoidal(path, scaled_v, scaled_a).duration)
     except TimingError as exc:  # pragma: no cover - same inputs as retime
         out.warnings.append(f"trapezoidal baseline failed: {exc}")
-    from .singularity import (
-        SingularityOptions,
-        SingularityStatus,
-        filter_trajectory,
-        robot_jacobians,
-    )
-
     sopts = SingularityOptions(policy=opts.singularity_policy,
                                min_manipulability=opts.min_manipulability, min_sigma=opts.min_sigma)
     sing = filter_trajectory(traj, robot.jacobian, options=sopts, rate_hz=opts.analysis_rate_hz,
@@ -229,35 +295,30 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None, *,
     ts = np.linspace(0.0, traj.duration, n)
     qs, _, _ = traj.sample(ts)
     _clearance(out, problem, ts, qs, certified)
-    out.timings["analysis"] = time.perf_counter() - t2
-    out.trajectory = traj
-    if sing.status is SingularityStatus.REJECTED and opts.singularity_policy is SingularityPolicy.REPLAN \
-            and context.replan_round == 0:
-        # mitigation: plan again with near-singular configurations treated as invalid
-        from dataclasses import replace as _replace
+    return sing
 
-        from .planning.guard import SingularityGuard
 
-        guard = SingularityGuard(problem.planner_checker, opts.min_manipulability)
-        again = _replace(problem, planning_checker=guard)  # type: ignore[arg-type]  # a checker proxy
-        again_context = context.for_problem(again)
-        again_context.replan_round = context.replan_round + 1
-        second = run(again, opts, context=again_context)
-        second.warnings.insert(0, f"first trajectory rejected ({sing.message}); re-planned with "
-                                  f"manipulability >= {opts.min_manipulability:g} enforced")
-        for name, val in out.timings.items():
-            second.timings[f"first_{name}"] = val
-        if second.status is not Status.SOLVED:
-            second.status = Status.REJECTED_SINGULARITY
-            second.message = f"re-planning away from the singularity failed ({second.message or second.status.value}); {sing.message}"
-        return second
-    if sing.status is SingularityStatus.REJECTED:
-        out.status = Status.REJECTED_SINGULARITY
-        out.message = sing.message
-    elif sing.status is SingularityStatus.WARNED:
-        out.warnings.append(sing.message)
-    out.timings["total"] = time.perf_counter() - t_start
-    return out
+def _replan_away(out: Outcome, context: PlanningContext, why: str) -> Outcome:
+    """The singularity "replan" policy: plan again with near-singular configurations treated as
+    invalid (once); the first answer's timings kept as ``first_*``."""
+    from dataclasses import replace as _replace
+
+    from .planning.guard import SingularityGuard
+
+    problem, opts = out.problem, out.options
+    guard = SingularityGuard(problem.planner_checker, opts.min_manipulability)
+    again = _replace(problem, planning_checker=guard)  # type: ignore[arg-type]  # a checker proxy
+    again_context = context.for_problem(again)
+    again_context.replan_round = context.replan_round + 1
+    second = run(again, opts, context=again_context)
+    second.warnings.insert(0, f"first trajectory rejected ({why}); re-planned with "
+                              f"manipulability >= {opts.min_manipulability:g} enforced")
+    for name, val in out.timings.items():
+        second.timings[f"first_{name}"] = val
+    if second.status is not Status.SOLVED:
+        second.status = Status.REJECTED_SINGULARITY
+        second.message = f"re-planning away from the singularity failed ({second.message or second.status.value}); {why}"
+    return second
 
 
 def _certified(problem: PlanningProblem, context: PlanningContext) -> Any:  # noqa: ANN401
