@@ -104,82 +104,23 @@ def time_path(
     """
     if jerk is not None and not (isinstance(jerk, int | float) and 0 < jerk <= 1):
         raise TimingError(f"jerk scaling must be in (0, 1] or None, got {jerk!r}")
-    names = list(robot.joint_names)
-    vmax, amax = robot.velocity_limits, robot.acceleration_limits
-    effort = has_effort_limits(robot)
-    if torque and not effort:
-        raise TimingError(
-            f"torque limits were requested but robot {getattr(robot, 'name', '?')!r} has no usable "
-            f"effort limits (URDF <limit effort> of {dict(zip(names, np.round(robot.effort_limits, 3).tolist(), strict=False))}); "
-            "drop --torque / limits.torque"
-        )
-    torque_fn = RobotTorque(robot) if effort else None
-    effort_max = robot.effort_limits if effort else None
-    scaled_v, scaled_a = vmax * velocity_scaling, amax * acceleration_scaling
-    timings: dict[str, float] = {}
-
-    def retime(use_torque: bool) -> Trajectory:
-        t0 = time.perf_counter()
-        topts = TimingOptions(
-            velocity_scaling=velocity_scaling,
-            acceleration_scaling=acceleration_scaling,
-            use_torque=use_torque,
-            torque_tolerance=0.0,  # "solved" never means a torque above the limit
-        )
-        try:
-            return retime_validated(
-                path, vmax, amax, joint_names=names, options=topts,
-                torque_fn=torque_fn if use_torque else None,
-                effort_max=effort_max if use_torque else None,
-                is_collision_free=is_collision_free,
-                position_lower=position_lower, position_upper=position_upper, certify=certify,
-            )  # fmt: skip
-        finally:
-            key = "torque_retime" if use_torque and not torque else "retime"
-            timings[key] = timings.get(key, 0.0) + time.perf_counter() - t0
-
-    def check(traj: Any, jmax: np.ndarray | None) -> LimitReport:
-        t0 = time.perf_counter()
-        rep = check_limits(
-            traj, scaled_v, scaled_a, rate_hz=rate_hz, torque_fn=torque_fn, effort_max=effort_max,
-            position_lower=position_lower, position_upper=position_upper, jerk_max=jmax,
-            torque_tolerance=0.0,
-        )  # fmt: skip
-        timings["check"] = timings.get("check", 0.0) + time.perf_counter() - t0
-        return rep
-
-    traj = retime(torque)
-    lim = check(traj, None)
-    mode = TorqueCheck.CONSTRAINED if torque else (TorqueCheck.CHECKED if effort else TorqueCheck.NOT_CHECKED)
+    job = _TimingJob(robot, path, velocity_scaling, acceleration_scaling, torque, is_collision_free,
+                     position_lower, position_upper, rate_hz, certify)
+    traj = job.retime(torque)
+    lim = job.check(traj, None)
+    mode = TorqueCheck.CONSTRAINED if torque else (TorqueCheck.CHECKED if job.effort else TorqueCheck.NOT_CHECKED)
     before = math.nan
-    if effort and not torque and _torque_violated(lim):
+    if job.effort and not torque and _torque_violated(lim):
         before = 100.0 * float(np.max(lim.torque_utilisation))  # type: ignore[arg-type]
-        traj = retime(True)
-        lim = check(traj, None)
+        traj = job.retime(True)
+        lim = job.check(traj, None)
         mode = TorqueCheck.RETIMED
-    jmax = None
+    jmax = None if jerk is None else np.asarray(robot.jerk_limits, dtype=float) * float(jerk)
     unlimited = math.nan
-    if jerk is not None and traj.duration > 0:
-        from manipplan.timing.jerk import jerk_limit
-
-        t0 = time.perf_counter()
-        jmax = np.asarray(robot.jerk_limits, dtype=float) * float(jerk)
+    if jmax is not None and traj.duration > 0:
         unlimited = traj.duration
-        jt = jerk_limit(traj, jmax, vmax=scaled_v, amax=scaled_a, rate_hz=rate_hz,
-                        torque_fn=torque_fn, effort_max=effort_max)  # fmt: skip
-        # same geometric path as the validated TOPP-RA trajectory; re-validate its samples anyway
-        _t, q = collision_samples(jt, max_step=TimingOptions().collision_step, rate_hz=rate_hz)
-        bad = _invalid_mask(q, is_collision_free, position_lower, position_upper, 1e-9)
-        timings["jerk"] = time.perf_counter() - t0
-        if bad.any():
-            k = int(np.argmax(bad))
-            raise TimingError(
-                f"the jerk-limited trajectory is invalid (collision or position limit) at t={_t[k]:.4f} s"
-            )
-        traj = jt
-        lim = check(traj, jmax)
-    elif jerk is not None:
-        jmax = np.asarray(robot.jerk_limits, dtype=float) * float(jerk)
+        traj = job.jerk_limited(traj, jmax)
+        lim = job.check(traj, jmax)
     return TimedResult(
         trajectory=traj,
         limits=lim,
@@ -187,8 +128,86 @@ def time_path(
         torque_before_pct=before,
         jerk_limits=jmax,
         unlimited_jerk_duration=unlimited,
-        timings=timings,
+        timings=job.timings,
     )
+
+
+class _TimingJob:
+    """What :func:`time_path` does with one path for one robot: retime it (with or without torque
+    constraints), check a trajectory at ``rate_hz``, jerk-limit it; wall times in ``timings``."""
+
+    def __init__(self, robot: Any, path: np.ndarray, velocity_scaling: float, acceleration_scaling: float,  # noqa: ANN401
+                 torque: bool, is_collision_free: CollisionFreeFn | None, position_lower: np.ndarray | None,
+                 position_upper: np.ndarray | None, rate_hz: float, certify: Any) -> None:  # noqa: ANN401
+        names = list(robot.joint_names)
+        self.effort = has_effort_limits(robot)
+        if torque and not self.effort:
+            raise TimingError(
+                f"torque limits were requested but robot {getattr(robot, 'name', '?')!r} has no usable "
+                f"effort limits (URDF <limit effort> of {dict(zip(names, np.round(robot.effort_limits, 3).tolist(), strict=False))}); "
+                "drop --torque / limits.torque"
+            )
+        self.robot, self.path, self.names, self.torque = robot, path, names, torque
+        self.velocity_scaling, self.acceleration_scaling = velocity_scaling, acceleration_scaling
+        self.vmax, self.amax = robot.velocity_limits, robot.acceleration_limits
+        self.scaled_v, self.scaled_a = self.vmax * velocity_scaling, self.amax * acceleration_scaling
+        self.torque_fn = RobotTorque(robot) if self.effort else None
+        self.effort_max = robot.effort_limits if self.effort else None
+        self.is_collision_free, self.certify, self.rate_hz = is_collision_free, certify, rate_hz
+        self.lower, self.upper = position_lower, position_upper
+        self.timings: dict[str, float] = {}
+
+    def _add_time(self, key: str, t0: float) -> None:
+        self.timings[key] = self.timings.get(key, 0.0) + time.perf_counter() - t0
+
+    def retime(self, use_torque: bool) -> Trajectory:
+        """The collision-aware TOPP-RA trajectory (under torque constraints with ``use_torque``)."""
+        t0 = time.perf_counter()
+        topts = TimingOptions(
+            velocity_scaling=self.velocity_scaling,
+            acceleration_scaling=self.acceleration_scaling,
+            use_torque=use_torque,
+            torque_tolerance=0.0,  # "solved" never means a torque above the limit
+        )
+        try:
+            return retime_validated(
+                self.path, self.vmax, self.amax, joint_names=self.names, options=topts,
+                torque_fn=self.torque_fn if use_torque else None,
+                effort_max=self.effort_max if use_torque else None,
+                is_collision_free=self.is_collision_free,
+                position_lower=self.lower, position_upper=self.upper, certify=self.certify,
+            )  # fmt: skip
+        finally:
+            self._add_time("torque_retime" if use_torque and not self.torque else "retime", t0)
+
+    def check(self, traj: Any, jmax: np.ndarray | None) -> LimitReport:  # noqa: ANN401
+        """Every limit of ``traj`` at ``rate_hz`` (torque whenever the robot has effort limits)."""
+        t0 = time.perf_counter()
+        rep = check_limits(
+            traj, self.scaled_v, self.scaled_a, rate_hz=self.rate_hz, torque_fn=self.torque_fn,
+            effort_max=self.effort_max, position_lower=self.lower, position_upper=self.upper, jerk_max=jmax,
+            torque_tolerance=0.0,
+        )  # fmt: skip
+        self._add_time("check", t0)
+        return rep
+
+    def jerk_limited(self, traj: Trajectory, jmax: np.ndarray) -> Any:  # noqa: ANN401
+        """A jerk-bounded time law on ``traj``'s geometric path, its samples re-validated."""
+        from manipplan.timing.jerk import jerk_limit
+
+        t0 = time.perf_counter()
+        jt = jerk_limit(traj, jmax, vmax=self.scaled_v, amax=self.scaled_a, rate_hz=self.rate_hz,
+                        torque_fn=self.torque_fn, effort_max=self.effort_max)  # fmt: skip
+        # same geometric path as the validated TOPP-RA trajectory; re-validate its samples anyway
+        _t, q = collision_samples(jt, max_step=TimingOptions().collision_step, rate_hz=self.rate_hz)
+        bad = _invalid_mask(q, self.is_collision_free, self.lower, self.upper, 1e-9)
+        self.timings["jerk"] = time.perf_counter() - t0
+        if bad.any():
+            k = int(np.argmax(bad))
+            raise TimingError(
+                f"the jerk-limited trajectory is invalid (collision or position limit) at t={_t[k]:.4f} s"
+            )
+        return jt
 
 
 def _torque_violated(lim: LimitReport) -> bool:

@@ -259,77 +259,89 @@ def retime_validated(
     opts = TimingOptions() if options is None else options
     prob = _prepare(path, vmax, amax, joint_names, opts, torque_fn, effort_max)
     n = len(prob.names)
-    lo = (
-        None
-        if position_lower is None
-        else _vector(position_lower, n, "position_lower", positive=False)
-    )
-    hi = (
-        None
-        if position_upper is None
-        else _vector(position_upper, n, "position_upper", positive=False)
-    )
-    bad_wp = _invalid_mask(prob.source, is_collision_free, lo, hi, opts.position_tolerance)
-    if bad_wp.any():
-        i = int(np.flatnonzero(bad_wp)[0])
-        raise TimingError(
-            f"input waypoint {i} is itself invalid (in collision or outside the position limits): "
-            f"q={np.round(prob.source[i], 6).tolist()}; the path must be valid before retiming"
-        )
+    lo = None if position_lower is None else _vector(position_lower, n, "position_lower", positive=False)
+    hi = None if position_upper is None else _vector(position_upper, n, "position_upper", positive=False)
+    _check_waypoints(prob, is_collision_free, lo, hi, opts.position_tolerance)
     inserted = 0
     passes = 0
     while True:
         traj = _retime_problem(prob)
         if traj.duration == 0.0:
             return traj
+        segs = None
         if certify is not None and passes < opts.max_path_repairs:
             # the certificate covers the whole spline, the position limits are exact per piece:
             # no sampling needed (the sampled diagnosis below runs only for the error message)
             segs = _certified_bad_segments(traj, prob, certify, lo, hi, opts.position_tolerance)
-            if segs is not None:
-                if not len(segs):
-                    return dataclasses.replace(traj, path_repairs=passes, inserted_waypoints=inserted)
-                marked = np.unique(np.concatenate([segs - 1, segs, segs + 1]))
-                marked = marked[(marked >= 0) & (marked < len(prob.knots) - 1)]
-                prob, k = _densify(prob, marked)
-                inserted += k
-                passes += 1
-                continue
-        t, q = collision_samples(traj, max_step=opts.collision_step, rate_hz=opts.sample_rate_hz)
-        sample_fn = is_collision_free if certify is None else None
-        bad = _invalid_mask(q, sample_fn, lo, hi, opts.position_tolerance)
-        if certify is not None:
-            bad |= _uncertified_samples(traj, certify, t)
-        if not bad.any():
+        if segs is None:
+            segs = _sampled_bad_segments(traj, prob, is_collision_free, certify, lo, hi, passes, inserted)
+        if not len(segs):
             return dataclasses.replace(traj, path_repairs=passes, inserted_waypoints=inserted)
-        s_bad, _, _ = traj.path_state(t[bad])
-        seg = np.clip(
-            np.searchsorted(prob.s_knots, s_bad, side="right") - 1, 0, len(prob.knots) - 2
-        )
-        if passes >= opts.max_path_repairs:
-            t0 = float(t[bad][0])
-            where = _source_location(prob, float(s_bad[0]))
-            # is the straight segment itself invalid there? (then no timing can help)
-            f = float(np.interp(s_bad[0], prob.s_knots, prob.knot_source_index))
-            i = min(int(math.floor(f)), len(prob.source) - 2)
-            q_poly = prob.source[i] + (f - i) * (prob.source[i + 1] - prob.source[i])
-            own = bool(
-                _invalid_mask(q_poly[None, :], is_collision_free, lo, hi, opts.position_tolerance)[
-                    0
-                ]
-            )
-            hint = (
-                "the straight segment of the input path is itself invalid there: re-plan it"
-                if own
-                else "give the planner's path more clearance or more waypoints"
-            )
-            raise TimingError(
-                f"the timed trajectory leaves the valid region at t={t0:.4f} s, {where} of the input "
-                f"path ({int(bad.sum())} invalid samples) and {passes} densification passes "
-                f"({inserted} inserted waypoints) did not fix it; {hint}"
-            )
-        marked = np.unique(np.concatenate([seg - 1, seg, seg + 1]))
+        marked = np.unique(np.concatenate([segs - 1, segs, segs + 1]))
         marked = marked[(marked >= 0) & (marked < len(prob.knots) - 1)]
         prob, k = _densify(prob, marked)
         inserted += k
         passes += 1
+
+
+def _check_waypoints(prob: _Problem, is_collision_free: CollisionFreeFn | None, lo: np.ndarray | None,
+                     hi: np.ndarray | None, tol: float) -> None:
+    """Raise when an input waypoint is itself invalid (no timing can help)."""
+    bad_wp = _invalid_mask(prob.source, is_collision_free, lo, hi, tol)
+    if bad_wp.any():
+        i = int(np.flatnonzero(bad_wp)[0])
+        raise TimingError(
+            f"input waypoint {i} is itself invalid (in collision or outside the position limits): "
+            f"q={np.round(prob.source[i], 6).tolist()}; the path must be valid before retiming"
+        )
+
+
+def _sampled_bad_segments(
+    traj: Trajectory,
+    prob: _Problem,
+    is_collision_free: CollisionFreeFn | None,
+    certify: Callable[[Trajectory], np.ndarray] | None,
+    lo: np.ndarray | None,
+    hi: np.ndarray | None,
+    passes: int,
+    inserted: int,
+) -> np.ndarray:
+    """The knot segments with invalid samples of the timed trajectory (at most
+    ``opts.collision_step`` apart; the pieces ``certify`` refuses when given); raises
+    :class:`TimingError` with the evidence when there are some and no repair pass is left."""
+    opts = prob.opts
+    t, q = collision_samples(traj, max_step=opts.collision_step, rate_hz=opts.sample_rate_hz)
+    sample_fn = is_collision_free if certify is None else None
+    bad = _invalid_mask(q, sample_fn, lo, hi, opts.position_tolerance)
+    if certify is not None:
+        bad |= _uncertified_samples(traj, certify, t)
+    if not bad.any():
+        return np.zeros(0, dtype=np.int64)
+    s_bad, _, _ = traj.path_state(t[bad])
+    if passes >= opts.max_path_repairs:
+        raise _unrepaired(prob, is_collision_free, lo, hi, float(t[bad][0]), float(s_bad[0]),
+                          int(bad.sum()), passes, inserted)
+    return np.clip(np.searchsorted(prob.s_knots, s_bad, side="right") - 1, 0, len(prob.knots) - 2)
+
+
+def _unrepaired(prob: _Problem, is_collision_free: CollisionFreeFn | None, lo: np.ndarray | None,
+                hi: np.ndarray | None, t0: float, s0: float, n_bad: int, passes: int,
+                inserted: int) -> TimingError:
+    """The error for a timed trajectory still invalid at time ``t0`` (path parameter ``s0``) after
+    every repair pass, saying whether the straight segment there is itself invalid."""
+    where = _source_location(prob, s0)
+    # is the straight segment itself invalid there? (then no timing can help)
+    f = float(np.interp(s0, prob.s_knots, prob.knot_source_index))
+    i = min(int(math.floor(f)), len(prob.source) - 2)
+    q_poly = prob.source[i] + (f - i) * (prob.source[i + 1] - prob.source[i])
+    own = bool(_invalid_mask(q_poly[None, :], is_collision_free, lo, hi, prob.opts.position_tolerance)[0])
+    hint = (
+        "the straight segment of the input path is itself invalid there: re-plan it"
+        if own
+        else "give the planner's path more clearance or more waypoints"
+    )
+    return TimingError(
+        f"the timed trajectory leaves the valid region at t={t0:.4f} s, {where} of the input "
+        f"path ({n_bad} invalid samples) and {passes} densification passes "
+        f"({inserted} inserted waypoints) did not fix it; {hint}"
+    )
