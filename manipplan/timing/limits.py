@@ -220,31 +220,19 @@ def check_limits(
     n = len(names)
     vmax = _vector(vmax, n, "vmax", positive=True)
     amax = _vector(amax, n, "amax", positive=True)
+    if (torque_fn is None) != (effort_max is None):
+        raise TimingError("check_limits: give both torque_fn and effort_max, or neither")
     need_q = torque_fn is not None or position_lower is not None or position_upper is not None
-    if isinstance(traj, Trajectory) and not need_q:
-        t = _uniform_times(traj.duration, rate_hz)
-        _, qd, qdd = traj._sample(t, positions=False)
-        q = None
-    else:
-        t, q, qd, qdd = traj.sample_uniform(rate_hz)
+    t, q, qd, qdd = _limit_samples(traj, rate_hz, need_q)
     v_util, peaks = _peak("velocity", qd, vmax, t, names, velocity_tolerance)
     a_util, a_peaks = _peak("acceleration", qdd, amax, t, names, acceleration_tolerance)
     peaks += a_peaks
     j_util = None
     if jerk_max is not None:
         jmax = _vector(jerk_max, n, "jerk_max", positive=True)
-        jerk = np.zeros_like(qdd)
-        if len(t) > 1:
-            jerk[1:] = np.diff(qdd, axis=0) / np.maximum(np.diff(t), 1e-12)[:, None]
-        exact = getattr(traj, "sample_with_jerk", None)
-        if exact is not None:
-            analytic = exact(t)[3]
-            jerk = np.where(np.abs(analytic) > np.abs(jerk), analytic, jerk)
-        j_util, j_peaks = _peak("jerk", jerk, jmax, t, names, jerk_tolerance)
+        j_util, j_peaks = _peak("jerk", _sampled_jerk(traj, t, qdd), jmax, t, names, jerk_tolerance)
         peaks += j_peaks
     tau_util = None
-    if (torque_fn is None) != (effort_max is None):
-        raise TimingError("check_limits: give both torque_fn and effort_max, or neither")
     if torque_fn is not None:
         emax = _vector(effort_max, n, "effort_max", positive=True)
         assert q is not None
@@ -252,25 +240,10 @@ def check_limits(
         tau_util, t_peaks = _peak("torque", tau, emax, t, names, torque_tolerance)
         peaks += t_peaks
     for bound, sign in ((position_lower, -1.0), (position_upper, 1.0)):
-        if bound is None:
-            continue
-        b = _vector(bound, n, "position_lower" if sign < 0 else "position_upper", positive=False)
-        assert q is not None
-        over = sign * (q - b[None, :])  # > 0 beyond the bound
-        imax = np.argmax(over, axis=0)
-        for j in range(n):
-            peaks.append(
-                LimitPeak(
-                    quantity="position",
-                    joint=names[j],
-                    joint_index=j,
-                    time=float(t[imax[j]]),
-                    value=float(q[imax[j], j]),
-                    limit=float(b[j]),
-                    excess=float(over[imax[j], j]),
-                    tolerance=position_tolerance,
-                )
-            )
+        if bound is not None:
+            assert q is not None
+            b = _vector(bound, n, "position_lower" if sign < 0 else "position_upper", positive=False)
+            peaks += _position_peaks(q, b, sign, t, names, position_tolerance)
     return LimitReport(
         joint_names=names,
         rate_hz=float(rate_hz),
@@ -286,6 +259,52 @@ def check_limits(
         start_acceleration=np.array(qdd[0], dtype=float),
         end_acceleration=np.array(qdd[-1], dtype=float),
     )
+
+
+def _limit_samples(
+    traj: TimedPath, rate_hz: float, need_q: bool
+) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
+    """``(t, q, qd, qdd)`` at ``rate_hz``; ``q`` None when not needed (a :class:`Trajectory`
+    then skips evaluating the positions)."""
+    if isinstance(traj, Trajectory) and not need_q:
+        t = _uniform_times(traj.duration, rate_hz)
+        _, qd, qdd = traj._sample(t, positions=False)
+        return t, None, qd, qdd
+    return traj.sample_uniform(rate_hz)
+
+
+def _sampled_jerk(traj: TimedPath, t: np.ndarray, qdd: np.ndarray) -> np.ndarray:
+    """(M, n) jerk at the samples: the larger of the finite difference of ``qdd`` and, for
+    trajectories with ``sample_with_jerk``, the analytic jerk."""
+    jerk = np.zeros_like(qdd)
+    if len(t) > 1:
+        jerk[1:] = np.diff(qdd, axis=0) / np.maximum(np.diff(t), 1e-12)[:, None]
+    exact = getattr(traj, "sample_with_jerk", None)
+    if exact is not None:
+        analytic = exact(t)[3]
+        jerk = np.where(np.abs(analytic) > np.abs(jerk), analytic, jerk)
+    return jerk
+
+
+def _position_peaks(
+    q: np.ndarray, bound: np.ndarray, sign: float, t: np.ndarray, names: Sequence[str], tol: float
+) -> list[LimitPeak]:
+    """One peak per joint of how far ``q`` goes beyond ``bound`` (``sign`` -1: a lower bound)."""
+    over = sign * (q - bound[None, :])  # > 0 beyond the bound
+    imax = np.argmax(over, axis=0)
+    return [
+        LimitPeak(
+            quantity="position",
+            joint=names[j],
+            joint_index=j,
+            time=float(t[imax[j]]),
+            value=float(q[imax[j], j]),
+            limit=float(bound[j]),
+            excess=float(over[imax[j], j]),
+            tolerance=tol,
+        )
+        for j in range(len(names))
+    ]
 
 
 def peak_torque_utilisation(

@@ -348,6 +348,107 @@ def _stall(sd: np.ndarray) -> int | None:
     return int(bad[0]) + 1 if len(bad) else None
 
 
+@dataclasses.dataclass
+class _Pieces:
+    """The rest-to-rest pieces of one retiming and their state: grid, TOPP-RA solution (sd,
+    spline; None: to solve), time scale and effort scale per piece; repairs done, solve time."""
+
+    ranges: list[tuple[int, int]]  # knot index ranges (a, b)
+    grids: list[np.ndarray]
+    sols: list[tuple[np.ndarray, Any] | None]
+    scales: np.ndarray
+    effort_scales: np.ndarray
+    end_s: np.ndarray  # (P,) path parameter at the end of each piece
+    repairs: int = 0
+    solve_time: float = 0.0
+
+
+def _initial_pieces(prob: _Problem, memo: dict[tuple[int, int], tuple[Any, ...]]) -> _Pieces:
+    """The pieces of ``prob`` on their initial grids (those found in ``memo`` as solved there)."""
+    opts = prob.opts
+    ranges = _pieces(prob.knot_stop)
+    total_len = float(prob.s_knots[-1])
+    grids: list[np.ndarray] = []
+    for a, b in ranges:
+        want = None
+        if opts.grid_points is not None:
+            frac = (prob.s_knots[b] - prob.s_knots[a]) / total_len
+            want = max(1, int(round((opts.grid_points - 1) * frac)))
+        grids.append(_make_grid(prob.s_knots[a : b + 1], opts, want))
+    if prob.torque_fn is not None:
+        _static_torque_check(prob, np.concatenate(grids))
+    P = len(ranges)
+    st = _Pieces(ranges=ranges, grids=grids, sols=[None] * P, scales=np.ones(P), effort_scales=np.ones(P),
+                 end_s=np.array([prob.s_knots[b] for _, b in ranges]))
+    for p, key in enumerate(ranges):
+        if key in memo:
+            st.grids[p], st.sols[p], st.scales[p], st.effort_scales[p] = memo[key]
+    return st
+
+
+def _solve_missing(prob: _Problem, st: _Pieces, kinematic: list[Any]) -> None:
+    """TOPP-RA on every piece without a solution (its time scale reset to 1)."""
+    for p, (a, b) in enumerate(st.ranges):
+        if st.sols[p] is None:
+            sd, spline, dt = _solve_piece(prob, a, b, st.grids[p], float(st.effort_scales[p]), kinematic)
+            st.solve_time += dt
+            st.sols[p] = (sd, spline)
+            st.scales[p] = 1.0
+
+
+def _refine_stalled(prob: _Problem, st: _Pieces) -> bool:
+    """Refine the grid of every piece where TOPP-RA all but stops (True when there was one);
+    raises :class:`TimingError` when the refinements are used up."""
+    stalled = [(p, k) for p, sol in enumerate(st.sols) if sol is not None and (k := _stall(sol[0])) is not None]
+    if not stalled:
+        return False
+    p, k = stalled[0]
+    if st.repairs >= prob.opts.max_limit_repairs:
+        s_k = float(st.grids[p][k])
+        sol = st.sols[p]
+        sd_k = float(sol[0][k]) if sol is not None else float("nan")
+        raise TimingError(
+            f"TOPP-RA nearly stops inside the path at s={s_k:.4f} rad, {_source_location(prob, s_k)} "
+            f"(path velocity {sd_k:.3g} 1/s), still after {st.repairs} grid refinements; "
+            "use more grid_points"
+        )
+    st.repairs += 1
+    for p, _ in stalled:
+        st.grids[p] = _refine_grid(st.grids[p])
+        st.sols[p] = None
+    return True
+
+
+def _repair_limits(prob: _Problem, st: _Pieces, traj: Trajectory, report: LimitReport) -> None:
+    """One repair of the limit violations in ``report``: a piece slightly over its velocity or
+    acceleration limits is slowed down by its excess, any other violating piece re-solved on a
+    finer grid (with a lower effort limit for a torque violation). Raises :class:`TimingError`
+    when the repairs are used up."""
+    opts = prob.opts
+    if st.repairs >= opts.max_limit_repairs:
+        raise TimingError(
+            f"timed trajectory still violates a limit after {st.repairs} repair attempts: "
+            f"{report.violations[0].describe()}"
+        )
+    st.repairs += 1
+    last = st.repairs == opts.max_limit_repairs
+    tol_v, tol_a, tol_t = opts.velocity_tolerance, opts.acceleration_tolerance, opts.torque_tolerance
+    torque_bad = any(v.quantity == "torque" for v in report.violations)
+    vr, ar, tr = _piece_ratios(prob, traj, st.end_s, torque_bad)
+    for p in range(len(st.ranges)):
+        v_bad, a_bad, t_bad = vr[p] > 1 + tol_v, ar[p] > 1 + tol_a, tr[p] > 1 + tol_t
+        if not (v_bad or a_bad or t_bad):
+            continue
+        if not t_bad and (last or (vr[p] <= 1.02 and ar[p] <= 1.05)):
+            # exact repair: slow this piece down by its excess (qd ~ 1/k, qdd ~ 1/k^2)
+            st.scales[p] *= max(1.0, vr[p], math.sqrt(ar[p])) * (1.0 + 1e-6)
+            continue
+        st.grids[p] = _refine_grid(st.grids[p])  # re-solve on a finer grid
+        if t_bad:
+            st.effort_scales[p] *= max(0.5, 1.0 - 1.5 * (tr[p] - 1.0) - 0.002)
+        st.sols[p] = None
+
+
 def _retime_once(
     prob: _Problem, memo: dict[tuple[int, int], tuple[Any, ...]] | None = None
 ) -> Trajectory:
@@ -358,100 +459,28 @@ def _retime_once(
     """
     if len(prob.knots) < 2:
         return _trivial(prob)
-    opts = prob.opts
-    pieces = _pieces(prob.knot_stop)
-    total_len = float(prob.s_knots[-1])
-    grids: list[np.ndarray] = []
-    for a, b in pieces:
-        want = None
-        if opts.grid_points is not None:
-            frac = (prob.s_knots[b] - prob.s_knots[a]) / total_len
-            want = max(1, int(round((opts.grid_points - 1) * frac)))
-        grids.append(_make_grid(prob.s_knots[a : b + 1], opts, want))
-    if prob.torque_fn is not None:
-        _static_torque_check(prob, np.concatenate(grids))
-    P = len(pieces)
-    piece_end_s = np.array([prob.s_knots[b] for _, b in pieces])
-    sols: list[tuple[np.ndarray, Any] | None] = [None] * P
-    scales = np.ones(P)
-    effort_scales = np.ones(P)
     memo = {} if memo is None else memo
-    for p, key in enumerate(pieces):
-        if key in memo:
-            grids[p], sols[p], scales[p], effort_scales[p] = memo[key]
-    solve_time = 0.0
-    repairs = 0
-    tol_v, tol_a, tol_t = (
-        opts.velocity_tolerance,
-        opts.acceleration_tolerance,
-        opts.torque_tolerance,
-    )
+    st = _initial_pieces(prob, memo)
     kinematic = _kinematic_constraints(prob)
     while True:
-        for p, (a, b) in enumerate(pieces):
-            if sols[p] is None:
-                sd, spline, dt = _solve_piece(
-                    prob, a, b, grids[p], float(effort_scales[p]), kinematic
-                )
-                solve_time += dt
-                sols[p] = (sd, spline)
-                scales[p] = 1.0
-        stalled = [
-            (p, k)
-            for p, sol in enumerate(sols)
-            if sol is not None and (k := _stall(sol[0])) is not None
-        ]
-        if stalled:
-            p, k = stalled[0]
-            if repairs >= opts.max_limit_repairs:
-                s_k = float(grids[p][k])
-                sol = sols[p]
-                sd_k = float(sol[0][k]) if sol is not None else float("nan")
-                raise TimingError(
-                    f"TOPP-RA nearly stops inside the path at s={s_k:.4f} rad, {_source_location(prob, s_k)} "
-                    f"(path velocity {sd_k:.3g} 1/s), still after {repairs} grid refinements; "
-                    "use more grid_points"
-                )
-            repairs += 1
-            for p, _ in stalled:
-                grids[p] = _refine_grid(grids[p])
-                sols[p] = None
+        _solve_missing(prob, st, kinematic)
+        if _refine_stalled(prob, st):
             continue
-        done = [s for s in sols if s is not None]
+        done = [s for s in st.sols if s is not None]
         traj = _assemble(
             prob,
-            grids,
-            [sd / scales[p] for p, (sd, _) in enumerate(done)],
+            st.grids,
+            [sd / st.scales[p] for p, (sd, _) in enumerate(done)],
             [sp for _, sp in done],
-            limit_repairs=repairs,
-            solve_time_s=solve_time,
+            limit_repairs=st.repairs,
+            solve_time_s=st.solve_time,
         )
         report = _check(prob, traj)
         if report.ok:
-            for p, key in enumerate(pieces):
-                memo[key] = (grids[p], sols[p], scales[p], effort_scales[p])
+            for p, key in enumerate(st.ranges):
+                memo[key] = (st.grids[p], st.sols[p], st.scales[p], st.effort_scales[p])
             return dataclasses.replace(traj, limits=report)
-        if repairs >= opts.max_limit_repairs:
-            raise TimingError(
-                f"timed trajectory still violates a limit after {repairs} repair attempts: "
-                f"{report.violations[0].describe()}"
-            )
-        repairs += 1
-        last = repairs == opts.max_limit_repairs
-        torque_bad = any(v.quantity == "torque" for v in report.violations)
-        vr, ar, tr = _piece_ratios(prob, traj, piece_end_s, torque_bad)
-        for p in range(P):
-            v_bad, a_bad, t_bad = vr[p] > 1 + tol_v, ar[p] > 1 + tol_a, tr[p] > 1 + tol_t
-            if not (v_bad or a_bad or t_bad):
-                continue
-            if not t_bad and (last or (vr[p] <= 1.02 and ar[p] <= 1.05)):
-                # exact repair: slow this piece down by its excess (qd ~ 1/k, qdd ~ 1/k^2)
-                scales[p] *= max(1.0, vr[p], math.sqrt(ar[p])) * (1.0 + 1e-6)
-                continue
-            grids[p] = _refine_grid(grids[p])  # re-solve on a finer grid
-            if t_bad:
-                effort_scales[p] *= max(0.5, 1.0 - 1.5 * (tr[p] - 1.0) - 0.002)
-            sols[p] = None
+        _repair_limits(prob, st, traj, report)
 
 
 def retime(
