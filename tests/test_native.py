@@ -150,20 +150,21 @@ def test_pair_distances_match_pin_compute_distance(lib, mbm_dir, panda):
     prob = problem_from_moveit(load_moveit(sc, rq), panda, time_limit=1.0, validation_backend="coal")
     v = CertifiedValidator(make_checker(prob.robot, prob.scene, "coal"))
     pd = v.distances
-    assert pd._native is not None and pd._native_hull is not None
-    for gd in (pd._gdata, pd._gdata_hull):
+    assert pd.native is not None and v.native_search is pd.native
+    py = pd._python()
+    for gd in (py.gdata, py.gdata_hull):
         assert native.request_fields_uniform(gd.distanceRequests, pd.pin_idx, distance=True) == []
     rng = np.random.default_rng(5)
     pairs = np.arange(len(pd.pin_idx))
     n_neg, viol = 0, 0.0
     for q in _states(prob.robot, rng, 40):
         nat_m, nat_h = pd.exact_raw(q, pairs), pd.hull_raw(q, pairs)
-        keep = pd._native, pd._native_hull
-        pd._native = pd._native_hull = None  # Python: pin.updateGeometryPlacements + computeDistance
+        keep = pd.native
+        pd.native = None  # Python: pin.updateGeometryPlacements + computeDistance
         try:
             py_m, py_h = pd.exact_raw(q, pairs), pd.hull_raw(q, pairs)
         finally:
-            pd._native, pd._native_hull = keep
+            pd.native = keep
         np.testing.assert_allclose(nat_m, py_m, rtol=0, atol=1e-9)
         np.testing.assert_allclose(nat_h, py_h, rtol=0, atol=1e-9)
         viol = max(viol, float(np.max(nat_h - nat_m)))

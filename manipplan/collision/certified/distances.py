@@ -1,7 +1,12 @@
 """coal's distances of single checked pairs, for the certified check: exact (meshes) and on the
 convex hulls (a mesh lies inside its hull, so GJK on the hulls, ~2 µs, bounds coal's mesh
 distance, 10-400 µs, from below; the mesh distance is computed only where the hull bound is
-near contact)."""
+near contact).
+
+With the compiled library (:mod:`manipplan.collision.native`) both come from one library model
+(:class:`~manipplan.collision.native.certifier.NativeCertifier`, which also runs the whole
+certified search); without it, from pin's ``computeDistance`` on the geometry model and on a copy
+of it whose meshes are replaced by their hulls (built on first use)."""
 
 from __future__ import annotations
 
@@ -14,85 +19,107 @@ _HULL_NEAR = 0.005  # [m] below this convex-hull distance, a mesh pair's exact d
 CLEARANCE_EXACT_WITHIN = 0.02  # [m] clearance profile: exact (mesh) distances below this
 
 
-class PairDistances:
-    """Per-pair coal distances of the geometry model ``gm`` of ``robot`` (pairs named by their
-    index in ``pin_idx``, the collision pairs of ``gm``). Counts its queries in ``n_exact``
-    (mesh distances) and ``n_hull`` (convex-hull distances)."""
+class _PinModels:
+    """pin's GeometryData of the geometry model and of its hull copy (the Python path)."""
 
-    def __init__(self, robot: Any, gm: Any, pin_idx: np.ndarray) -> None:  # noqa: ANN401
-        import coal
+    def __init__(self, robot: Any, gm: Any, hull_of: list) -> None:  # noqa: ANN401
         import pinocchio as pin
 
         from ..coal_backend import _deterministic_gjk
-        from ..meshes import convex_hull
 
-        self._pin = pin
-        self.robot = robot
-        self.pin_idx = pin_idx
-        self.n_exact = 0
-        self.n_hull = 0
-        self._data = robot.model.createData()
-        self._gm = gm
-        self._gdata = pin.GeometryData(gm)
-        # the same model with every mesh replaced by its convex hull
-        gm_h = gm.copy()
-        hull_exact = np.ones(gm.ngeoms, dtype=bool)
-        for k, go in enumerate(gm_h.geometryObjects):
-            g = go.geometry
-            if isinstance(g, coal.BVHModelBase):
-                try:
-                    go.geometry = convex_hull(g)  # built once per mesh (robot meshes are shared)
-                    hull_exact[k] = False
-                except ValueError:  # degenerate mesh: keep the mesh itself (exact)
-                    pass
-        self._gm_hull = gm_h
-        self._gdata_hull = pin.GeometryData(gm_h)
-        for gd in (self._gdata, self._gdata_hull):
+        self.data = robot.model.createData()
+        self.gm = gm
+        self.gdata = pin.GeometryData(gm)
+        gm_h = gm.copy()  # the same model with every mesh replaced by its convex hull
+        for go, hull in zip(gm_h.geometryObjects, hull_of, strict=True):
+            if hull is not None:
+                go.geometry = hull
+        self.gm_hull = gm_h
+        self.gdata_hull = pin.GeometryData(gm_h)
+        for gd in (self.gdata, self.gdata_hull):
             _deterministic_gjk(gd)
             for k in range(len(gd.distanceRequests)):
                 req = gd.distanceRequests[k]
                 req.rel_err = 0.0
                 req.abs_err = 0.0
-        # the same distances in one compiled call per configuration (manipplan.collision.native)
-        from .. import native
 
-        geoms = native.pair_geometries(gm, pin_idx) if native.library() is not None else None
-        self._native = native.distances_for(robot, gm, self._gdata, pin_idx, pair_geoms=geoms)
-        self._native_hull = native.distances_for(robot, gm_h, self._gdata_hull, pin_idx, meshes=gm,
-                                                 pair_geoms=geoms)
-        cps = gm.collisionPairs
+
+class PairDistances:
+    """Per-pair coal distances of the geometry model ``gm`` of ``robot`` (pairs named by their
+    index in ``pin_idx``, the collision pairs of ``gm``; ``pair_geoms``: their first and second
+    geometries, if known). Counts its queries in ``n_exact`` (mesh distances) and ``n_hull``
+    (convex-hull distances).
+
+    ``requests``: pin's distance requests of a GeometryData of ``gm`` (e.g. the checker's), whose
+    GJK settings the compiled model copies; ``kinematics``: the sphere model's kinematic tables.
+    ``native`` is the compiled model (None: pin from Python)."""
+
+    def __init__(self, robot: Any, gm: Any, pin_idx: np.ndarray, *, pair_geoms: tuple | None = None,  # noqa: ANN401
+                 requests: Any = None, kinematics: tuple | None = None) -> None:  # noqa: ANN401
+        import coal
+
+        from .. import native
+        from ..meshes import convex_hull
+
+        self._pin_mod: Any = None
+        self.robot = robot
+        self.pin_idx = np.asarray(pin_idx, dtype=np.int64)
+        self.n_exact = 0
+        self.n_hull = 0
+        self._gm = gm
+        hull_of: list = []
+        for go in gm.geometryObjects:
+            g = go.geometry
+            h = None
+            if isinstance(g, coal.BVHModelBase):
+                try:
+                    h = convex_hull(g)  # built once per mesh (robot meshes are shared)
+                except ValueError:  # degenerate mesh: keep the mesh itself (exact)
+                    h = None
+            hull_of.append(h)
+        self._hull_of = hull_of
+        g1, g2 = pair_geoms if pair_geoms is not None else native.pair_geometries(gm, self.pin_idx)
+        own = np.array([h is None for h in hull_of], dtype=bool)
         # pairs whose hull distance is their exact distance (no mesh on either side)
-        self.hull_exact = np.array(
-            [bool(hull_exact[int(cps[int(k)].first)] and hull_exact[int(cps[int(k)].second)]) for k in pin_idx],
-            dtype=bool)
+        self.hull_exact = own[np.asarray(g1, dtype=np.int64)] & own[np.asarray(g2, dtype=np.int64)] \
+            if len(self.pin_idx) else np.zeros(0, dtype=bool)
+        self._py: _PinModels | None = None
+        self.native: Any = None
+        if kinematics is not None:
+            if requests is None:
+                requests = self._python().gdata.distanceRequests
+            self.native = native.certifier_for(robot, gm, self.pin_idx, (g1, g2), hull_of, requests, kinematics)
+
+    def _python(self) -> _PinModels:
+        if self._py is None:
+            self._py = _PinModels(self.robot, self._gm, self._hull_of)
+        return self._py
+
+    def _pin_distances(self, q: np.ndarray, pairs: np.ndarray, hull: bool) -> np.ndarray:
+        import pinocchio as pin
+
+        m = self._python()
+        gm, gd = (m.gm_hull, m.gdata_hull) if hull else (m.gm, m.gdata)
+        pin.updateGeometryPlacements(self.robot.model, m.data, gm, gd, self.robot.to_pin(q))
+        out = np.empty(len(pairs))
+        for n, p in enumerate(pairs):
+            out[n] = float(pin.computeDistance(gm, gd, int(self.pin_idx[p])).min_distance)
+        return out
 
     def exact_raw(self, q: np.ndarray, pairs: np.ndarray) -> np.ndarray:
         """coal's distance of each listed pair at q [m]."""
-        if self._native is not None:
-            self.n_exact += len(pairs)
-            return self._native.distances(q, pairs)
-        pin = self._pin
-        pin.updateGeometryPlacements(self.robot.model, self._data, self._gm, self._gdata, self.robot.to_pin(q))
-        out = np.empty(len(pairs))
-        for n, p in enumerate(pairs):
-            out[n] = float(pin.computeDistance(self._gm, self._gdata, int(self.pin_idx[p])).min_distance)
         self.n_exact += len(pairs)
-        return out
+        if self.native is not None:
+            return self.native.distances(q, pairs)
+        return self._pin_distances(q, pairs, hull=False)
 
     def hull_raw(self, q: np.ndarray, pairs: np.ndarray) -> np.ndarray:
         """coal's distance of the convex hulls of each listed pair at q [m]: a lower bound on the
         pair's distance (exact for pairs of primitives)."""
-        if self._native_hull is not None:
-            self.n_hull += len(pairs)
-            return self._native_hull.distances(q, pairs)
-        pin = self._pin
-        pin.updateGeometryPlacements(self.robot.model, self._data, self._gm_hull, self._gdata_hull,
-                                     self.robot.to_pin(q))
-        out = np.empty(len(pairs))
-        for n, p in enumerate(pairs):
-            out[n] = float(pin.computeDistance(self._gm_hull, self._gdata_hull, int(self.pin_idx[p])).min_distance)
         self.n_hull += len(pairs)
-        return out
+        if self.native is not None:
+            return self.native.distances(q, pairs, hull=True)
+        return self._pin_distances(q, pairs, hull=True)
 
     def distances(self, q: np.ndarray, pairs: np.ndarray, near: float) -> np.ndarray:
         """Per listed pair at q [m]: coal's exact distance where the convex-hull distance is below

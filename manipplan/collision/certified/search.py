@@ -263,6 +263,8 @@ def certify_spline(v: CertifiedValidator, c: np.ndarray, x: np.ndarray, absd: np
     configurations evaluated). ``info``: ``reason``, ``pair`` (-1: none), ``min_clearance`` and,
     for contact, ``clearance`` and ``s``."""
     h = np.diff(x)
+    if v.native_search is not None:
+        return _native(v, 1, c, x, absd, int((h > 0).sum()))
 
     def cubic(s: np.ndarray, G: np.ndarray) -> np.ndarray:
         u = (s * h[G])[:, None]
@@ -275,6 +277,8 @@ def certify_segments(v: CertifiedValidator, A: np.ndarray, D: np.ndarray) -> Res
     """Certify the straight segments ``A[k] + s D[k]``, s ∈ [0, 1] (rows of ``A``, ``D``), in one
     search; returns what :func:`certify_spline` returns (keys: segment indices). One segment is
     the planner's hot path (the OMPL motion validator), so it is evaluated without indexing."""
+    if v.native_search is not None:
+        return _native(v, 0, A, D, np.abs(D), len(A))
     if len(A) == 1:
         a, d = A[0], D[0]
 
@@ -288,3 +292,31 @@ def certify_segments(v: CertifiedValidator, A: np.ndarray, D: np.ndarray) -> Res
     return _Search(v, line, np.arange(len(A)), np.abs(D)).run()
 
 
+
+
+def _native(v: CertifiedValidator, kind: int, A: np.ndarray, D: np.ndarray, absd: np.ndarray, n_live: int) -> Result:
+    """The same search, compiled (``mpnative.cpp``: ``mpn_certify``, one call for every curve):
+    its rows turned into :class:`_Search`'s answer, the validator's counters updated."""
+    search = v.native_search
+    assert search is not None
+    out, n_hull, n_mesh = search.certify(kind, A, D, absd, v.touch_tolerance, v.max_configs)
+    d = v.distances
+    d.n_hull += n_hull
+    d.n_exact += n_mesh
+    v.n_segments += n_live
+    n_eval = int(out[:, 6].sum())
+    v.n_queries += n_eval
+    failed: dict[int, tuple] = {}
+    for k in np.flatnonzero(out[:, 0] > 0):
+        row = out[k]
+        pair = int(row[1])
+        if row[0] == 1:
+            info = {"reason": "collision or contact", "pair": pair, "clearance": float(row[2]), "s": float(row[3]),
+                    "min_clearance": float(row[4])}
+        else:
+            info = {"reason": f"not certified within {v.max_configs} configurations", "pair": pair,
+                    "min_clearance": float(row[4])}
+        failed[int(k)] = (v.robot.wrap(row[7:].copy()), info)
+    live = out[:, 0] >= 0
+    worst = float(out[live, 5].min()) if live.any() else math.inf
+    return failed, worst, n_eval

@@ -170,9 +170,11 @@ def _cached_axis_bounds(src: Any, side: list[int], jgroup: dict[int, int], anc: 
 def _pair_lists(src: Any, sidx: dict[int, int], oidx: dict[int, int]) -> tuple[list, ...]:  # noqa: ANN401
     """Per checked pair (world pairs, then self pairs): side body, other body, world?, padding,
     index in the geometry model, owner names."""
-    import pinocchio as pin
-
-    gm, bodies = src.geom_model, src.bodies
+    bodies = src.bodies
+    # pin's index of each collision pair of the checker's geometry model (either order)
+    pin_of = {}
+    for k, (i, j, _w) in enumerate(src._pair_info):
+        pin_of[(i, j)] = pin_of[(j, i)] = k
     pa, pb, pw, pad, pin_idx, names = [], [], [], [], [], []
     pad_w = float(src.scene.padding)
     for i, j in src.world_pairs:
@@ -181,14 +183,14 @@ def _pair_lists(src: Any, sidx: dict[int, int], oidx: dict[int, int]) -> tuple[l
         pb.append(oidx[o])
         pw.append(True)
         pad.append(pad_w)
-        pin_idx.append(gm.findCollisionPair(pin.CollisionPair(i, j)))
+        pin_idx.append(pin_of[(i, j)])
         names.append((bodies[a].owner, bodies[o].owner))
     for i, j in src.self_pairs:
         pa.append(sidx[i])
         pb.append(sidx[j])
         pw.append(False)
         pad.append(0.0)
-        pin_idx.append(gm.findCollisionPair(pin.CollisionPair(i, j)))
+        pin_idx.append(pin_of[(i, j)])
         names.append((bodies[i].owner, bodies[j].owner))
     return pa, pb, pw, pad, pin_idx, names
 

@@ -22,6 +22,9 @@ if TYPE_CHECKING:
 
 TOUCH_TOLERANCE = 1e-4  # [m] clearance at or below which a configuration counts as touching
 MAX_CONFIGS = 50_000  # per segment: past this budget the segment is refused as "not certified"
+# "auto": the compiled search when the library is available, else Python; "native": compiled or
+# an error (benchmarks, tests); "python": the Python search (with the compiled pair distances)
+SEARCHES = ("auto", "native", "python")
 
 
 @dataclass(frozen=True)
@@ -42,14 +45,20 @@ class CertifiedValidator:
 
     ``checker`` gives the robot, the scene (padding included) and the checked pairs; a fast coal
     checker is reused, any other backend gets one built for the same robot and scene.
+
+    ``search``: which search certifies (see ``SEARCHES``); both give the same verdicts on the
+    same bounds. ``native_search`` is the compiled one in use (None: Python).
     """
 
     def __init__(self, checker: CollisionChecker, *, touch_tolerance: float = TOUCH_TOLERANCE,
-                 max_configs: int = MAX_CONFIGS) -> None:
+                 max_configs: int = MAX_CONFIGS, search: str = "auto") -> None:
         from ..broadphase import SphereBroadphaseChecker
 
         if not (touch_tolerance > 0 and math.isfinite(touch_tolerance)):
             raise ValueError(f"touch_tolerance must be a positive number [m], got {touch_tolerance!r}")
+        if search not in SEARCHES:
+            raise ValueError(f"search must be one of {', '.join(SEARCHES)}, got {search!r}")
+        self.search = search
         src = checker if isinstance(checker, SphereBroadphaseChecker) else SphereBroadphaseChecker(checker.robot, checker.scene)
         self.checker = checker
         self.source = src
@@ -60,8 +69,7 @@ class CertifiedValidator:
         self.n_segments = 0
         self._certified_splines: list[tuple[Any, CertifiedPathCheck]] = []  # (spline, result)
         self._held_version = getattr(self.robot, "held_version", 0)
-        self._tables: PairTables = build_tables(src)
-        self._distances = PairDistances(self.robot, src.geom_model, self._tables.pin_idx)
+        self._tables, self._distances = self._build(src)
         self._kern = kernel()
 
     def _sync(self) -> None:
@@ -73,9 +81,34 @@ class CertifiedValidator:
             with self.source._lock:
                 self.source._sync()
             n_exact, n_hull = self._distances.n_exact, self._distances.n_hull
-            self._tables = build_tables(self.source)
-            self._distances = PairDistances(self.robot, self.source.geom_model, self._tables.pin_idx)
+            self._tables, self._distances = self._build(self.source)
             self._distances.n_exact, self._distances.n_hull = n_exact, n_hull
+
+    def _build(self, src: Any) -> tuple[PairTables, PairDistances]:  # noqa: ANN401 - SphereBroadphaseChecker
+        """The pair tables and pair distances of ``src`` (compiled when the library is available);
+        unless ``search="python"``, the compiled search gets the tables (``native_search``)."""
+        t = build_tables(src)
+        info = src._pair_info  # pin pair index -> (first, second, is_world)
+        g1 = np.array([info[int(k)][0] for k in t.pin_idx], dtype=np.int64)
+        g2 = np.array([info[int(k)][1] for k in t.pin_idx], dtype=np.int64)
+        m = src.model
+        d = PairDistances(self.robot, src.geom_model, t.pin_idx, pair_geoms=(g1, g2),
+                          requests=src._dist_all.distanceRequests,
+                          kinematics=(m.parents, m.jplace, m.jtype, m.jaxis, m.jq))
+        self.native_search = None
+        if d.native is not None and self.search != "python":
+            from .. import native
+
+            try:
+                d.native.set_tables(t, m, d.hull_exact)
+                self.native_search = d.native
+            except native.NativeUnavailable:
+                pass
+        if self.search == "native" and self.native_search is None:
+            from .. import native
+
+            raise native.NativeUnavailable(f"the compiled certified search is unavailable: {native.status().reason}")
+        return t, d
 
     @property
     def tables(self) -> PairTables:

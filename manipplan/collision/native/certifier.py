@@ -1,0 +1,144 @@
+"""The certified validator's compiled side: coal's distances of single checked pairs (on the
+meshes and on their convex hulls) and the whole certified search (``mpn_certify``: the
+breadth-first bisection of :mod:`manipplan.collision.certified.search`, with the same sphere and
+motion bounds, one call for every segment of a path or every piece of a spline).
+
+One library model holds the geometry model twice: pin's own coal objects (geometry ``k``) and
+their convex hulls (geometry ``n + k``: the hull a mesh holds, the object itself for primitives
+and meshes without a hull); distance pair ``p`` is checked pair ``p`` on the meshes, ``P + p``
+the same pair on the hulls. Its answers are ``pin.computeDistance``'s on those models.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import threading
+from typing import Any
+
+import numpy as np
+
+from . import NativeUnavailable
+from .models import _LibModel, _p, distance_request_table
+
+HEAD = 7  # values per curve before its configuration in mpn_certify's output (see mpnative.cpp)
+
+
+class NativeCertifier(_LibModel):
+    """Compiled pair distances and certified search of the geometry model ``gm`` (pairs: the
+    collision pairs ``pin_idx`` of ``gm``; ``pair_geoms``: their geometries, first and second).
+
+    ``hull_of[k]``: the convex hull of geometry k (``meshes.convex_hull``, held by the mesh), or
+    None where the geometry is its own bound. ``requests``: pin's distance requests of a
+    GeometryData of ``gm`` (their GJK settings are copied; ``rel_err = abs_err = 0``).
+    ``kinematics``: the kinematic tables of the sphere model the bounds use.
+    Calls are serialized by a lock (they share the model's scratch)."""
+
+    def __init__(self, lib: ctypes.CDLL, robot: Any, gm: Any, pin_idx: np.ndarray,  # noqa: ANN401
+                 pair_geoms: tuple[np.ndarray, np.ndarray], hull_of: list, requests: Any,  # noqa: ANN401
+                 kinematics: tuple[np.ndarray, ...]) -> None:
+        super().__init__(lib, kinematics, gm)
+        f, i = np.float64, np.int64
+        probe = np.zeros(5)
+        gos = list(gm.geometryObjects)
+        for go in gos:
+            self._add_geom(go, probe)
+        for go, hull in zip(gos, hull_of, strict=True):
+            if hull is None:
+                self._add_geom(go, probe)
+                continue
+            self._add_hull(go, hull, probe)
+        P = len(pin_idx)
+        n = len(gos)
+        g1, g2 = (np.asarray(x, dtype=np.int64) for x in pair_geoms)
+        dreq, ireq = distance_request_table(requests, np.asarray(pin_idx, dtype=np.int64))
+        dreq[:, 0] = dreq[:, 1] = 0.0  # rel_err, abs_err: exact distances
+        self._ok(lib.mpn_model_set_distance_pairs(
+            self._h, 2 * P, self._c(np.r_[g1, g1 + n], i), self._c(np.r_[g2, g2 + n], i),
+            self._c(np.r_[dreq, dreq], f), self._c(np.r_[ireq, ireq], i)))
+        self.P = P
+        self.dof = int(robot.dof)
+        self.lock = threading.Lock()
+        self.searches = False  # the certified search's tables are set (set_tables)
+        self._q = np.zeros(self.dof)
+        self._pairs = np.zeros(max(1, 2 * P), dtype=np.int64)
+        self._out = np.zeros(max(1, 2 * P))
+        self._qa, self._pa, self._oa = _p(self._q), _p(self._pairs), _p(self._out)
+        self._dist = lib.mpn_distances
+        self._cnt = np.zeros(2, dtype=np.int64)
+        self._arrs.clear()  # the library copied them
+
+    def _add_hull(self, go: Any, hull: Any, probe: np.ndarray) -> None:  # noqa: ANN401
+        """Geometry ``n + k``: the hull that ``go``'s mesh holds (coal's Python ConvexBase has no
+        id(): it is reached through the mesh, and checked to be ``hull``)."""
+        src = go.geometry
+        pts = np.asarray(hull.points()) if hasattr(hull, "points") else None
+        if not hasattr(src, "id") or pts is None or len(pts) == 0 \
+                or self._lib.mpn_probe_hull(int(src.id()), _p(probe)) != 0 \
+                or int(probe[0]) != int(hull.getNodeType()) or int(probe[1]) != len(pts) \
+                or not np.array_equal(probe[2:], pts[0]):
+            raise NativeUnavailable(f"geometry {go.name}: its convex hull cannot be reached natively")
+        # hold the hull the mesh holds now (a shared_ptr through its Python wrapper): if the mesh's
+        # hull were rebuilt later, the object the library points at stays alive
+        self._keep.append(src.convex)
+        self._ok(self._lib.mpn_model_add_hull(self._h, int(src.id()), int(go.parentJoint),
+                                              self._c(go.placement.homogeneous, np.float64)))
+
+    def set_tables(self, t: Any, m: Any, hull_exact: np.ndarray) -> None:  # noqa: ANN401
+        """Give the search its tables: ``t`` the certified PairTables, ``m`` the sphere model
+        (balls of the side bodies, obstacles), ``hull_exact`` (P,) pairs whose hull distance is exact."""
+        f, i, c = np.float64, np.int64, self._c
+        P, dof = len(t.pa), self.dof
+        if P != self.P:
+            raise NativeUnavailable(f"certified tables: {P} pairs, the model has {self.P}")
+        self._ok(self._lib.mpn_cert_set_tables(
+            self._h, dof, len(m.g_b0), c(m.g_b0, i), c(m.g_b1, i), len(m.b_r), c(m.b_joint, i), c(m.b_local, f),
+            c(m.b_r, f), len(m.otype), c(m.otype, i), c(m.oinv, f), c(m.oparam, f), P, c(t.pa, i), c(t.pb, i),
+            c(t.pw, i), c(t.pad, f), c(t.no_ub, i), c(hull_exact, i), c(t.mask_a, f), c(t.mask_b, f),
+            c(t.Wmax, f), c(t.Qm, f), c(t.gj, i), c(t.anc, i)))
+        self._arrs.clear()
+        self.searches = True
+
+    def distances(self, q: np.ndarray, pairs: np.ndarray, hull: bool = False) -> np.ndarray:
+        """coal's distance [m] of each listed pair (indices into ``pin_idx``) at q, on the meshes
+        or (``hull``) on their convex hulls."""
+        n = len(pairs)
+        if n > len(self._pairs):  # a pair listed more than once
+            return np.concatenate([self.distances(q, pairs[k:k + len(self._pairs)], hull)
+                                   for k in range(0, n, len(self._pairs))])
+        with self.lock:
+            self._q[:] = q
+            self._pairs[:n] = pairs
+            if hull:
+                self._pairs[:n] += self.P
+            r = self._dist(self._h, self._qa, self._pa, n, self._oa)
+            if r < 0:
+                self._ok(r)
+            return self._out[:n].copy()
+
+    def certify(self, kind: int, A: np.ndarray, D: np.ndarray, absd: np.ndarray, tol: float,
+                budget: int) -> tuple[np.ndarray, int, int]:
+        """One search over K curves (``mpn_certify``): kind 0, lines ``A[k] + s D[k]``; kind 1,
+        cubic pieces (``A`` the (4, K, dof) PPoly coefficients, ``D`` the K + 1 breakpoints).
+        ``absd`` (K, dof): each joint's motion bound per unit s. Returns (out (K, HEAD + dof),
+        hull distances, mesh distances): per curve status (0 certified, 1 contact, 2 budget,
+        -1 skipped), pair, clearance, s, the refusal's min_clearance, the smallest bound met while
+        alive, configurations evaluated, then the configuration refused."""
+        if not self.searches:
+            raise NativeUnavailable("the certified search's tables are not set")
+        f = np.float64
+        A = np.ascontiguousarray(A, dtype=f)
+        D = np.ascontiguousarray(D, dtype=f)
+        absd = np.ascontiguousarray(absd, dtype=f)
+        K = len(absd)
+        dof = self.dof
+        if absd.shape != (K, dof) or (kind == 0 and (A.shape != (K, dof) or D.shape != (K, dof))) \
+                or (kind == 1 and (A.shape != (4, K, dof) or D.shape != (K + 1,))):
+            # the library reads these sizes: any other shape would be read out of bounds
+            raise ValueError(f"certify: inconsistent shapes {A.shape}, {D.shape}, {absd.shape} (dof {dof})")
+        out = np.zeros((K, HEAD + dof))
+        with self.lock:
+            self._cnt[:] = 0
+            self._ok(self._lib.mpn_certify(self._h, int(kind), K, _p(A) if A.size else 0, _p(D) if D.size else 0,
+                                           _p(absd) if absd.size else 0, float(tol), int(budget), _p(out),
+                                           _p(self._cnt)))
+            return out, int(self._cnt[0]), int(self._cnt[1])
