@@ -125,6 +125,22 @@ class _AttachOnImport:
         return spec
 
 
+_ONE_SHOT = {"on": False}
+
+
+def one_shot_process() -> None:
+    """Mark this process as a one-shot command (``manipplan plan`` ...): the first numba kernel
+    made through :func:`manipplan._numba.njit` then calls :func:`preload_cython_blas` first."""
+    _ONE_SHOT["on"] = True
+
+
+def before_numba() -> None:
+    """Called before numba is first imported for a manipplan kernel (see :func:`one_shot_process`):
+    a process that never runs a numba kernel (the compiled checker answers) loads no scipy."""
+    if _ONE_SHOT["on"]:
+        preload_cython_blas()
+
+
 def preload_cython_blas() -> bool:
     """Load ``scipy.linalg.cython_blas`` alone, without running ``scipy/linalg/__init__``.
 

@@ -66,6 +66,9 @@ def numba_cache_folder(py_file: str) -> Path | None:
 
 @cache
 def _locator_class() -> type | None:
+    from ._lazy import before_numba
+
+    before_numba()
     try:
         from numba.core import caching, config
     except ImportError:  # pragma: no cover - numba missing

@@ -361,13 +361,12 @@ def main(argv: list[str] | None = None) -> int:
 
 def entry() -> None:
     """Console-script entry: exit without interpreter finalizers (OMPL's bindings report
-    reference cycles as "leaks" at exit). A one-shot process: numba's BLAS check is satisfied
-    without importing all of scipy.linalg (:func:`manipplan._lazy.preload_cython_blas`)."""
-    from ._lazy import preload_cython_blas
+    reference cycles as "leaks" at exit). A one-shot process: if a numba kernel runs (the
+    compiled checker is not there yet, a planner that needs one), numba's BLAS check is satisfied
+    without importing all of scipy.linalg (:func:`manipplan._lazy.one_shot_process`)."""
+    from ._lazy import one_shot_process
 
-    command = next((a for a in sys.argv[1:] if not a.startswith("-")), None)
-    if command in ("plan", "check", "task", "bench", "cspace"):  # the commands that run numba kernels
-        preload_cython_blas()
+    one_shot_process()
     code = main()
     sys.stdout.flush()
     sys.stderr.flush()

@@ -103,3 +103,47 @@ def test_toppra_without_scipy_interpolate_and_blas_preloaded():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+def test_broadphase_imports_numba_only_for_the_fallback():
+    """With the compiled checker, building and querying the sphere broadphase imports neither its
+    numba kernels nor numba; with ``MANIPPLAN_NATIVE=off`` the kernels load and give the same
+    answers on the same states."""
+    code = (
+        "import sys, numpy as np; from manipplan.robot import Robot; from manipplan.scene.model import "
+        "Obstacle, Pose, Scene, Shape; from manipplan.collision.broadphase import SphereBroadphaseChecker; "
+        "r = Robot.load('panda'); s = Scene(obstacles=[Obstacle('box', Shape('box', size=(0.4, 0.4, 0.4)), "
+        "Pose((0.5, 0.0, 0.4)))]); c = SphereBroadphaseChecker(r, s); "
+        "Q = np.random.default_rng(3).uniform(r.lower, r.upper, (200, r.dof)); v = c.is_valid_batch(Q); "
+        "seg = c.segment_valid(Q[0], Q[1], 0.05); "
+        "print(c.native is not None, 'manipplan.collision._kernels' in sys.modules, 'numba' in sys.modules, "
+        "int(v.sum()), 0 < v.sum() < len(v), seg)"
+    )
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "MANIPPLAN_NATIVE"}
+    on = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                        env={**env, "MANIPPLAN_NATIVE": "build"})
+    off = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300,
+                         env={**env, "MANIPPLAN_NATIVE": "off"})
+    assert on.returncode == 0 and off.returncode == 0, on.stderr + off.stderr
+    n_on, k_on, nb_on, free_on, mixed, seg_on = on.stdout.split()
+    n_off, k_off, nb_off, free_off, _, seg_off = off.stdout.split()
+    assert mixed == "True"  # the box makes some states collide, not all
+    assert (n_off, k_off, nb_off) == ("False", "True", "True")
+    assert (free_on, seg_on) == (free_off, seg_off)
+    if n_on == "True":  # the compiled checker could be built here
+        assert (k_on, nb_on) == ("False", "False"), on.stdout
+
+
+def test_scipy_preloaded_only_before_a_numba_kernel_in_a_one_shot_process():
+    """``one_shot_process`` (the ``manipplan`` command) preloads the BLAS module just before numba
+    loads for a manipplan kernel, not before: a process the compiled checker serves imports no scipy."""
+    code = (
+        "import sys; from manipplan import _lazy; _lazy.one_shot_process(); "
+        "assert 'scipy' not in sys.modules; from manipplan.collision import _kernels; "
+        "assert 'scipy.linalg.cython_blas' in sys.modules and 'scipy.linalg' not in sys.modules; "
+        "import numba.np.arraymath as am; assert am._HAVE_BLAS; print('ok')"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr

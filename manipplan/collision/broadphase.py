@@ -23,6 +23,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from types import ModuleType
 
 import numpy as np
 
@@ -234,11 +235,6 @@ class SphereBroadphaseChecker(CoalChecker):
 
     def __init__(self, robot, scene) -> None:  # noqa: ANN001
         super().__init__(robot, scene)
-        try:
-            from . import _kernels
-        except ImportError as exc:  # pragma: no cover - numba missing
-            raise BackendNotFound("the fast checker needs numba: pip install numba") from exc
-        self._k = _kernels
         self._held_version = getattr(robot, "held_version", 0)
         self.model = self._build()
         self._args = self.model.args()
@@ -250,6 +246,16 @@ class SphereBroadphaseChecker(CoalChecker):
         self.native = self._native_model()
         if self.native is None:
             _warm_up(self)
+
+    @functools.cached_property
+    def _k(self) -> ModuleType:
+        """The numba kernels (:mod:`._kernels`), imported on first use: with the compiled checker
+        ready they never run, and a ``manipplan plan`` process does not import numba for them."""
+        try:
+            from . import _kernels
+        except ImportError as exc:  # pragma: no cover - numba missing
+            raise BackendNotFound("the fast checker needs numba: pip install numba") from exc
+        return _kernels
 
     def _sync(self) -> bool:
         """Rebuild the tables (sphere model, kinematic tables, compiled model) if a held joint
