@@ -14,6 +14,7 @@ else imports the real modules as usual.
 from __future__ import annotations
 
 import importlib
+import os
 import sys
 import types
 from typing import Any
@@ -126,12 +127,45 @@ class _AttachOnImport:
 
 
 _ONE_SHOT = {"on": False}
+#: seconds of a one-shot process without automatic cyclic garbage collection (see below)
+GC_PAUSE_S = 2.0
+
+
+_GC_PAUSED: dict[str, bool | None] = {"on": None}  # None: never paused (pauses once per process)
+
+
+def _resume_gc() -> None:
+    import gc
+
+    if _GC_PAUSED["on"]:
+        _GC_PAUSED["on"] = False
+        gc.freeze()  # what start-up made (modules, classes, the robot's tables) is never rescanned
+        gc.enable()
 
 
 def one_shot_process() -> None:
-    """Mark this process as a one-shot command (``manipplan plan`` ...): the first numba kernel
-    made through :func:`manipplan._numba.njit` then calls :func:`preload_cython_blas` first."""
+    """Mark this process as a one-shot command (``manipplan plan`` ...).
+
+    * The first numba kernel made through :func:`manipplan._numba.njit` then calls
+      :func:`preload_cython_blas` first.
+    * Python's cyclic garbage collector pauses for the first :data:`GC_PAUSE_S` seconds: start-up
+      allocates about a million long-lived objects (modules, classes, pydantic schemas, the
+      robot's tables), and the collector's passes over them cost 0.1-0.2 s of a ~1 s process
+      while freeing next to nothing (memory is reclaimed by reference counting as usual). A
+      timer then freezes what exists (:func:`gc.freeze`: never rescanned) and turns the collector
+      back on, so a long command (a benchmark, a long planning budget) collects as usual.
+    """
+    import gc
+    import threading
+
     _ONE_SHOT["on"] = True
+    if gc.isenabled() and _GC_PAUSED["on"] is None:
+        _GC_PAUSED["on"] = True
+        gc.disable()
+        os.register_at_fork(after_in_child=_resume_gc)  # a forked child has no timer thread
+        t = threading.Timer(GC_PAUSE_S, _resume_gc)
+        t.daemon = True
+        t.start()
 
 
 def before_numba() -> None:

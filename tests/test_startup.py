@@ -147,3 +147,22 @@ def test_scipy_preloaded_only_before_a_numba_kernel_in_a_one_shot_process():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+def test_one_shot_process_pauses_the_cyclic_gc_then_resumes_it_frozen():
+    """A one-shot command runs its start-up without cyclic GC passes; a timer (and a forked child
+    at once) turns the collector back on with the start-up's objects frozen."""
+    code = (
+        "import gc, os, threading; from manipplan import _lazy; assert gc.isenabled(); "
+        "_lazy.one_shot_process(); assert not gc.isenabled(); "
+        "timers = [t for t in threading.enumerate() if isinstance(t, threading.Timer)]; "
+        "assert any(t.function is _lazy._resume_gc and t.daemon for t in timers), timers; "
+        "pid = os.fork()\n"
+        "if pid == 0: os._exit(0 if gc.isenabled() and gc.get_freeze_count() > 0 else 3)\n"
+        "assert os.waitpid(pid, 0)[1] == 0, 'forked child without gc'; assert not gc.isenabled(); "
+        "_lazy._resume_gc(); assert gc.isenabled() and gc.get_freeze_count() > 1000; "
+        "_lazy.one_shot_process(); assert gc.isenabled()  # once per process\n"
+        "print('ok')"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
