@@ -88,9 +88,14 @@ _SHAPE_KEYS: dict[str, tuple[str, ...]] = {
 
 
 class _Strict(BaseModel):
-    """Base: forbid unknown keys, with a "did you mean" and the list of allowed keys."""
+    """Base: forbid unknown keys, with a "did you mean" and the list of allowed keys.
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    ``defer_build``: a model's validator is built when it first validates, not when its class is
+    made; a scene file builds the one validator of the file model (its nested models inlined),
+    not one per nested model and per task-file model (start-up time of ``manipplan plan``).
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, defer_build=True)
 
     @model_validator(mode="before")
     @classmethod
