@@ -28,16 +28,18 @@ def test_cache_roundtrip_and_off(tmp_path, monkeypatch):
 
 
 def test_cached_balls_are_the_computed_ones(tmp_path, monkeypatch, panda):
-    from manipplan.collision import _kernels  # noqa: F401 - kernels decorated with the real cache folder
-    from manipplan.collision import broadphase as fast
+    from manipplan.collision import (
+        _kernels,  # noqa: F401 - kernels decorated with the real cache folder
+        sphere_cover,
+    )
     from manipplan.collision.broadphase import FastCoalChecker
     from manipplan.scene.model import Scene
 
     monkeypatch.setenv("MANIPPLAN_CACHE_DIR", str(tmp_path))
-    monkeypatch.setattr(fast, "_BALL_CACHE", {})
+    monkeypatch.setattr(sphere_cover, "_BALL_CACHE", {})
     a = FastCoalChecker(panda, Scene()).model
     assert any((tmp_path / "balls").iterdir())
-    monkeypatch.setattr(fast, "_BALL_CACHE", {})  # a new process: from disk
+    monkeypatch.setattr(sphere_cover, "_BALL_CACHE", {})  # a new process: from disk
     b = FastCoalChecker(panda, Scene()).model
     assert np.array_equal(a.b_local, b.b_local) and np.array_equal(a.b_r, b.b_r)
 
