@@ -19,6 +19,30 @@ _HULL_NEAR = 0.005  # [m] below this convex-hull distance, a mesh pair's exact d
 CLEARANCE_EXACT_WITHIN = 0.02  # [m] clearance profile: exact (mesh) distances below this
 
 
+_HULLS: dict[int, tuple[Any, Any]] = {}  # id() of a coal mesh -> (the mesh, kept alive; its hull or None)
+
+
+def _hull_of(g: Any, coal: Any, convex_hull: Any) -> Any:  # noqa: ANN401
+    """The convex hull of coal geometry ``g`` if it is a mesh qhull can hull, else None. Looked up
+    by the mesh's address (the robot's meshes are shared by every problem's geometry model; the
+    mesh is kept alive with its entry, so the address stays its own) before the vertex digest of
+    ``meshes.convex_hull``."""
+    if not isinstance(g, coal.BVHModelBase):
+        return None
+    addr = int(g.id())
+    hit = _HULLS.get(addr)
+    if hit is not None:
+        return hit[1]
+    try:
+        h = convex_hull(g)
+    except ValueError:  # degenerate mesh: kept itself (exact)
+        h = None
+    if len(_HULLS) >= 512:
+        _HULLS.clear()
+    _HULLS[addr] = (g, h)
+    return h
+
+
 class _PinModels:
     """pin's GeometryData of the geometry model and of its hull copy (the Python path)."""
 
@@ -61,22 +85,14 @@ class PairDistances:
         from .. import native
         from ..meshes import convex_hull
 
-        self._pin_mod: Any = None
         self.robot = robot
         self.pin_idx = np.asarray(pin_idx, dtype=np.int64)
         self.n_exact = 0
         self.n_hull = 0
         self._gm = gm
-        hull_of: list = []
-        for go in gm.geometryObjects:
-            g = go.geometry
-            h = None
-            if isinstance(g, coal.BVHModelBase):
-                try:
-                    h = convex_hull(g)  # built once per mesh (robot meshes are shared)
-                except ValueError:  # degenerate mesh: keep the mesh itself (exact)
-                    h = None
-            hull_of.append(h)
+        gos = list(gm.geometryObjects)
+        geoms = [go.geometry for go in gos]
+        hull_of = [_hull_of(g, coal, convex_hull) for g in geoms]
         self._hull_of = hull_of
         g1, g2 = pair_geoms if pair_geoms is not None else native.pair_geometries(gm, self.pin_idx)
         own = np.array([h is None for h in hull_of], dtype=bool)
@@ -88,7 +104,8 @@ class PairDistances:
         if kinematics is not None:
             if requests is None:
                 requests = self._python().gdata.distanceRequests
-            self.native = native.certifier_for(robot, gm, self.pin_idx, (g1, g2), hull_of, requests, kinematics)
+            self.native = native.certifier_for(robot, gm, self.pin_idx, (g1, g2), hull_of, requests, kinematics,
+                                               (gos, geoms))
 
     def _python(self) -> _PinModels:
         if self._py is None:

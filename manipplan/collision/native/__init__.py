@@ -225,6 +225,7 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_distances": ([vp, p, p, i64, p], i64),
         "mpn_probe_hull": ([vp, p], i64),
         "mpn_model_add_hull": ([vp, vp, i64, p], i64),
+        "mpn_model_add_geoms": ([vp, i64, p, p, p, p], i64),
         "mpn_cert_set_tables": ([vp, i64, i64, p, p, i64, p, p, p, i64, p, p, p, i64, p, p, p, p, p, p, p, p, p,
                                  p, p, p], i64),
         "mpn_certify": ([vp, i64, i64, p, p, p, ctypes.c_double, i64, p, p], i64),
@@ -307,7 +308,7 @@ def for_checker(checker) -> NativeModel | None:  # noqa: ANN001
 
 
 def certifier_for(robot, gm, pin_idx: np.ndarray, pair_geoms: tuple, hull_of: list, requests,  # noqa: ANN001
-                  kinematics: tuple) -> object | None:
+                  kinematics: tuple, geoms: tuple[list, list] | None = None) -> object | None:
     """The compiled certified search and pair distances of ``gm`` (see
     :class:`~manipplan.collision.native.certifier.NativeCertifier`), or None when unavailable."""
     lib = library()
@@ -316,7 +317,7 @@ def certifier_for(robot, gm, pin_idx: np.ndarray, pair_geoms: tuple, hull_of: li
     from .certifier import NativeCertifier
 
     try:
-        return NativeCertifier(lib, robot, gm, pin_idx, pair_geoms, hull_of, requests, kinematics)
+        return NativeCertifier(lib, robot, gm, pin_idx, pair_geoms, hull_of, requests, kinematics, geoms)
     except NativeUnavailable:
         return None
 

@@ -21,6 +21,17 @@ from . import NativeUnavailable
 from .models import _LibModel, _p, distance_request_table
 
 HEAD = 7  # values per curve before its configuration in mpn_certify's output (see mpnative.cpp)
+# coal objects whose address (id()) was checked, kept alive so that the address stays theirs:
+# robot meshes are shared by every problem's geometry model, so each is checked once per process
+_VERIFIED: dict[int, Any] = {}
+_VERIFIED_HULL: dict[int, tuple] = {}  # mesh address -> (mesh, its hull, the hull it holds)
+_MAX_KEPT = 1024
+
+
+def _remember(cache: dict, key: int, value: Any) -> None:  # noqa: ANN401
+    if len(cache) >= _MAX_KEPT:
+        cache.clear()
+    cache[key] = value
 
 
 class NativeCertifier(_LibModel):
@@ -35,25 +46,30 @@ class NativeCertifier(_LibModel):
 
     def __init__(self, lib: ctypes.CDLL, robot: Any, gm: Any, pin_idx: np.ndarray,  # noqa: ANN401
                  pair_geoms: tuple[np.ndarray, np.ndarray], hull_of: list, requests: Any,  # noqa: ANN401
-                 kinematics: tuple[np.ndarray, ...]) -> None:
+                 kinematics: tuple[np.ndarray, ...], geoms: tuple[list, list] | None = None) -> None:
         super().__init__(lib, kinematics, gm)
         f, i = np.float64, np.int64
-        probe = np.zeros(5)
-        gos = list(gm.geometryObjects)
-        for go in gos:
-            self._add_geom(go, probe)
-        for go, hull in zip(gos, hull_of, strict=True):
-            if hull is None:
-                self._add_geom(go, probe)
-                continue
-            self._add_hull(go, hull, probe)
-        P = len(pin_idx)
+        gos, gs = geoms if geoms is not None else (list(gm.geometryObjects), None)
+        gs = gs if gs is not None else [go.geometry for go in gos]
         n = len(gos)
+        addrs = np.array([self._verified(go, g) for go, g in zip(gos, gs, strict=True)], dtype=np.int64)
+        joints = np.array([int(go.parentJoint) for go in gos], dtype=np.int64)
+        M = np.array([go.placement.homogeneous for go in gos], dtype=float).reshape(n, 16)
+        hk = [k for k, h in enumerate(hull_of) if h is not None]
+        for k in hk:
+            self._verified_hull(gos[k], gs[k], hull_of[k])
+        # geometry k: pin's object; n + j: the hull of mesh hk[j]; the others are their own hull
+        rows = (np.r_[addrs, addrs[hk]], np.r_[np.zeros(n, dtype=np.int64), np.ones(len(hk), dtype=np.int64)],
+                np.r_[joints, joints[hk]], np.concatenate([M, M[hk]]))
+        self._ok(lib.mpn_model_add_geoms(self._h, len(rows[0]), *(self._c(x, f if x.dtype == f else i) for x in rows)))
+        hidx = np.arange(n, dtype=np.int64)
+        hidx[hk] = n + np.arange(len(hk))
+        P = len(pin_idx)
         g1, g2 = (np.asarray(x, dtype=np.int64) for x in pair_geoms)
         dreq, ireq = distance_request_table(requests, np.asarray(pin_idx, dtype=np.int64))
         dreq[:, 0] = dreq[:, 1] = 0.0  # rel_err, abs_err: exact distances
         self._ok(lib.mpn_model_set_distance_pairs(
-            self._h, 2 * P, self._c(np.r_[g1, g1 + n], i), self._c(np.r_[g2, g2 + n], i),
+            self._h, 2 * P, self._c(np.r_[g1, hidx[g1]], i), self._c(np.r_[g2, hidx[g2]], i),
             self._c(np.r_[dreq, dreq], f), self._c(np.r_[ireq, ireq], i)))
         self.P = P
         self.dof = int(robot.dof)
@@ -67,21 +83,35 @@ class NativeCertifier(_LibModel):
         self._cnt = np.zeros(2, dtype=np.int64)
         self._arrs.clear()  # the library copied them
 
-    def _add_hull(self, go: Any, hull: Any, probe: np.ndarray) -> None:  # noqa: ANN401
-        """Geometry ``n + k``: the hull that ``go``'s mesh holds (coal's Python ConvexBase has no
-        id(): it is reached through the mesh, and checked to be ``hull``)."""
-        src = go.geometry
-        pts = np.asarray(hull.points()) if hasattr(hull, "points") else None
-        if not hasattr(src, "id") or pts is None or len(pts) == 0 \
-                or self._lib.mpn_probe_hull(int(src.id()), _p(probe)) != 0 \
-                or int(probe[0]) != int(hull.getNodeType()) or int(probe[1]) != len(pts) \
-                or not np.array_equal(probe[2:], pts[0]):
-            raise NativeUnavailable(f"geometry {go.name}: its convex hull cannot be reached natively")
-        # hold the hull the mesh holds now (a shared_ptr through its Python wrapper): if the mesh's
-        # hull were rebuilt later, the object the library points at stays alive
-        self._keep.append(src.convex)
-        self._ok(self._lib.mpn_model_add_hull(self._h, int(src.id()), int(go.parentJoint),
-                                              self._c(go.placement.homogeneous, np.float64)))
+    def _verified(self, go: Any, g: Any) -> int:  # noqa: ANN401
+        """The address of ``go``'s coal object, checked once per object (its node type read
+        through the address: a guard against a binding whose id() is not the address)."""
+        addr = int(g.id()) if hasattr(g, "id") else 0
+        hit = _VERIFIED.get(addr)
+        if hit is None:
+            probe = np.zeros(2)
+            if not addr or self._lib.mpn_probe(addr, _p(probe)) != 0 or int(probe[0]) != int(g.getNodeType()):
+                raise NativeUnavailable(f"geometry {go.name}: its coal object cannot be read natively")
+            _remember(_VERIFIED, addr, g)  # kept alive: the address stays this object's
+        return addr
+
+    def _verified_hull(self, go: Any, src: Any, hull: Any) -> None:  # noqa: ANN401
+        """Check (once per mesh and hull) that the hull ``go``'s mesh holds is ``hull`` (coal's
+        Python ConvexBase has no id(): the library reaches the hull through the mesh)."""
+        addr = int(src.id())
+        hit = _VERIFIED_HULL.get(addr)
+        if hit is None or hit[1] is not hull:
+            pts = np.asarray(hull.points()) if hasattr(hull, "points") else None
+            probe = np.zeros(5)
+            if pts is None or len(pts) == 0 or self._lib.mpn_probe_hull(addr, _p(probe)) != 0 \
+                    or int(probe[0]) != int(hull.getNodeType()) or int(probe[1]) != len(pts) \
+                    or not np.array_equal(probe[2:], pts[0]):
+                raise NativeUnavailable(f"geometry {go.name}: its convex hull cannot be reached natively")
+            # the mesh and the hull it holds now (a shared_ptr through its Python wrapper) stay alive:
+            # if the mesh's hull were rebuilt later, the object the library points at remains
+            hit = (src, hull, src.convex)
+            _remember(_VERIFIED_HULL, addr, hit)
+        self._keep.append(hit)
 
     def set_tables(self, t: Any, m: Any, hull_exact: np.ndarray) -> None:  # noqa: ANN401
         """Give the search its tables: ``t`` the certified PairTables, ``m`` the sphere model

@@ -278,8 +278,16 @@ inline bool exact(Model& m, int64_t pid) {
   const coal::Transform3s& t1 = placement(m, P.g1);
   const coal::Transform3s& t2 = placement(m, P.g2);
   m.res.clear();
+  if (!P.cc) P.cc.reset(new coal::ComputeCollision(m.geoms[P.g1].g, m.geoms[P.g2].g));  // on first use
   (*P.cc)(t1, t2, P.req, m.res);
   return m.res.isCollision();
+}
+
+// The distance functor of a distance pair, built at its first query (coal's ComputeDistance holds
+// no state between calls that changes its answers: the requests turn the cached GJK guess off).
+inline coal::ComputeDistance& dist_of(Model& m, DPair& P) {
+  if (!P.cd) P.cd.reset(new coal::ComputeDistance(m.geoms[P.g1].g, m.geoms[P.g2].g));
+  return *P.cd;
 }
 
 // The sphere tests of _kernels._state_flags, each flagged pair decided by coal at once (so the
@@ -500,6 +508,38 @@ MPN_API int64_t mpn_model_add_geom(void* h, const void* geom, int64_t joint, con
   });
 }
 
+// n geometries at once: geometry i is the coal object at addrs[i] (pin's own, kept alive by the
+// caller) or, where from_mesh[i], the convex hull the mesh at addrs[i] holds; on joint joints[i]
+// at placement M[16 i ...] (row-major 4x4). Returns the index of the first one added, -1 on error.
+MPN_API int64_t mpn_model_add_geoms(void* h, int64_t n, const int64_t* addrs, const int64_t* from_mesh,
+                                    const int64_t* joints, const double* M) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    const int64_t first = static_cast<int64_t>(m.geoms.size());
+    for (int64_t i = 0; i < n; ++i) {
+      const auto* g = reinterpret_cast<const coal::CollisionGeometry*>(static_cast<intptr_t>(addrs[i]));
+      Placed p;
+      p.joint = joints[i];
+      std::memcpy(p.M, M + 16 * i, sizeof(p.M));
+      if (from_mesh[i]) {
+        const auto* b = dynamic_cast<const coal::BVHModelBase*>(g);
+        if (b == nullptr || !b->convex) {
+          g_error = "geometry " + std::to_string(i) + ": the mesh holds no convex hull";
+          return int64_t(-1);
+        }
+        g = b->convex.get();
+      }
+      if (g == nullptr || p.joint < 0 || p.joint >= m.nj) {
+        g_error = "geometry " + std::to_string(i) + ": no object or joint out of range";
+        return int64_t(-1);
+      }
+      p.g = g;
+      m.geoms.push_back(p);
+    }
+    return first;
+  });
+}
+
 // The broadphase pairs: world pairs (robot-side sphere geometry wp_g, obstacle wp_k, padding
 // wp_pad), self pairs (sp_a, sp_b); pair id = world index, or nw + self index. For each pair id:
 // its geometries (g1, g2, pin order) and collision request: dreq (npid, 5) = security_margin,
@@ -540,7 +580,7 @@ MPN_API int64_t mpn_model_set_pairs(void* h, int64_t nw, const int64_t* wp_g, co
       set_query_fields(r, d, i);
       r.distance_upper_bound = r.security_margin + 1e-6;  // as pinocchio's computeCollision sets it
       P.req = r;
-      P.cc.reset(new coal::ComputeCollision(m.geoms[P.g1].g, m.geoms[P.g2].g));
+      P.cc.reset();  // built at the pair's first narrowphase call (most pairs never get one)
     }
     m.oMg.assign(m.geoms.size(), coal::Transform3s());
     m.placed_at.assign(m.geoms.size(), 0);
@@ -629,7 +669,7 @@ MPN_API int64_t mpn_model_set_distance_pairs(void* h, int64_t n, const int64_t* 
       coal::DistanceRequest r(i[0] != 0, i[1] != 0, d[0], d[1]);
       set_query_fields(r, d, i);
       P.req = r;
-      P.cd.reset(new coal::ComputeDistance(m.geoms[P.g1].g, m.geoms[P.g2].g));
+      P.cd.reset();  // built at the pair's first query (dist_of)
     }
     m.oMg.assign(m.geoms.size(), coal::Transform3s());
     m.placed_at.assign(m.geoms.size(), 0);
@@ -655,7 +695,7 @@ MPN_API int64_t mpn_distances(void* h, const double* q, const int64_t* pairs, in
       const coal::Transform3s& t1 = placement(m, P.g1);
       const coal::Transform3s& t2 = placement(m, P.g2);
       m.dres.clear();
-      (*P.cd)(t1, t2, P.req, m.dres);
+      dist_of(m, P)(t1, t2, P.req, m.dres);
       out[i] = m.dres.min_distance;
     }
     return int64_t(0);
@@ -689,25 +729,42 @@ struct Cert {
   std::vector<double> b_local, b_r, oinv, oparam, pad, mask_a, mask_b, wmax, qm;
   // scratch
   std::vector<double> bc, R, q, e, ub, A, L, B, sig;
+  std::vector<uint64_t> balls_at, r_at;  // epoch at which each body's balls / axis bounds were computed
+  std::vector<int64_t> q_nz;  // per pair: its nonzero quadratic terms, CSR into q_ij / q_v
+  std::vector<int64_t> q_i, q_j;
+  std::vector<double> q_v;
   std::vector<int64_t> dpairs;
   std::vector<double> dout;
 };
 
-// Sphere bounds of the listed pairs at the configuration whose FK is in m.oMi (kernel.py's
-// _clearance_batch): lb, ub (no padding subtracted) and the motion bound's linear coefficient A
-// with the weights mask * absd.
-void sphere_bounds(const Model& m, Cert& c, const int64_t* pairs, int64_t n, const double* absd) {
+// The balls of side body sb at the current configuration (placed once per configuration).
+inline void body_balls(const Model& m, Cert& c, int64_t sb) {
+  if (c.balls_at[sb] == m.epoch) return;
   const double* o = m.oMi.data();
-  const int64_t dof = c.dof, ns = c.ns;
-  for (int64_t i = 0; i < c.nb; ++i) {
+  for (int64_t i = c.s_b0[sb]; i < c.s_b1[sb]; ++i) {
     const double* T = o + 16 * c.b_joint[i];
     const double x = c.b_local[3 * i], y = c.b_local[3 * i + 1], z = c.b_local[3 * i + 2];
     for (int a = 0; a < 3; ++a) c.bc[3 * i + a] = T[4 * a] * x + T[4 * a + 1] * y + T[4 * a + 2] * z + T[4 * a + 3];
   }
+  c.balls_at[sb] = m.epoch;
+}
+
+// R[s, i]: the distance bound of side body s's points from group joint i's axis, now (once per
+// configuration and body; its balls placed first).
+inline const double* body_axes(const Model& m, Cert& c, int64_t s) {
+  const int64_t dof = c.dof;
+  double* R = c.R.data() + s * dof;
+  if (c.r_at[s] == m.epoch) return R;
+  body_balls(m, c, s);
+  const double* o = m.oMi.data();
   for (int64_t i = 0; i < dof; ++i) {
     const int64_t j = c.gj[i];
     if (m.jtype[j] != JT_REVOLUTE) {
-      for (int64_t s = 0; s < ns; ++s) c.R[s * dof + i] = c.anc[s * dof + i] ? 1.0 : 0.0;
+      R[i] = c.anc[s * dof + i] ? 1.0 : 0.0;
+      continue;
+    }
+    if (!c.anc[s * dof + i]) {
+      R[i] = 0.0;
       continue;
     }
     const double* T = o + 16 * j;
@@ -716,27 +773,31 @@ void sphere_bounds(const Model& m, Cert& c, const int64_t* pairs, int64_t n, con
     const double ay = T[4] * ja[0] + T[5] * ja[1] + T[6] * ja[2];
     const double az = T[8] * ja[0] + T[9] * ja[1] + T[10] * ja[2];
     const double ox = T[3], oy = T[7], oz = T[11];
-    for (int64_t s = 0; s < ns; ++s) {
-      if (!c.anc[s * dof + i]) {
-        c.R[s * dof + i] = 0.0;
-        continue;
-      }
-      double best = 0.0;
-      for (int64_t b = c.s_b0[s]; b < c.s_b1[s]; ++b) {
-        const double vx = c.bc[3 * b] - ox, vy = c.bc[3 * b + 1] - oy, vz = c.bc[3 * b + 2] - oz;
-        const double t = vx * ax + vy * ay + vz * az;
-        const double px = vx - t * ax, py = vy - t * ay, pz = vz - t * az;
-        const double dd = std::sqrt(px * px + py * py + pz * pz) + c.b_r[b];
-        if (dd > best) best = dd;
-      }
-      c.R[s * dof + i] = best * (1.0 + 1e-9) + 1e-9;
+    double best = 0.0;
+    for (int64_t b = c.s_b0[s]; b < c.s_b1[s]; ++b) {
+      const double vx = c.bc[3 * b] - ox, vy = c.bc[3 * b + 1] - oy, vz = c.bc[3 * b + 2] - oz;
+      const double t = vx * ax + vy * ay + vz * az;
+      const double px = vx - t * ax, py = vy - t * ay, pz = vz - t * az;
+      const double dd = std::sqrt(px * px + py * py + pz * pz) + c.b_r[b];
+      if (dd > best) best = dd;
     }
+    R[i] = best * (1.0 + 1e-9) + 1e-9;
   }
+  c.r_at[s] = m.epoch;
+  return R;
+}
+
+// Sphere bounds of the listed pairs at the configuration whose FK is in m.oMi (kernel.py's
+// _clearance_batch, for these pairs only): lb, ub (no padding subtracted) and the motion bound's
+// linear coefficient A with the weights mask * absd. The caller bumps m.epoch per configuration.
+void sphere_bounds(const Model& m, Cert& c, const int64_t* pairs, int64_t n, const double* absd) {
+  const int64_t dof = c.dof;
   for (int64_t n_ = 0; n_ < n; ++n_) {
     const int64_t p = pairs[n_];
     const int64_t sa = c.pa[p];
     double lb = INF, ub = INF, acc = 0.0;
     const double* wa = c.mask_a.data() + p * dof;
+    const double* Ra = body_axes(m, c, sa);
     if (c.pw[p]) {
       const int64_t k = c.pb[p];
       const double* I = c.oinv.data() + 16 * k;
@@ -746,10 +807,11 @@ void sphere_bounds(const Model& m, Cert& c, const int64_t* pairs, int64_t n, con
         if (v - c.b_r[b] < lb) lb = v - c.b_r[b];
         if (std::max(v, 0.0) + c.b_r[b] < ub) ub = std::max(v, 0.0) + c.b_r[b];
       }
-      for (int64_t i = 0; i < dof; ++i) acc += wa[i] * absd[i] * c.R[sa * dof + i];
+      for (int64_t i = 0; i < dof; ++i) acc += wa[i] * absd[i] * Ra[i];
     } else {
       const int64_t sb = c.pb[p];
       const double* wb = c.mask_b.data() + p * dof;
+      const double* Rb = body_axes(m, c, sb);
       for (int64_t b = c.s_b0[sa]; b < c.s_b1[sa]; ++b)
         for (int64_t d = c.s_b0[sb]; d < c.s_b1[sb]; ++d) {
           const double dx = c.bc[3 * b] - c.bc[3 * d], dy = c.bc[3 * b + 1] - c.bc[3 * d + 1],
@@ -758,8 +820,7 @@ void sphere_bounds(const Model& m, Cert& c, const int64_t* pairs, int64_t n, con
           if (v - c.b_r[b] - c.b_r[d] < lb) lb = v - c.b_r[b] - c.b_r[d];
           if (v + c.b_r[b] + c.b_r[d] < ub) ub = v + c.b_r[b] + c.b_r[d];
         }
-      for (int64_t i = 0; i < dof; ++i)
-        acc += wa[i] * absd[i] * c.R[sa * dof + i] + wb[i] * absd[i] * c.R[sb * dof + i];
+      for (int64_t i = 0; i < dof; ++i) acc += wa[i] * absd[i] * Ra[i] + wb[i] * absd[i] * Rb[i];
     }
     c.e[n_] = lb - 1e-7;
     c.ub[n_] = c.no_ub[p] ? INF : ub + 1e-7;
@@ -816,7 +877,7 @@ void exact_bounds(Model& m, Cert& c, const int64_t* pairs, const int64_t* idx, i
   for (int64_t k = 0; k < n; ++k) {
     DPair& P = m.dpairs[c.dpairs[k]];
     m.dres.clear();
-    (*P.cd)(placement(m, P.g1), placement(m, P.g2), P.req, m.dres);
+    dist_of(m, P)(placement(m, P.g1), placement(m, P.g2), P.req, m.dres);
     c.dout[k] = m.dres.min_distance;
   }
   cnt[0] += n;
@@ -826,7 +887,7 @@ void exact_bounds(Model& m, Cert& c, const int64_t* pairs, const int64_t* idx, i
     if (!c.hull_exact[p] && d < HULL_NEAR) {
       DPair& P = m.dpairs[p];
       m.dres.clear();
-      (*P.cd)(placement(m, P.g1), placement(m, P.g2), P.req, m.dres);
+      dist_of(m, P)(placement(m, P.g1), placement(m, P.g2), P.req, m.dres);
       d = m.dres.min_distance;
       ++cnt[1];
     }
@@ -856,11 +917,9 @@ void certify_curve(Model& m, Cert& c, const Curve& cv, const double* absd, doubl
   for (int64_t p = 0; p < P; ++p) {
     double l = 0.0, b = 0.0;
     const double* W = c.wmax.data() + p * dof;
-    const double* Q = c.qm.data() + p * dof * dof;
-    for (int64_t i = 0; i < dof; ++i) {
-      l += absd[i] * W[i];
-      for (int64_t j = 0; j < dof; ++j) b += Q[i * dof + j] * absd[i] * absd[j];
-    }
+    for (int64_t i = 0; i < dof; ++i) l += absd[i] * W[i];
+    // the nonzero terms of sum_ij Q[i, j] |d_i| |d_j| (in the same order: the zeros add nothing)
+    for (int64_t t = c.q_nz[p]; t < c.q_nz[p + 1]; ++t) b += c.q_v[t] * absd[c.q_i[t]] * absd[c.q_j[t]];
     c.L[p] = l;
     c.B[p] = b;
   }
@@ -1040,6 +1099,18 @@ MPN_API int64_t mpn_cert_set_tables(void* h, int64_t dof, int64_t ns, const int6
       }
     c->bc.assign(3 * nb, 0.0);
     c->R.assign(ns * dof, 0.0);
+    c->balls_at.assign(ns, 0);
+    c->r_at.assign(ns, 0);
+    c->q_nz.assign(np + 1, 0);
+    for (int64_t p = 0; p < np; ++p) {
+      for (int64_t ij = 0; ij < dof * dof; ++ij)
+        if (c->qm[p * dof * dof + ij] != 0.0) {
+          c->q_i.push_back(ij / dof);
+          c->q_j.push_back(ij % dof);
+          c->q_v.push_back(c->qm[p * dof * dof + ij]);
+        }
+      c->q_nz[p + 1] = static_cast<int64_t>(c->q_v.size());
+    }
     c->L.assign(np, 0.0);
     c->B.assign(np, 0.0);
     m.cert = std::move(c);
