@@ -41,6 +41,7 @@ from .robot_files import (  # noqa: F401  (re-exported: manipplan.robot.<name> s
     urdf_facts,
 )
 from .robot_groups import RobotGroups
+from .robot_joints import check_limit_names, joint_info, mimic_joints
 from .robot_kinematics import RobotKinematics, manipulability_of  # noqa: F401  (re-exported)
 from .robot_types import JointInfo, JointValues, _choices  # noqa: F401  (re-exported)
 from .srdf import Srdf
@@ -77,22 +78,25 @@ class Robot(RobotKinematics, RobotGroups):
         self.urdf_path = urdf_path
         self._pin = pin
         self._frame_ids: dict[str, int] = {}
+        # what a report should say about this model (defaults used, pairs disabled)
+        self.notes: list[str] = []
 
-        self.urdf = urdf_facts(str(urdf_path))
-        self.mimic: dict[str, tuple[str, float, float]] = {}  # follower -> (leader, multiplier, offset)
-        for f_, (leader, mult, off) in self.urdf.mimic.items():
-            if not model.existJointName(f_):
-                continue
-            if not model.existJointName(leader):
-                raise RobotError(f"URDF {urdf_path}: joint {f_!r} mimics {leader!r}, which is not a movable joint")
-            if leader in self.urdf.mimic:
-                raise RobotError(f"URDF {urdf_path}: joint {f_!r} mimics {leader!r}, itself a mimic joint; "
-                                 "mimic the leading joint directly")
-            for n_ in (f_, leader):
-                if model.joints[model.getJointId(n_)].nq != 1:
-                    raise RobotError(f"URDF {urdf_path}: mimic joint {f_!r}: only revolute/prismatic joints "
-                                     f"with bounds can mimic or be mimicked ({n_!r} is not)")
-            self.mimic[f_] = (leader, mult, off)
+        movable = self._read_model_joints()
+        infos = self._read_group(movable)
+        self._set_limits(infos, movable)
+        self._hold_other_joints(infos, movable)
+        self._set_tips()
+        self._read_named_states()
+        self._read_collision_pairs()
+
+    # ------------------------------------------------------------------ the steps of __init__
+    def _read_model_joints(self) -> list[str]:
+        """URDF facts, mimic joints, frame names and MoveIt's planning frame; returns the movable
+        (non-mimic) joints."""
+        model, srdf = self.model, self.srdf
+        self.urdf = urdf_facts(str(self.urdf_path))
+        # follower -> (leader, multiplier, offset)
+        self.mimic: dict[str, tuple[str, float, float]] = mimic_joints(model, self.urdf.mimic, self.urdf_path)
         movable = [model.names[j] for j in range(1, model.njoints) if model.names[j] not in self.mimic]
         self.all_joint_names: list[str] = movable
         self.frame_names = [f.name for f in model.frames]  # frame_id() needs it for its messages
@@ -102,11 +106,17 @@ class Robot(RobotKinematics, RobotGroups):
         vj = srdf.virtual_joints[0] if srdf is not None and srdf.virtual_joints else None
         self.planning_frame = vj[2] if vj and vj[2] else self.root_link
         self.virtual_joint_type = vj[1] if vj else None
-        group_joints = self._resolve_group(spec, srdf, movable)
+        return movable
+
+    def _read_group(self, movable: list[str]) -> list[JointInfo]:
+        """The planning group's joints (SRDF group, chain or joint list) with their kinds and
+        limits; a group without movable joints is a RobotError."""
+        spec = self.spec
+        group_joints = self._resolve_group(spec, self.srdf, movable)
         if not group_joints:
             if not movable:
                 raise RobotError(
-                    f"robot {self.name!r}: the URDF {urdf_path} has no movable joints (only fixed ones); "
+                    f"robot {self.name!r}: the URDF {self.urdf_path} has no movable joints (only fixed ones); "
                     "there is nothing to plan"
                 )
             how = (f"SRDF group {spec.group!r}" if spec.group else
@@ -115,55 +125,26 @@ class Robot(RobotKinematics, RobotGroups):
                 f"robot {self.name!r}: the planning group ({how}) has no movable joints; movable joints of "
                 f"the URDF: {', '.join(movable)}"
             )
-
         infos: list[JointInfo] = []
         acc_defaulted: list[str] = []
         for jn in group_joints:
-            jid = model.getJointId(jn)
-            jm = model.joints[jid]
-            iq, iv = jm.idx_q, jm.idx_v
-            short = jm.shortname()
-            if jm.nq == 2 and jm.nv == 1:
-                kind, lo, hi = "continuous", -math.pi, math.pi
-            elif jm.nq == 1 and jm.nv == 1:
-                kind = "prismatic" if "Prismatic" in short or short.startswith("JointModelP") else "revolute"
-                lo, hi = float(model.lowerPositionLimit[iq]), float(model.upperPositionLimit[iq])
-                if not (math.isfinite(lo) and math.isfinite(hi)) or hi - lo > 1e6:
-                    kind, lo, hi = "continuous", -math.pi, math.pi
-            else:
-                raise RobotError(
-                    f"robot {self.name!r}: joint {jn!r} ({short}) has {jm.nq} position / {jm.nv} velocity "
-                    "coordinates; only 1-DOF revolute, continuous and prismatic joints can be planned"
-                )
-            vel = spec.velocity_limits.get(jn, float(model.velocityLimit[iv]))
-            if not math.isfinite(vel) or vel <= 0:
-                raise RobotError(
-                    f"robot {self.name!r}: joint {jn!r} has no usable velocity limit in the URDF ({vel}); "
-                    "set velocity_limits in the robot config"
-                )
-            acc = spec.acceleration_limits.get(
-                jn, spec.default_acceleration_limit or DEFAULT_ACCELERATION_LIMIT
-            )
-            if jn not in spec.acceleration_limits and spec.default_acceleration_limit is None:
+            info, defaulted = joint_info(self.model, spec, jn)
+            infos.append(info)
+            if defaulted:
                 acc_defaulted.append(jn)
-            eff = float(model.effortLimit[iv])
-            infos.append(JointInfo(jn, kind, lo, hi, float(vel), float(acc), eff, iq, iv))
-        unknown_acc = set(spec.acceleration_limits) - set(movable)
-        if unknown_acc:
-            j = sorted(unknown_acc)[0]
-            raise RobotError(
-                f"robot {self.name!r}: acceleration_limits names {j!r}, not a movable joint."
-                + _choices(j, movable)
-            )
-        self.joints: tuple[JointInfo, ...] = tuple(infos)
-        # what a report should say about this model (defaults used, pairs disabled)
-        self.notes: list[str] = []
+        check_limit_names(spec, "acceleration_limits", spec.acceleration_limits, movable)
         if acc_defaulted:
             self.notes.append(
                 f"acceleration limits: URDFs carry none; {', '.join(acc_defaulted)} use the default "
                 f"{DEFAULT_ACCELERATION_LIMIT:g} rad/s^2 (or m/s^2); set acceleration_limits in a robot config "
                 "to change it"
             )
+        return infos
+
+    def _set_limits(self, infos: list[JointInfo], movable: list[str]) -> None:
+        """The group's joint table, limit arrays and the index maps into Pinocchio's q and v."""
+        model, spec = self.model, self.spec
+        self.joints: tuple[JointInfo, ...] = tuple(infos)
         self.joint_names: list[str] = [j.name for j in infos]
         self.dof = len(infos)
         self.lower = np.array([j.lower for j in infos])
@@ -173,12 +154,7 @@ class Robot(RobotKinematics, RobotGroups):
         self.velocity_limits = np.array([j.velocity for j in infos])  # [rad/s]
         self.acceleration_limits = np.array([j.acceleration for j in infos])  # [rad/s^2]
         self.effort_limits = np.array([j.effort for j in infos])  # [N m]
-        unknown_jerk = set(spec.jerk_limits) - set(movable)
-        if unknown_jerk:
-            j = sorted(unknown_jerk)[0]
-            raise RobotError(
-                f"robot {self.name!r}: jerk_limits names {j!r}, not a movable joint." + _choices(j, movable)
-            )
+        check_limit_names(spec, "jerk_limits", spec.jerk_limits, movable)
         # [rad/s^3] for jerk-limited timing; joints the config does not name get the default
         self.jerk_limits = np.array([spec.jerk_limits.get(j.name, DEFAULT_JERK_LIMIT) for j in infos])
         self._idx_v = np.array([j.idx_v for j in infos], dtype=int)
@@ -188,10 +164,12 @@ class Robot(RobotKinematics, RobotGroups):
         self._iq_cont = np.array([j.idx_q for j, s in zip(infos, self._scalar, strict=True) if not s], dtype=int)
         self._g_cont = np.flatnonzero(~self._scalar)
 
-        # Non-group joints: held fixed. Default: zero clamped into the limits, then the SRDF's
-        # group states (the first that names the joint), then the config's home and fixed values.
+    def _hold_other_joints(self, infos: list[JointInfo], movable: list[str]) -> None:
+        """Non-group joints: held fixed. Default: zero clamped into the limits, then the SRDF's
+        group states (the first that names the joint), then the config's home and fixed values."""
+        model, spec, srdf = self.model, self.spec, self.srdf
         self.fixed_joint_names = [n for n in movable if n not in set(self.joint_names)]
-        q_ref = pin.neutral(model)
+        q_ref = self._pin.neutral(model)
         for jid in range(1, model.njoints):
             jm = model.joints[jid]
             if jm.nq == 1:
@@ -219,17 +197,21 @@ class Robot(RobotKinematics, RobotGroups):
         held.update({k: v for k, v in spec.fixed_joints.items() if k not in self.joint_names})
         self.set_fixed_joints(held)
 
-        # frames: the tip (pose goals, FK, manipulability) and, for a group of several chains
-        # (both arms), one tip per chain
-        tips = self._group_tips(srdf, spec)
-        tip = spec.tip or (tips[0] if tips else self._default_tip(srdf, spec))
+    def _set_tips(self) -> None:
+        """The tip frame (pose goals, FK, manipulability) and, for a group of several chains (both
+        arms), one tip per chain."""
+        tips = self._group_tips(self.srdf, self.spec)
+        tip = self.spec.tip or (tips[0] if tips else self._default_tip(self.srdf, self.spec))
         self.tip_frame = tip
         self.frame_id(tip)  # validates
         self.tip_frames: list[str] = [tip] + [t for t in tips if t != tip]
         for t in self.tip_frames:
             self.frame_id(t)
 
-        # named states: SRDF group states of this group (or any group whose joints are ours), then config
+    def _read_named_states(self) -> None:
+        """Named states: SRDF group states of this group (or any group whose joints are ours), then
+        the config's; the config's home must be one of them."""
+        spec, srdf = self.spec, self.srdf
         self.named_states: dict[str, np.ndarray] = {}
         if srdf is not None:
             for _g, states in srdf.group_states.items():
@@ -250,9 +232,12 @@ class Robot(RobotKinematics, RobotGroups):
                 + _choices(spec.home, sorted(self.named_states))
             )
 
-        # collision-geometry link names and disabled pairs
-        self.link_names = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
-        self.geometry_links = [model.frames[g.parentFrame].name for g in collision_model.geometryObjects]
+    def _read_collision_pairs(self) -> None:
+        """Collision-geometry link names and the disabled pairs (SRDF, then config), each naming
+        links of the URDF."""
+        model, spec, srdf = self.model, self.spec, self.srdf
+        self.link_names = [f.name for f in model.frames if f.type == self._pin.FrameType.BODY]
+        self.geometry_links = [model.frames[g.parentFrame].name for g in self.collision_model.geometryObjects]
         disabled = set()
         pairs = list(srdf.disabled_collisions if srdf else ()) + list(spec.disabled_collisions)
         links = set(self.link_names)
@@ -262,7 +247,7 @@ class Robot(RobotKinematics, RobotGroups):
                     src = spec.source if (a, b) in spec.disabled_collisions else (srdf.path if srdf else "?")
                     raise RobotError(
                         f"{src}: disabled collision pair ({a}, {b}) names link {ln!r}, which the URDF "
-                        f"{urdf_path} lacks." + _choices(ln, sorted(links))
+                        f"{self.urdf_path} lacks." + _choices(ln, sorted(links))
                     )
             disabled.add(frozenset((a, b)))
         self.disabled_pairs: frozenset[frozenset[str]] = frozenset(disabled)
