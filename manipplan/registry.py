@@ -181,12 +181,10 @@ def _string(src: Path, key: str, v: Any, *, required: bool = False) -> str | Non
     return v
 
 
-def load_robot_spec(path: str | Path) -> RobotSpec:
-    """Read and validate one robot config YAML file (every problem is a :class:`RobotError`
-    naming the file, the key and the bad value)."""
+def _read_config(src: Path) -> dict:
+    """The YAML mapping of a robot config file, with only known keys and a ``urdf``."""
     import yaml
 
-    src = Path(path).resolve()
     try:
         data = yaml.safe_load(src.read_text(encoding="utf-8"))
     except FileNotFoundError as exc:
@@ -214,6 +212,54 @@ def load_robot_spec(path: str | Path) -> RobotSpec:
     if not isinstance(data.get("urdf"), str) or not data["urdf"].strip():
         raise _err(src, "urdf", "required: a URDF path or package:// URI"
                    + (f" (got {_show(data['urdf'])})" if data.get("urdf") is not None else ""))
+    return data
+
+
+def _group_choice(src: Path, data: dict) -> tuple[Any, tuple[str, ...] | None]:
+    """The config's ``chain: {base, tip}`` and ``joints: [...]`` (the group may also be an SRDF
+    ``group``)."""
+    chain = data.get("chain")
+    if chain is not None:
+        if not isinstance(chain, dict) or set(chain) != {"base", "tip"}:
+            raise _err(src, "chain", f"expected a mapping {{base: <link>, tip: <link>}}, got {_show(chain)}")
+        chain = (_string(src, "chain.base", chain["base"], required=True),
+                 _string(src, "chain.tip", chain["tip"], required=True))
+    joints = data.get("joints")
+    if joints is not None:
+        if not isinstance(joints, list) or not joints or not all(isinstance(j, str) and j.strip() for j in joints):
+            raise _err(src, "joints", f"expected a non-empty list of joint names, got {_show(joints)}")
+        joints = tuple(joints)
+    return chain, joints
+
+
+def _named_states(src: Path, data: dict) -> dict[str, dict[str, float]]:
+    """``named_states``: state name -> {joint: value}, none empty."""
+    named = data.get("named_states") or {}
+    if not isinstance(named, dict):
+        raise _err(src, "named_states", "expected a mapping of state name to {joint: value}")
+    for k in named:
+        if not isinstance(k, str) or not k.strip():
+            raise _err(src, f"named_states.{k}", f"expected a state name (a string), got {_show(k)}")
+    named_states = {k: _floats(src, f"named_states.{k}", v) for k, v in named.items()}
+    for k, v in named_states.items():
+        if not v:
+            raise _err(src, f"named_states.{k}", "expected a mapping {joint: value} with every group joint")
+    return named_states
+
+
+def _string_list(src: Path, data: dict, key: str, want: str, ok: Any) -> list:
+    """A list-valued key (absent: empty) whose items all pass ``ok``."""
+    value = data.get(key) or []
+    if not isinstance(value, list) or not all(ok(p) for p in value):
+        raise _err(src, key, f"expected {want}, got {_show(value)}")
+    return value
+
+
+def load_robot_spec(path: str | Path) -> RobotSpec:
+    """Read and validate one robot config YAML file (every problem is a :class:`RobotError`
+    naming the file, the key and the bad value)."""
+    src = Path(path).resolve()
+    data = _read_config(src)
 
     def rel(p: str | None) -> str | None:
         if p is None:
@@ -226,41 +272,18 @@ def load_robot_spec(path: str | Path) -> RobotSpec:
     if isinstance(name, int | float) and not isinstance(name, bool):
         name = str(name)
     name = _string(src, "name", name, required=True)
-    chain = data.get("chain")
-    if chain is not None:
-        if not isinstance(chain, dict) or set(chain) != {"base", "tip"}:
-            raise _err(src, "chain", f"expected a mapping {{base: <link>, tip: <link>}}, got {_show(chain)}")
-        chain = (_string(src, "chain.base", chain["base"], required=True),
-                 _string(src, "chain.tip", chain["tip"], required=True))
-    joints = data.get("joints")
-    if joints is not None:
-        if not isinstance(joints, list) or not joints or not all(isinstance(j, str) and j.strip() for j in joints):
-            raise _err(src, "joints", f"expected a non-empty list of joint names, got {_show(joints)}")
-        joints = tuple(joints)
+    chain, joints = _group_choice(src, data)
     accel = _floats(src, "acceleration_limits", data.get("acceleration_limits"), positive=True)
     vel = _floats(src, "velocity_limits", data.get("velocity_limits"), positive=True)
     jerk = _floats(src, "jerk_limits", data.get("jerk_limits"), positive=True)
-    named = data.get("named_states") or {}
-    if not isinstance(named, dict):
-        raise _err(src, "named_states", "expected a mapping of state name to {joint: value}")
-    for k in named:
-        if not isinstance(k, str) or not k.strip():
-            raise _err(src, f"named_states.{k}", f"expected a state name (a string), got {_show(k)}")
-    named_states = {k: _floats(src, f"named_states.{k}", v) for k, v in named.items()}
-    for k, v in named_states.items():
-        if not v:
-            raise _err(src, f"named_states.{k}", "expected a mapping {joint: value} with every group joint")
-    dis = data.get("disabled_collisions") or []
-    if not isinstance(dis, list) or not all(
-        isinstance(p, list) and len(p) == 2 and all(isinstance(x, str) and x.strip() for x in p) for p in dis
-    ):
-        raise _err(src, "disabled_collisions", f"expected a list of [link_a, link_b] pairs, got {_show(dis)}")
+    named_states = _named_states(src, data)
+    dis = _string_list(src, data, "disabled_collisions", "a list of [link_a, link_b] pairs",
+                       lambda p: isinstance(p, list) and len(p) == 2
+                       and all(isinstance(x, str) and x.strip() for x in p))
     dacc = data.get("default_acceleration_limit")
     if dacc is not None:
         dacc = _number(src, "default_acceleration_limit", dacc, positive=True)
-    pkg = data.get("package_dirs") or []
-    if not isinstance(pkg, list) or not all(isinstance(p, str) and p.strip() for p in pkg):
-        raise _err(src, "package_dirs", f"expected a list of folder paths, got {_show(pkg)}")
+    pkg = _string_list(src, data, "package_dirs", "a list of folder paths", lambda p: isinstance(p, str) and p.strip())
     desc = data.get("description", "")
     if desc is not None and not isinstance(desc, str):
         raise _err(src, "description", f"expected a string, got {type(desc).__name__} {_show(desc)}")
