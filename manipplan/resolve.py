@@ -178,13 +178,34 @@ def problem_from_moveit(
     * ``planner_id``, ``allowed_planning_time``, ``num_planning_attempts`` apply unless ``settings``
       give ``name`` / ``time_limit`` / ``attempts``; the problem's notes say what was used.
     """
-    from .scene.model import JointGoal, PoseGoal
-    from .scene.moveit import planner_for_id
-
     src = str(mp.request_source or "<request>")
     settings = {k: v for k, v in settings.items() if v is not None}
+    notes: list[str] = []  # every step adds what it read or chose, in this order
+    base = _moveit_group_robot(mp, robot, src, notes)
+    r, start = _moveit_start(mp, base, src, notes)
+    scene, goal, tolerances = _moveit_goal(mp, r, start, src, notes)
+    _moveit_settings(mp, settings, notes)
+    notes += r.notes
+    try:
+        prob = build_problem(r, scene, start, goal, replace(PlannerSettings(), **settings))
+        if tolerances and prob.issue is not None and isinstance(goal, np.ndarray):
+            alt = _goal_within_tolerance(prob, goal, tolerances)
+            if alt is not None:
+                notes.append("the goal itself is invalid (" + prob.evidence + "); planning to a state within the "
+                             "joint constraints' tolerances")
+                prob = build_problem(r, scene, start, alt, replace(PlannerSettings(), **settings))
+    except (RobotError, SceneError) as exc:
+        raise SceneError(f"{src}: {exc}") from None
+    for n in notes:
+        if "ignored" in n or "beyond" in n:
+            log.warning("%s", n)
+    return replace(prob, notes=(*notes, *prob.notes))
+
+
+def _moveit_group_robot(mp: MoveItProblem, robot: str | Robot, src: str, notes: list[str]) -> Robot:
+    """The robot planning the request's ``group_name`` when its SRDF has that group, else the
+    robot's own group (with a note)."""
     base = Robot.load(robot) if isinstance(robot, str | Path) else robot
-    notes: list[str] = []
     if base.srdf is not None and mp.group in base.srdf.groups and base.spec.group != mp.group:
         tip = base.spec.tip if base.spec.tip and not base.spec.group else None
         try:
@@ -194,6 +215,12 @@ def problem_from_moveit(
     elif mp.group and (base.srdf is None or mp.group not in base.srdf.groups) and base.spec.group != mp.group:
         notes.append(f"group_name {mp.group!r} is not a group of robot {base.name!r}'s SRDF; planning its "
                      f"group ({', '.join(base.joint_names)})")
+    return base
+
+
+def _moveit_start(mp: MoveItProblem, base: Robot, src: str, notes: list[str]) -> tuple[Robot, np.ndarray]:
+    """The start state read as MoveIt reads a robot state: the robot with the held joints where
+    the state puts them, and the group configuration (joints it does not name at their defaults)."""
     try:
         jv = base.classify_joint_values(mp.start, what=f"{src}: start_state.joint_state")
     except RobotError as exc:
@@ -211,7 +238,14 @@ def problem_from_moveit(
     if missing:
         notes.append(f"start_state names no value for group joints {', '.join(missing)}; using "
                      + ", ".join(f"{j}={defaults[j]:g}" for j in missing))
-    start = np.array([jv.group.get(j, defaults[j]) for j in r.joint_names])
+    return r, np.array([jv.group.get(j, defaults[j]) for j in r.joint_names])
+
+
+def _moveit_goal(mp: MoveItProblem, r: Robot, start: np.ndarray, src: str,
+                 notes: list[str]) -> tuple[Any, Any, dict[str, tuple[float, float]]]:
+    """The scene and goal in the robot's frames, with the joint goal's tolerances (a pose goal's
+    link must be a frame of the robot)."""
+    from .scene.model import JointGoal, PoseGoal
 
     scene, goal = _resolve_moveit_frames(mp, r, start)
     tolerances: dict[str, tuple[float, float]] = {}
@@ -224,15 +258,22 @@ def problem_from_moveit(
         close = difflib.get_close_matches(goal.frame, r.link_names, n=1)
         raise SceneError(f"{src}: goal_constraints[0].position_constraints[0].link_name: robot {r.name!r} has no "
                          f"link {goal.frame!r}" + (f"; did you mean {close[0]!r}?" if close else ""))
+    return scene, goal, tolerances
+
+
+def _moveit_settings(mp: MoveItProblem, settings: dict[str, Any], notes: list[str]) -> None:
+    """Fill ``settings`` from the request (planner_id, allowed_planning_time,
+    num_planning_attempts) where the caller gave none; the notes say which applied."""
+    from .planning.problem import TIME_LIMIT_MAX
+    from .scene.moveit import planner_for_id
+    from .settings import ATTEMPTS_MAX
+
     if "name" not in settings:
         name, why = planner_for_id(mp.planner_id)
         settings["name"] = name
         notes.append(why)
     else:
         notes.append(f"planner {settings['name']} (given; the request's planner_id {mp.planner_id!r} not used)")
-    from .planning.problem import TIME_LIMIT_MAX
-    from .settings import ATTEMPTS_MAX
-
     if "time_limit" not in settings:
         settings["time_limit"] = min(mp.time_limit, TIME_LIMIT_MAX)
         notes.append(f"planning budget {settings['time_limit']:g} s from allowed_planning_time"
@@ -249,21 +290,6 @@ def problem_from_moveit(
         notes.append(f"{settings['attempts']} planning attempts (given; num_planning_attempts {mp.attempts} not used)")
     notes.append(f"velocity scaling {mp.velocity_scaling:g}, acceleration scaling {mp.acceleration_scaling:g} "
                  "(max_*_scaling_factor; 0 or absent means 1.0)")
-    notes += r.notes
-    try:
-        prob = build_problem(r, scene, start, goal, replace(PlannerSettings(), **settings))
-        if tolerances and prob.issue is not None and isinstance(goal, np.ndarray):
-            alt = _goal_within_tolerance(prob, goal, tolerances)
-            if alt is not None:
-                notes.append("the goal itself is invalid (" + prob.evidence + "); planning to a state within the "
-                             "joint constraints' tolerances")
-                prob = build_problem(r, scene, start, alt, replace(PlannerSettings(), **settings))
-    except (RobotError, SceneError) as exc:
-        raise SceneError(f"{src}: {exc}") from None
-    for n in notes:
-        if "ignored" in n or "beyond" in n:
-            log.warning("%s", n)
-    return replace(prob, notes=(*notes, *prob.notes))
 
 
 def default_group_values(robot: Robot) -> dict[str, float]:
