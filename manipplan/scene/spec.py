@@ -379,70 +379,15 @@ def parse_scene(data: Any, source: str | Path | None = None) -> SceneSpec:
     relative paths are relative to the current directory.
     """
     src = Path(source) if source is not None else None
-    where = str(src) if src is not None else "<scene>"
-    if data is None:
-        raise SceneError(
-            f"{where}: the scene file is empty; expected a mapping with robot, start, goal, ..."
-        )
-    if not isinstance(data, dict):
-        raise SceneError(
-            f"{where}: expected a mapping of scene keys (robot, start, goal, obstacles, ...) at the top "
-            f"level, got {type(data).__name__} {show_value(data, 60)}"
-        )
-    bad = _unencodable_text(data)
-    if bad is not None:
-        raise key_path_error(src, bad, "expected text of valid Unicode characters (found a lone surrogate)")
+    check_file_mapping(data, src, "scene", "robot, start, goal", "robot, start, goal, obstacles")
     try:
         m = _SceneFileIn.model_validate(data)
     except ValidationError as exc:
         raise SceneError(_format_validation_error(exc, src)) from None
     base = src.resolve().parent if src is not None else Path.cwd()
-
-    r = m.robot
-    robot = RobotRef(
-        name=r.name,
-        urdf=_resolve_file(r.urdf, base, src, "robot.urdf", "URDF") if r.urdf else None,
-        srdf=_resolve_file(r.srdf, base, src, "robot.srdf", "SRDF") if r.srdf else None,
-        group=r.group,
-        tip=r.tip,
-        fixed_joints=dict(r.fixed_joints),
-        joints=tuple(r.joints) if r.joints else None,
-    )
-
-    seen: dict[str, str] = {}
-
-    def check_name(name: str, key: str) -> None:
-        if name in seen:
-            raise key_path_error(
-                src, f"{key}.name", f"duplicate object name (also at {seen[name]})", name
-            )
-        seen[name] = key
-
-    obstacle_models: list[Any] = list(m.obstacles)
-    attached_models: list[Any] = list(m.attached)
-    obstacles = []
-    for i, o in enumerate(obstacle_models):
-        key = f"obstacles[{i}]"
-        check_name(o.name, key)
-        pose = o.pose.to_pose() if o.pose else Pose()
-        obstacles.append(Obstacle(o.name, _shape(o, base, src, key), pose))
-    attached = []
-    for i, a in enumerate(attached_models):
-        key = f"attached[{i}]"
-        check_name(a.name, key)
-        pose = a.pose.to_pose() if a.pose else Pose()
-        touch = tuple(dict.fromkeys([a.link, *a.touch_links]))
-        attached.append(AttachedObject(a.name, a.link, _shape(a, base, src, key), pose, touch))
-
+    robot = _robot_ref(m.robot, base, src)
     name = m.name or (src.stem if src is not None else "scene")
-    scene = Scene(
-        obstacles=tuple(obstacles),
-        attached=tuple(attached),
-        allowed_pairs=frozenset(frozenset(p) for p in m.allowed_collisions),
-        padding=m.padding,
-        name=name,
-    )
-
+    scene = _world(m, base, src, name)
     start: dict[str, float] | str | tuple[float, ...]
     if isinstance(m.start, dict):
         start = dict(m.start)
@@ -450,10 +395,7 @@ def parse_scene(data: Any, source: str | Path | None = None) -> SceneSpec:
         start = tuple(m.start)
     else:
         start = m.start
-
     goal: SpecGoal = m.goal.to_goal() if isinstance(m.goal, _PoseGoalIn) else joint_values_goal(m.goal)
-
-    p = m.planner
     return SceneSpec(
         source=src,
         name=name,
@@ -462,7 +404,7 @@ def parse_scene(data: Any, source: str | Path | None = None) -> SceneSpec:
         start=start,
         goal=goal,
         scene=scene,
-        planner=_planner_settings(p, src),
+        planner=_planner_settings(m.planner, src),
         limits=LimitSettings(
             velocity_scaling=m.limits.velocity_scaling,
             acceleration_scaling=m.limits.acceleration_scaling,
@@ -472,6 +414,73 @@ def parse_scene(data: Any, source: str | Path | None = None) -> SceneSpec:
         constraints=tuple(
             ConstraintSpec(c.type, c.frame, c.axis, c.direction, c.tolerance) for c in m.constraints
         ),
+    )
+
+
+def check_file_mapping(data: Any, src: Path | None, kind: str, needs: str, keys: str) -> None:
+    """The parsed YAML of a ``kind`` file (scene, task) is a mapping of valid text: ``needs``
+    names what an empty file lacks, ``keys`` the top-level keys a wrong type should have."""
+    where = str(src) if src is not None else f"<{kind}>"
+    if data is None:
+        raise SceneError(
+            f"{where}: the {kind} file is empty; expected a mapping with {needs}, ..."
+        )
+    if not isinstance(data, dict):
+        raise SceneError(
+            f"{where}: expected a mapping of {kind} keys ({keys}, ...) at the top "
+            f"level, got {type(data).__name__} {show_value(data, 60)}"
+        )
+    bad = _unencodable_text(data)
+    if bad is not None:
+        raise key_path_error(src, bad, "expected text of valid Unicode characters (found a lone surrogate)")
+
+
+def _robot_ref(r: Any, base: Path, src: Path | None) -> RobotRef:
+    """The ``robot:`` block, its URDF / SRDF paths resolved against the file's folder."""
+    return RobotRef(
+        name=r.name,
+        urdf=_resolve_file(r.urdf, base, src, "robot.urdf", "URDF") if r.urdf else None,
+        srdf=_resolve_file(r.srdf, base, src, "robot.srdf", "SRDF") if r.srdf else None,
+        group=r.group,
+        tip=r.tip,
+        fixed_joints=dict(r.fixed_joints),
+        joints=tuple(r.joints) if r.joints else None,
+    )
+
+
+def _world(m: Any, base: Path, src: Path | None, name: str) -> Scene:
+    """The world of the file: obstacles and attached objects (names unique across both, meshes
+    resolved and checked), allowed pairs and padding."""
+    seen: dict[str, str] = {}
+
+    def check_name(name: str, key: str) -> None:
+        if name in seen:
+            raise key_path_error(
+                src, f"{key}.name", f"duplicate object name (also at {seen[name]})", name
+            )
+        seen[name] = key
+
+    obstacles = []
+    obstacle_models: list[Any] = list(m.obstacles)
+    for i, o in enumerate(obstacle_models):
+        key = f"obstacles[{i}]"
+        check_name(o.name, key)
+        pose = o.pose.to_pose() if o.pose else Pose()
+        obstacles.append(Obstacle(o.name, _shape(o, base, src, key), pose))
+    attached = []
+    attached_models: list[Any] = list(m.attached)
+    for i, a in enumerate(attached_models):
+        key = f"attached[{i}]"
+        check_name(a.name, key)
+        pose = a.pose.to_pose() if a.pose else Pose()
+        touch = tuple(dict.fromkeys([a.link, *a.touch_links]))
+        attached.append(AttachedObject(a.name, a.link, _shape(a, base, src, key), pose, touch))
+    return Scene(
+        obstacles=tuple(obstacles),
+        attached=tuple(attached),
+        allowed_pairs=frozenset(frozenset(p) for p in m.allowed_collisions),
+        padding=m.padding,
+        name=name,
     )
 
 

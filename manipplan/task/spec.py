@@ -23,14 +23,14 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BeforeValidator, Discriminator, Tag, ValidationError, model_validator
 
 from ..errors import SceneError
-from ..scene.keypath import _suggest, key_path_error, show_value
+from ..scene.keypath import _suggest, key_path_error
 from ..scene.model import JointGoal, NamedGoal, Pose
 from ..scene.rotations import rpy_to_quat_xyzw
 from ..scene.spec import (
     JointListGoal,
     SceneSpec,
     _format_validation_error,
-    _unencodable_text,
+    check_file_mapping,
     joint_values_goal,
     parse_scene,
 )
@@ -423,15 +423,7 @@ def parse_task(data: Any, source: str | Path | None = None) -> TaskSpec:
     """Validate the parsed YAML of a task file and build a :class:`TaskSpec` (raises
     :class:`~manipplan.errors.SceneError` naming the file and key path)."""
     src = Path(source) if source is not None else None
-    where = str(src) if src is not None else "<task>"
-    if data is None:
-        raise SceneError(f"{where}: the task file is empty; expected a mapping with robot, start, stages, ...")
-    if not isinstance(data, dict):
-        raise SceneError(f"{where}: expected a mapping of task keys (robot, start, obstacles, stages, ...) at the "
-                         f"top level, got {type(data).__name__} {show_value(data, 60)}")
-    bad = _unencodable_text(data)
-    if bad is not None:
-        raise key_path_error(src, bad, "expected text of valid Unicode characters (found a lone surrogate)")
+    check_file_mapping(data, src, "task", "robot, start, stages", "robot, start, obstacles, stages")
     if "goal" in data:
         raise key_path_error(src, "goal", "a task has no goal; give its motions as stages (type: move, lin, ...)")
     try:
