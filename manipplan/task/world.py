@@ -11,7 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..scene.model import AttachedObject, Obstacle, Pose, Scene
-from .spec import Payload
+from .stages import Payload
 
 if TYPE_CHECKING:
     from ..collision.base import CollisionChecker
