@@ -70,7 +70,6 @@ class CertifiedValidator:
         self._certified_splines: list[tuple[Any, CertifiedPathCheck]] = []  # (spline, result)
         self._held_version = getattr(self.robot, "held_version", 0)
         self._tables, self._distances = self._build(src)
-        self._kern = kernel()
 
     def _sync(self) -> None:
         """Rebuild the pair tables and distances if a held joint value changed since they were
@@ -159,7 +158,8 @@ class CertifiedValidator:
         """Sphere lower and upper bounds on the pair distances and the linear motion-bound
         coefficients A, each (M, P). Upper bounds are +inf for mesh obstacles (their spheres are
         tested against bounding boxes). ``w_a, w_b``: (P, dof) for one curve, or (G, P, dof) with
-        ``row_w`` (M,) the curve of each row."""
+        ``row_w`` (M,) the curve of each row. The numba kernel loads on first use (with the compiled
+        search, a process never imports numba for it)."""
         Q = np.ascontiguousarray(np.atleast_2d(Q), dtype=float)
         P = len(self.tables.pa)
         lb = np.empty((len(Q), P))
@@ -167,7 +167,7 @@ class CertifiedValidator:
         A = np.empty_like(lb)
         if w_a.ndim == 2:  # one curve
             w_a, w_b, row_w = w_a[None], w_b[None], np.zeros(len(Q), dtype=np.int64)
-        self._kern(Q, *self.tables.args, np.ascontiguousarray(w_a), np.ascontiguousarray(w_b),
+        kernel()(Q, *self.tables.args, np.ascontiguousarray(w_a), np.ascontiguousarray(w_b),
                    np.ascontiguousarray(row_w, dtype=np.int64), lb, ub, A)
         ub[:, self.tables.no_ub] = np.inf
         return lb, ub, A
