@@ -54,90 +54,29 @@ def _per_tip_manipulability(out: Outcome, samples: int = 101) -> dict[str, dict[
 
 def build_report(out: Outcome, *, user_planner: bool = False, source: str | None = None) -> dict[str, Any]:
     """Every field of the report as plain data (numbers in SI units, NaN as None)."""
-    prob, res, robot = out.problem, out.plan, out.problem.robot
-    checker = prob.checker
-    world = [b for b in checker.bodies if b.kind == "world"]
-    obstacles = []
-    for o in prob.scene.obstacles:
-        s = o.shape
-        dims: dict[str, Any] = {"type": s.kind}
-        if s.kind == "box":
-            dims["size"] = list(s.size or ())
-        elif s.kind == "sphere":
-            dims["radius"] = s.radius
-        elif s.kind in ("cylinder", "capsule"):
-            dims.update(radius=s.radius, length=s.length)
-        else:
-            dims["mesh"] = s.mesh_path
-        obstacles.append({"name": o.name, **dims, "position": list(o.pose.position)})
-    plan_t = res.timings.get("plan", math.nan)
-    n_checks = res.n_checks
+    res = out.plan
     planned, held = _planned_joints(out)
-    rep: dict[str, Any] = {
-        "problem": {
-            "source": source,
-            "robot": robot.name,
-            "dof": len(planned),  # the joints actually planned (see held_joints)
-            "tip_frame": robot.tip_frame,
-            "joint_names": planned,
-            "group_joint_names": list(robot.joint_names),  # the column order of every vector
-            "held_joints": held,  # group joints the planner kept still {name: value}
-            "joint_limits": {
-                "lower": [_f(v) for v in robot.lower],
-                "upper": [_f(v) for v in robot.upper],
-                "continuous": [bool(c) for c in robot.continuous],
-            },
-            "fixed_joints": dict(robot.fixed_values),
-            "start": [_f(v) for v in prob.q_start],
-            "goal": _goal_json(out),
-            "goal_set_size": len(prob.q_goals),
-            "obstacles": obstacles,
-            "attached": [a.name for a in prob.scene.attached],
-            "notes": [*prob.notes, *res.notes],
-        },
-        "algorithm": {
-            "planner": res.planner,
-            "why": _why(res.planner, user_planner),
-            "parameters": res.params,
-            "seed": res.seed,
-            "time_limit_s": prob.settings.time_limit,
-            "motion_resolution_rad": prob.settings.resolution,
-            "planning_padding_m": prob.settings.planning_padding if prob.planning_checker is not None else 0.0,
-        },
+    robot = out.problem.robot
+    has_clearance = out.clearance is not None and bool(np.isfinite(out.min_clearance))
+    return {
+        "problem": _problem_json(out, source, planned, held),
+        "algorithm": _algorithm_json(out, user_planner),
         "cspace": {
             "dimension": len(planned),
             "continuous_joints": [n for n, c in zip(robot.joint_names, robot.continuous, strict=True)
                                   if c and n in planned],
-            "key_obstacles": [],
+            "key_obstacles": _key_obstacles(out) if has_clearance else [],
         },
         "result": {
             "status": out.status.value,
             "found": res.raw_path is not None,
             "message": out.message,
-            "planning_time_s": _f(plan_t),
+            "planning_time_s": _f(res.timings.get("plan", math.nan)),
             "nodes": res.planner_data_vertices,
             "path_length_rad": _f(res.length),
             "waypoints": 0 if res.path is None else len(res.path),
         },
-        "collision_checking": {
-            "backend": f"{checker.backend}" + (" + sphere broadphase" if getattr(prob.planner_checker, "broadphase", None) else ""),
-            "method": "GJK/EPA on primitives, BVH (OBBRSS) on meshes; compiled conservative sphere "
-                      "broadphase decides the pairs it can clear",
-            "narrowphase": getattr(prob.planner_checker, "narrowphase", None),
-            "collision_objects": len(checker.bodies),
-            "world_objects": len(world),
-            "checked_pairs": checker.n_pairs,
-            "checks": n_checks,
-            "check_rate_khz": _f(n_checks / plan_t / 1e3) if plan_t and plan_t > 0 else None,
-            "validation": {
-                "edge_validation": prob.settings.edge_validation,
-                "resolution_rad": prob.settings.validation_resolution,
-                "backend": prob.settings.validation_backend,
-                "states": getattr(res.validation, "n_checked", 0),
-                "independent_trajectory_samples": out.independent_samples,
-                "checks": list(out.checks),
-            },
-        },
+        "collision_checking": _collision_json(out),
         "simplification": {
             "length_before_rad": _f(res.length_raw),
             "length_after_rad": _f(res.length),
@@ -145,40 +84,121 @@ def build_report(out: Outcome, *, user_planner: bool = False, source: str | None
         },
         "optimization": {k: (_f(v) if isinstance(v, int | float) else v) for k, v in res.extra.items()}
         if res.extra else None,
-        "time_parameterization": None,
-        "singularity": None,
-        "clearance": None,
-        "warnings": list(out.warnings),
-        "references": REFERENCES,
-    }
-    traj = out.trajectory
-    if traj is not None:
-        rep["time_parameterization"] = _timing_json(out)
-    sing = out.singularity
-    if sing is not None:
-        r = sing.report
-        rep["singularity"] = {
-            "min_manipulability": _f(r.min_manipulability),
-            "at_time_s": _f(r.min_time),
-            "min_sigma": _f(r.sigma_min),
-            "score": _f(r.score),
-            "kind": r.kind,
-            "implicated_joints": list(r.implicated_joints),
-            "below_threshold": r.below_threshold,
-            "policy": sing.policy.value,
-            "status": sing.status.value,
-            "mitigation": _mitigation(out),
-            "configuration": _singular_configuration(robot, r.q_at_min),
-        }
-        if len(out.problem.robot.tip_frames) > 1:
-            rep["singularity"]["per_tip"] = _per_tip_manipulability(out)
-    if out.clearance is not None and np.isfinite(out.min_clearance):
-        rep["clearance"] = {  # computed once, by the pipeline (pipeline._clearance)
+        "time_parameterization": _timing_json(out) if out.trajectory is not None else None,
+        "singularity": _singularity_json(out, out.singularity) if out.singularity is not None else None,
+        "clearance": {  # computed once, by the pipeline (pipeline._clearance)
             "min_m": _f(out.min_clearance),
             "at_time_s": _f(out.min_clearance_time),
             "between": list(out.min_clearance_pair),
-        }
-        rep["cspace"]["key_obstacles"] = _key_obstacles(out)
+        } if has_clearance else None,
+        "warnings": list(out.warnings),
+        "references": REFERENCES,
+    }
+
+
+def _problem_json(out: Outcome, source: str | None, planned: list[str], held: dict[str, float]) -> dict[str, Any]:
+    """The report's ``problem``: robot, joints and limits, start, goal, world, notes."""
+    prob, robot = out.problem, out.problem.robot
+    return {
+        "source": source,
+        "robot": robot.name,
+        "dof": len(planned),  # the joints actually planned (see held_joints)
+        "tip_frame": robot.tip_frame,
+        "joint_names": planned,
+        "group_joint_names": list(robot.joint_names),  # the column order of every vector
+        "held_joints": held,  # group joints the planner kept still {name: value}
+        "joint_limits": {
+            "lower": [_f(v) for v in robot.lower],
+            "upper": [_f(v) for v in robot.upper],
+            "continuous": [bool(c) for c in robot.continuous],
+        },
+        "fixed_joints": dict(robot.fixed_values),
+        "start": [_f(v) for v in prob.q_start],
+        "goal": _goal_json(out),
+        "goal_set_size": len(prob.q_goals),
+        "obstacles": [_obstacle_json(o) for o in prob.scene.obstacles],
+        "attached": [a.name for a in prob.scene.attached],
+        "notes": [*prob.notes, *out.plan.notes],
+    }
+
+
+def _obstacle_json(o: Any) -> dict[str, Any]:
+    """One obstacle: name, shape type and dimensions [m], position [m]."""
+    s = o.shape
+    dims: dict[str, Any] = {"type": s.kind}
+    if s.kind == "box":
+        dims["size"] = list(s.size or ())
+    elif s.kind == "sphere":
+        dims["radius"] = s.radius
+    elif s.kind in ("cylinder", "capsule"):
+        dims.update(radius=s.radius, length=s.length)
+    else:
+        dims["mesh"] = s.mesh_path
+    return {"name": o.name, **dims, "position": list(o.pose.position)}
+
+
+def _algorithm_json(out: Outcome, user_planner: bool) -> dict[str, Any]:
+    """The report's ``algorithm``: the planner, why it was chosen, its parameters and budget."""
+    prob, res = out.problem, out.plan
+    return {
+        "planner": res.planner,
+        "why": _why(res.planner, user_planner),
+        "parameters": res.params,
+        "seed": res.seed,
+        "time_limit_s": prob.settings.time_limit,
+        "motion_resolution_rad": prob.settings.resolution,
+        "planning_padding_m": prob.settings.planning_padding if prob.planning_checker is not None else 0.0,
+    }
+
+
+def _collision_json(out: Outcome) -> dict[str, Any]:
+    """The report's ``collision_checking``: backend, narrowphase, objects and pairs, checks and
+    their rate, and how the answer was validated."""
+    prob, res = out.problem, out.plan
+    checker = prob.checker
+    plan_t = res.timings.get("plan", math.nan)
+    n_checks = res.n_checks
+    return {
+        "backend": f"{checker.backend}" + (" + sphere broadphase" if getattr(prob.planner_checker, "broadphase", None) else ""),
+        "method": "GJK/EPA on primitives, BVH (OBBRSS) on meshes; compiled conservative sphere "
+                  "broadphase decides the pairs it can clear",
+        "narrowphase": getattr(prob.planner_checker, "narrowphase", None),
+        "collision_objects": len(checker.bodies),
+        "world_objects": len([b for b in checker.bodies if b.kind == "world"]),
+        "checked_pairs": checker.n_pairs,
+        "checks": n_checks,
+        "check_rate_khz": _f(n_checks / plan_t / 1e3) if plan_t and plan_t > 0 else None,
+        "validation": {
+            "edge_validation": prob.settings.edge_validation,
+            "resolution_rad": prob.settings.validation_resolution,
+            "backend": prob.settings.validation_backend,
+            "states": getattr(res.validation, "n_checked", 0),
+            "independent_trajectory_samples": out.independent_samples,
+            "checks": list(out.checks),
+        },
+    }
+
+
+def _singularity_json(out: Outcome, sing: Any) -> dict[str, Any]:
+    """The report's ``singularity`` from ``sing`` (the outcome's singularity result): the worst
+    manipulability along the trajectory, where, what kind, the policy's verdict (and per tip for
+    a group of several chains)."""
+    r = sing.report
+    rep: dict[str, Any] = {
+        "min_manipulability": _f(r.min_manipulability),
+        "at_time_s": _f(r.min_time),
+        "min_sigma": _f(r.sigma_min),
+        "score": _f(r.score),
+        "kind": r.kind,
+        "implicated_joints": list(r.implicated_joints),
+        "below_threshold": r.below_threshold,
+        "policy": sing.policy.value,
+        "status": sing.status.value,
+        "mitigation": _mitigation(out),
+        "configuration": _singular_configuration(out.problem.robot, r.q_at_min),
+    }
+    if len(out.problem.robot.tip_frames) > 1:
+        rep["per_tip"] = _per_tip_manipulability(out)
     return rep
 
 
