@@ -7,96 +7,122 @@ from typing import Any
 
 def render_terminal(rep: dict[str, Any], console: Any = None) -> None:
     """Concise rich tables of the report."""
-    from rich.console import Console
     from rich.table import Table
+
+    con = _console(console)
+    P = rep["problem"]
+    t = Table(title=f"manipplan — {P['robot']} ({P['dof']} DOF)", show_header=False, title_justify="left")
+    t.add_column(style="bold cyan")
+    t.add_column()
+    for label, text in [*_problem_rows(rep), *_plan_rows(rep), *_motion_rows(rep)]:
+        t.add_row(label, text)
+    for w in rep["warnings"]:
+        t.add_row("[yellow]warning[/yellow]", w)
+    for n in P.get("notes", []):
+        t.add_row("note", n)
+    con.print(t)
+
+
+def _console(console: Any) -> Any:  # noqa: ANN401 (a rich Console)
+    """``console``, else a new rich Console (piped or redirected: no 80-column wrapping of words)."""
+    from rich.console import Console
 
     con = console
     if con is None:
         con = Console()
-        if not con.is_terminal:  # piped or redirected: no 80-column wrapping of words
+        if not con.is_terminal:
             con = Console(width=100_000, soft_wrap=False)
-    P, A, R = rep["problem"], rep["algorithm"], rep["result"]
+    return con
 
-    def fmt(x: Any, unit: str = "", nd: int = 3) -> str:
-        if x is None:
-            return "—"
-        if isinstance(x, float):
-            return f"{x:.{nd}f}{unit}"
-        return f"{x}{unit}"
 
-    def vec(v: list | None) -> str:
-        return "—" if v is None else "[" + ", ".join(f"{x:.3f}" for x in v) + "]"
+def _fmt(x: Any, unit: str = "", nd: int = 3) -> str:
+    if x is None:
+        return "—"
+    if isinstance(x, float):
+        return f"{x:.{nd}f}{unit}"
+    return f"{x}{unit}"
 
-    t = Table(title=f"manipplan — {P['robot']} ({P['dof']} DOF)", show_header=False, title_justify="left")
-    t.add_column(style="bold cyan")
-    t.add_column()
+
+def _vec(v: list | None) -> str:
+    return "—" if v is None else "[" + ", ".join(f"{x:.3f}" for x in v) + "]"
+
+
+def _problem_rows(rep: dict[str, Any]) -> list[tuple[str, str]]:
+    """Status, scene, joints, limits, start, goal, obstacles."""
+    P, R = rep["problem"], rep["result"]
     status = R["status"]
     color = "green" if status == "solved" else "red"
-    t.add_row("status", f"[{color}]{status}[/{color}]" + (f" — {R['message']}" if R["message"] else ""))
+    rows = [("status", f"[{color}]{status}[/{color}]" + (f" — {R['message']}" if R["message"] else ""))]
     if P.get("source"):
-        t.add_row("scene", str(P["source"]))
-    t.add_row("joints", ", ".join(P["joint_names"]) + (
-        "; held still: " + ", ".join(f"{k} = {v:.3f}" for k, v in P["held_joints"].items()) if P.get("held_joints") else ""))
+        rows.append(("scene", str(P["source"])))
+    rows.append(("joints", ", ".join(P["joint_names"]) + (
+        "; held still: " + ", ".join(f"{k} = {v:.3f}" for k, v in P["held_joints"].items()) if P.get("held_joints") else "")))
     lim = P["joint_limits"]
-    t.add_row("limits \\[rad]", " ".join(
-        f"{'∞' if c else f'[{lo:.2f},{hi:.2f}]'}" for lo, hi, c in zip(lim["lower"], lim["upper"], lim["continuous"], strict=True)))
-    t.add_row("start", vec(P["start"]))
+    rows.append(("limits \\[rad]", " ".join(
+        f"{'∞' if c else f'[{lo:.2f},{hi:.2f}]'}" for lo, hi, c in zip(lim["lower"], lim["upper"], lim["continuous"], strict=True))))
+    rows.append(("start", _vec(P["start"])))
     g = P["goal"]
     if g["type"] == "pose":
         reached = ""
         if g.get("position_error_m") is not None:
             reached = (f"; reached with IK solution {g['ik_solution_index']} of the goal set: position error "
                        f"{1000 * g['position_error_m']:.2f} mm, orientation error {g['orientation_error_rad']:.4f} rad")
-        t.add_row("goal", f"pose of {g['frame']} at {vec(g['position'])} (quat xyzw {vec(g['quat_xyzw'])}), "
-                          f"goal set of {P['goal_set_size']} IK solutions" + reached)
+        rows.append(("goal", f"pose of {g['frame']} at {_vec(g['position'])} (quat xyzw {_vec(g['quat_xyzw'])}), "
+                             f"goal set of {P['goal_set_size']} IK solutions" + reached))
     else:
-        t.add_row("goal", vec(g["values"]))
+        rows.append(("goal", _vec(g["values"])))
     obs = P["obstacles"]
-    t.add_row("obstacles", f"{len(obs)}: " + ", ".join(o["name"] for o in obs[:8]) + (" …" if len(obs) > 8 else ""))
-    t.add_row("planner", f"{A['planner']} (seed {A['seed']}, {A['time_limit_s']:g} s budget) — {A['why']}")
-    C = rep["cspace"]
-    t.add_row("C-space", f"{C['dimension']}-D" + (f", continuous: {', '.join(C['continuous_joints'])}" if C["continuous_joints"] else "")
-              + ("; closest obstacles: " + ", ".join(f"{k['name']} ({1000 * k['min_distance_m']:.0f} mm)" for k in C["key_obstacles"] if k["min_distance_m"] is not None) if C["key_obstacles"] else ""))
-    planning = f"planning {fmt(R['planning_time_s'] and 1e3 * R['planning_time_s'], ' ms', 1)}; {R['nodes']} nodes"
+    rows.append(("obstacles", f"{len(obs)}: " + ", ".join(o["name"] for o in obs[:8]) + (" …" if len(obs) > 8 else "")))
+    return rows
+
+
+def _plan_rows(rep: dict[str, Any]) -> list[tuple[str, str]]:
+    """Planner, C-space, result, collision checking, checks passed, simplification, optimization."""
+    A, R, C, K = rep["algorithm"], rep["result"], rep["cspace"], rep["collision_checking"]
+    rows = [("planner", f"{A['planner']} (seed {A['seed']}, {A['time_limit_s']:g} s budget) — {A['why']}")]
+    rows.append(("C-space", f"{C['dimension']}-D" + (f", continuous: {', '.join(C['continuous_joints'])}" if C["continuous_joints"] else "")
+                 + ("; closest obstacles: " + ", ".join(f"{k['name']} ({1000 * k['min_distance_m']:.0f} mm)" for k in C["key_obstacles"] if k["min_distance_m"] is not None) if C["key_obstacles"] else "")))
+    planning = f"planning {_fmt(R['planning_time_s'] and 1e3 * R['planning_time_s'], ' ms', 1)}; {R['nodes']} nodes"
     if R["waypoints"]:
-        t.add_row("result", f"found: yes; path {fmt(R['path_length_rad'], ' rad')} ({R['waypoints']} waypoints); {planning}")
+        rows.append(("result", f"found: yes; path {_fmt(R['path_length_rad'], ' rad')} ({R['waypoints']} waypoints); {planning}"))
     else:
-        t.add_row("result", f"found: {'yes, but not returned' if R['found'] else 'no'}; {planning}")
-    K = rep["collision_checking"]
-    t.add_row("collision", f"{K['backend']}; {K['collision_objects']} objects, {K['checked_pairs']} pairs; "
-                           f"{K['checks']} checks ({fmt(K['check_rate_khz'], ' kHz', 1)})"
-                           + (f"; exact checker: {K['narrowphase'].split(' (')[0]}" if K.get("narrowphase") else ""))
+        rows.append(("result", f"found: {'yes, but not returned' if R['found'] else 'no'}; {planning}"))
+    rows.append(("collision", f"{K['backend']}; {K['collision_objects']} objects, {K['checked_pairs']} pairs; "
+                              f"{K['checks']} checks ({_fmt(K['check_rate_khz'], ' kHz', 1)})"
+                              + (f"; exact checker: {K['narrowphase'].split(' (')[0]}" if K.get("narrowphase") else "")))
     if K["validation"].get("checks"):
-        t.add_row("checks passed", "; ".join(K["validation"]["checks"]))
+        rows.append(("checks passed", "; ".join(K["validation"]["checks"])))
     S = rep["simplification"]
     if S["length_before_rad"] is not None and S["length_after_rad"] is not None:  # only when it ran
-        t.add_row("simplification", f"{fmt(S['length_before_rad'], ' rad')} → {fmt(S['length_after_rad'], ' rad')} "
-                                    f"in {fmt(S['time_s'] and 1e3 * S['time_s'], ' ms', 1)}")
+        rows.append(("simplification", f"{_fmt(S['length_before_rad'], ' rad')} → {_fmt(S['length_after_rad'], ' rad')} "
+                                       f"in {_fmt(S['time_s'] and 1e3 * S['time_s'], ' ms', 1)}"))
     opt = rep.get("optimization")
     if opt and "objective_before" in opt:
-        t.add_row("optimization", f"objective {fmt(opt.get('objective_before'))} → {fmt(opt.get('objective_after'))}"
-                                  + (f" in {opt['iterations']} iterations" if "iterations" in opt else ""))
+        rows.append(("optimization", f"objective {_fmt(opt.get('objective_before'))} → {_fmt(opt.get('objective_after'))}"
+                                     + (f" in {opt['iterations']} iterations" if "iterations" in opt else "")))
+    return rows
+
+
+def _motion_rows(rep: dict[str, Any]) -> list[tuple[str, str]]:
+    """Timing, singularity (per tip), clearance."""
+    rows: list[tuple[str, str]] = []
     T = rep["time_parameterization"]
     if T:
-        t.add_row("timing", _timing_row(T, fmt))
+        rows.append(("timing", _timing_row(T, _fmt)))
     G = rep["singularity"]
     if G:
         joints = ", ".join(G["implicated_joints"]) or "none"
         conf = ", ".join(f"{c['joint']} ≈ {c['near']} ({c['value']:.3f} rad)" for c in G.get("configuration") or [])
         near = (f"near {G['kind']} singularity" + (f" ({conf})" if conf else "") + f", joints {joints}; "
                 if G["below_threshold"] else "not near a singularity (thresholds not crossed); ")
-        t.add_row("singularity", f"min manipulability {G['min_manipulability']:.4f} at t={fmt(G['at_time_s'], ' s', 2)} "
-                                 f"(σ_min {G['min_sigma']:.3f}); " + near + f"mitigation: {G['mitigation']}")
+        rows.append(("singularity", f"min manipulability {G['min_manipulability']:.4f} at t={_fmt(G['at_time_s'], ' s', 2)} "
+                                    f"(σ_min {G['min_sigma']:.3f}); " + near + f"mitigation: {G['mitigation']}"))
         for tip, v in (G.get("per_tip") or {}).items():
-            t.add_row("", f"tip {tip}: min manipulability {v['min_manipulability']:.4f} at t={fmt(v['at_time_s'], ' s', 2)}")
+            rows.append(("", f"tip {tip}: min manipulability {v['min_manipulability']:.4f} at t={_fmt(v['at_time_s'], ' s', 2)}"))
     L = rep["clearance"]
     if L:
-        t.add_row("clearance", f"min {1000 * L['min_m']:.1f} mm at t={fmt(L['at_time_s'], ' s', 2)} ({L['between'][0]} – {L['between'][1]})")
-    for w in rep["warnings"]:
-        t.add_row("[yellow]warning[/yellow]", w)
-    for n in P.get("notes", []):
-        t.add_row("note", n)
-    con.print(t)
+        rows.append(("clearance", f"min {1000 * L['min_m']:.1f} mm at t={_fmt(L['at_time_s'], ' s', 2)} ({L['between'][0]} – {L['between'][1]})"))
+    return rows
 
 
 def _timing_row(T: dict[str, Any], fmt: Any) -> str:
@@ -130,14 +156,9 @@ def _timing_row(T: dict[str, Any], fmt: Any) -> str:
 
 def render_task(rep: dict[str, Any], console: Any = None) -> None:
     """The task report (``manipplan.task.report.task_report``): one row per stage."""
-    from rich.console import Console
     from rich.table import Table
 
-    con = console
-    if con is None:
-        con = Console()
-        if not con.is_terminal:
-            con = Console(width=100_000, soft_wrap=False)
+    con = _console(console)
     ok = rep["status"] == "solved"
     color = "green" if ok else "red"
     title = f"manipplan task — {rep['task']} ({rep['robot']}, tool {rep['tool']})"
