@@ -123,11 +123,26 @@ def parse_suite(data: Any, source: str | Path, *, check_planners: bool = True) -
     vals = {k: _typed(src, k, v) for k, v in data.items() if k not in ("problems", "planners") and v is not None}
     robot = vals.get("robot", "panda")
     limit = vals.get("limit", 0)
+    problems = _problems(data, src, base, robot, limit)
+    planners = _planners(data, src, check_planners)
+    return Suite(
+        source=src, problems=tuple(dedupe(problems)), planners=tuple(planners),
+        options={k: vals[k] for k in OPTION_KEYS if k in vals},
+        db=_rel(base, vals["db"]) if "db" in vals else None,
+        log_dir=_rel(base, vals["log_dir"]) if "log_dir" in vals else None,
+        report=_rel(base, vals["report"]) if "report" in vals else None,
+        robot=robot, limit=limit,
+    )
 
-    def rel(p: str) -> Path:
-        q = Path(p).expanduser()
-        return q if q.is_absolute() else base / q
 
+def _rel(base: Path, p: str) -> Path:
+    """A suite file's path: ``~`` expanded, relative to the suite file's folder ``base``."""
+    q = Path(p).expanduser()
+    return q if q.is_absolute() else base / q
+
+
+def _problems(data: dict, src: Path, base: Path, robot: str, limit: int) -> list[ProblemRef]:
+    """``problems:``, every entry expanded (errors name the entry's index)."""
     problems: list[ProblemRef] = []
     raw = data.get("problems") or []
     if not isinstance(raw, list):
@@ -135,39 +150,47 @@ def parse_suite(data: Any, source: str | Path, *, check_planners: bool = True) -
     for i, item in enumerate(raw):
         where = f"problems[{i}]"
         try:
-            if isinstance(item, str):
-                text = item
-                if not rel(text).exists() and ":" in text:
-                    a, _, b = text.rpartition(":")
-                    text = f"{rel(a)}:{rel(b)}"
-                else:
-                    text = str(rel(text))
-                problems.extend(expand_path(text, robot=robot, limit=limit))
-            elif isinstance(item, dict):
-                _unknown(where + ".", item, PROBLEM_KEYS, src)
-                _problem_fields(item)
-                r = item.get("robot", robot)
-                lim = item.get("limit", limit)
-                if "path" in item and ("scene" in item or "request" in item):
-                    raise BenchError("give either path or scene (+ request), not both")
-                if "path" in item:
-                    problems.extend(expand_path(rel(str(item["path"])), robot=r, set_name=item.get("set"),
-                                                limit=lim, name=item.get("name")))
-                elif "scene" in item:
-                    spec = str(rel(str(item["scene"])))
-                    if "request" in item:
-                        spec = f"{spec}:{rel(str(item['request']))}"
-                    problems.extend(expand_path(spec, robot=r, set_name=item.get("set"), name=item.get("name")))
-                else:
-                    raise BenchError("a problem mapping needs path, or scene (and request for MoveIt)")
-            else:
-                raise BenchError(f"expected a path or a mapping, got {type(item).__name__} {_show(item)}")
+            problems.extend(_problem(item, src, base, where, robot, limit))
         except BenchError as exc:
             msg = str(exc)
             raise BenchError(msg if msg.startswith(str(src)) else f"{src}: {where}: {msg}") from None
         except (OSError, ValueError) as exc:  # a NUL byte, a name too long for the file system
             raise BenchError(f"{src}: {where}: not a usable path: {str(exc)[:200]}") from None
+    return problems
 
+
+def _problem(item: Any, src: Path, base: Path, where: str, robot: str, limit: int) -> list[ProblemRef]:
+    """One ``problems:`` entry: a path (``scene:request`` for a MoveIt pair) or a mapping
+    (path, or scene + request; set, name, robot, limit)."""
+    if isinstance(item, str):
+        text = item
+        if not _rel(base, text).exists() and ":" in text:
+            a, _, b = text.rpartition(":")
+            text = f"{_rel(base, a)}:{_rel(base, b)}"
+        else:
+            text = str(_rel(base, text))
+        return expand_path(text, robot=robot, limit=limit)
+    if not isinstance(item, dict):
+        raise BenchError(f"expected a path or a mapping, got {type(item).__name__} {_show(item)}")
+    _unknown(where + ".", item, PROBLEM_KEYS, src)
+    _problem_fields(item)
+    r = item.get("robot", robot)
+    lim = item.get("limit", limit)
+    if "path" in item and ("scene" in item or "request" in item):
+        raise BenchError("give either path or scene (+ request), not both")
+    if "path" in item:
+        return expand_path(_rel(base, str(item["path"])), robot=r, set_name=item.get("set"),
+                           limit=lim, name=item.get("name"))
+    if "scene" in item:
+        spec = str(_rel(base, str(item["scene"])))
+        if "request" in item:
+            spec = f"{spec}:{_rel(base, str(item['request']))}"
+        return expand_path(spec, robot=r, set_name=item.get("set"), name=item.get("name"))
+    raise BenchError("a problem mapping needs path, or scene (and request for MoveIt)")
+
+
+def _planners(data: dict, src: Path, check_planners: bool) -> list[PlannerConfig]:
+    """``planners:``, every entry a configuration, their names unique."""
     planners: list[PlannerConfig] = []
     rawp = data.get("planners") or []
     if not isinstance(rawp, list):
@@ -175,23 +198,7 @@ def parse_suite(data: Any, source: str | Path, *, check_planners: bool = True) -
     for i, item in enumerate(rawp):
         where = f"planners[{i}]"
         try:
-            if isinstance(item, str):
-                planners.append(PlannerConfig.make(item, check=check_planners))
-            elif isinstance(item, dict):
-                _unknown(where + ".", item, PLANNER_KEYS, src)
-                if "planner" not in item:
-                    raise BenchError("a planner mapping needs 'planner' (a registry name)")
-                for k in ("planner", "name"):
-                    if k in item and (not isinstance(item[k], str) or not item[k].strip()):
-                        raise BenchError(f"{k}: expected a non-empty string, got {type(item[k]).__name__} "
-                                         f"{_show(item[k])}")
-                params = item.get("params") or {}
-                if not isinstance(params, dict):
-                    raise BenchError(f"params: expected a mapping, got {type(params).__name__}")
-                planners.append(PlannerConfig.make(str(item["planner"]), name=item.get("name"), params=params,
-                                                   check=check_planners))
-            else:
-                raise BenchError(f"expected a planner name or a mapping, got {type(item).__name__} {_show(item)}")
+            planners.append(_planner(item, src, where, check_planners))
         except BenchError as exc:
             raise BenchError(f"{src}: {where}: {exc}") from None
         except PlanningError as exc:  # unknown planner name (with a did-you-mean hint)
@@ -200,14 +207,26 @@ def parse_suite(data: Any, source: str | Path, *, check_planners: bool = True) -
         check_unique(tuple(planners))
     except BenchError as exc:
         raise BenchError(f"{src}: planners: {exc}") from None
-    return Suite(
-        source=src, problems=tuple(dedupe(problems)), planners=tuple(planners),
-        options={k: vals[k] for k in OPTION_KEYS if k in vals},
-        db=rel(vals["db"]) if "db" in vals else None,
-        log_dir=rel(vals["log_dir"]) if "log_dir" in vals else None,
-        report=rel(vals["report"]) if "report" in vals else None,
-        robot=robot, limit=limit,
-    )
+    return planners
+
+
+def _planner(item: Any, src: Path, where: str, check_planners: bool) -> PlannerConfig:
+    """One ``planners:`` entry: a registry name or a mapping (planner, name, params)."""
+    if isinstance(item, str):
+        return PlannerConfig.make(item, check=check_planners)
+    if not isinstance(item, dict):
+        raise BenchError(f"expected a planner name or a mapping, got {type(item).__name__} {_show(item)}")
+    _unknown(where + ".", item, PLANNER_KEYS, src)
+    if "planner" not in item:
+        raise BenchError("a planner mapping needs 'planner' (a registry name)")
+    for k in ("planner", "name"):
+        if k in item and (not isinstance(item[k], str) or not item[k].strip()):
+            raise BenchError(f"{k}: expected a non-empty string, got {type(item[k]).__name__} "
+                             f"{_show(item[k])}")
+    params = item.get("params") or {}
+    if not isinstance(params, dict):
+        raise BenchError(f"params: expected a mapping, got {type(params).__name__}")
+    return PlannerConfig.make(str(item["planner"]), name=item.get("name"), params=params, check=check_planners)
 
 
 def load_suite(path: str | Path, *, check_planners: bool = True) -> Suite:
