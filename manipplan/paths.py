@@ -164,9 +164,23 @@ def validate_path(
     return PathCheck(True, n, resolution)
 
 
+def _segment_check(robot: Robot, is_valid: Callable[[np.ndarray], bool]) -> Callable[[np.ndarray, np.ndarray, float], bool]:
+    """``(a, b, resolution) -> bool``: :func:`segment_valid` with ``is_valid``'s capabilities looked
+    up once (the native segment check of its checker when it declares one)."""
+    owner = getattr(is_valid, "__self__", None)
+    caps = getattr(owner, "capabilities", None)
+    native = caps.segment if caps is not None else hasattr(owner, "segment_valid")
+    if native:
+        return owner.segment_valid  # type: ignore[union-attr, no-any-return]
+    return lambda a, b, resolution: walk_segment(robot, is_valid, a, b, resolution)
+
+
 def _reduce_vertices(robot: Robot, is_valid: Callable[[np.ndarray], bool], path: np.ndarray,
-                     resolution: float, t_end: float) -> np.ndarray:
-    """Greedy: from each kept waypoint jump to the farthest one reachable in a straight valid line."""
+                     resolution: float, t_end: float,
+                     seg_ok: Callable[[np.ndarray, np.ndarray, float], bool] | None = None) -> np.ndarray:
+    """Greedy: from each kept waypoint jump to the farthest one reachable in a straight valid line.
+    ``seg_ok``: the segment check (default: :func:`segment_valid` with ``is_valid``)."""
+    seg_ok = seg_ok or _segment_check(robot, is_valid)
     out = [path[0]]
     i = 0
     while i < len(path) - 1:
@@ -175,12 +189,17 @@ def _reduce_vertices(robot: Robot, is_valid: Callable[[np.ndarray], bool], path:
             if time.perf_counter() > t_end:
                 j = i + 1
                 break
-            if segment_valid(robot, is_valid, path[i], path[j], resolution):
+            if seg_ok(path[i], path[j], resolution):
                 break
             j -= 1
         out.append(path[j])
         i = j
     return np.array(out)
+
+
+def _norm(d: np.ndarray) -> float:
+    """``float(np.linalg.norm(d))`` of a 1-D float array (the same arithmetic), without its overhead."""
+    return math.sqrt(float(d.dot(d)))
 
 
 def shortcut(
@@ -210,14 +229,20 @@ def shortcut(
     path = np.atleast_2d(np.asarray(path, dtype=float)).copy()
     if len(path) <= 2:
         return path
-    path = _reduce_vertices(robot, is_valid, path, resolution, t_end)
+    seg_ok = _segment_check(robot, is_valid)
+    path = _reduce_vertices(robot, is_valid, path, resolution, t_end, seg_ok)
     attempts = max_attempts if max_attempts is not None else max(60, 10 * len(path))
+    cyclic = bool(robot.continuous.any())
+    d = robot.distance if cyclic else _diff
     stale = 0
+    cum = seg_len = None  # the path's segment lengths and their running sum, per path
     for _ in range(attempts):
         if stale >= patience or time.perf_counter() >= t_end or len(path) <= 2:
             break
-        seg_len = np.linalg.norm(robot.distance(path[:-1], path[1:]), axis=1)
-        cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+        if cum is None:
+            seg_len = np.linalg.norm(robot.distance(path[:-1], path[1:]), axis=1)
+            cum = np.concatenate([[0.0], np.cumsum(seg_len)])
+        assert seg_len is not None
         total = float(cum[-1])
         if total <= 0:
             break
@@ -227,19 +252,28 @@ def shortcut(
         if ib - ia < 1:
             stale += 1
             continue
-        qa = robot.wrap(path[ia] + (u - cum[ia]) / max(seg_len[ia], 1e-12) * robot.distance(path[ia], path[ia + 1]))
-        qb = robot.wrap(path[ib] + (v - cum[ib]) / max(seg_len[ib], 1e-12) * robot.distance(path[ib], path[ib + 1]))
-        old = (
-            float(np.linalg.norm(robot.distance(qa, path[ia + 1])))
-            + float(cum[ib] - cum[ia + 1])
-            + float(np.linalg.norm(robot.distance(path[ib], qb)))
-        )
-        new = float(np.linalg.norm(robot.distance(qa, qb)))
-        if old - new <= min_gain * total or not segment_valid(robot, is_valid, qa, qb, resolution):
+        qa = _point_on(robot, path, ia, (u - cum[ia]) / max(seg_len[ia], 1e-12), cyclic)
+        qb = _point_on(robot, path, ib, (v - cum[ib]) / max(seg_len[ib], 1e-12), cyclic)
+        old = _norm(d(qa, path[ia + 1])) + float(cum[ib] - cum[ia + 1]) + _norm(d(path[ib], qb))
+        new = _norm(d(qa, qb))
+        if old - new <= min_gain * total or not seg_ok(qa, qb, resolution):
             stale += 1
             continue
         stale = 0
         path = np.vstack([path[: ia + 1], qa, qb, path[ib + 1 :]])
         keep = np.r_[True, np.linalg.norm(np.diff(path, axis=0), axis=1) > 1e-9]
         path = path[keep]
-    return _reduce_vertices(robot, is_valid, path, resolution, t_end + 0.05 * time_limit)
+        cum = None
+    return _reduce_vertices(robot, is_valid, path, resolution, t_end + 0.05 * time_limit, seg_ok)
+
+
+def _diff(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``robot.distance(a, b)`` of a robot without continuous joints: ``b - a``."""
+    return b - a
+
+
+def _point_on(robot: Robot, path: np.ndarray, i: int, f: float, cyclic: bool) -> np.ndarray:
+    """The point a fraction ``f`` along segment ``i`` of ``path`` (wrapped when ``cyclic``)."""
+    if cyclic:
+        return robot.wrap(path[i] + f * robot.distance(path[i], path[i + 1]))
+    return path[i] + f * (path[i + 1] - path[i])
