@@ -10,7 +10,7 @@ import numpy as np
 
 from manipplan.errors import TimingError
 from manipplan.timing.options import TorqueFn
-from manipplan.timing.trajectory import TimedPath, Trajectory, _uniform_times
+from manipplan.timing.trajectory import TimedPath, Trajectory
 
 _UNITS = {
     "velocity": "rad/s",
@@ -265,11 +265,10 @@ def _limit_samples(
     traj: TimedPath, rate_hz: float, need_q: bool
 ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
     """``(t, q, qd, qdd)`` at ``rate_hz``; ``q`` None when not needed (a :class:`Trajectory`
-    then skips evaluating the positions)."""
-    if isinstance(traj, Trajectory) and not need_q:
-        t = _uniform_times(traj.duration, rate_hz)
-        _, qd, qdd = traj._sample(t, positions=False)
-        return t, None, qd, qdd
+    then skips evaluating the positions). A :class:`Trajectory`'s samples are computed once per
+    rate (:meth:`Trajectory.uniform_samples`): the checks during and after retiming share them."""
+    if isinstance(traj, Trajectory):
+        return traj.uniform_samples(rate_hz, positions=need_q)
     return traj.sample_uniform(rate_hz)
 
 

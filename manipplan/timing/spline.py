@@ -71,6 +71,33 @@ class PiecewiseCubic:
                 out += np.take(r, k, axis=0)
         return out.reshape(s_arr.shape + (self.dof,))
 
+    def derivatives(self, s: np.ndarray, positions: bool = True) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+        """``(q, q', q'')`` at the 1-D ``s`` (each (S, dof); ``q`` None unless ``positions``): the
+        values of ``self(s, 0)``, ``self(s, 1)``, ``self(s, 2)`` (the same arithmetic), with one
+        search of the breakpoints and one gather of the pieces' coefficients."""
+        flat = np.asarray(s, dtype=float).reshape(-1)
+        k = np.searchsorted(self.x, flat, side="right") - 1
+        np.clip(k, 0, len(self.x) - 2, out=k)
+        c = np.take(self.c, k, axis=1)  # (4, S, dof)
+        u = (flat - self.x[k])[:, None]
+        d1 = 3.0 * c[0]
+        d1 *= u
+        d1 += 2.0 * c[1]
+        d1 *= u
+        d1 += c[2]
+        d2 = 6.0 * c[0]
+        d2 *= u
+        d2 += 2.0 * c[1]
+        if not positions:
+            return None, d1, d2
+        q = c[0] * u
+        q += c[1]
+        q *= u
+        q += c[2]
+        q *= u
+        q += c[3]
+        return q, d1, d2
+
     def eval(self, s: Any) -> np.ndarray:  # noqa: ANN401 - toppra's interface
         return self(s, 0)
 

@@ -31,6 +31,33 @@ from manipplan.timing.spline import PiecewiseCubic, not_a_knot
 from manipplan.timing.trajectory import Trajectory
 from manipplan.timing.trapezoid import trapezoidal
 
+
+@functools.cache
+def _toppra() -> Any:  # noqa: ANN401
+    """``toppra`` (imported without matplotlib and scipy.interpolate: start-up time), with its
+    solver-availability probe answered once per process: every ``TOPPRA(...)`` asks
+    ``toppra.solverwrapper.available_solvers``, which runs ``importlib.util.find_spec`` for
+    qpoases and cvxpy (a search of ``sys.path``, ~0.4 ms a call); we always pick the seidel
+    solver, and what is installed does not change while the process runs."""
+    from .._lazy import import_toppra
+
+    toppra = import_toppra()
+    import toppra.solverwrapper as sw
+
+    probe = sw.available_solvers
+    if not getattr(probe, "_manipplan_cached", False):
+        answer = tuple(probe(output_msg=False))
+
+        def available_solvers(output_msg: bool = True) -> tuple[tuple[str, bool], ...]:
+            if output_msg:
+                print(answer)
+            return answer
+
+        available_solvers._manipplan_cached = True  # type: ignore[attr-defined]
+        sw.available_solvers = available_solvers
+    return toppra
+
+
 _VEL_INTERIOR = tuple(np.arange(1, 8) / 8.0)  # interior fractions for the velocity rows
 _ACC_INTERIOR = (1.0 / 3.0, 2.0 / 3.0)  # interior fractions for the acceleration rows
 
@@ -38,9 +65,7 @@ _ACC_INTERIOR = (1.0 / 3.0, 2.0 / 3.0)  # interior fractions for the acceleratio
 @functools.cache
 def _interval_constraint_class() -> type:
     """A toppra LinearConstraint enforcing vel/acc limits at interior points of each interval."""
-    from .._lazy import import_toppra
-
-    import_toppra()  # without matplotlib and scipy.interpolate (start-up time)
+    _toppra()
     from toppra.constraint.linear_constraint import LinearConstraint
 
     class _IntervalKinematicConstraint(LinearConstraint):
@@ -147,9 +172,7 @@ def _kinematic_constraints(prob: _Problem) -> list[Any]:
 
 @functools.lru_cache(maxsize=32)
 def _cached_kinematic_constraints(vbytes: bytes, abytes: bytes, n: int) -> tuple[Any, ...]:
-    from .._lazy import import_toppra
-
-    import_toppra()  # without matplotlib and scipy.interpolate (start-up time)
+    _toppra()
     import toppra.constraint as tcon
 
     vlim = np.frombuffer(vbytes, dtype=float, count=n).copy()
@@ -172,9 +195,7 @@ def _solve_piece(
     kinematic: list[Any],
 ) -> tuple[np.ndarray, Any, float]:
     """TOPP-RA from rest to rest over knots a..b on ``grid``: (sd at grid, spline, wall time)."""
-    from .._lazy import import_toppra
-
-    import_toppra()  # without matplotlib and scipy.interpolate (start-up time)
+    _toppra()
     import toppra.algorithm as talgo
     import toppra.constraint as tcon
 
@@ -331,8 +352,7 @@ def _retime_problem(prob: _Problem) -> Trajectory:
         for a, b in keep:
             chosen[a + 1 : b] |= on_waypoint[a + 1 : b]
         best = _retime_once(dataclasses.replace(prob, knot_stop=chosen), memo)  # all cached
-    return dataclasses.replace(
-        best,
+    return best.with_info(
         limit_repairs=best.limit_repairs + traj.limit_repairs,
         solve_time_s=best.solve_time_s + traj.solve_time_s,
     )
@@ -479,7 +499,7 @@ def _retime_once(
         if report.ok:
             for p, key in enumerate(st.ranges):
                 memo[key] = (st.grids[p], st.sols[p], st.scales[p], st.effort_scales[p])
-            return dataclasses.replace(traj, limits=report)
+            return traj.with_info(limits=report)
         _repair_limits(prob, st, traj, report)
 
 

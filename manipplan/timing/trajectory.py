@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 import numpy as np
 
 from manipplan.errors import TimingError
+from manipplan.timing.spline import PiecewiseCubic
 
 if TYPE_CHECKING:
     from manipplan.timing.limits import LimitReport
@@ -128,6 +129,8 @@ class Trajectory(_SampledMixin):
     _spline: Any = field(default=None, repr=False)
     _t: np.ndarray = field(init=False, repr=False)
     _u: np.ndarray = field(init=False, repr=False)
+    # samples at a rate: rate_hz -> (t, s, q or None, qd, qdd), read-only (uniform_samples)
+    _samples: dict[float, tuple[Any, ...]] = field(init=False, repr=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "waypoint_stops", np.array(self.waypoint_stops, dtype=bool))
@@ -231,14 +234,57 @@ class Trajectory(_SampledMixin):
             q = np.tile(self.waypoints[0], (len(ts), 1))
             z = np.zeros((len(ts), n))
             return q, z, z.copy()
-        s, sd, u = self.path_state(ts)
+        return self._at_state(*self.path_state(ts), positions=positions)
+
+    def _at_state(
+        self, s: np.ndarray, sd: np.ndarray, u: np.ndarray, *, positions: bool
+    ) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+        """``(q, qd, qdd)`` at the path states ``s, sd, sdd = u`` (a spline is needed)."""
         sp = self._spline
-        dq = sp(s, 1)
-        ddq = sp(s, 2)
+        if isinstance(sp, PiecewiseCubic):  # q, q', q'' from one search and gather of the pieces
+            pos, dq, ddq = sp.derivatives(s, positions)
+        else:
+            pos, dq, ddq = (sp(s) if positions else None), sp(s, 1), sp(s, 2)
         qd = dq * sd[:, None]
         qdd = ddq * (sd * sd)[:, None]
         qdd += dq * u[:, None]
-        return (sp(s) if positions else None), qd, qdd
+        return pos, qd, qdd
+
+    def uniform_samples(
+        self, rate_hz: float, *, positions: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
+        """``(t, q, qd, qdd)`` as :meth:`sample_uniform` gives them (``q`` None unless
+        ``positions``), computed once per rate and shared, read-only, by every caller (the limit
+        checks during and after retiming sample the same trajectory at the same rate)."""
+        hit = self._samples.get(float(rate_hz))
+        if hit is None:
+            t = _uniform_times(self.duration, rate_hz)
+            if len(self.gridpoints) < 2 or self._spline is None:
+                hit = (t, None, *self._sample(t, positions=positions))
+            else:
+                s, sd, u = self.path_state(t)
+                hit = (t, s, *self._at_state(s, sd, u, positions=positions))
+        elif positions and hit[2] is None:
+            pos = self._spline(hit[1]) if hit[1] is not None else self._sample(hit[0], positions=True)[0]
+            hit = (hit[0], hit[1], pos, hit[3], hit[4])
+        else:
+            return hit[0], hit[2], hit[3], hit[4]
+        for a in hit:
+            if isinstance(a, np.ndarray):
+                a.setflags(write=False)
+        self._samples[float(rate_hz)] = hit
+        return hit[0], hit[2], hit[3], hit[4]
+
+    def with_info(self, **changes: Any) -> Trajectory:  # noqa: ANN401
+        """A copy with ``changes`` to the fields that do not change the motion (``limits``,
+        ``limit_repairs``, ``path_repairs``, ``inserted_waypoints``, ``solve_time_s``), sharing
+        its samples (:meth:`uniform_samples`)."""
+        bad = set(changes) - {"limits", "limit_repairs", "path_repairs", "inserted_waypoints", "solve_time_s"}
+        if bad:
+            raise TypeError(f"with_info: {sorted(bad)} change the motion; use dataclasses.replace")
+        out = dataclasses.replace(self, **changes)
+        object.__setattr__(out, "_samples", self._samples)
+        return out
 
     def path_geometry(self, s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``q(s)``, ``q'(s)``, ``q''(s)`` of the geometric path (piecewise cubic), (M, n) each."""

@@ -276,7 +276,7 @@ def retime_validated(
         if segs is None:
             segs = _sampled_bad_segments(traj, prob, is_collision_free, certify, lo, hi, passes, inserted)
         if not len(segs):
-            return dataclasses.replace(traj, path_repairs=passes, inserted_waypoints=inserted)
+            return traj.with_info(path_repairs=passes, inserted_waypoints=inserted)
         marked = np.unique(np.concatenate([segs - 1, segs, segs + 1]))
         marked = marked[(marked >= 0) & (marked < len(prob.knots) - 1)]
         prob, k = _densify(prob, marked)
