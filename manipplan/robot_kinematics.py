@@ -239,12 +239,50 @@ class RobotKinematics:
                 strict=True)]).reshape(M, -1)
         QD = np.asarray(QD, dtype=float).reshape(M, self.dof)
         QDD = np.asarray(QDD, dtype=float).reshape(M, self.dof)
+        reduced = self._reduced_dynamics()
+        if reduced is not None:  # the held joints locked: the same torques, ~30 % less work (Panda)
+            model, iq, iv = reduced
+            P = np.ascontiguousarray(self.to_pin_batch(Q)[:, iq].T)
+            V = np.ascontiguousarray((self._v_map @ QD.T)[iv])
+            A = np.ascontiguousarray((self._v_map @ QDD.T)[iv])
+            tau = np.zeros((model.nv, M))
+            pin.rneaInParallel(1, pin.ModelPool(model, 1), P, V, A, tau)
+            return (self._v_map[iv].T @ tau).T
         V = np.ascontiguousarray((self._v_map @ QD.T).reshape(nv, M))  # mimic followers move too
         A = np.ascontiguousarray((self._v_map @ QDD.T).reshape(nv, M))
         pool = pin.ModelPool(self.model, 1)  # per call (~80 us): it copies the model, which must not go stale
         tau = np.zeros((nv, M))
         pin.rneaInParallel(1, pool, np.ascontiguousarray(self.to_pin_batch(Q).T), V, A, tau)
         return (self._v_map.T @ tau).T  # generalized forces of the group coordinates
+
+    def _reduced_dynamics(self) -> tuple[Any, np.ndarray, np.ndarray] | None:
+        """``(model, iq, iv)``: the dynamics model with every joint outside the group locked at its
+        held value (``pin.buildReducedModel``: a locked joint's bodies are merged into its parent,
+        so the group joints' torques are those of the full model with the held joints at rest);
+        ``iq``/``iv`` pick its configuration/velocity coordinates out of the full model's. Cached
+        per held configuration, inertias (payloads) and gravity of the full model; None when it
+        cannot stand in for the full model (a mimic follower of a group joint, nothing held)."""
+        model = self.model
+        if self._mimic_group or model.njoints - 1 <= len(self.joints):
+            return None
+        pin = self._pin
+        key = b"".join([self._q_ref.tobytes(), np.asarray(model.gravity.linear).tobytes(),
+                        *(Y.toDynamicParameters().tobytes() for Y in model.inertias)])
+        hit = getattr(self, "_reduced_cache", None)
+        if hit is not None and hit[0] == key:
+            return hit[1]  # type: ignore[no-any-return]
+        group = {j.name for j in self.joints}
+        lock = [i for i in range(1, model.njoints) if model.names[i] not in group]
+        red = pin.buildReducedModel(model, lock, self._q_ref)
+        iq: list[int] = []
+        iv: list[int] = []
+        for i in range(1, red.njoints):
+            jf = model.joints[model.getJointId(red.names[i])]
+            iq.extend(range(jf.idx_q, jf.idx_q + jf.nq))
+            iv.extend(range(jf.idx_v, jf.idx_v + jf.nv))
+        out = (red, np.array(iq, dtype=np.intp), np.array(iv, dtype=np.intp))
+        self._reduced_cache = (key, out)
+        return out
 
 
 def manipulability_of(J: np.ndarray) -> float:

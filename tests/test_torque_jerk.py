@@ -283,3 +283,33 @@ def test_cli_jerk_bad_scaling_is_bad_input(tmp_path: Path) -> None:
     r = subprocess.run([sys.executable, "-m", "manipplan.cli", "plan", str(REPO / "scenes" / "panda_table.yaml"),
                         "--jerk", "1.5"], capture_output=True, text=True, cwd=tmp_path)
     assert r.returncode == 2 and "--jerk takes a scaling in (0, 1]" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_batched_rnea_follows_held_joints_and_payloads() -> None:
+    """The batch locks the held joints (a reduced model, cached): it must follow a change of the
+    held values and of the inertias (a payload), and agree with pin.rnea on the full model."""
+    import pinocchio as pin
+
+    from manipplan.robot import Robot
+
+    r = Robot.load("panda").with_fixed_joints({})  # a private model: the payload below stays here
+    rng = np.random.default_rng(5)
+    Q, QD, QDD = (rng.uniform(-lim, lim, (30, r.dof)) for lim in (2.0, 1.5, 5.0))
+
+    def full_rnea() -> np.ndarray:  # pin.rnea on the full model, held joints at rest
+        out = []
+        for q, qd, qdd in zip(Q, QD, QDD, strict=True):
+            v, a = r._v_map @ qd, r._v_map @ qdd
+            out.append(r._v_map.T @ np.asarray(pin.rnea(r.model, r.model.createData(), r.to_pin(q), v, a)))
+        return np.array(out)
+
+    np.testing.assert_allclose(r.inverse_dynamics_batch(Q, QD, QDD), full_rnea(), rtol=0, atol=1e-9)
+    held = r.fixed_joint_names[0]
+    r.set_fixed_joints({held: 0.035})  # the fingers open: their bodies move
+    np.testing.assert_allclose(r.inverse_dynamics_batch(Q, QD, QDD), full_rnea(), rtol=0, atol=1e-9)
+    before = r.inverse_dynamics_batch(Q, QD, QDD)
+    jid = r.model.getJointId(r.joint_names[-1])
+    r.model.appendBodyToJoint(jid, pin.Inertia(3.0, np.array([0.0, 0.0, 0.1]), np.eye(3) * 1e-2), pin.SE3.Identity())
+    after = r.inverse_dynamics_batch(Q, QD, QDD)
+    np.testing.assert_allclose(after, full_rnea(), rtol=0, atol=1e-9)
+    assert np.abs(after - before).max() > 1.0  # 3 kg at the flange: the cache did not go stale
