@@ -250,3 +250,29 @@ def test_upright_cup_scene_solves_with_the_cup_upright_at_every_sample():
         assert max(c.angle(prob.robot, x) for x in q) <= c.tolerance + 1e-9
         _t, qs = collision_samples(out.trajectory, max_step=0.01)
         assert make_checker(prob.robot, prob.scene, "fcl").is_valid_batch(qs).all()
+
+
+def test_same_seed_same_path_in_a_fresh_process():
+    """OMPL seeds its process-wide generator once, at its first random number: the bridge seeds it
+    before building anything that draws one, so a fresh process with the same seed plans the same
+    path (two attempts of a sampling planner, as the MBM requests ask)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import numpy as np\n"
+        "from manipplan.planning import PlannerSettings, build_problem, solve\n"
+        "from manipplan.robot import Robot\n"
+        "from manipplan.scene.model import Obstacle, Pose, Scene, Shape\n"
+        "r = Robot.load('panda')\n"
+        "sc = Scene(obstacles=(Obstacle('wall', Shape('box', size=(0.05, 0.6, 0.5)), Pose((0.5, 0.0, 0.3))),))\n"
+        f"goal = np.array({GOAL.tolist()})\n"
+        "s = PlannerSettings(name='BKPIECE1', time_limit=2.0, seed=SEED, attempts=2, simplify=False)\n"
+        "res = solve(build_problem(r, sc, r.home, goal, s))\n"
+        "print(res.status.value, np.round(res.raw_path, 9).tolist())\n"
+    )
+    runs = [subprocess.run([sys.executable, "-c", code.replace("SEED", str(seed))], capture_output=True,
+                           text=True, timeout=120).stdout for seed in (3, 3, 4)]
+    assert runs[0].startswith("solved"), runs[0][:300]
+    assert runs[0] == runs[1]
+    assert runs[0] != runs[2]  # the seed is used

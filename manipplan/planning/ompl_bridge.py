@@ -7,7 +7,11 @@
 * Motion validity: a Python ``MotionValidator`` that checks a segment at ``resolution`` [rad]
   (Euclidean joint-space step) in bisection order, instead of OMPL's default of a fraction of
   the space extent (~0.17 rad for a 7-DOF arm, too coarse).
-* Seeding: ``ompl.util.RNG.setSeed`` before the planner is built (same seed → same path).
+* Seeding: ``ompl.util.RNG.setSeed`` before the first OMPL object that draws random numbers is
+  built (the bridge's ``SpaceInformation.setup``). OMPL seeds one process-wide generator once,
+  at the first random number: later ``setSeed`` calls are ignored. So the first solve of a
+  process (a ``manipplan plan`` run) is fixed by its seed, and later ones by the seed and what
+  the process planned before (the same sequence of problems gives the same paths).
 """
 
 from __future__ import annotations
@@ -53,6 +57,16 @@ def _ompl():  # noqa: ANN202
         ou.setLogLevel(getattr(ou, f"LOG_{_log_level.upper()}"))
         _ob, _og, _ou = ob, og, ou
     return _ob, _og, _ou
+
+
+def _seed(ou: Any, seed: int) -> None:  # noqa: ANN401
+    """``ou.RNG.setSeed(seed + 1)`` (OMPL treats 0 as "random"), without OMPL's error message
+    when its generator has already started (then the call changes nothing; see the module
+    docstring)."""
+    level = ou.getLogLevel()
+    ou.setLogLevel(ou.LOG_NONE)
+    ou.RNG.setSeed(int(seed) + 1)
+    ou.setLogLevel(level)
 
 
 def bound_planners() -> list[str]:
@@ -143,6 +157,7 @@ class OmplBridge:
 
     def __init__(self, problem: PlanningProblem) -> None:
         ob, og, ou = _ompl()
+        _seed(ou, problem.settings.seed)  # before si.setup(), which starts OMPL's generator
         self.ob, self.og, self.ou = ob, og, ou
         self.problem = problem
         robot = problem.robot
@@ -327,10 +342,7 @@ class OmplBridge:
         """Plan from the problem's start to its goal set with the OMPL planner of ``spec``."""
         ob, ou = self.ob, self.ou
         # seed before anything samples; OMPL complains (harmlessly) when re-seeding a process
-        level = ou.getLogLevel()
-        ou.setLogLevel(ou.LOG_NONE)
-        ou.RNG.setSeed(int(seed) + 1)  # OMPL treats seed 0 as "random"
-        ou.setLogLevel(level)
+        _seed(ou, seed)
         self.n_valid = 0
         self.n_motion = 0
         pdef = ob.ProblemDefinition(self.si)
