@@ -231,10 +231,7 @@ def manipulability_profile(
         Js = Js[:, rows, :]
     if not np.all(np.isfinite(Js)):
         raise SingularityError("jacobian_fn returned non-finite values")
-    k = min(Js.shape[1], n)
-    _, s, vt = np.linalg.svd(Js)  # s: (M, min(m, n)) descending; vt: (M, n, n)
-    s = s[:, :k]
-    v = vt[:, k - 1, :]  # right singular vector of the k-th singular value
+    s, v = _singular_values_and_null(Js)
     big = np.argmax(np.abs(v), axis=1)
     sign = np.sign(v[np.arange(len(v)), big])
     v = v * np.where(sign == 0, 1.0, sign)[:, None]
@@ -247,6 +244,34 @@ def manipulability_profile(
         sigma_max=s[:, 0].copy(),
         null_direction=v,
     )
+
+
+def _singular_values_and_null(Js: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(s, v)``: the k = min(m, n) singular values of each (m, n) Jacobian, descending (M, k),
+    and the right singular vector of the k-th (M, n; sign arbitrary).
+
+    For m <= n from the symmetric eigenproblem of ``J J^T`` (m x m; about half the time of
+    ``np.linalg.svd`` of the batch): ``s = sqrt(eigenvalues)``, ``v = J^T u / s_k``. Its
+    absolute error in ``s`` is ~1e-16 ``s_max^2 / s``; the samples with ``s_k < 1e-6 s_max``
+    (where that error would show, and ``v`` would lose digits) and the case m > n go through the
+    SVD."""
+    M, m, n = Js.shape
+    k = min(m, n)
+
+    def by_svd(J: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        _, s_, vt = np.linalg.svd(J)  # s: (M, k) descending; vt: (M, n, n)
+        return s_[:, :k], vt[:, k - 1, :]
+
+    if m > n or M == 0:
+        return by_svd(Js)
+    lam, U = np.linalg.eigh(Js @ Js.transpose(0, 2, 1))  # ascending
+    s = np.sqrt(np.maximum(lam[:, ::-1], 0.0))
+    weak = s[:, -1] < 1e-6 * np.maximum(s[:, 0], 1e-300)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v = np.einsum("mij,mi->mj", Js, U[:, :, 0]) / s[:, -1:]
+    if weak.any():
+        s[weak], v[weak] = by_svd(Js[weak])
+    return s, v
 
 
 def classify_null_direction(v: np.ndarray, structure: ArmStructure | None) -> str:
@@ -417,10 +442,11 @@ def robot_jacobians(robot: Any, frame: str | None = None) -> Callable[[np.ndarra
 
     def jacobians(Q: np.ndarray) -> np.ndarray:
         P = robot.to_pin_batch(np.asarray(Q, dtype=float))
-        out = np.empty((len(P), 6, robot.dof))
+        full = np.empty((len(P), 6, model.nv))
         for k, qp in enumerate(P):
-            J = pin.computeFrameJacobian(model, data, qp, fid, pin.LOCAL_WORLD_ALIGNED)
-            out[k] = robot.group_columns(np.asarray(J).reshape(6, -1))
-        return out
+            full[k] = np.asarray(pin.computeFrameJacobian(model, data, qp, fid, pin.LOCAL_WORLD_ALIGNED)).reshape(6, -1)
+        if robot._mimic_group:  # the group's columns of every sample at once (robot.group_columns)
+            return full @ robot._v_map
+        return full[:, :, robot._idx_v]
 
     return jacobians
