@@ -6,9 +6,12 @@ under one termination condition, the request's ``allowed_planning_time`` for all
 together; up to ``max_planning_threads`` at once (in parallel threads), the rest in further rounds
 after them, and keeps the best (shortest) solution found.
 
-manipplan runs the attempts one after another in this process (planning calls back into Python
-for every state check, so threads would share one core anyway; on a 2-core machine the other
-core stays free for the rest of the pipeline), under one deadline:
+manipplan runs the attempts one after another in this process, under one deadline: the ``ompl``
+wheel's ``solve`` holds the GIL and calls back into Python for every state and motion, so two
+solves in two threads take as long as one after the other (measured with
+``scripts/bench_ompl_threads.py``: the second thread starts only when the first solve returns;
+on the MBM problems 0.88x-1.11x, while each thread would also need its own collision checker,
+10-26 ms to build against ~5 ms per attempt):
 
 * a planner that stops at its first solution (RRTConnect, or an optimizing planner without
   ``optimize_full_time``) gets, for each attempt, all the time still left: a second attempt never
