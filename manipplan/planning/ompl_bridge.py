@@ -196,8 +196,13 @@ class OmplBridge:
             bridge.n_valid += 1
             return bool(checker.is_valid(q))
 
+        # the callbacks run for every state and motion the planner checks: for the plain joint box
+        # (no continuous joint) the state's values are read in one slice, without to_np's dispatch
+        to_np = bridge.to_np if self.compound else (lambda s: np.array(s[0:n]))
+
         def is_valid(state: Any) -> bool:
-            return is_valid_np(bridge.to_np(state))
+            bridge.n_valid += 1
+            return bool(checker.is_valid(to_np(state)))
 
         seg = getattr(checker, "segment_valid", None)
 
@@ -205,8 +210,8 @@ class OmplBridge:
             def checkMotion(self, s1: Any, s2: Any, *args: Any) -> bool:  # noqa: N802
                 bridge.n_motion += 1
                 if seg is not None:  # compiled: the whole segment in one call
-                    return bool(seg(bridge.to_np(s1), bridge.to_np(s2), res))
-                return walk_segment(robot, is_valid_np, bridge.to_np(s1), bridge.to_np(s2), res)
+                    return bool(seg(to_np(s1), to_np(s2), res))
+                return walk_segment(robot, is_valid_np, to_np(s1), to_np(s2), res)
 
         si.setStateValidityChecker(is_valid)
         self._mv = _Motion(si)
