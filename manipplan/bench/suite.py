@@ -141,13 +141,18 @@ def _rel(base: Path, p: str) -> Path:
     return q if q.is_absolute() else base / q
 
 
+def _entries(data: dict, key: str, what: str, src: Path) -> list:
+    """The list under ``key`` (absent or null: empty)."""
+    raw = data.get(key) or []
+    if not isinstance(raw, list):
+        raise BenchError(f"{src}: {key}: expected a list of {what}, got {type(raw).__name__}")
+    return raw
+
+
 def _problems(data: dict, src: Path, base: Path, robot: str, limit: int) -> list[ProblemRef]:
     """``problems:``, every entry expanded (errors name the entry's index)."""
     problems: list[ProblemRef] = []
-    raw = data.get("problems") or []
-    if not isinstance(raw, list):
-        raise BenchError(f"{src}: problems: expected a list of paths or mappings, got {type(raw).__name__}")
-    for i, item in enumerate(raw):
+    for i, item in enumerate(_entries(data, "problems", "paths or mappings", src)):
         where = f"problems[{i}]"
         try:
             problems.extend(_problem(item, src, base, where, robot, limit))
@@ -192,10 +197,7 @@ def _problem(item: Any, src: Path, base: Path, where: str, robot: str, limit: in
 def _planners(data: dict, src: Path, check_planners: bool) -> list[PlannerConfig]:
     """``planners:``, every entry a configuration, their names unique."""
     planners: list[PlannerConfig] = []
-    rawp = data.get("planners") or []
-    if not isinstance(rawp, list):
-        raise BenchError(f"{src}: planners: expected a list of names or mappings, got {type(rawp).__name__}")
-    for i, item in enumerate(rawp):
+    for i, item in enumerate(_entries(data, "planners", "names or mappings", src)):
         where = f"planners[{i}]"
         try:
             planners.append(_planner(item, src, where, check_planners))
