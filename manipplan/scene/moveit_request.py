@@ -174,6 +174,9 @@ def _scaling(at: _At, msg: dict, key: str) -> float:
 
 
 def _pose_goal(at: _At, c: dict) -> tuple[PoseGoal, tuple[str, str]]:
+    """One position constraint (its region's centre and radius) with at most one orientation
+    constraint on the same link → a pose goal, and the header frames of both constraints
+    (the world: ``""``)."""
     pcs = _list(at / "position_constraints", c.get("position_constraints"), "position constraints")
     ocs = _list(
         at / "orientation_constraints", c.get("orientation_constraints"), "orientation constraints"
@@ -188,8 +191,26 @@ def _pose_goal(at: _At, c: dict) -> tuple[PoseGoal, tuple[str, str]]:
             "expected at most one position and one orientation constraint",
             f"{len(pcs)} and {len(ocs)}",
         )
-    pat = at / "position_constraints" / 0
-    pc = _map(pat, pcs[0], "a PositionConstraint")
+    link, frame, offset, center, pos_tol = _position_constraint(at / "position_constraints" / 0, pcs[0])
+    ofr = frame
+    quat: tuple[float, ...] = (0.0, 0.0, 0.0, 1.0)
+    ori_tol = math.pi  # no orientation constraint: any orientation
+    if ocs:
+        ofr, quat, ori_tol = _orientation_constraint(at / "orientation_constraints" / 0, ocs[0], link)
+    goal = PoseGoal(
+        pose=Pose(center.position, quat),  # type: ignore[arg-type]
+        frame=link or None,
+        position_tolerance=max(pos_tol, 1e-9),
+        orientation_tolerance=max(ori_tol, 1e-9),
+        point=tuple(offset),  # type: ignore[arg-type]  # target_point_offset: in the link's frame
+    )
+    return goal, (frame if frame not in WORLD_FRAMES else "", ofr if ofr not in WORLD_FRAMES else "")
+
+
+def _position_constraint(pat: _At, v: Any) -> tuple[str, str, tuple[float, ...], Pose, float]:
+    """A PositionConstraint: (link, header frame, target point offset, region centre, position
+    tolerance [m]: the region's inner radius)."""
+    pc = _map(pat, v, "a PositionConstraint")
     link = _str(pat / "link_name", pc.get("link_name"), "a link name")
     frame = _str(
         pat / "header" / "frame_id",
@@ -197,7 +218,6 @@ def _pose_goal(at: _At, c: dict) -> tuple[PoseGoal, tuple[str, str]]:
         "a frame id",
     )
     frame = frame.strip()
-    ofr = frame
     offset = _vec(
         pat / "target_point_offset", pc.get("target_point_offset"), ("x", "y", "z"), "an offset"
     )
@@ -217,37 +237,31 @@ def _pose_goal(at: _At, c: dict) -> tuple[PoseGoal, tuple[str, str]]:
         pos_tol = min(shape.size or (0.0,)) / 2
     else:
         pos_tol = min(float(shape.radius or 0), float(shape.length or 0) / 2)
-    quat: tuple[float, ...] = (0.0, 0.0, 0.0, 1.0)
-    ori_tol = math.pi  # no orientation constraint: any orientation
-    if ocs:
-        oat = at / "orientation_constraints" / 0
-        oc = _map(oat, ocs[0], "an OrientationConstraint")
-        olink = _str(oat / "link_name", oc.get("link_name"), "a link name")
-        if olink != link:
-            raise (oat / "link_name").error(
-                f"expected the position constraint's link {link!r}", olink
-            )
-        ofr = _str(
-            oat / "header" / "frame_id",
-            _map(oat / "header", oc.get("header"), "a header").get("frame_id"),
-            "a frame id",
+    return link, frame, offset, center, pos_tol
+
+
+def _orientation_constraint(oat: _At, v: Any, link: str) -> tuple[str, tuple[float, ...], float]:
+    """An OrientationConstraint on ``link``: (header frame, quaternion xyzw, tolerance [rad]: the
+    smallest of its three axis tolerances)."""
+    oc = _map(oat, v, "an OrientationConstraint")
+    olink = _str(oat / "link_name", oc.get("link_name"), "a link name")
+    if olink != link:
+        raise (oat / "link_name").error(
+            f"expected the position constraint's link {link!r}", olink
         )
-        ofr = ofr.strip()
-        quat = _pose(oat, {"orientation": oc.get("orientation")}).quat_xyzw
-        tols = [
-            _num(oat / k, oc.get(k, math.pi), "a tolerance [rad]")
-            for k in (
-                "absolute_x_axis_tolerance",
-                "absolute_y_axis_tolerance",
-                "absolute_z_axis_tolerance",
-            )
-        ]
-        ori_tol = min(tols)
-    goal = PoseGoal(
-        pose=Pose(center.position, quat),  # type: ignore[arg-type]
-        frame=link or None,
-        position_tolerance=max(pos_tol, 1e-9),
-        orientation_tolerance=max(ori_tol, 1e-9),
-        point=tuple(offset),  # type: ignore[arg-type]  # target_point_offset: in the link's frame
+    ofr = _str(
+        oat / "header" / "frame_id",
+        _map(oat / "header", oc.get("header"), "a header").get("frame_id"),
+        "a frame id",
     )
-    return goal, (frame if frame not in WORLD_FRAMES else "", ofr if ofr not in WORLD_FRAMES else "")
+    ofr = ofr.strip()
+    quat = _pose(oat, {"orientation": oc.get("orientation")}).quat_xyzw
+    tols = [
+        _num(oat / k, oc.get(k, math.pi), "a tolerance [rad]")
+        for k in (
+            "absolute_x_axis_tolerance",
+            "absolute_y_axis_tolerance",
+            "absolute_z_axis_tolerance",
+        )
+    ]
+    return ofr, quat, min(tols)
