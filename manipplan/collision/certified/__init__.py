@@ -31,7 +31,9 @@ motion). ``False`` means "in collision / touching" or "could not certify within 
 Modules: ``tables`` (checked pairs, motion-bound coefficients, ``r_max``), ``kernel`` (the
 compiled sphere bounds, on the broadphase's sphere model and FK), ``distances`` (coal's exact and
 convex-hull pair distances), ``search`` (the breadth-first bisection, one search for a batch of
-curves: a segment, every segment of a path, every piece of a spline), ``validator`` (the API).
+curves: a segment, every segment of a path, every piece of a spline; the same search compiled,
+one call per batch, in :mod:`manipplan.collision.native.certifier`, used when the library is
+there), ``validator`` (the API).
 """
 
 from .distances import _EXACT_TOL, _HULL_NEAR, CLEARANCE_EXACT_WITHIN

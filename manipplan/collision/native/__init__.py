@@ -17,6 +17,9 @@ When it is built (``MANIPPLAN_NATIVE``):
 * ``build``: build it now, in this process, if it is missing (tests, benchmarks).
 * ``off``: never use it.
 
+The same library runs the certified validator's pair distances and its whole certified search
+(:mod:`.certifier`); :mod:`.models` holds the checker's model and the tables both are built from.
+
 ``python -m manipplan.collision.native`` builds it (or says why it cannot) and prints the status.
 :func:`status` tells which checker runs; reports name it (``collision_checking.narrowphase``).
 """
