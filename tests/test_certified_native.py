@@ -98,6 +98,15 @@ def test_compiled_and_python_search_agree_on_mbm_answers(lib, mbm_dir, panda, na
             assert fcl.is_valid_batch(qs).all()
     assert n_pieces >= 3
     assert c.n_queries == p.n_queries and c.n_exact == p.n_exact and c.n_hull == p.n_hull
+    # the clearance profile of the answer (analysis), compiled and in Python
+    _t, qs = collision_samples(out.trajectory, max_step=0.05, rate_hz=20.0)
+    dc, ac = c.clearance_profile(qs)
+    dp, ap = p.clearance_profile(qs)
+    np.testing.assert_array_equal(ac, ap)
+    np.testing.assert_allclose(dc, dp, rtol=0, atol=1e-12)
+    assert c.n_exact == p.n_exact and c.n_hull == p.n_hull
+    k = int(np.argmin(dc))  # the minimum is coal's mesh distance
+    assert dc[k] == pytest.approx(float(c.exact_distances(qs[k])[ac[k]]), abs=1e-12)
 
 
 def test_compiled_and_python_search_agree_near_contact(lib, mbm_dir, panda):

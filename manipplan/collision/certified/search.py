@@ -263,6 +263,7 @@ def certify_spline(v: CertifiedValidator, c: np.ndarray, x: np.ndarray, absd: np
     configurations evaluated). ``info``: ``reason``, ``pair`` (-1: none), ``min_clearance`` and,
     for contact, ``clearance`` and ``s``."""
     h = np.diff(x)
+    v._sync()  # the tables of the robot's held joints now
     if v.native_search is not None:
         return _native(v, 1, c, x, absd, int((h > 0).sum()))
 
@@ -277,6 +278,7 @@ def certify_segments(v: CertifiedValidator, A: np.ndarray, D: np.ndarray) -> Res
     """Certify the straight segments ``A[k] + s D[k]``, s ∈ [0, 1] (rows of ``A``, ``D``), in one
     search; returns what :func:`certify_spline` returns (keys: segment indices). One segment is
     the planner's hot path (the OMPL motion validator), so it is evaluated without indexing."""
+    v._sync()  # the tables of the robot's held joints now
     if v.native_search is not None:
         return _native(v, 0, A, D, np.abs(D), len(A))
     if len(A) == 1:

@@ -304,8 +304,14 @@ class CertifiedValidator:
         pairs that can be the closest one): on convex hulls, and on the meshes where the hull
         distance is below ``CLEARANCE_EXACT_WITHIN`` (2 cm). Entries above that are the hull
         distance (a lower bound, within the hull's gap of coal's); the profile's minimum is
-        always coal's exact mesh distance."""
+        always coal's exact mesh distance. Compiled (one call) with the compiled search."""
         Q = np.ascontiguousarray(np.atleast_2d(np.asarray(Q, dtype=float)))
+        d = self.distances  # rebuilt first if a held joint moved
+        if self.native_search is not None and Q.shape[1:] == (self.robot.dof,):  # the same, compiled
+            out, arg, n_hull, n_mesh = self.native_search.clearance(Q)
+            d.n_hull += n_hull
+            d.n_exact += n_mesh
+            return out, arg
         M = len(Q)
         out = np.full(M, np.inf)
         arg = np.full(M, -1, dtype=np.int64)

@@ -232,6 +232,7 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_cert_set_tables": ([vp, i64, i64, p, p, i64, p, p, p, i64, p, p, p, i64, p, p, p, p, p, p, p, p, p,
                                  p, p, p], i64),
         "mpn_certify": ([vp, i64, i64, p, p, p, ctypes.c_double, i64, p, p], i64),
+        "mpn_clearance": ([vp, p, i64, p, p, p], i64),
         "mpn_cert_sphere_bounds": ([vp, p, i64, p, i64, p, p], i64),
     }
     for name, (args, res) in sigs.items():

@@ -189,3 +189,19 @@ class NativeCertifier(_LibModel):
                                            _p(absd) if absd.size else 0, float(tol), int(budget), _p(out),
                                            _p(self._cnt)))
             return out, int(self._cnt[0]), int(self._cnt[1])
+
+    def clearance(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, int]:
+        """``CertifiedValidator.clearance_profile`` compiled (``mpn_clearance``): per row of Q the
+        clearance [m] and closest world pair (-1: none), plus the hull and mesh distances asked."""
+        if not self.searches:
+            raise NativeUnavailable("the certified search's tables are not set")
+        Q = np.ascontiguousarray(np.atleast_2d(Q), dtype=np.float64)
+        if Q.ndim != 2 or Q.shape[1] != self.dof:
+            raise ValueError(f"clearance: expected configurations of shape (n, {self.dof}), got {Q.shape}")
+        out = np.empty(len(Q))
+        arg = np.empty(len(Q), dtype=np.int64)
+        with self.lock:
+            self._cnt[:] = 0
+            self._ok(self._lib.mpn_clearance(self._h, _p(Q) if Q.size else 0, len(Q), _p(out) if len(Q) else 0,
+                                             _p(arg) if len(Q) else 0, _p(self._cnt)))
+            return out, arg, int(self._cnt[0]), int(self._cnt[1])

@@ -789,7 +789,8 @@ inline const double* body_axes(const Model& m, Cert& c, int64_t s) {
 
 // Sphere bounds of the listed pairs at the configuration whose FK is in m.oMi (kernel.py's
 // _clearance_batch, for these pairs only): lb, ub (no padding subtracted) and the motion bound's
-// linear coefficient A with the weights mask * absd. The caller bumps m.epoch per configuration.
+// linear coefficient A with the weights mask * absd (absd null: A = 0, not computed). The caller
+// bumps m.epoch per configuration.
 void sphere_bounds(const Model& m, Cert& c, const int64_t* pairs, int64_t n, const double* absd) {
   const int64_t dof = c.dof;
   for (int64_t n_ = 0; n_ < n; ++n_) {
@@ -797,7 +798,8 @@ void sphere_bounds(const Model& m, Cert& c, const int64_t* pairs, int64_t n, con
     const int64_t sa = c.pa[p];
     double lb = INF, ub = INF, acc = 0.0;
     const double* wa = c.mask_a.data() + p * dof;
-    const double* Ra = body_axes(m, c, sa);
+    const double* Ra = absd != nullptr ? body_axes(m, c, sa) : nullptr;
+    if (Ra == nullptr) body_balls(m, c, sa);
     if (c.pw[p]) {
       const int64_t k = c.pb[p];
       const double* I = c.oinv.data() + 16 * k;
@@ -807,11 +809,13 @@ void sphere_bounds(const Model& m, Cert& c, const int64_t* pairs, int64_t n, con
         if (v - c.b_r[b] < lb) lb = v - c.b_r[b];
         if (std::max(v, 0.0) + c.b_r[b] < ub) ub = std::max(v, 0.0) + c.b_r[b];
       }
-      for (int64_t i = 0; i < dof; ++i) acc += wa[i] * absd[i] * Ra[i];
+      if (Ra != nullptr)
+        for (int64_t i = 0; i < dof; ++i) acc += wa[i] * absd[i] * Ra[i];
     } else {
       const int64_t sb = c.pb[p];
       const double* wb = c.mask_b.data() + p * dof;
-      const double* Rb = body_axes(m, c, sb);
+      const double* Rb = absd != nullptr ? body_axes(m, c, sb) : nullptr;
+      if (Rb == nullptr) body_balls(m, c, sb);
       for (int64_t b = c.s_b0[sa]; b < c.s_b1[sa]; ++b)
         for (int64_t d = c.s_b0[sb]; d < c.s_b1[sb]; ++d) {
           const double dx = c.bc[3 * b] - c.bc[3 * d], dy = c.bc[3 * b + 1] - c.bc[3 * d + 1],
@@ -820,7 +824,8 @@ void sphere_bounds(const Model& m, Cert& c, const int64_t* pairs, int64_t n, con
           if (v - c.b_r[b] - c.b_r[d] < lb) lb = v - c.b_r[b] - c.b_r[d];
           if (v + c.b_r[b] + c.b_r[d] < ub) ub = v + c.b_r[b] + c.b_r[d];
         }
-      for (int64_t i = 0; i < dof; ++i) acc += wa[i] * absd[i] * Ra[i] + wb[i] * absd[i] * Rb[i];
+      if (Ra != nullptr)
+        for (int64_t i = 0; i < dof; ++i) acc += wa[i] * absd[i] * Ra[i] + wb[i] * absd[i] * Rb[i];
     }
     c.e[n_] = lb - 1e-7;
     c.ub[n_] = c.no_ub[p] ? INF : ub + 1e-7;
@@ -1147,6 +1152,83 @@ MPN_API int64_t mpn_certify(void* h, int64_t kind, int64_t K, const double* A, c
       }
       certify_curve(m, c, cv, absd + k * dof, tol, budget, o, cnt);
     }
+    return int64_t(0);
+  });
+}
+
+namespace {
+
+constexpr double CLEARANCE_EXACT_WITHIN = 0.02;  // as certified.distances.CLEARANCE_EXACT_WITHIN
+
+// validator.clearance_profile at one configuration: among the world pairs whose sphere lower bound
+// is below the best sphere upper bound, coal's hull distance (the mesh distance where the hull
+// distance is below CLEARANCE_EXACT_WITHIN, or every mesh distance when `all_exact`); the smallest
+// (first) one and its pair.
+void clearance_at(Model& m, Cert& c, const double* q, const std::vector<int64_t>& world, bool all_exact,
+                  double* d_out, int64_t* arg_out, int64_t* cnt) {
+  ++m.epoch;
+  fk(m, q);
+  const int64_t nw = static_cast<int64_t>(world.size());
+  c.e.resize(nw), c.ub.resize(nw), c.A.resize(nw);
+  sphere_bounds(m, c, world.data(), nw, nullptr);
+  double best_ub = INF;
+  for (int64_t k = 0; k < nw; ++k) best_ub = std::min(best_ub, c.ub[k]);
+  double best = INF;
+  int64_t arg = -1;
+  for (int64_t k = 0; k < nw; ++k) {
+    if (!(c.e[k] <= best_ub)) continue;
+    const int64_t p = world[k];
+    double d;
+    if (all_exact) {
+      DPair& P = m.dpairs[p];
+      m.dres.clear();
+      dist_of(m, P)(placement(m, P.g1), placement(m, P.g2), P.req, m.dres);
+      d = m.dres.min_distance;
+      ++cnt[1];
+    } else {
+      DPair& H = m.dpairs[c.np + p];
+      m.dres.clear();
+      dist_of(m, H)(placement(m, H.g1), placement(m, H.g2), H.req, m.dres);
+      d = m.dres.min_distance;
+      ++cnt[0];
+      if (!c.hull_exact[p] && d < CLEARANCE_EXACT_WITHIN) {
+        DPair& P = m.dpairs[p];
+        m.dres.clear();
+        dist_of(m, P)(placement(m, P.g1), placement(m, P.g2), P.req, m.dres);
+        d = m.dres.min_distance;
+        ++cnt[1];
+      }
+    }
+    if (arg < 0 || d < best) best = d, arg = p;
+  }
+  *d_out = best;
+  *arg_out = arg;
+}
+
+}  // namespace
+
+// validator.clearance_profile: out[m], arg[m] for each row of Q (M, dof): the clearance of the
+// robot vs the world (hull distances, mesh distances within 2 cm; the profile's minimum row
+// recomputed on the meshes) and its pair (-1: no world pair). cnt[0..1] += hull and mesh queries.
+MPN_API int64_t mpn_clearance(void* h, const double* Q, int64_t M, double* out, int64_t* arg, int64_t* cnt) {
+  Model& m = *static_cast<Model*>(h);
+  if (!m.cert) {
+    g_error = "certified tables not set";
+    return -1;
+  }
+  return guarded([&] {
+    Cert& c = *m.cert;
+    std::vector<int64_t> world;
+    for (int64_t p = 0; p < c.np; ++p)
+      if (c.pw[p]) world.push_back(p);
+    for (int64_t r = 0; r < M; ++r) out[r] = INF, arg[r] = -1;
+    if (world.empty() || M == 0) return int64_t(0);
+    int64_t rmin = 0;
+    for (int64_t r = 0; r < M; ++r) {
+      clearance_at(m, c, Q + r * c.dof, world, false, out + r, arg + r, cnt);
+      if (out[r] < out[rmin]) rmin = r;
+    }
+    clearance_at(m, c, Q + rmin * c.dof, world, true, out + rmin, arg + rmin, cnt);
     return int64_t(0);
   });
 }
