@@ -306,11 +306,11 @@ class CertifiedValidator:
         distance (a lower bound, within the hull's gap of coal's); the profile's minimum is
         always coal's exact mesh distance. Compiled (one call) with the compiled search."""
         Q = np.ascontiguousarray(np.atleast_2d(np.asarray(Q, dtype=float)))
-        d = self.distances  # rebuilt first if a held joint moved
+        pd = self.distances  # rebuilt first if a held joint moved
         if self.native_search is not None and Q.shape[1:] == (self.robot.dof,):  # the same, compiled
             out, arg, n_hull, n_mesh = self.native_search.clearance(Q)
-            d.n_hull += n_hull
-            d.n_exact += n_mesh
+            pd.n_hull += n_hull
+            pd.n_exact += n_mesh
             return out, arg
         M = len(Q)
         out = np.full(M, np.inf)
