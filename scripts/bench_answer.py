@@ -63,7 +63,8 @@ def main() -> int:
     from manipplan.timing import collision_samples
 
     root = Path(args.mbm)
-    sets = [s for s in args.sets.split(",") if s] or sorted(p.name for p in root.iterdir() if p.is_dir())
+    sets = [s for s in args.sets.split(",") if s] or sorted(  # every folder holding problems (not robot/)
+        p.name for p in root.iterdir() if p.is_dir() and mbm_pairs(p))
     base = Robot.load(args.robot)
     opts = PipelineOptions(independent_check=args.independent_check)
     extra = {"validation_backend": "fcl"} if args.independent_check else {}

@@ -642,3 +642,22 @@ def test_trapezoidal_closed_form():
     assert sync.duration == pytest.approx(5.0)
     np.testing.assert_allclose(sync.sample(2.5)[0], [2.0, 1.0], atol=1e-12)
     assert trapezoidal(np.array([[1.0, 2.0]]), [1.0, 1.0], [1.0, 1.0]).duration == 0.0
+
+
+def test_uniform_samples_are_shared_and_equal_sample_uniform():
+    """The limit checks during and after retiming share one sampling of the trajectory at a rate:
+    the same values as sample_uniform, read-only, shared by with_info copies, not by a retimed one."""
+    path, vmax, amax = random_problem(11, 7)
+    traj = retime(path, vmax, amax, joint_names=names(7))
+    t, q, qd, qdd = traj.sample_uniform(1000.0)
+    t2, q2, qd2, qdd2 = traj.uniform_samples(1000.0, positions=False)
+    assert q2 is None and np.array_equal(t, t2) and np.array_equal(qd, qd2) and np.array_equal(qdd, qdd2)
+    t3, q3, qd3, _ = traj.uniform_samples(1000.0)  # positions added to the cached entry
+    assert np.array_equal(q, q3) and qd3 is qd2 and not qd3.flags.writeable
+    copy = traj.with_info(path_repairs=3)
+    assert copy.path_repairs == 3 and copy.uniform_samples(1000.0)[2] is qd3
+    slower = traj.time_scaled(2.0)
+    assert slower.uniform_samples(1000.0)[2] is not qd3
+    assert np.array_equal(slower.uniform_samples(1000.0)[2], slower.sample_uniform(1000.0)[2])
+    with pytest.raises(TypeError, match="change the motion"):
+        traj.with_info(sd=traj.sd)

@@ -121,6 +121,9 @@ def time_path(
         unlimited = traj.duration
         traj = job.jerk_limited(traj, jmax)
         lim = job.check(traj, jmax)
+    samples = getattr(traj, "_samples", None)
+    if samples is not None:  # the 1 kHz samples the checks shared: not kept with the answer
+        samples.clear()
     return TimedResult(
         trajectory=traj,
         limits=lim,
