@@ -230,7 +230,7 @@ class SphereBroadphaseChecker(CoalChecker):
         self._sync()
         a = np.ascontiguousarray(a, dtype=float)
         d = np.ascontiguousarray(self.robot.distance(a, b), dtype=float)
-        n = max(1, math.ceil(float(np.linalg.norm(d)) / resolution))
+        n = max(1, math.ceil(math.sqrt(float(d.dot(d))) / resolution))  # = np.linalg.norm(d), ~3 us less a call
         order = _segment_order(n)
         if self.record is not None:
             self.record.append(a + d * (order[:, None] / n))
