@@ -67,17 +67,21 @@ def _recorded(prob):  # noqa: ANN001, ANN202
     return out, paths, trajs
 
 
-@pytest.mark.parametrize("name", ["table_pick", "box", "bookshelf_small"])
-def test_compiled_and_python_search_agree_on_mbm_answers(lib, mbm_dir, panda, name):
+@pytest.mark.parametrize(("robot_name", "name"), [("panda", "table_pick"), ("panda", "box"),
+                                                   ("panda", "bookshelf_small"), ("ur5", "box")])
+def test_compiled_and_python_search_agree_on_mbm_answers(lib, mbm_dir, panda, robot_name, name):
     """Every path and timed spline the pipeline certified on an MBM problem: the same answer from
     both searches (verdict, refused piece, configurations evaluated, exact queries, smallest
-    clearance); what the compiled search certifies is free under python-fcl at 0.01 rad."""
+    clearance); what the compiled search certifies is free under python-fcl at 0.01 rad. The UR5
+    (its own URDF, a mimic gripper whose mirrored links share mesh files) gets the compiled search too."""
     from manipplan.resolve import mbm_pairs, problem_from_moveit
+    from manipplan.robot import Robot
     from manipplan.scene import load_moveit
     from manipplan.timing import collision_samples
 
-    sc, rq = mbm_pairs(mbm_dir / "panda" / name)[1]
-    prob = problem_from_moveit(load_moveit(sc, rq), panda, time_limit=1.0, seed=0)
+    robot = panda if robot_name == "panda" else Robot.load(str(mbm_dir / "ur5" / "robot" / "ur5.urdf"))
+    sc, rq = mbm_pairs(mbm_dir / robot_name / name)[1]
+    prob = problem_from_moveit(load_moveit(sc, rq), robot, time_limit=1.0, seed=0)
     out, paths, trajs = _recorded(prob)
     assert paths and trajs
     c, p = _pair(prob.checker)

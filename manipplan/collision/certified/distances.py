@@ -35,6 +35,12 @@ def _hull_of(g: Any, coal: Any, convex_hull: Any) -> Any:  # noqa: ANN401
         return hit[1]
     try:
         h = convex_hull(g)
+        if g.convex is None:
+            # the hull came from another mesh object with the same vertices (e.g. a gripper's
+            # mirrored fingers share a mesh file): this one holds none, which the compiled
+            # distances reach through the mesh; build it here (the same hull)
+            g.buildConvexHull(False, "Qt")
+            h = g.convex if g.convex is not None else h
     except ValueError:  # degenerate mesh: kept itself (exact)
         h = None
     if len(_HULLS) >= 512:
@@ -76,7 +82,7 @@ class PairDistances:
 
     ``requests``: pin's distance requests of a GeometryData of ``gm`` (e.g. the checker's), whose
     GJK settings the compiled model copies; ``kinematics``: the sphere model's kinematic tables.
-    ``native`` is the compiled model (None: pin from Python)."""
+    ``native`` is the compiled model (None: pin from Python; ``native_reason`` says why)."""
 
     def __init__(self, robot: Any, gm: Any, pin_idx: np.ndarray, *, pair_geoms: tuple | None = None,  # noqa: ANN401
                  requests: Any = None, kinematics: tuple | None = None) -> None:  # noqa: ANN401
@@ -101,11 +107,15 @@ class PairDistances:
             if len(self.pin_idx) else np.zeros(0, dtype=bool)
         self._py: _PinModels | None = None
         self.native: Any = None
+        self.native_reason = ""  # why ``native`` is None, when the library is there
         if kinematics is not None:
             if requests is None:
                 requests = self._python().gdata.distanceRequests
-            self.native = native.certifier_for(robot, gm, self.pin_idx, (g1, g2), hull_of, requests, kinematics,
-                                               (gos, geoms))
+            try:
+                self.native = native.certifier_for(robot, gm, self.pin_idx, (g1, g2), hull_of, requests,
+                                                   kinematics, (gos, geoms))
+            except native.NativeUnavailable as exc:
+                self.native_reason = str(exc)
 
     def _python(self) -> _PinModels:
         if self._py is None:

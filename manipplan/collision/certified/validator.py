@@ -101,12 +101,13 @@ class CertifiedValidator:
             try:
                 d.native.set_tables(t, m, d.hull_exact)
                 self.native_search = d.native
-            except native.NativeUnavailable:
-                pass
+            except native.NativeUnavailable as exc:
+                d.native_reason = str(exc)
         if self.search == "native" and self.native_search is None:
             from .. import native
 
-            raise native.NativeUnavailable(f"the compiled certified search is unavailable: {native.status().reason}")
+            why = d.native_reason or native.status().reason
+            raise native.NativeUnavailable(f"the compiled certified search is unavailable: {why}")
         return t, d
 
     @property

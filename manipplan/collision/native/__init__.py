@@ -315,16 +315,14 @@ def for_checker(checker) -> NativeModel | None:  # noqa: ANN001
 def certifier_for(robot, gm, pin_idx: np.ndarray, pair_geoms: tuple, hull_of: list, requests,  # noqa: ANN001
                   kinematics: tuple, geoms: tuple[list, list] | None = None) -> object | None:
     """The compiled certified search and pair distances of ``gm`` (see
-    :class:`~manipplan.collision.native.certifier.NativeCertifier`), or None when unavailable."""
+    :class:`~manipplan.collision.native.certifier.NativeCertifier`), or None when the library is
+    unavailable (:func:`status` says why); raises NativeUnavailable when it cannot take this model."""
     lib = library()
     if lib is None:
         return None
     from .certifier import NativeCertifier
 
-    try:
-        return NativeCertifier(lib, robot, gm, pin_idx, pair_geoms, hull_of, requests, kinematics, geoms)
-    except NativeUnavailable:
-        return None
+    return NativeCertifier(lib, robot, gm, pin_idx, pair_geoms, hull_of, requests, kinematics, geoms)
 
 
 from .models import (  # noqa: E402 - they need NativeUnavailable above
