@@ -9,7 +9,8 @@ All frames are expressed in the world frame (the URDF root). Jacobians are world
 (``pin.LOCAL_WORLD_ALIGNED``): rows are [v_x, v_y, v_z, w_x, w_y, w_z] of the frame origin.
 
 This module builds the robot (limits, held joints, named states, collision pairs) and reads
-robot states; the rest lives beside it: :mod:`manipplan.robot_kinematics` (configuration maps,
+robot states; the rest lives beside it: :mod:`manipplan.robot_joints` (mimic couplings, one
+joint's kind and limits), :mod:`manipplan.robot_kinematics` (configuration maps,
 FK, Jacobians, dynamics), :mod:`manipplan.robot_groups` (SRDF group resolution, tips),
 :mod:`manipplan.robot_types`, :mod:`manipplan.robot_files` (URDF/SRDF loading, ``package://``).
 Every public name stays importable from here.
