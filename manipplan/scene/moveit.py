@@ -34,11 +34,12 @@ from __future__ import annotations
 import logging
 
 from ..errors import SceneError
-from .model import Scene
+from .model import AttachedObject, JointGoal, Obstacle, Pose, PoseGoal, Scene  # noqa: F401  (importable here, as before)
 from .moveit_request import REQUEST_KEYS, motion_plan_request_from_dict  # noqa: F401  (re-exported)
 from .moveit_scene import SCENE_KEYS, planning_scene_from_dict  # noqa: F401  (re-exported)
 from .moveit_types import DEFAULT_PLANNING_TIME, MoveItProblem, MoveItRequest, MoveItScene  # noqa: F401
 from .moveit_types import WORLD_FRAMES as _WORLD_FRAMES  # noqa: F401  (its old name here)
+from .spec import compose_poses, format_key_path  # noqa: F401  (importable here, as before)
 
 __all__ = [
     "MoveItProblem",

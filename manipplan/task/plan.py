@@ -39,8 +39,10 @@ from .spec import (
     GripperStage,
     LinStage,
     MoveStage,
+    PlaceTarget,  # noqa: F401  (importable from here, as before)
     Stage,
     TaskSpec,
+    ToolTarget,  # noqa: F401
     check_against_robot,
     load_task,
 )

@@ -26,9 +26,17 @@ from pydantic import ValidationError
 
 from ..errors import SceneError
 from ..scene.keypath import key_path_error
-from ..scene.spec import _format_validation_error, check_file_mapping, parse_scene
+from ..scene.model import JointGoal, NamedGoal, Pose  # noqa: F401  (importable from here, as before)
+from ..scene.spec import (  # noqa: F401  (likewise)
+    JointListGoal,
+    SceneSpec,
+    _format_validation_error,
+    check_file_mapping,
+    joint_values_goal,
+    parse_scene,
+)
 from .checks import check_against_robot, check_sequence, held_joint_limits  # noqa: F401  (re-exported)
-from .schema import _SCENE_KEYS, _TaskFileIn, stage_from_model
+from .schema import _SCENE_KEYS, StageIn, _TaskFileIn, stage_from_model  # noqa: F401  (StageIn: re-exported)
 from .stages import (  # noqa: F401  (re-exported: manipplan.task.spec.<name> stays importable)
     LINE_TOLERANCE,
     ORIENTATION_TOLERANCE,
