@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import time
 from pathlib import Path
@@ -40,7 +41,7 @@ def _default_mbm() -> Path:
     return repo.parent / "shared" / "mbm" / "panda"
 
 
-def main() -> int:
+def _parse_args() -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mbm", default=str(_default_mbm()))
     ap.add_argument("--robot", default="panda")
@@ -52,15 +53,59 @@ def main() -> int:
     ap.add_argument("--fcl-step", type=float, default=0.01, help="[rad] step of the untimed python-fcl audit")
     ap.add_argument("--no-audit", action="store_true", help="skip the untimed python-fcl audit")
     ap.add_argument("--json", help="write every run's timings here")
-    args = ap.parse_args()
+    return ap.parse_args()
 
+
+def _load() -> str:
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
+def _run_set(name: str, pairs: list, base, args: argparse.Namespace, opts, extra: dict,  # noqa: ANN001
+             rows: list[dict]) -> tuple[dict[str, list[float]], int, int, int]:
+    """Every problem of one set through ``run``: (per-stage values of the solved ones [ms],
+    valid, solved, trajectories the python-fcl audit found in collision); a row per run in ``rows``."""
     from manipplan.collision import make_checker
-    from manipplan.pipeline import PipelineOptions, run
+    from manipplan.pipeline import run
     from manipplan.planning import Status
+    from manipplan.resolve import problem_from_moveit
+    from manipplan.scene import load_moveit
+    from manipplan.timing import collision_samples
+
+    per: dict[str, list[float]] = {s: [] for s in (*STAGES, "cpu", "after plan")}
+    valid = solved = bad = 0
+    for sc, rq in pairs:
+        prob = problem_from_moveit(load_moveit(sc, rq), base, time_limit=args.time_limit, seed=args.seed, **extra)
+        if prob.issue is not None:
+            continue
+        valid += 1
+        c0 = time.process_time()
+        out = run(prob, opts)
+        cpu = time.process_time() - c0
+        row = {"set": name, "problem": rq.name, "status": out.status.value,
+               "timings_ms": {k: 1e3 * v for k, v in out.timings.items()}}
+        rows.append(row)
+        if out.status is not Status.SOLVED:
+            continue
+        solved += 1
+        for s in STAGES:
+            per[s].append(1e3 * out.timings.get(s, 0.0))
+        per["cpu"].append(1e3 * cpu)
+        per["after plan"].append(1e3 * (out.timings["total"] - out.timings.get("plan", 0.0)))
+        if not args.no_audit:
+            fcl = make_checker(prob.robot, prob.scene, "fcl")
+            _t, qs = collision_samples(out.trajectory, max_step=args.fcl_step, rate_hz=100.0)
+            ok = bool(fcl.is_valid_batch(qs).all())
+            row["fcl_ok"] = ok
+            bad += not ok
+    return per, valid, solved, bad
+
+
+def main() -> int:
+    args = _parse_args()
+    from manipplan.pipeline import PipelineOptions, run
     from manipplan.resolve import mbm_pairs, problem_from_moveit
     from manipplan.robot import Robot
     from manipplan.scene import load_moveit
-    from manipplan.timing import collision_samples
 
     root = Path(args.mbm)
     sets = [s for s in args.sets.split(",") if s] or sorted(  # every folder holding problems (not robot/)
@@ -74,56 +119,28 @@ def main() -> int:
 
     print(f"robot {args.robot}, the requests' planner_id and num_planning_attempts, {args.time_limit:g} s budget, "
           f"seed {args.seed}, "
-          f"independent python-fcl check in the answer: {'yes' if args.independent_check else 'no'}")
+          f"independent python-fcl check in the answer: {'yes' if args.independent_check else 'no'}; "
+          f"load average at the start {_load()}")
     head = (f"{'set':<18} {'valid':>5} {'succ%':>6} " + " ".join(f"{s:>8}" for s in STAGES)
             + f" {'p95 tot':>8} {'cpu':>6} {'aft plan':>8} {'fcl bad':>7}")
     print(head + "   (medians, ms)")
     rows: list[dict] = []
-    all_tot, all_plan, all_cpu, all_after, n_valid, n_ok, n_bad = [], [], [], [], 0, 0, 0
+    every: dict[str, list[float]] = {"total": [], "plan": [], "cpu": [], "after plan": []}
+    n_valid = n_ok = n_bad = 0
     for name in sets:
         pairs = mbm_pairs(root / name)
-        if args.per_set:
-            pairs = pairs[: args.per_set]
-        per: dict[str, list[float]] = {s: [] for s in (*STAGES, "cpu", "after plan")}
-        valid = solved = bad = 0
-        for sc, rq in pairs:
-            prob = problem_from_moveit(load_moveit(sc, rq), base, time_limit=args.time_limit, seed=args.seed, **extra)
-            if prob.issue is not None:
-                continue
-            valid += 1
-            c0 = time.process_time()
-            out = run(prob, opts)
-            cpu = time.process_time() - c0
-            row = {"set": name, "problem": rq.name, "status": out.status.value,
-                   "timings_ms": {k: 1e3 * v for k, v in out.timings.items()}}
-            rows.append(row)
-            if out.status is not Status.SOLVED:
-                continue
-            solved += 1
-            for s in STAGES:
-                per[s].append(1e3 * out.timings.get(s, 0.0))
-            per["cpu"].append(1e3 * cpu)
-            per["after plan"].append(1e3 * (out.timings["total"] - out.timings.get("plan", 0.0)))
-            if not args.no_audit:
-                fcl = make_checker(prob.robot, prob.scene, "fcl")
-                _t, qs = collision_samples(out.trajectory, max_step=args.fcl_step, rate_hz=100.0)
-                ok = bool(fcl.is_valid_batch(qs).all())
-                row["fcl_ok"] = ok
-                bad += not ok
-        all_tot += per["total"]
-        all_plan += per["plan"]
-        all_cpu += per["cpu"]
-        all_after += per["after plan"]
-        n_valid += valid
-        n_ok += solved
-        n_bad += bad
+        per, valid, solved, bad = _run_set(name, pairs[: args.per_set] if args.per_set else pairs, base, args,
+                                           opts, extra, rows)
+        for k, v in every.items():
+            v += per[k]
+        n_valid, n_ok, n_bad = n_valid + valid, n_ok + solved, n_bad + bad
         p95 = float(np.percentile(per["total"], 95)) if per["total"] else float("nan")
         print(f"{name:<18} {valid:>5} {100 * solved / max(valid, 1):>5.1f}% "
               + " ".join(f"{med(per[s]):>8.1f}" for s in STAGES)
               + f" {p95:>8.1f} {med(per['cpu']):>6.1f} {med(per['after plan']):>8.1f} {bad:>7}")
-    print(f"{'all':<18} {n_valid:>5} {100 * n_ok / max(n_valid, 1):>5.1f}%  median plan {med(all_plan):.1f} ms, "
-          f"median total {med(all_tot):.1f} ms (CPU {med(all_cpu):.1f} ms), after the plan {med(all_after):.1f} ms; "
-          f"load average {' '.join(f'{x:.2f}' for x in __import__('os').getloadavg())}; trajectories in collision under python-fcl: {n_bad}")
+    print(f"{'all':<18} {n_valid:>5} {100 * n_ok / max(n_valid, 1):>5.1f}%  median plan {med(every['plan']):.1f} ms, "
+          f"median total {med(every['total']):.1f} ms (CPU {med(every['cpu']):.1f} ms), after the plan "
+          f"{med(every['after plan']):.1f} ms; load average {_load()}; trajectories in collision under python-fcl: {n_bad}")
     if args.json:
         Path(args.json).write_text(json.dumps({"when": time.strftime("%Y-%m-%dT%H:%M:%S"), "rows": rows}, indent=1))
     return 0 if n_bad == 0 else 1
