@@ -6,13 +6,15 @@ while the inputs of the certified validator are recorded: the path ``validate_pa
 are given (retiming). Then, per problem and interleaved (so the load is the same for both), a
 fresh :class:`~manipplan.collision.certified.CertifiedValidator` is built and those inputs are
 certified again, once with the compiled search (``search="native"``) and once with the Python
-search (``search="python"``); the verdicts of both must agree (the script counts the
+search (``search="python"``), in alternating order; the verdicts of both must agree (the script counts the
 disagreements: must be 0).
 
 Printed: medians per problem [ms] of the set-up, ``validate_path``, the pieces' certification
 (all the retiming's calls), their sum, and the ratio Python / compiled; the load average.
+``--clock cpu`` times with this thread's CPU time instead of the wall clock (on a machine shared
+with other jobs; the work is single-threaded).
 
-    python scripts/bench_certify.py [--mbm ../shared/mbm/panda] [--per-set 10] [--repeat 3]
+    python scripts/bench_certify.py [--mbm ../shared/mbm/panda] [--per-set 10] [--repeat 3] [--clock cpu]
 """
 
 from __future__ import annotations
@@ -57,14 +59,18 @@ def _record(prob, run, opts):  # noqa: ANN001, ANN202
 def _once(checker, robot, paths, trajs, search: str) -> tuple[float, float, float, list]:  # noqa: ANN001
     from manipplan.collision.certified import CertifiedValidator
 
-    t0 = time.perf_counter()
+    clock = _CLOCK[0]
+    t0 = clock()
     v = CertifiedValidator(checker, search=search)
-    t1 = time.perf_counter()
+    t1 = clock()
     verdicts: list = [v.validate_path(robot, p).ok for p in paths]
-    t2 = time.perf_counter()
+    t2 = clock()
     verdicts += [tuple(v.uncertified_pieces(tr)) for tr in trajs]
-    t3 = time.perf_counter()
+    t3 = clock()
     return t1 - t0, t2 - t1, t3 - t2, verdicts
+
+
+_CLOCK = [time.perf_counter]
 
 
 def main() -> int:
@@ -74,7 +80,10 @@ def main() -> int:
     ap.add_argument("--per-set", type=int, default=10)
     ap.add_argument("--repeat", type=int, default=3, help="timed repetitions per problem (median taken)")
     ap.add_argument("--time-limit", type=float, default=1.0)
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall",
+                    help="wall: perf_counter; cpu: this thread's CPU time (less sensitive to other jobs)")
     args = ap.parse_args()
+    _CLOCK[0] = time.perf_counter if args.clock == "wall" else time.thread_time
     os.environ.setdefault("MANIPPLAN_NATIVE", "build")
 
     from manipplan.collision import native
@@ -104,8 +113,8 @@ def main() -> int:
                 continue
             n_probs += 1
             reps: dict[str, list[tuple]] = {"native": [], "python": []}
-            for _ in range(args.repeat):
-                for search in ("native", "python"):
+            for r in range(args.repeat):  # interleaved, the order alternating (caches warmed alike)
+                for search in (("native", "python") if r % 2 == 0 else ("python", "native")):
                     reps[search].append(_once(prob.checker, prob.robot, paths, trajs, search))
             if reps["native"][0][3] != reps["python"][0][3]:
                 n_dis += 1
@@ -117,8 +126,8 @@ def main() -> int:
                 per[f"pieces_{tag}"].append(1e3 * b)
                 per[f"all_{tag}"].append(1e3 * (s + a + b))
         rows[name] = per
-    print(f"robot {args.robot}: {n_probs} problems, medians per problem [ms]; compiled search vs Python search, "
-          "interleaved")
+    print(f"robot {args.robot}: {n_probs} problems, medians per problem [ms, {args.clock} clock]; compiled search "
+          "vs Python search, interleaved")
     print(f"{'set':<18} {'setup':>7} {'path':>7} {'pieces':>7} {'sum':>7} | {'py setup':>8} {'py path':>7} "
           f"{'py piec':>7} {'py sum':>7} | {'py/c cert':>9} {'py/c sum':>8}")
     allp: dict[str, list[float]] = {}

@@ -11,6 +11,7 @@ coefficients of the motion bound (how far a body's points can move per radian of
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 from typing import Any
 
@@ -167,31 +168,43 @@ def _cached_axis_bounds(src: Any, side: list[int], jgroup: dict[int, int], anc: 
     return r_max
 
 
-def _pair_lists(src: Any, sidx: dict[int, int], oidx: dict[int, int]) -> tuple[list, ...]:  # noqa: ANN401
+def _pairs_array(pairs: Any) -> np.ndarray:  # noqa: ANN401 - an iterable of index pairs
+    """(n, 2) int64 array of index pairs (np.fromiter: ~4x faster than np.array on tuples)."""
+    return np.fromiter(itertools.chain.from_iterable(pairs), dtype=np.int64).reshape(-1, 2)
+
+
+def _pair_lists(src: Any, sidx: dict[int, int], oidx: dict[int, int]) -> tuple[  # noqa: ANN401
+        np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[tuple[str, str]]]:
     """Per checked pair (world pairs, then self pairs): side body, other body, world?, padding,
-    index in the geometry model, owner names."""
+    index in the geometry model (arrays), owner names (a list)."""
     bodies = src.bodies
+    nb = len(bodies)
     # pin's index of each collision pair of the checker's geometry model (either order)
-    pin_of = {}
-    for k, (i, j, _w) in enumerate(src._pair_info):
-        pin_of[(i, j)] = pin_of[(j, i)] = k
-    pa, pb, pw, pad, pin_idx, names = [], [], [], [], [], []
-    pad_w = float(src.scene.padding)
-    for i, j in src.world_pairs:
-        a, o = (i, j) if bodies[i].kind != "world" else (j, i)
-        pa.append(sidx[a])
-        pb.append(oidx[o])
-        pw.append(True)
-        pad.append(pad_w)
-        pin_idx.append(pin_of[(i, j)])
-        names.append((bodies[a].owner, bodies[o].owner))
-    for i, j in src.self_pairs:
-        pa.append(sidx[i])
-        pb.append(sidx[j])
-        pw.append(False)
-        pad.append(0.0)
-        pin_idx.append(pin_of[(i, j)])
-        names.append((bodies[i].owner, bodies[j].owner))
+    lut = np.full((nb, nb), -1, dtype=np.int64)
+    info = _pairs_array((i, j) for i, j, _w in src._pair_info)
+    lut[info[:, 0], info[:, 1]] = lut[info[:, 1], info[:, 0]] = np.arange(len(info))
+    is_world = np.array([b.kind == "world" for b in bodies], dtype=bool)
+    local = np.full(nb, -1, dtype=np.int64)  # side-body or obstacle index of each body
+    for g, n in sidx.items():
+        local[g] = n
+    for g, n in oidx.items():
+        local[g] = n
+    W = _pairs_array(src.world_pairs)
+    S = _pairs_array(src.self_pairs)
+    flip = is_world[W[:, 0]]
+    a = np.where(flip, W[:, 1], W[:, 0])
+    o = np.where(flip, W[:, 0], W[:, 1])
+    cat = np.concatenate
+    pa = cat([local[a], local[S[:, 0]]])
+    pb = cat([local[o], local[S[:, 1]]])
+    pw = cat([np.ones(len(W), dtype=bool), np.zeros(len(S), dtype=bool)])
+    pad = cat([np.full(len(W), float(src.scene.padding)), np.zeros(len(S))])
+    pin_idx = cat([lut[W[:, 0], W[:, 1]], lut[S[:, 0], S[:, 1]]])
+    if (pin_idx < 0).any():
+        raise ValueError("a checked pair is not a collision pair of the checker's geometry model")
+    owner = [b.owner for b in bodies]
+    names = list(zip([owner[i] for i in cat([a, S[:, 0]]).tolist()],
+                     [owner[j] for j in cat([o, S[:, 1]]).tolist()], strict=True))
     return pa, pb, pw, pad, pin_idx, names
 
 
@@ -232,8 +245,8 @@ def build_tables(src: Any) -> PairTables:  # noqa: ANN401 - broadphase.SphereBro
     anc = np.ascontiguousarray(anc)
     # mesh obstacles are bounding boxes in the kernel: no sphere upper bound for their pairs
     kinds = {o.name: o.shape.kind for o in src.scene.obstacles}
-    mesh_obs = {oidx[g] for g in world if kinds.get(bodies[g].name) == "mesh"}
-    no_ub = np.array([bool(w) and int(o) in mesh_obs for w, o in zip(pw_, pb_, strict=True)], dtype=bool)
+    mesh_obs = np.array([kinds.get(bodies[g].name) == "mesh" for g in world] + [False], dtype=bool)
+    no_ub = pw_ & mesh_obs[np.where(pw_, pb_, len(world))]
     args = (m.parents, m.jplace, m.jtype, m.jaxis, m.jq, m.b_joint, m.b_local, m.b_r,
             m.g_b0, m.g_b1, m.otype, m.oinv, m.oparam, pa_, pb_, pw_, gj, anc)
     return PairTables(gj=gj, anc=anc, pa=pa_, pb=pb_, pw=pw_, pad=np.array(pad, dtype=float),
