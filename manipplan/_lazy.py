@@ -4,8 +4,9 @@
 never calls, ``scipy.interpolate`` (about 0.3 s: it brings in scipy.linalg, scipy.optimize and
 scipy.special) for its spline path classes, which manipplan does not use either (its path is
 :class:`manipplan.timing.spline.PiecewiseCubic`), and ``scipy.sparse`` (~0.13 s) for its ECOS
-solver wrapper (manipplan uses the seidel solver). :func:`import_toppra` imports toppra with
-stand-ins for those modules (each unless already loaded), then removes them from
+solver wrapper (manipplan uses the seidel solver), and with them scipy's package (~30 ms).
+:func:`import_toppra` imports toppra with stand-ins for those modules (each unless already
+loaded), then removes them from
 ``sys.modules``: toppra keeps proxies that import the real module on first use (its plotting,
 ``SplineInterpolator``, ``SimplePath``, ECOS still work for whoever calls them), and everybody
 else imports the real modules as usual.
@@ -63,7 +64,7 @@ class _LazyNamesModule(types.ModuleType):
 
 
 def import_toppra() -> types.ModuleType:
-    """``toppra``, imported without loading matplotlib or scipy.interpolate."""
+    """``toppra``, imported without loading matplotlib or scipy (see the module docstring)."""
     mod = sys.modules.get("toppra")
     if mod is not None:
         return mod
@@ -76,6 +77,13 @@ def import_toppra() -> types.ModuleType:
     for name in ("scipy.interpolate", "scipy.sparse"):  # toppra's spline paths, its ECOS wrapper
         if name not in sys.modules:
             stubs[name] = _LazyNamesModule(name)
+    if "scipy" not in sys.modules:  # nor scipy's package (~30 ms): toppra uses only those two
+        sp = _LazyModule("scipy")
+        sp.__path__ = []  # type: ignore[attr-defined]  # a package
+        for name in ("interpolate", "sparse"):
+            if f"scipy.{name}" in stubs:
+                setattr(sp, name, stubs[f"scipy.{name}"])
+        stubs["scipy"] = sp
     sys.modules.update(stubs)
     try:
         import toppra

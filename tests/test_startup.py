@@ -95,7 +95,8 @@ def test_toppra_without_scipy_interpolate_and_blas_preloaded():
     scipy.linalg's package, which a later import still loads completely."""
     code = (
         "import sys; from manipplan._lazy import import_toppra, preload_cython_blas; t = import_toppra(); "
-        "assert not {'scipy.interpolate', 'scipy.sparse'} & set(sys.modules), sorted(sys.modules); "
+        "assert not {'scipy', 'scipy.interpolate', 'scipy.sparse'} & set(sys.modules), sorted(sys.modules); "
+
         "assert preload_cython_blas(); import numba.np.arraymath as am; assert am._HAVE_BLAS; "
         "assert 'scipy.linalg' not in sys.modules; "
         "p = t.SplineInterpolator([0.0, 1.0, 2.0], [[0.0], [1.0], [0.0]]); assert abs(p(0.5)[0] - 0.75) < 1e-12; "
@@ -165,6 +166,21 @@ def test_one_shot_process_pauses_the_cyclic_gc_then_resumes_it_frozen():
         "_lazy._resume_gc(); assert gc.isenabled() and gc.get_freeze_count() > 1000; "
         "_lazy.one_shot_process(); assert gc.isenabled()  # once per process\n"
         "print('ok')"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+def test_toppra_without_scipy_keeps_its_scipy_users_working():
+    """import_toppra loads no scipy at all; toppra's scipy names (its ECOS wrapper's
+    ``scipy.sparse``, its spline classes) import the real modules when used."""
+    code = (
+        "import sys, numpy as np; from manipplan._lazy import import_toppra; t = import_toppra(); "
+        "assert not any(m == 'scipy' or m.startswith('scipy.') for m in sys.modules), sorted(sys.modules); "
+        "import toppra.solverwrapper.ecos_solverwrapper as ew; m = ew.scipy.sparse.csc_matrix(np.eye(3)); "
+        "import scipy.sparse; assert isinstance(m, scipy.sparse.csc_matrix) and m.nnz == 3; "
+        "import scipy; assert scipy.__version__ and sys.modules['scipy'] is scipy; "
+        "p = t.SplineInterpolator([0.0, 1.0], [[0.0], [2.0]]); assert abs(p(0.25)[0] - 0.5) < 1e-12; print('ok')"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
