@@ -8,9 +8,11 @@ recomputed). ``MANIPPLAN_CACHE_DIR=off`` turns it off.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +40,17 @@ def key(*parts: object) -> str:
 
 
 def file_digest(path: str | os.PathLike[str]) -> str | None:
-    """sha256 of a file's bytes, or None if it cannot be read."""
+    """sha256 of a file's bytes, or None if it cannot be read (memoized per path, size and
+    modification time: a robot's meshes are hashed once per process)."""
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return _digest(str(path), st.st_size, st.st_mtime_ns)
+
+
+@functools.lru_cache(maxsize=1024)
+def _digest(path: str, size: int, mtime_ns: int) -> str | None:
     try:
         return hashlib.sha256(Path(path).read_bytes()).hexdigest()
     except OSError:
@@ -73,3 +85,31 @@ def save_arrays(kind: str, k: str, **arrays: np.ndarray) -> None:
             os.unlink(tmp)  # type: ignore[possibly-undefined]
         except (OSError, NameError):
             pass
+
+
+def entry_path(kind: str, k: str, suffix: str) -> Path | None:
+    """Where the entry ``k`` of ``kind`` lives (a file ``<cache>/<kind>/<k><suffix>``; it may not
+    exist), or None when caching is off."""
+    d = cache_dir()
+    return None if d is None else d / kind / f"{k}{suffix}"
+
+
+def save_file(kind: str, k: str, suffix: str, write: Callable[[str], object]) -> None:
+    """Store an entry that ``write(path)`` writes to a file (atomically: a temporary file in the
+    same folder, then renamed); any failure leaves no entry."""
+    target = entry_path(kind, k, suffix)
+    if target is None:
+        return
+    tmp = None
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=target.parent, suffix=".tmp")
+        os.close(fd)
+        write(tmp)
+        os.replace(tmp, target)
+    except Exception:  # noqa: BLE001 - an optimization only (OSError, or the writer's own errors)
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass

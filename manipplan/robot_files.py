@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import sys
 import tempfile
 from collections.abc import Iterator
@@ -306,6 +307,10 @@ def _load_model_cached(urdf: str, pkg_dirs: tuple[str, ...]) -> tuple[Any, Any]:
         raise RobotError(f"cannot load URDF {urdf}: {_cpp_message(err, said[0] if said else '')}") from err
     if said and said[0].strip():
         sys.stderr.write(said[0])
+    key = _geometry_key(text)
+    geom = _cached_geometry(key, model)
+    if geom is not None:
+        return model, geom
     with _captured_stderr() as said:
         try:
             geom = pin.buildGeomFromUrdfString(model, text, pin.COLLISION)
@@ -319,7 +324,50 @@ def _load_model_cached(urdf: str, pkg_dirs: tuple[str, ...]) -> tuple[Any, Any]:
         ) from err
     if said and said[0].strip():
         sys.stderr.write(said[0])
+    if key is not None:
+        from . import _cache
+
+        _cache.save_file("geometry", key, ".bin", geom.saveToBinary)
     return model, geom
+
+
+_MESH_FILE = re.compile(r'filename="([^"]*)"')
+
+
+def _geometry_key(text: str) -> str | None:
+    """The disk-cache key of a URDF's collision model: the resolved URDF text (absolute mesh
+    paths), every mesh file's content, and pinocchio's and coal's versions (None: no cache)."""
+    from . import _cache
+
+    if _cache.cache_dir() is None:
+        return None
+    import coal
+    import pinocchio as pin
+
+    meshes = sorted(set(_MESH_FILE.findall(text)))
+    return _cache.key("geometry", text, [(m, _cache.file_digest(m)) for m in meshes],
+                      pin.__version__, getattr(coal, "__version__", "?"))
+
+
+def _cached_geometry(key: str | None, model: Any) -> Any:  # noqa: ANN401 - pin.Model -> pin.GeometryModel | None
+    """The collision model built before for the same key (``GeometryModel.saveToBinary``: the
+    meshes' BVH models included, ~1 ms to read instead of ~25 ms to build a Panda's), or None."""
+    from . import _cache
+
+    path = _cache.entry_path("geometry", key, ".bin") if key is not None else None
+    if path is None or not path.is_file():
+        return None
+    import pinocchio as pin
+
+    try:
+        geom = pin.GeometryModel()
+        geom.loadFromBinary(str(path))
+    except Exception:  # noqa: BLE001 - a corrupt or foreign entry: build it again
+        return None
+    if any(not 0 <= int(go.parentJoint) < model.njoints or not 0 <= int(go.parentFrame) < model.nframes
+           for go in geom.geometryObjects):
+        return None
+    return geom
 
 
 def _load_model(spec: RobotSpec) -> tuple[Any, Any, Srdf | None, Path]:

@@ -184,3 +184,56 @@ def test_toppra_without_scipy_keeps_its_scipy_users_working():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+def test_collision_model_from_the_disk_cache_answers_as_the_built_one(tmp_path, monkeypatch):
+    """A robot's collision model is read back from the cache (saved at the first build, keyed by
+    the URDF text, the mesh files and the library versions) and gives the same distances; a
+    changed mesh file or a corrupt entry builds it again."""
+    import shutil
+
+    import pinocchio as pin
+
+    from manipplan import robot_files as rf
+    from manipplan.robot import Robot
+
+    urdf = str(Robot.load("panda").urdf_path)
+    monkeypatch.setenv("MANIPPLAN_CACHE_DIR", str(tmp_path))
+    rf._load_model_cached.cache_clear()
+    text = rf._resolved_urdf_text(urdf, ())
+    key = rf._geometry_key(text)
+    entry = tmp_path / "geometry" / f"{key}.bin"
+    model = pin.buildModelFromUrdf(urdf)
+    assert rf._cached_geometry(key, model) is None and not entry.exists()
+    built = pin.buildGeomFromUrdfString(model, text, pin.COLLISION)
+    rf._load_model_cached(urdf, ())  # builds and saves
+    assert entry.is_file()
+    cached = rf._cached_geometry(key, model)
+    assert cached is not None and cached.ngeoms == built.ngeoms
+    for a, b in zip(built.geometryObjects, cached.geometryObjects, strict=True):
+        assert (a.name, a.parentJoint, a.meshPath, type(a.geometry)) == (b.name, b.parentJoint, b.meshPath, type(b.geometry))
+        assert np.array_equal(a.placement.homogeneous, b.placement.homogeneous)
+    for gm in (built, cached):
+        gm.addAllCollisionPairs()
+    data = model.createData()
+    gds = [pin.GeometryData(built), pin.GeometryData(cached)]
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        q = rng.uniform(model.lowerPositionLimit, model.upperPositionLimit)
+        d = []
+        for gm, gd in zip((built, cached), gds, strict=True):
+            pin.computeDistances(model, data, gm, gd, q)
+            d.append(np.array([res.min_distance for res in gd.distanceResults]))
+        assert np.array_equal(d[0], d[1])
+    # a changed mesh gives another key (a copy of the robot's files with one mesh edited)
+    mesh = next(go.meshPath for go in built.geometryObjects if go.meshPath.endswith(".stl"))
+    copy = tmp_path / "copy.stl"
+    shutil.copy(mesh, copy)
+    k2 = rf._geometry_key(text.replace(mesh, str(copy)))
+    assert k2 != key
+    with open(copy, "ab") as f:
+        f.write(b"\0")
+    assert rf._geometry_key(text.replace(mesh, str(copy))) != k2
+    entry.write_bytes(b"not a geometry model")  # corrupt: ignored
+    assert rf._cached_geometry(key, model) is None
+    rf._load_model_cached.cache_clear()
