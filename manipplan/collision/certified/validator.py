@@ -319,12 +319,9 @@ class CertifiedValidator:
         world = np.flatnonzero(self.tables.pw)
         if not len(world) or not M:
             return out, arg
-        if self.native_search is not None:  # compiled: no numba kernel in the process
-            lbw, ubw = self.native_search.sphere_bounds(Q, world)
-        else:
-            z = np.zeros((len(self.tables.pa), self.robot.dof))
-            lb, ub, _A = self._evaluate(Q, z, z)
-            lbw, ubw = lb[:, world], ub[:, world]
+        z = np.zeros((len(self.tables.pa), self.robot.dof))
+        lb, ub, _A = self._evaluate(Q, z, z)
+        lbw, ubw = lb[:, world], ub[:, world]
         best_ub = ubw.min(axis=1)
         for m in range(M):
             cand = world[lbw[m] <= best_ub[m]]

@@ -233,7 +233,6 @@ def _load(path: str) -> ctypes.CDLL:
                                  p, p, p], i64),
         "mpn_certify": ([vp, i64, i64, p, p, p, ctypes.c_double, i64, p, p], i64),
         "mpn_clearance": ([vp, p, i64, p, p, p], i64),
-        "mpn_cert_sphere_bounds": ([vp, p, i64, p, i64, p, p], i64),
     }
     for name, (args, res) in sigs.items():
         f = getattr(lib, name)

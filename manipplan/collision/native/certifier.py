@@ -145,23 +145,6 @@ class NativeCertifier(_LibModel):
                 self._ok(r)
             return self._out[:n].copy()
 
-    def sphere_bounds(self, Q: np.ndarray, pairs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Sphere lower and upper bounds (M, n) on the distances of the listed pairs (indices into
-        the tables' pairs) at each row of Q (``mpn_cert_sphere_bounds``; the Python kernel's
-        bounds with zero motion weights, +inf upper bounds for mesh obstacles)."""
-        if not self.searches:
-            raise NativeUnavailable("the certified search's tables are not set")
-        Q = np.ascontiguousarray(np.atleast_2d(Q), dtype=np.float64)
-        pairs = np.ascontiguousarray(pairs, dtype=np.int64)
-        M, n = len(Q), len(pairs)
-        if Q.shape[1] != self.dof:
-            raise ValueError(f"sphere_bounds: Q has {Q.shape[1]} columns, the robot {self.dof} joints")
-        lb, ub = np.empty((M, n)), np.empty((M, n))
-        if M and n:
-            with self.lock:
-                self._ok(self._lib.mpn_cert_sphere_bounds(self._h, _p(Q), M, _p(pairs), n, _p(lb), _p(ub)))
-        return lb, ub
-
     def certify(self, kind: int, A: np.ndarray, D: np.ndarray, absd: np.ndarray, tol: float,
                 budget: int) -> tuple[np.ndarray, int, int]:
         """One search over K curves (``mpn_certify``): kind 0, lines ``A[k] + s D[k]``; kind 1,

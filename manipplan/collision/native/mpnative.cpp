@@ -1232,33 +1232,3 @@ MPN_API int64_t mpn_clearance(void* h, const double* Q, int64_t M, double* out, 
     return int64_t(0);
   });
 }
-
-// The clearance profile's sphere bounds (certified.validator.clearance_profile; kernel.py's
-// _clearance_batch without motion weights): for each row of Q (M, dof), lb and ub (M, n) of the
-// listed pairs, as sphere_bounds gives them (no padding subtracted). Returns 0, -1.
-MPN_API int64_t mpn_cert_sphere_bounds(void* h, const double* Q, int64_t M, const int64_t* pairs, int64_t n,
-                                       double* lb, double* ub) {
-  Model& m = *static_cast<Model*>(h);
-  if (!m.cert) {
-    g_error = "certified tables not set";
-    return -1;
-  }
-  return guarded([&] {
-    Cert& c = *m.cert;
-    for (int64_t k = 0; k < n; ++k)
-      if (pairs[k] < 0 || pairs[k] >= c.np) {
-        g_error = "sphere bounds: pair " + std::to_string(pairs[k]) + " out of range";
-        return int64_t(-1);
-      }
-    const std::vector<double> zero(static_cast<size_t>(c.dof), 0.0);
-    c.e.resize(n), c.ub.resize(n), c.A.resize(n);
-    for (int64_t r = 0; r < M; ++r) {
-      ++m.epoch;
-      fk(m, Q + r * c.dof);
-      sphere_bounds(m, c, pairs, n, zero.data());
-      std::copy(c.e.begin(), c.e.begin() + n, lb + r * n);
-      std::copy(c.ub.begin(), c.ub.begin() + n, ub + r * n);
-    }
-    return int64_t(0);
-  });
-}

@@ -1,6 +1,6 @@
-"""The clearance profile's sphere bounds compiled (``NativeCertifier.sphere_bounds``) are the numba
-kernel's, and the profile is the same with either, so that a ``manipplan plan`` process with the
-compiled library loads no numba kernel for its report."""
+"""The compiled clearance profile (``mpn_clearance``) is the Python one (numba sphere bounds +
+coal pair distances) on scenes with every obstacle kind and an attached object, so that a
+``manipplan plan`` process with the compiled library loads no numba kernel for its report."""
 
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ def _mesh_scene(tmp_path: Path) -> Path:
 
 
 @pytest.mark.parametrize("scene", ["panda_thin_wall", "mesh"])
-def test_compiled_sphere_bounds_are_the_kernels(scene, tmp_path):
+def test_compiled_clearance_profile_is_the_python_one(scene, tmp_path):
     from manipplan.resolve import robot_for_spec
     from manipplan.scene import load_scene
 
@@ -53,16 +53,9 @@ def test_compiled_sphere_bounds_are_the_kernels(scene, tmp_path):
     z = np.zeros((len(python.tables.pa), robot.dof))
     lb, ub, _A = python._evaluate(Q, z, z)
     world = np.flatnonzero(python.tables.pw)
-    pairs = np.arange(len(python.tables.pa))  # world and self pairs, in the tables' order
-    nlb, nub = native.native_search.sphere_bounds(Q, pairs)
-    assert np.allclose(nlb, lb, rtol=0, atol=1e-12)
-    assert np.array_equal(np.isinf(nub), np.isinf(ub)) and np.allclose(nub[np.isfinite(ub)], ub[np.isfinite(ub)],
-                                                                         rtol=0, atol=1e-12)
-    if scene == "mesh":  # a mesh obstacle's pairs have no upper bound
+    if scene == "mesh":  # a mesh obstacle's pairs have no sphere upper bound
         assert np.isinf(ub[:, world]).any() and np.isfinite(ub[:, world]).any()
     assert lb[:, world].min() < 0.01 and lb[:, world].min(axis=1).max() > 0.1  # near and far states
-    d_n, a_n = native.clearance_profile(Q[:60])
-    d_p, a_p = python.clearance_profile(Q[:60])
+    d_n, a_n = native.clearance_profile(Q)
+    d_p, a_p = python.clearance_profile(Q)
     assert np.allclose(d_n, d_p, rtol=0, atol=1e-9) and np.array_equal(a_n, a_p)
-    with pytest.raises(ValueError):
-        native.native_search.sphere_bounds(Q[:, :3], pairs)
