@@ -723,8 +723,12 @@ constexpr double HULL_NEAR = 0.005;  // as certified.distances._HULL_NEAR
 constexpr double EXACT_TOL = 1e-5;   // as certified.distances._EXACT_TOL
 constexpr double INF = std::numeric_limits<double>::infinity();
 
+struct SearchScratch;
+
 struct Cert {
   int64_t dof = 0, ns = 0, nb = 0, no = 0, np = 0;
+  std::unique_ptr<SearchScratch> scratch;  // the search's working arrays (mpn_certify)
+  ~Cert();
   std::vector<int64_t> s_b0, s_b1, b_joint, otype, pa, pb, pw, no_ub, hull_exact, gj, anc;
   std::vector<double> b_local, b_r, oinv, oparam, pad, mask_a, mask_b, wmax, qm;
   // scratch
@@ -913,151 +917,192 @@ void refuse(double* out, int64_t dof, int status, int64_t pair, double clearance
   for (int64_t i = 0; i < dof; ++i) out[OUT_HEAD + i] = q[i];
 }
 
-// Certify one curve (search._Search restricted to one curve); `cnt` accumulates (hull, mesh)
-// distance queries. Writes the curve's row of the output.
-void certify_curve(Model& m, Cert& c, const Curve& cv, const double* absd, double tol, int64_t budget,
-                   double* out, int64_t* cnt) {
-  const int64_t dof = c.dof, P = c.np;
-  // the constant bound L and the quadratic term B of each pair on this curve
-  for (int64_t p = 0; p < P; ++p) {
-    double l = 0.0, b = 0.0;
-    const double* W = c.wmax.data() + p * dof;
-    for (int64_t i = 0; i < dof; ++i) l += absd[i] * W[i];
-    // the nonzero terms of sum_ij Q[i, j] |d_i| |d_j| (in the same order: the zeros add nothing)
-    for (int64_t t = c.q_nz[p]; t < c.q_nz[p + 1]; ++t) b += c.q_v[t] * absd[c.q_i[t]] * absd[c.q_j[t]];
-    c.L[p] = l;
-    c.B[p] = b;
-  }
-  std::vector<Node> nodes{{0.0, 1.0, 0, P}}, next;
-  std::vector<int64_t> pool(static_cast<size_t>(P)), pool2, fidx;
-  for (int64_t p = 0; p < P; ++p) pool[p] = p;
-  std::vector<double> Qn, mids, ev, ubv, Lv, Av, Bv, sg, hx;
+// The search's working arrays, reused by every curve: the open intervals (nodes) and the pairs
+// still to certify on each (pool), and per entry (node, pair) of this level its clearance bound
+// ev, sphere upper bound ubv, linear motion coefficient Av, safe radius sg, half-width hx, fail.
+struct SearchScratch {
+  std::vector<Node> nodes, next;
+  std::vector<int64_t> pool, pool2, fidx;
+  std::vector<double> Qn, mids, ev, ubv, Av, sg, hx, worst_q, qm;
   std::vector<uint8_t> fail;
+};
+
+// One curve's search (search._Search restricted to one curve); `cnt` accumulates (hull, mesh)
+// distance queries; the curve's row of the output is written by run().
+struct CurveSearch {
+  Model& m;
+  Cert& c;
+  const Curve& cv;
+  const double* absd;
+  double tol;
+  int64_t budget;
+  double* out;
+  int64_t* cnt;
+  SearchScratch& s;
   double curve_min = INF, worst_e = INF;
   int64_t worst_pair = -1, n_eval = 0;
-  std::vector<double> worst_q(static_cast<size_t>(dof));
   bool have_worst = false;
-  out[0] = 0;
-  out[1] = -1;
-  while (!nodes.empty()) {
-    const int64_t nn = static_cast<int64_t>(nodes.size());
-    if (n_eval + nn > budget) {  // refused: not certified within the budget
-      const double* q = worst_q.data();
-      std::vector<double> qm(static_cast<size_t>(dof));
-      if (!have_worst) {
-        eval_curve(cv, dof, 0.5 * (nodes[0].u + nodes[0].v), qm.data());
-        q = qm.data();
-      }
-      refuse(out, dof, 2, worst_pair, NAN, NAN, std::min(curve_min, worst_e), curve_min, n_eval, q);
-      return;
+
+  // the constant bound L and the quadratic term B of each pair on this curve
+  void coefficients() {
+    const int64_t dof = c.dof;
+    for (int64_t p = 0; p < c.np; ++p) {
+      double l = 0.0, b = 0.0;
+      const double* W = c.wmax.data() + p * dof;
+      for (int64_t i = 0; i < dof; ++i) l += absd[i] * W[i];
+      // the nonzero terms of sum_ij Q[i, j] |d_i| |d_j| (in the same order: the zeros add nothing)
+      for (int64_t t = c.q_nz[p]; t < c.q_nz[p + 1]; ++t) b += c.q_v[t] * absd[c.q_i[t]] * absd[c.q_j[t]];
+      c.L[p] = l;
+      c.B[p] = b;
     }
-    n_eval += nn;
+  }
+
+  // search._over_budget: true (and refused) if this level would exceed the budget
+  bool over_budget() {
+    if (n_eval + static_cast<int64_t>(s.nodes.size()) <= budget) return false;
+    const double* q = s.worst_q.data();
+    if (!have_worst) {
+      s.qm.resize(static_cast<size_t>(c.dof));
+      eval_curve(cv, c.dof, 0.5 * (s.nodes[0].u + s.nodes[0].v), s.qm.data());
+      q = s.qm.data();
+    }
+    refuse(out, c.dof, 2, worst_pair, NAN, NAN, std::min(curve_min, worst_e), curve_min, n_eval, q);
+    return true;
+  }
+
+  // every node at its midpoint: sphere bounds of its pairs (search._level); true (and refused)
+  // where the spheres alone prove contact (search._touching)
+  bool evaluate() {
+    const int64_t dof = c.dof, nn = static_cast<int64_t>(s.nodes.size());
     int64_t ne = 0;
-    for (const Node& nd : nodes) ne += nd.count;
-    Qn.resize(static_cast<size_t>(nn * dof));
-    mids.resize(nn);
-    ev.resize(ne), ubv.resize(ne), Av.resize(ne), sg.resize(ne), hx.resize(ne), fail.resize(ne);
+    for (const Node& nd : s.nodes) ne += nd.count;
+    n_eval += nn;
+    s.Qn.resize(static_cast<size_t>(nn * dof));
+    s.mids.resize(nn);
+    s.ev.resize(ne), s.ubv.resize(ne), s.Av.resize(ne), s.sg.resize(ne), s.hx.resize(ne), s.fail.resize(ne);
     c.e.resize(ne), c.ub.resize(ne), c.A.resize(ne);
-    // evaluate every node at its midpoint: sphere bounds of its pairs
     int64_t touch = -1, touch_node = -1;
     for (int64_t k = 0; k < nn; ++k) {
-      const Node& nd = nodes[k];
-      mids[k] = 0.5 * (nd.u + nd.v);
-      double* q = Qn.data() + k * dof;
-      eval_curve(cv, dof, mids[k], q);
+      const Node& nd = s.nodes[k];
+      s.mids[k] = 0.5 * (nd.u + nd.v);
+      double* q = s.Qn.data() + k * dof;
+      eval_curve(cv, dof, s.mids[k], q);
       ++m.epoch;
       fk(m, q);
-      sphere_bounds(m, c, pool.data() + nd.start, nd.count, absd);
+      sphere_bounds(m, c, s.pool.data() + nd.start, nd.count, absd);
       const double half = 0.5 * (nd.v - nd.u);
       for (int64_t t = 0; t < nd.count; ++t) {
-        const int64_t x = nd.start + t, p = pool[x];
-        ev[x] = c.e[t] - c.pad[p];
-        ubv[x] = c.ub[t] - c.pad[p];
-        Av[x] = c.A[t];
-        hx[x] = half;
-        sg[x] = safe_radius(ev[x], c.L[p], Av[x], c.B[p]);
-        fail[x] = (sg[x] < half) || (ev[x] <= tol);
-        if (touch < 0 && ubv[x] <= tol) touch = x, touch_node = k;
+        const int64_t x = nd.start + t, p = s.pool[x];
+        s.ev[x] = c.e[t] - c.pad[p];
+        s.ubv[x] = c.ub[t] - c.pad[p];
+        s.Av[x] = c.A[t];
+        s.hx[x] = half;
+        s.sg[x] = safe_radius(s.ev[x], c.L[p], s.Av[x], c.B[p]);
+        s.fail[x] = (s.sg[x] < half) || (s.ev[x] <= tol);
+        if (touch < 0 && s.ubv[x] <= tol) touch = x, touch_node = k;
       }
     }
-    if (touch >= 0) {  // the spheres alone prove contact (search._touching)
-      refuse(out, dof, 1, pool[touch], ubv[touch], mids[touch_node], ev[touch], curve_min, n_eval,
-             Qn.data() + touch_node * dof);
-      return;
-    }
-    // exact distances where they can help (search._level), node by node (search._exact)
+    if (touch < 0) return false;
+    refuse(out, dof, 1, s.pool[touch], s.ubv[touch], s.mids[touch_node], s.ev[touch], curve_min, n_eval,
+           s.Qn.data() + touch_node * dof);
+    return true;
+  }
+
+  // exact distances where they can help (search._level), node by node (search._exact); true (and
+  // refused) at the first node where one is within the touch tolerance
+  bool exact_phase() {
+    const int64_t dof = c.dof, nn = static_cast<int64_t>(s.nodes.size());
     for (int64_t k = 0; k < nn; ++k) {
-      const Node& nd = nodes[k];
-      fidx.clear();
+      const Node& nd = s.nodes[k];
+      s.fidx.clear();
       for (int64_t t = 0; t < nd.count; ++t) {
-        const int64_t x = nd.start + t, p = pool[x];
-        const double h = hx[x];
-        const double need = std::min(c.L[p] * h, Av[x] * h + 0.5 * c.B[p] * h * h);
-        if (fail[x] && (need <= ubv[x] || ev[x] <= tol)) fidx.push_back(x);
+        const int64_t x = nd.start + t, p = s.pool[x];
+        const double h = s.hx[x];
+        const double need = std::min(c.L[p] * h, s.Av[x] * h + 0.5 * c.B[p] * h * h);
+        if (s.fail[x] && (need <= s.ubv[x] || s.ev[x] <= tol)) s.fidx.push_back(x);
       }
-      if (fidx.empty()) continue;
-      const double* q = Qn.data() + k * dof;
+      if (s.fidx.empty()) continue;
+      const double* q = s.Qn.data() + k * dof;
       ++m.epoch;
       fk(m, q);
-      exact_bounds(m, c, pool.data(), fidx.data(), static_cast<int64_t>(fidx.size()), ev.data(), cnt);
-      int64_t kb = fidx[0];
-      for (int64_t x : fidx)
-        if (ev[x] < ev[kb]) kb = x;
-      if (ev[kb] < worst_e) {
-        worst_e = ev[kb];
-        worst_pair = pool[kb];
-        std::copy(q, q + dof, worst_q.begin());
+      exact_bounds(m, c, s.pool.data(), s.fidx.data(), static_cast<int64_t>(s.fidx.size()), s.ev.data(), cnt);
+      int64_t kb = s.fidx[0];
+      for (int64_t x : s.fidx)
+        if (s.ev[x] < s.ev[kb]) kb = x;
+      if (s.ev[kb] < worst_e) {
+        worst_e = s.ev[kb];
+        worst_pair = s.pool[kb];
+        s.worst_q.assign(q, q + dof);
         have_worst = true;
       }
-      if (ev[kb] <= tol) {
-        refuse(out, dof, 1, pool[kb], ev[kb], mids[k], ev[kb], curve_min, n_eval, q);
-        return;
+      if (s.ev[kb] <= tol) {
+        refuse(out, dof, 1, s.pool[kb], s.ev[kb], s.mids[k], s.ev[kb], curve_min, n_eval, q);
+        return true;
       }
-      for (int64_t x : fidx) {
-        const int64_t p = pool[x];
-        sg[x] = safe_radius(ev[x], c.L[p], Av[x], c.B[p]);
-        fail[x] = (sg[x] < hx[x]) || (ev[x] <= tol);
+      for (int64_t x : s.fidx) {
+        const int64_t p = s.pool[x];
+        s.sg[x] = safe_radius(s.ev[x], c.L[p], s.Av[x], c.B[p]);
+        s.fail[x] = (s.sg[x] < s.hx[x]) || (s.ev[x] <= tol);
       }
     }
-    bool any_fail = false;
-    for (int64_t x = 0; x < ne; ++x) {
-      if (ev[x] < curve_min) curve_min = ev[x];
-      any_fail = any_fail || fail[x];
-    }
-    if (!any_fail) break;
-    // split (search._split): each failing node keeps [u, m - σ] and [m + σ, v] for its failing pairs
-    next.clear();
-    pool2.clear();
+    return false;
+  }
+
+  // search._split: each failing node keeps [u, m - σ] and [m + σ, v] for its failing pairs
+  void split() {
+    const int64_t nn = static_cast<int64_t>(s.nodes.size());
+    s.next.clear();
+    s.pool2.clear();
     for (int64_t k = 0; k < nn; ++k) {
-      const Node& nd = nodes[k];
+      const Node& nd = s.nodes[k];
       double smin = INF;
       int64_t nf = 0;
       for (int64_t t = 0; t < nd.count; ++t) {
         const int64_t x = nd.start + t;
-        if (!fail[x]) continue;
+        if (!s.fail[x]) continue;
         ++nf;
-        const double s = ev[x] > tol ? sg[x] : 0.0;
-        if (s < smin) smin = s;
+        const double sx = s.ev[x] > tol ? s.sg[x] : 0.0;
+        if (sx < smin) smin = sx;
       }
       if (!nf) continue;
-      const double lv = mids[k] - smin, ru = mids[k] + smin;
+      const double lv = s.mids[k] - smin, ru = s.mids[k] + smin;
       for (int side = 0; side < 2; ++side) {
         if (side == 0 ? !(lv > nd.u) : !(ru < nd.v)) continue;
-        const int64_t st = static_cast<int64_t>(pool2.size());
+        const int64_t st = static_cast<int64_t>(s.pool2.size());
         for (int64_t t = 0; t < nd.count; ++t)
-          if (fail[nd.start + t]) pool2.push_back(pool[nd.start + t]);
-        next.push_back(side == 0 ? Node{nd.u, lv, st, nf} : Node{ru, nd.v, st, nf});
+          if (s.fail[nd.start + t]) s.pool2.push_back(s.pool[nd.start + t]);
+        s.next.push_back(side == 0 ? Node{nd.u, lv, st, nf} : Node{ru, nd.v, st, nf});
       }
     }
-    nodes.swap(next);
-    pool.swap(pool2);
+    s.nodes.swap(s.next);
+    s.pool.swap(s.pool2);
   }
-  out[4] = curve_min;
-  out[5] = curve_min;
-  out[6] = static_cast<double>(n_eval);
-}
+
+  void run() {
+    coefficients();
+    s.nodes.assign(1, Node{0.0, 1.0, 0, c.np});
+    s.pool.resize(static_cast<size_t>(c.np));
+    for (int64_t p = 0; p < c.np; ++p) s.pool[p] = p;
+    out[0] = 0;
+    out[1] = -1;
+    while (!s.nodes.empty()) {
+      if (over_budget() || evaluate() || exact_phase()) return;  // refused
+      bool any_fail = false;
+      for (size_t x = 0; x < s.ev.size(); ++x) {
+        if (s.ev[x] < curve_min) curve_min = s.ev[x];
+        any_fail = any_fail || s.fail[x];
+      }
+      if (!any_fail) break;
+      split();
+    }
+    out[4] = curve_min;
+    out[5] = curve_min;
+    out[6] = static_cast<double>(n_eval);
+  }
+};
 
 Model::~Model() = default;
+Cert::~Cert() = default;
 
 }  // namespace
 
@@ -1150,7 +1195,8 @@ MPN_API int64_t mpn_certify(void* h, int64_t kind, int64_t K, const double* A, c
         }
         cv = Curve{1, A + k * dof, nullptr, hk, K * dof};
       }
-      certify_curve(m, c, cv, absd + k * dof, tol, budget, o, cnt);
+      if (!c.scratch) c.scratch = std::make_unique<SearchScratch>();
+      CurveSearch{m, c, cv, absd + k * dof, tol, budget, o, cnt, *c.scratch}.run();
     }
     return int64_t(0);
   });
