@@ -162,11 +162,18 @@ def one_shot_process() -> None:
       while freeing next to nothing (memory is reclaimed by reference counting as usual). A
       timer then freezes what exists (:func:`gc.freeze`: never rescanned) and turns the collector
       back on, so a long command (a benchmark, a long planning budget) collects as usual.
+    * OpenBLAS (numpy's BLAS) runs on one thread (``OPENBLAS_NUM_THREADS=1`` unless set, and only
+      if numpy is not imported yet): manipplan's linear algebra is on small matrices, and the
+      thread pool numpy's import starts (its threads spin after each call) cost a ``manipplan
+      plan`` process ~60 ms of its ~0.45 s on 2 cores while giving nothing; benchmark workers
+      inherit it (several workers share the cores anyway).
     """
     import gc
     import threading
 
     _ONE_SHOT["on"] = True
+    if "numpy" not in sys.modules:
+        os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     if gc.isenabled() and _GC_PAUSED["on"] is None:
         _GC_PAUSED["on"] = True
         gc.disable()

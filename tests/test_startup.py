@@ -237,3 +237,16 @@ def test_collision_model_from_the_disk_cache_answers_as_the_built_one(tmp_path, 
     entry.write_bytes(b"not a geometry model")  # corrupt: ignored
     assert rf._cached_geometry(key, model) is None
     rf._load_model_cached.cache_clear()
+
+
+def test_one_shot_process_runs_openblas_on_one_thread_unless_told_otherwise():
+    import os
+
+    code = ("import os, sys; from manipplan import _lazy; _lazy.one_shot_process(); "
+            "assert 'numpy' not in sys.modules; print(os.environ.get('OPENBLAS_NUM_THREADS'))")
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env)
+    assert out.returncode == 0 and out.stdout.strip() == "1", out.stderr
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         env={**env, "OPENBLAS_NUM_THREADS": "2"})
+    assert out.returncode == 0 and out.stdout.strip() == "2", out.stderr
