@@ -276,3 +276,49 @@ def test_same_seed_same_path_in_a_fresh_process():
     assert runs[0].startswith("solved"), runs[0][:300]
     assert runs[0] == runs[1]
     assert runs[0] != runs[2]  # the seed is used
+
+
+def test_same_seed_same_path_in_a_fresh_process_when_planner_params_are_checked():
+    """Checking a scene's planner parameters builds a throw-away OMPL planner (with a generator of
+    its own) before the run: the run still plans the same path for the same seed in a fresh
+    process, and another seed gives another path."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    scene = Path(__file__).resolve().parents[1] / "scenes" / "panda_table.yaml"
+    code = (
+        "import numpy as np\n"
+        "from manipplan.loader import load\n"
+        "from manipplan.planning import solve\n"
+        f"ld = load({str(scene)!r}, settings={{'name': 'RRT', 'seed': SEED, 'simplify': False, "
+        "'params': {'range': 0.4}})\n"
+        "res = solve(ld.problem)\n"
+        "print(res.status.value, np.round(res.raw_path, 9).tolist())\n"
+    )
+    runs = [subprocess.run([sys.executable, "-c", code.replace("SEED", str(seed))], capture_output=True,
+                           text=True, timeout=120) for seed in (5, 5, 6)]
+    out = [r.stdout for r in runs]
+    assert out[0].startswith("solved"), (out[0][:300], runs[0].stderr[-2000:])
+    assert out[0] == out[1]
+    assert out[0] != out[2]  # the seed is used
+
+
+def test_same_seed_same_path_in_a_warm_process(panda, wall_scene):
+    """The bridge restarts OMPL's seed sequence before each solve: in one process, the same problem
+    and seed give the same path whatever was planned in between."""
+    import numpy as np
+
+    from manipplan.planning import PlannerSettings, build_problem, solve
+
+    def raw(seed: int) -> np.ndarray:
+        s = PlannerSettings(name="BKPIECE1", time_limit=2.0, seed=seed, attempts=2, simplify=False)
+        res = solve(build_problem(panda, wall_scene, panda.home, GOAL, s))
+        assert res.raw_path is not None, res.message
+        return res.raw_path
+
+    first = raw(3)
+    other = raw(4)
+    again = raw(3)
+    np.testing.assert_array_equal(first, again)
+    assert first.shape != other.shape or not np.array_equal(first, other)

@@ -7,11 +7,13 @@
 * Motion validity: a Python ``MotionValidator`` that checks a segment at ``resolution`` [rad]
   (Euclidean joint-space step) in bisection order, instead of OMPL's default of a fraction of
   the space extent (~0.17 rad for a 7-DOF arm, too coarse).
-* Seeding: ``ompl.util.RNG.setSeed`` before the first OMPL object that draws random numbers is
-  built (the bridge's ``SpaceInformation.setup``). OMPL seeds one process-wide generator once,
-  at the first random number: later ``setSeed`` calls are ignored. So the first solve of a
-  process (a ``manipplan plan`` run) is fixed by its seed, and later ones by the seed and what
-  the process planned before (the same sequence of problems gives the same paths).
+* Seeding: ``ompl.util.RNG.setSeed`` before the bridge's ``SpaceInformation.setup``. Every OMPL
+  random generator takes its seed, when it is built, from one process-wide seed sequence;
+  ``setSeed`` restarts that sequence (after the first generator OMPL logs an error, silenced
+  here, but the wheel still restarts it: measured). Generators built before the call (the
+  samplers ``setup`` allocates) would keep seeds from the clock, so the bridge seeds first: the
+  same problem and seed plan the same path, in a fresh process or a warm one, whatever the
+  process planned or checked before (tests: ``test_same_seed_same_path*``).
 """
 
 from __future__ import annotations
@@ -60,9 +62,8 @@ def _ompl():  # noqa: ANN202
 
 
 def _seed(ou: Any, seed: int) -> None:  # noqa: ANN401
-    """``ou.RNG.setSeed(seed + 1)`` (OMPL treats 0 as "random"), without OMPL's error message
-    when its generator has already started (then the call changes nothing; see the module
-    docstring)."""
+    """``ou.RNG.setSeed(seed + 1)`` (OMPL treats 0 as "random"), without the error OMPL logs once
+    a generator exists (the seed sequence is restarted all the same; see the module docstring)."""
     level = ou.getLogLevel()
     ou.setLogLevel(ou.LOG_NONE)
     ou.RNG.setSeed(int(seed) + 1)
