@@ -235,10 +235,10 @@ class SphereBroadphaseChecker(CoalChecker):
         if self.record is not None:
             self.record.append(a + d * (order[:, None] / n))
         i, total = 0, len(order)
-        if self.native is not None:
-            j = self.native.segment(a, d, float(n), order)
-            self.n_checks += min(j + 1, total)
-            return j >= total
+        if self.native is not None:  # states proved free by a checked neighbour's clearance are skipped
+            free, checked = self.native.segment_free(a, d, n)
+            self.n_checks += checked
+            return free
         buf = self._pair_buf
         while i < total:
             j, c = self._k.segment_first_flag(a, d, float(n), order, i, *self._args, buf)

@@ -223,6 +223,7 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_check": ([vp, p], i64),
         "mpn_check_batch": ([vp, p, i64, i64, p], i64),
         "mpn_segment": ([vp, p, p, i64, ctypes.c_double, p, i64, i64, p], i64),
+        "mpn_segment_pruned": ([vp, p, p, i64, i64, p, p], i64),
         "mpn_counters": ([vp, p], None),
         "mpn_model_set_distance_pairs": ([vp, i64, p, p, p, p], i64),
         "mpn_distances": ([vp, p, p, i64, p], i64),

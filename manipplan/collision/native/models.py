@@ -93,6 +93,9 @@ class NativeModel(_LibModel):
         self._cnt = np.zeros(3, dtype=np.int64)
         self._check = lib.mpn_check
         self._seg = lib.mpn_segment
+        self._pruned = lib.mpn_segment_pruned
+        self._checked = np.zeros(1, dtype=np.int64)
+        self._checked_a = _p(self._checked)
         self._arrs.clear()  # the library copied them
 
     def check(self, q: np.ndarray) -> bool:
@@ -126,6 +129,17 @@ class NativeModel(_LibModel):
         if r < 0:
             self._ok(r)
         return int(r)
+
+    def segment_free(self, a: np.ndarray, d: np.ndarray, n: int) -> tuple[bool, int]:
+        """(every state a + d * t / n, t = 0..n, is free; the states checked): the same verdict as
+        :meth:`segment` over those states, with the states that the sphere tests' clearances and
+        motion bounds prove free at a checked neighbour skipped (``mpn_segment_pruned``)."""
+        self._a[:] = a
+        self._d[:] = d
+        r = self._pruned(self._h, self._aa, self._da, self.dof, int(n), self._sa, self._checked_a)
+        if r < 0:
+            self._ok(r)
+        return r == 1, int(self._checked[0])
 
     def counters(self) -> tuple[int, int, int]:
         """(states checked, exact pair calls, states the spheres cleared)."""

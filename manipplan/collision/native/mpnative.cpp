@@ -83,6 +83,21 @@ std::vector<T> copy(const T* p, int64_t n) {
 
 struct Cert;
 
+// The pruned segment walk's motion-bound terms (see mpn_segment_pruned)
+struct Lin {
+  int64_t q;  // configuration index of the joint
+  double c;   // chain length (revolute) or 1 (prismatic) [m per rad or m per m]
+  double w;   // how far the geometry and its balls reach from the centre (revolute), else 0
+};
+
+struct SegBounds {
+  std::vector<int64_t> r0, g0, p0;  // CSR starts into r, g, p
+  std::vector<Lin> r, g, p;         // rigid-group centres, geometry centres, self pairs (both branches)
+  std::vector<double> Br, Bg, Bgb, Bp, Bpb;  // per segment: centre and ball bounds at s = 1
+  std::vector<std::pair<int64_t, double>> near;  // state_slack's scratch
+};
+
+
 struct Model {
   // kinematics (see broadphase.kinematic_arrays)
   int64_t nj = 0;
@@ -109,6 +124,7 @@ struct Model {
   // counters: states checked, pair narrowphase calls, states decided by the spheres alone
   int64_t n_states = 0, n_exact = 0, n_free = 0;
   bool ready = false;
+  std::unique_ptr<SegBounds> seg;  // the pruned segment walk's motion-bound tables (built at its first use)
   std::unique_ptr<Cert> cert;  // the certified search's tables (mpn_cert_set_tables)
   ~Model();
 };
@@ -438,6 +454,7 @@ MPN_API int64_t mpn_model_set_kinematics(void* h, int64_t nj, const int64_t* par
                                          const int64_t* jtype, const double* jaxis, const int64_t* jq) {
   return guarded([&] {
     Model& m = *static_cast<Model*>(h);
+    m.seg.reset();
     m.nj = nj;
     m.parents = copy(parents, nj);
     m.jplace = copy(jplace, 16 * nj);
@@ -457,6 +474,7 @@ MPN_API int64_t mpn_model_set_spheres(void* h, int64_t ng, const int64_t* g_join
                                       double gpad) {
   return guarded([&] {
     Model& m = *static_cast<Model*>(h);
+    m.seg.reset();
     m.ng = ng;
     m.g_joint = copy(g_joint, ng);
     m.g_local = copy(g_local, 3 * ng);
@@ -552,6 +570,7 @@ MPN_API int64_t mpn_model_set_pairs(void* h, int64_t nw, const int64_t* wp_g, co
                                     const double* dreq, const int64_t* ireq) {
   return guarded([&] {
     Model& m = *static_cast<Model*>(h);
+    m.seg.reset();
     m.nw = nw;
     m.wp_g = copy(wp_g, nw);
     m.wp_k = copy(wp_k, nw);
@@ -641,6 +660,238 @@ MPN_API int64_t mpn_segment(void* h, const double* a, const double* d, int64_t d
       if (!check_state(m, q)) return i;
     }
     return norder;
+  });
+}
+
+namespace {
+
+// ---- the pruned segment walk ----------------------------------------------------------------
+// The same states as mpn_segment (a + d * t / n, t = 0..n) and the same verdict, with fewer states
+// checked: at each state checked free, the sphere tests' clearances and motion bounds give a
+// radius in t within which every state passes the same sphere tests, so those states are free
+// without being checked. Motion bound: along q(s) = a + s d, a point fixed in the frame of joint i
+// moves by at most s * sum_j |d_j| D_j over the moving joints j above it (i included), with D_j
+// the length of the kinematic chain from joint j's origin to the point for a revolute j (the
+// point's distance to j's axis is at most that), 1 for a prismatic j, and unbounded (no pruning)
+// when a prismatic joint lies between j and the point. A self pair counts only the joints of its
+// two branches below their common ancestor (the joints above move both rigidly together).
+
+constexpr double SEG_SLACK = 1e-9;  // [m] on every clearance: FK rounding between two evaluations
+
+// The moving joints above `frame` (itself included) as bound terms for a point at distance `llen`
+// from the frame's origin whose balls reach `w` beyond it; joints with skip[k] set are left out.
+void chain_terms(const Model& m, int64_t frame, double llen, double w, const std::vector<char>* skip,
+                 std::vector<Lin>& out) {
+  constexpr double INF_ = std::numeric_limits<double>::infinity();
+  double acc = 0.0;
+  bool prismatic_below = false;
+  for (int64_t k = frame; k > 0; k = m.parents[k]) {
+    const int64_t t = m.jtype[k];
+    if (t != JT_FIXED && !(skip && (*skip)[k])) {
+      if (t == JT_REVOLUTE) out.push_back({m.jq[k], prismatic_below ? INF_ : acc + llen, w});
+      else out.push_back({m.jq[k], 1.0, 0.0});
+    }
+    if (t == JT_PRISMATIC) prismatic_below = true;
+    const double* P = m.jplace.data() + 16 * k;
+    acc += std::sqrt(P[3] * P[3] + P[7] * P[7] + P[11] * P[11]);
+  }
+}
+
+void build_seg_bounds(Model& m) {
+  constexpr double INF_ = std::numeric_limits<double>::infinity();
+  auto S = std::make_unique<SegBounds>();
+  auto norm3 = [](const double* v) { return std::sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2]); };
+  // how far a geometry's balls reach beyond its centre (in its joint's frame); unbounded if a
+  // ball hangs on another joint
+  std::vector<double> reach(m.ng, 0.0);
+  for (int64_t g = 0; g < m.ng; ++g)
+    for (int64_t b = m.g_b0[g]; b < m.g_b1[g]; ++b) {
+      if (m.b_joint[b] != m.g_joint[g]) {
+        reach[g] = INF_;
+        break;
+      }
+      const double dv[3] = {m.b_local[3 * b] - m.g_local[3 * g], m.b_local[3 * b + 1] - m.g_local[3 * g + 1],
+                            m.b_local[3 * b + 2] - m.g_local[3 * g + 2]};
+      reach[g] = std::max(reach[g], norm3(dv));
+    }
+  for (int64_t g = 0; g < m.ng; ++g)  // the geometry itself lies within its bounding sphere
+    if (reach[g] < INF_) reach[g] = std::max(reach[g], m.g_r[g]);
+  for (int64_t r = 0; r < m.nr; ++r) {
+    S->r0.push_back(int64_t(S->r.size()));
+    chain_terms(m, m.r_joint[r], norm3(m.r_local.data() + 3 * r), 0.0, nullptr, S->r);
+  }
+  S->r0.push_back(int64_t(S->r.size()));
+  for (int64_t g = 0; g < m.ng; ++g) {
+    S->g0.push_back(int64_t(S->g.size()));
+    chain_terms(m, m.g_joint[g], norm3(m.g_local.data() + 3 * g), reach[g], nullptr, S->g);
+  }
+  S->g0.push_back(int64_t(S->g.size()));
+  std::vector<char> above_a(m.nj, 0), above_c(m.nj, 0);
+  for (int64_t i = 0; i < m.ns; ++i) {
+    const int64_t a = m.sp_a[i], c = m.sp_b[i];
+    std::fill(above_a.begin(), above_a.end(), 0);
+    std::fill(above_c.begin(), above_c.end(), 0);
+    for (int64_t k = m.g_joint[a]; k > 0; k = m.parents[k]) above_a[k] = 1;
+    for (int64_t k = m.g_joint[c]; k > 0; k = m.parents[k]) above_c[k] = 1;
+    S->p0.push_back(int64_t(S->p.size()));
+    chain_terms(m, m.g_joint[a], norm3(m.g_local.data() + 3 * a), reach[a], &above_c, S->p);
+    chain_terms(m, m.g_joint[c], norm3(m.g_local.data() + 3 * c), reach[c], &above_a, S->p);
+  }
+  S->p0.push_back(int64_t(S->p.size()));
+  S->Br.assign(m.nr, 0.0);
+  S->Bg.assign(m.ng, 0.0);
+  S->Bgb.assign(m.ng, 0.0);
+  S->Bp.assign(m.ns, 0.0);
+  S->Bpb.assign(m.ns, 0.0);
+  m.seg = std::move(S);
+}
+
+// sum |d_q| c (and |d_q| (c + w)) over terms [i0, i1); a joint that does not move adds nothing
+inline void bound_of(const std::vector<Lin>& L, int64_t i0, int64_t i1, const double* d, double& B, double& Bb) {
+  B = Bb = 0.0;
+  for (int64_t i = i0; i < i1; ++i) {
+    const double ad = std::abs(d[L[i].q]);
+    if (ad > 0.0) {
+      B += ad * L[i].c;
+      Bb += ad * (L[i].c + L[i].w);
+    }
+  }
+}
+
+void seg_bounds_for(Model& m, const double* d) {
+  SegBounds& S = *m.seg;
+  double unused;
+  for (int64_t r = 0; r < m.nr; ++r) bound_of(S.r, S.r0[r], S.r0[r + 1], d, S.Br[r], unused);
+  for (int64_t g = 0; g < m.ng; ++g) bound_of(S.g, S.g0[g], S.g0[g + 1], d, S.Bg[g], S.Bgb[g]);
+  for (int64_t i = 0; i < m.ns; ++i) bound_of(S.p, S.p0[i], S.p0[i + 1], d, S.Bp[i], S.Bpb[i]);
+}
+
+// True iff pair pid stays clear of contact within `delta` [m] more than its own margin at the
+// current placements (coal's collision query with the margin widened by delta).
+inline bool clear_by(Model& m, int64_t pid, double delta) {
+  Pair& P = m.pairs[pid];
+  coal::CollisionRequest req = P.req;
+  req.security_margin += delta;
+  req.distance_upper_bound = req.security_margin + 1e-6;
+  const coal::Transform3s& t1 = placement(m, P.g1);
+  const coal::Transform3s& t2 = placement(m, P.g2);
+  m.res.clear();
+  if (!P.cc) P.cc.reset(new coal::ComputeCollision(m.geoms[P.g1].g, m.geoms[P.g2].g));
+  ++m.n_exact;
+  (*P.cc)(t1, t2, req, m.res);
+  return !m.res.isCollision();
+}
+
+// After check_state(m, q) returned true (so q's spheres are placed): an s-distance from q within
+// which every state on the segment is free, at most `want` (the rest of the interval). Each pair:
+// by its spheres' clearance and motion bound; a pair the spheres cannot clear (within its margin
+// at q, e.g. two links whose balls always overlap) by coal with its margin widened by the motion
+// that distance allows. 0 when some pair is too close for any.
+double state_slack(Model& m, double want, double step) {
+  const SegBounds& S = *m.seg;
+  const double* gc = m.gc.data();
+  const double* bc = m.bc.data();
+  double s = want;
+  std::vector<std::pair<int64_t, double>>& near = m.seg->near;  // (pair id, motion bound) for coal
+  near.clear();
+  // clearance c > 0 holds for s-distance c / B; a pair that does not move on this segment (B = 0:
+  // a link that stays put and the world, or two links moved only together) is what it is at q,
+  // free since check_state passed, even within its margin (a base link on its table)
+  auto clear = [&s](double c, double B) {
+    if (B <= 0.0) return true;
+    if (!(c > 0.0)) return false;
+    s = std::min(s, c / B);
+    return true;
+  };
+  for (int64_t r = 0; r < m.nr; ++r) {
+    const double x = m.rc[3 * r], y = m.rc[3 * r + 1], z = m.rc[3 * r + 2];
+    for (int64_t k = 0; k < m.no; ++k) {
+      const int64_t s0 = m.rk_start[r * m.no + k], s1 = m.rk_start[r * m.no + k + 1];
+      if (s0 == s1) continue;
+      if (clear(obstacle_sd(m, x, y, z, k) - m.r_r[r] - m.gpad - EPS - SEG_SLACK, S.Br[r])) continue;
+      for (int64_t j = s0; j < s1; ++j) {
+        const int64_t i = m.rk_pairs[j];
+        const int64_t g = m.wp_g[i];
+        const double mg = m.wp_pad[i] + EPS + SEG_SLACK;
+        if (clear(obstacle_sd(m, gc[3 * g], gc[3 * g + 1], gc[3 * g + 2], k) - m.g_r[g] - mg, S.Bg[g])) continue;
+        place_balls(m, g);
+        double cb = std::numeric_limits<double>::infinity();
+        for (int64_t b = m.g_b0[g]; b < m.g_b1[g]; ++b)
+          cb = std::min(cb, obstacle_sd(m, bc[3 * b], bc[3 * b + 1], bc[3 * b + 2], k) - m.b_r[b]);
+        if (!clear(cb - mg, S.Bgb[g])) near.emplace_back(i, S.Bgb[g]);
+      }
+    }
+  }
+  for (int64_t i = 0; i < m.ns; ++i) {
+    const int64_t a = m.sp_a[i], c = m.sp_b[i];
+    double dx = gc[3 * a] - gc[3 * c], dy = gc[3 * a + 1] - gc[3 * c + 1], dz = gc[3 * a + 2] - gc[3 * c + 2];
+    if (clear(std::sqrt(dx * dx + dy * dy + dz * dz) - m.g_r[a] - m.g_r[c] - EPS - SEG_SLACK, S.Bp[i])) continue;
+    place_balls(m, a);
+    place_balls(m, c);
+    double cb = std::numeric_limits<double>::infinity();
+    for (int64_t ba = m.g_b0[a]; ba < m.g_b1[a]; ++ba) {
+      dx = bc[3 * ba] - gc[3 * c];
+      dy = bc[3 * ba + 1] - gc[3 * c + 1];
+      dz = bc[3 * ba + 2] - gc[3 * c + 2];
+      const double t = std::sqrt(dx * dx + dy * dy + dz * dz) - m.b_r[ba] - m.g_r[c];
+      if (t > 0.0) {  // ball ba clears c's bounding sphere (which holds c's balls)
+        cb = std::min(cb, t);
+        continue;
+      }
+      for (int64_t bb = m.g_b0[c]; bb < m.g_b1[c]; ++bb) {
+        dx = bc[3 * ba] - bc[3 * bb];
+        dy = bc[3 * ba + 1] - bc[3 * bb + 1];
+        dz = bc[3 * ba + 2] - bc[3 * bb + 2];
+        cb = std::min(cb, std::sqrt(dx * dx + dy * dy + dz * dz) - m.b_r[ba] - m.b_r[bb]);
+      }
+    }
+    if (!clear(cb - EPS - SEG_SLACK, S.Bpb[i])) near.emplace_back(m.nw + i, S.Bpb[i]);
+  }
+  // the pairs near contact: coal, for the distance the others allow (not below one step)
+  if (!near.empty() && s < step) return 0.0;
+  for (const auto& [pid, B] : near)
+    if (!clear_by(m, pid, B * s + SEG_SLACK)) return 0.0;
+  return s;
+}
+
+}  // namespace
+
+// The states a + d * t / n, t = 0..n (n >= 1), coarse to fine (the middle of each open interval
+// first), skipping those within the free radius of a state checked free (state_slack). Returns 1
+// if every state is free, 0 at the first state found in collision, -1 on error; *checked = the
+// states checked.
+MPN_API int64_t mpn_segment_pruned(void* h, const double* a, const double* d, int64_t dof, int64_t n, double* q,
+                                   int64_t* checked) {
+  Model& m = *static_cast<Model*>(h);
+  if (!m.ready) return -1;
+  return guarded([&] {
+    if (!m.seg) build_seg_bounds(m);
+    seg_bounds_for(m, d);
+    std::vector<std::pair<int64_t, int64_t>> todo;  // open intervals [lo, hi] of t, as a FIFO
+    todo.reserve(64);
+    todo.emplace_back(0, n);
+    int64_t cnt = 0;
+    for (size_t head = 0; head < todo.size(); ++head) {
+      const int64_t lo = todo[head].first, hi = todo[head].second;
+      const int64_t mid = lo + (hi - lo) / 2;
+      const double s = double(mid) / double(n);
+      for (int64_t k = 0; k < dof; ++k) q[k] = a[k] + d[k] * s;
+      ++cnt;
+      if (!check_state(m, q)) {
+        *checked = cnt;
+        return int64_t(0);
+      }
+      int64_t k = 0;
+      if (hi > lo) {  // the states within k steps of mid are free
+        const int64_t need = std::max(mid - lo, hi - mid);
+        const double r = state_slack(m, double(need) / double(n), 1.0 / double(n)) * double(n);
+        k = std::min<int64_t>(need, int64_t(std::floor(r)));
+      }
+      if (mid - k - 1 >= lo) todo.emplace_back(lo, mid - k - 1);
+      if (mid + k + 1 <= hi) todo.emplace_back(mid + k + 1, hi);
+    }
+    *checked = cnt;
+    return int64_t(1);
   });
 }
 

@@ -1,0 +1,127 @@
+"""The compiled pruned segment walk (``mpn_segment_pruned``, used by the sphere broadphase's
+``segment_valid``): states proved free by a checked neighbour's clearance and motion bound are
+skipped, so its verdict must be the full walk's (``mpn_segment``, every state at the resolution)
+on every segment: free, colliding, grazing, with padding, attached objects and a prismatic joint;
+and it must actually skip states far from everything."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from manipplan.collision import make_checker, native
+from manipplan.collision.broadphase import _segment_order
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="module")
+def lib():
+    got = native.library()
+    if got is None and native.status().reason.startswith("not built"):
+        try:
+            native.build()
+        except native.NativeUnavailable as exc:
+            pytest.skip(f"the compiled checker cannot be built here: {exc}")
+        native._STATE.clear()
+        got = native.library()
+    if got is None:
+        pytest.skip(f"the compiled checker is unavailable: {native.status().reason}")
+    return got
+
+
+def _compare(robot, scene, rng, n_seg: int, resolution: float = 0.01) -> tuple[int, int, int, int]:
+    """(free, colliding, states checked by the pruned walk, states of the full walks)."""
+    chk = make_checker(robot, scene, "coal")
+    nat = chk.native
+    assert nat is not None, chk.native_reason
+    free = hit = pruned_states = full_states = 0
+    for k in range(n_seg):
+        a = robot.random_q(rng)
+        scale = (0.05, 0.3, 1.0)[k % 3]  # short steps (a planner's), medium, long ones
+        b = np.clip(a + rng.normal(scale=scale, size=robot.dof), robot.lower, robot.upper)
+        d = np.ascontiguousarray(robot.distance(a, b), dtype=float)
+        n = max(1, math.ceil(float(np.linalg.norm(d)) / resolution))
+        order = _segment_order(n)
+        j = nat.segment(a, d, float(n), order)
+        ok, checked = nat.segment_free(a, d, n)
+        assert ok == (j >= len(order)), (f"segment {k}: pruned walk says {'free' if ok else 'collision'}, "
+                                         f"full walk {'free' if j >= len(order) else 'collision'}; "
+                                         f"a={a.tolist()} b={b.tolist()}")
+        if ok:  # the skipped states really are free (each checked on its own)
+            Q = a + d * (np.arange(n + 1)[:, None] / n)
+            assert nat.check_batch(Q).all()
+            free += 1
+            full_states += n + 1
+            pruned_states += checked
+        else:
+            hit += 1
+    return free, hit, pruned_states, full_states
+
+
+@pytest.mark.parametrize("name", ["panda_bookshelf", "panda_narrow_passage", "panda_table", "ur5_table",
+                                  "xarm7_shelf", "planar_3r_shelf"])
+def test_pruned_walk_agrees_with_the_full_walk_on_bundled_scenes(lib, name):
+    from manipplan.resolve import problem_from_spec
+    from manipplan.scene import load_scene
+
+    prob = problem_from_spec(load_scene(REPO / "scenes" / f"{name}.yaml"))
+    free, hit, pruned, full = _compare(prob.robot, prob.scene, np.random.default_rng(5), n_seg=150)
+    assert free > 10 and hit > 10, (free, hit)
+    assert pruned < full, (pruned, full)
+
+
+def test_pruned_walk_with_padding_attached_objects_and_meshes(lib, panda):
+    from manipplan.scene.model import AttachedObject, Obstacle, Pose, Scene, Shape
+
+    T = panda.fk(panda.home)
+    obs = tuple(Obstacle(f"b{i}", Shape("box", size=(0.3, 0.3, 0.3)), Pose(tuple(T[:3, 3] + off)))
+                for i, off in enumerate(([0.3, 0.0, 0.0], [0.0, -0.35, 0.1], [0.0, 0.3, -0.35])))
+    obs = (*obs, Obstacle("post", Shape("cylinder", radius=0.05, length=1.0), Pose((0.45, 0.3, 0.5))),
+           Obstacle("ball", Shape("sphere", radius=0.08), Pose((-0.3, -0.3, 0.6))))
+    att = (AttachedObject("tool", "panda_hand", Shape("cylinder", radius=0.03, length=0.2), Pose((0.0, 0.0, 0.15))),)
+    for pad in (0.0, 0.03):
+        free, hit, _, _ = _compare(panda, Scene(obstacles=obs, attached=att, padding=pad),
+                                   np.random.default_rng(13), n_seg=120)
+        assert free > 5 and hit > 5, (pad, free, hit)
+
+
+def test_pruned_walk_on_a_robot_with_a_prismatic_joint(lib, tmp_path):
+    """An arm on a prismatic torso (the torso's travel moves every link by |dq| exactly)."""
+    from test_any_robot import torso_arm
+
+    from manipplan.robot import Robot
+    from manipplan.scene.model import Obstacle, Pose, Scene, Shape
+
+    r = Robot.load(torso_arm(tmp_path))
+    assert "prismatic" in {j.kind for j in r.joints}
+    scene = Scene(obstacles=(Obstacle("shelf", Shape("box", size=(0.2, 0.6, 0.03)), Pose((0.45, 0.0, 0.45))),
+                             Obstacle("wall", Shape("box", size=(0.03, 0.8, 1.0)), Pose((-0.4, 0.0, 0.5)))))
+    free, hit, _, _ = _compare(r, scene, np.random.default_rng(17), n_seg=200)
+    assert free > 10 and hit > 10, (free, hit)
+
+
+def test_pruned_walk_skips_states_in_free_space_and_finds_a_thin_obstacle(lib, panda):
+    """Far from everything, a long segment is decided from a few states; a thin plate that only the
+    middle states of a segment touch is still found."""
+    from manipplan.scene.model import Obstacle, Pose, Scene, Shape
+
+    far = Scene(obstacles=(Obstacle("far", Shape("box", size=(0.1, 0.1, 0.1)), Pose((3.0, 3.0, 3.0))),))
+    nat = make_checker(panda, far, "coal").native
+    a = panda.home.copy()
+    b = a.copy()
+    b[0] += 1.0
+    n = 100
+    ok, checked = nat.segment_free(a, b - a, n)
+    assert ok and checked < 20, checked
+    # a plate the hand sweeps through only near the middle of joint 1's rotation
+    p = panda.fk(a + 0.5 * (b - a))[:3, 3]
+    plate = Scene(obstacles=(Obstacle("plate", Shape("box", size=(0.004, 0.06, 0.06)), Pose(tuple(p))),))
+    nat = make_checker(panda, plate, "coal").native
+    assert nat.check_batch(np.array([a, b])).all()
+    order = _segment_order(n)
+    assert nat.segment(a, b - a, float(n), order) < len(order)
+    assert nat.segment_free(a, b - a, n)[0] is False
