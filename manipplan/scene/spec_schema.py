@@ -307,12 +307,14 @@ def _goal_tag(v: Any) -> str | None:
 
 _JOINTS_HELP = "a mapping {joint: value}, a named state (string) or a list of values in group order"
 
+#: the three forms of joint values, tagged by _joint_values_tag (a start; a goal adds a pose)
+_JOINT_VALUE_FORMS = (
+    Annotated[JointMap, Tag("~joints")],
+    Annotated[Name, Tag("~named")],
+    Annotated[JointList, Tag("~list")],
+)
 StartIn = Annotated[
-    Union[  # noqa: UP007
-        Annotated[JointMap, Tag("~joints")],
-        Annotated[Name, Tag("~named")],
-        Annotated[JointList, Tag("~list")],
-    ],
+    Union[_JOINT_VALUE_FORMS],  # noqa: UP007
     Discriminator(
         _joint_values_tag,
         custom_error_type="joint_values",
@@ -320,12 +322,7 @@ StartIn = Annotated[
     ),
 ]
 GoalIn = Annotated[
-    Union[  # noqa: UP007
-        Annotated[JointMap, Tag("~joints")],
-        Annotated[Name, Tag("~named")],
-        Annotated[JointList, Tag("~list")],
-        Annotated[_PoseGoalIn, Tag("~pose")],
-    ],
+    Union[(*_JOINT_VALUE_FORMS, Annotated[_PoseGoalIn, Tag("~pose")])],  # noqa: UP007
     Discriminator(
         _goal_tag,
         custom_error_type="goal",
