@@ -113,3 +113,20 @@ def save_file(kind: str, k: str, suffix: str, write: Callable[[str], object]) ->
                 os.unlink(tmp)
             except OSError:
                 pass
+
+
+def load_for_file(kind: str, path: str | os.PathLike[str], *names: str) -> dict[str, np.ndarray] | None:
+    """Arrays derived from a file's content (e.g. a mesh file's vertices and triangles), stored by
+    :func:`save_for_file` for a file with the same bytes; None if absent or missing a name."""
+    digest = file_digest(path)
+    hit = load_arrays(kind, key(kind, digest)) if digest is not None else None
+    if hit is None or any(n not in hit for n in names):
+        return None
+    return hit
+
+
+def save_for_file(kind: str, path: str | os.PathLike[str], **arrays: np.ndarray) -> None:
+    """Store arrays derived from a file's content (see :func:`load_for_file`)."""
+    digest = file_digest(path)
+    if digest is not None:
+        save_arrays(kind, key(kind, digest), **arrays)

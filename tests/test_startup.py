@@ -250,3 +250,34 @@ def test_one_shot_process_runs_openblas_on_one_thread_unless_told_otherwise():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
                          env={**env, "OPENBLAS_NUM_THREADS": "2"})
     assert out.returncode == 0 and out.stdout.strip() == "2", out.stderr
+
+
+def test_mesh_scene_reads_its_meshes_from_the_cache_without_trimesh(tmp_path):
+    """A scene with a mesh obstacle and an attached mesh: the second process finds the mesh arrays
+    and the attached mesh's balls in the cache (keyed by content), imports no trimesh, and builds
+    the same sphere model."""
+    import os
+
+    import trimesh
+
+    trimesh.creation.icosphere(subdivisions=2, radius=0.08).export(tmp_path / "ball.stl")
+    trimesh.creation.cylinder(radius=0.03, height=0.12).export(tmp_path / "cup.stl")
+    (tmp_path / "s.yaml").write_text(
+        "robot: panda\nstart: ready\ngoal: ready\n"
+        "attached:\n  - {name: cup, link: panda_hand, type: mesh, path: cup.stl, pose: {position: [0, 0, 0.2]},"
+        " touch_links: [panda_leftfinger, panda_rightfinger]}\n"
+        "obstacles:\n  - {name: ball, type: mesh, path: ball.stl, pose: {position: [0.5, 0.3, 0.6]}}\n")
+    out = tmp_path / "model"
+    code = (
+        "import sys, numpy as np; from manipplan.loader import load; "
+        f"c = load({str(tmp_path / 's.yaml')!r}).problem.checker; m = c.model; "
+        f"np.savez({str(out)!r} + sys.argv[1] + '.npz', b=m.b_local, r=m.b_r, o=m.oinv, p=m.oparam); "
+        "print('trimesh' in sys.modules)"
+    )
+    env = {**os.environ, "MANIPPLAN_CACHE_DIR": str(tmp_path / "cache")}
+    runs = [subprocess.run([sys.executable, "-c", code, str(i)], capture_output=True, text=True, timeout=300, env=env)
+            for i in (1, 2)]
+    assert all(r.returncode == 0 for r in runs), runs[0].stderr + runs[1].stderr
+    assert [r.stdout.strip() for r in runs] == ["True", "False"]
+    a, b = np.load(f"{out}1.npz"), np.load(f"{out}2.npz")
+    assert all(np.array_equal(a[k], b[k]) for k in ("b", "r", "o", "p"))

@@ -1,4 +1,6 @@
-"""Mesh loading for scene obstacles (trimesh), cached by path and scale."""
+"""Mesh loading for scene obstacles (trimesh), cached by path and scale, and on disk by the file's
+content (:mod:`manipplan._cache`): a scene with mesh obstacles does not import trimesh (~0.4 s)
+once its meshes were read."""
 
 from __future__ import annotations
 
@@ -9,8 +11,22 @@ import numpy as np
 from ..errors import SceneError
 
 
+def cached_mesh_file(path: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """(vertices, triangles) of a mesh file read before (same content), from the disk cache; only
+    files that loaded with triangles and finite vertices are stored. None: not cached."""
+    from .. import _cache
+
+    hit = _cache.load_for_file("mesh", path, "V", "F")
+    if hit is None or not len(hit["F"]):
+        return None
+    return np.asarray(hit["V"], dtype=float), np.asarray(hit["F"], dtype=np.int64)
+
+
 @cache
 def _load_file(path: str) -> tuple[np.ndarray, np.ndarray]:
+    hit = cached_mesh_file(path)
+    if hit is not None:
+        return hit
     import trimesh
 
     try:
@@ -19,7 +35,12 @@ def _load_file(path: str) -> tuple[np.ndarray, np.ndarray]:
         raise SceneError(f"cannot load mesh {path}: {exc}") from exc
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise SceneError(f"mesh {path} has no triangles")
-    return np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=np.int64)
+    V, F = np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=np.int64)
+    if np.all(np.isfinite(V)):
+        from .. import _cache
+
+        _cache.save_for_file("mesh", path, V=V, F=F)
+    return V, F
 
 
 def mesh_arrays(shape) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001 - scene.model.Shape

@@ -126,9 +126,27 @@ def _fit_balls(go, body: Body, scene: Scene) -> tuple[np.ndarray, np.ndarray]:  
         V, F = mesh
         ext = float(np.ptp(V, axis=0).max()) if len(V) else 0.0
         k = int(np.clip(round(ext / _BALL_SPACING), 1, _MAX_BALLS))
-        return cover_triangles(V, F, k, max_edge=_BALL_SPACING)
+        return _cover_cached(V, F, k)
     c, r = _enclosing_ball(go.geometry)
     return c[None], np.array([r])
+
+
+def _cover_cached(V: np.ndarray, F: np.ndarray, k: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`cover_triangles` of a mesh, on disk keyed by its vertices and triangles (an attached
+    mesh object's balls, which have no robot file to key them by, are computed once)."""
+    import hashlib
+
+    from .. import _cache
+
+    h = hashlib.blake2b(np.ascontiguousarray(V, dtype=float).tobytes(), digest_size=20)
+    h.update(np.ascontiguousarray(F, dtype=np.int64).tobytes())
+    disk = _cache.key("balls-mesh", h.digest(), k, _BALL_SPACING, _MAX_BALLS)
+    hit = _cache.load_arrays("balls", disk)
+    if hit is not None and "C" in hit and "R" in hit:
+        return hit["C"], hit["R"]
+    C, R = cover_triangles(V, F, k, max_edge=_BALL_SPACING)
+    _cache.save_arrays("balls", disk, C=np.asarray(C, dtype=float), R=np.asarray(R, dtype=float))
+    return C, R
 
 
 def body_balls(robot: Robot, scene: Scene, body: Body, go) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001

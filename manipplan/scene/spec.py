@@ -300,6 +300,11 @@ def _resolve_file(path: str, base: Path, source: Path | None, key: str, what: st
 
 
 def _load_mesh_check(path: Path, name: str, source: Path | None, key: str) -> None:
+    from .. import _cache
+
+    hit = _cache.load_for_file("mesh", path, "V", "F")  # stored by collision.meshes for files that pass
+    if hit is not None and len(hit["F"]):  # these checks, keyed by the file's content: no trimesh
+        return
     try:
         import trimesh  # lazy: heavy
 
