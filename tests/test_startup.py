@@ -281,3 +281,31 @@ def test_mesh_scene_reads_its_meshes_from_the_cache_without_trimesh(tmp_path):
     assert [r.stdout.strip() for r in runs] == ["True", "False"]
     a, b = np.load(f"{out}1.npz"), np.load(f"{out}2.npz")
     assert all(np.array_equal(a[k], b[k]) for k in ("b", "r", "o", "p"))
+
+
+def test_plan_command_with_the_compiled_checker_loads_no_numba_scipy_or_trimesh(tmp_path):
+    """The start-up guard: a ``manipplan plan`` of the demo scene, with the compiled library there,
+    imports neither numba, scipy, trimesh nor matplotlib (a second run: the caches are warm)."""
+    import pytest
+
+    from manipplan.collision import native
+
+    if not native.status().available:
+        pytest.skip(f"the compiled library is not available here: {native.status().reason}")
+    if _cache.cache_dir() is None:
+        pytest.skip("the cache is off (MANIPPLAN_CACHE_DIR=off): every run computes the robot's balls")
+    scene = Path(__file__).resolve().parents[1] / "scenes" / "panda_table.yaml"
+    code = (
+        "import sys; from manipplan import _lazy; _lazy.one_shot_process(); from manipplan.cli import main; "
+        f"rc = main(['plan', {str(scene)!r}, '--quiet', '--json', {str(tmp_path / 'o.json')!r}]); "
+        "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'numba', 'scipy', 'trimesh', 'matplotlib', 'llvmlite'}); "
+        "print(rc, heavy)"
+    )
+    for _ in range(2):
+        out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and out.stdout.strip().splitlines()[-1] == "0 []", out.stdout + out.stderr
+    import json
+
+    rep = json.loads((tmp_path / "o.json").read_text())
+    assert rep["status"] == "solved"
+    assert rep.get("report", rep)["collision_checking"]["narrowphase"].startswith("compiled")
