@@ -270,3 +270,40 @@ def test_check_batch_rejects_rows_of_the_wrong_width(lib, panda):
     with pytest.raises(ValueError, match="shape"):
         chk.native.check_batch(panda.home)  # one state, not a batch
     np.testing.assert_array_equal(chk.native.check_batch(Q), [chk.is_valid(q) for q in Q])
+
+
+def test_build_key_covers_every_source(tmp_path, monkeypatch):
+    """The library is one translation unit (mpnative.cpp) including its parts (mpn_*.hpp): the
+    build key hashes each of them (editing any one rebuilds), they are exactly the files the
+    sources include, and the wheel's package data ships them."""
+    import fnmatch
+    import re
+    import shutil
+    import tomllib
+
+    try:
+        tc = native._toolchain()
+    except native.NativeUnavailable as exc:
+        pytest.skip(f"no coal headers to build against: {exc}")
+    files = native.sources()
+    assert files[0] == native.SOURCE and all(f.is_file() for f in files)
+    included = {n for f in files for n in re.findall(r'^#include "([^"]+)"', f.read_text(), re.M)}
+    assert included == set(native.HEADERS)
+    assert set(native.HEADERS) == {f.name for f in native.SOURCE.parent.glob("*.hpp")}
+    data = tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]["manipplan"]
+    for f in files:
+        rel = f.relative_to(REPO / "manipplan").as_posix()
+        assert any(fnmatch.fnmatch(rel, pat) for pat in data), f"{rel} is not package data"
+
+    for f in files:
+        shutil.copy(f, tmp_path / f.name)
+    monkeypatch.setattr(native, "SOURCE", tmp_path / native.SOURCE.name)
+    base = native._key(tc)
+    assert native._key(tc) == base
+    for f in files:
+        p = tmp_path / f.name
+        old = p.read_bytes()
+        p.write_bytes(old + b"// edited\n")
+        assert native._key(tc) != base, f"editing {f.name} does not change the build key"
+        p.write_bytes(old)
+    assert native._key(tc) == base

@@ -1,11 +1,11 @@
 """The compiled exact checker: the sphere broadphase and coal's narrowphase in one C++ call per
-state, batch or segment walk (``mpnative.cpp`` beside this file, a C-ABI library loaded with
-ctypes; no Python headers, no OMPL ABI).
+state, batch or segment walk (``mpnative.cpp`` beside this file and the ``mpn_*.hpp`` parts it
+includes, a C-ABI library loaded with ctypes; no Python headers, no OMPL ABI).
 
 It is compiled against the coal that ``pin`` ships (headers, ``libcoal.so`` and CMake configs under
 ``site-packages/cmeel.prefix``; Eigen's headers from ``cmeel-eigen``) with the machine's C++
 compiler, into ``<cache>/native/mpnative-<key>.so`` (the cache folder of :mod:`manipplan._cache`),
-``<key>`` hashing the source, coal's version and its library file. The narrowphase runs on pin's
+``<key>`` hashing the sources, coal's version and its library file. The narrowphase runs on pin's
 own coal geometry objects (addresses from ``geometry.id()``, checked at load), with each pair's
 collision request copied field by field, so its answers are ``pin.computeCollision``'s.
 
@@ -42,7 +42,9 @@ from pathlib import Path
 import numpy as np
 
 ABI = 2
-SOURCE = Path(__file__).with_name("mpnative.cpp")
+SOURCE = Path(__file__).with_name("mpnative.cpp")  # the one translation unit the build compiles
+# ... and the parts it includes (mpn_*.hpp beside it): the build key hashes them all
+HEADERS = ("mpn_model.hpp", "mpn_setup.hpp", "mpn_check.hpp", "mpn_certify.hpp", "mpn_distance.hpp")
 # -O3: ~25 % faster than -O2 on the MBM states (vectorized sphere loops); no -ffast-math (coal's
 # answers must not change) and no -march=native (the cache folder may be shared by other machines)
 FLAGS = ("-O3", "-fno-math-errno", "-std=c++17", "-fPIC", "-shared", "-fvisibility=hidden", "-DNDEBUG",
@@ -101,10 +103,17 @@ def _toolchain() -> _Toolchain:
     return _Toolchain(prefix, mv.group(1) if mv else "unknown", eigen, defs)
 
 
+def sources() -> list[Path]:
+    """The C++ files of the library: the translation unit, then the headers it includes."""
+    return [SOURCE, *(SOURCE.with_name(n) for n in HEADERS)]
+
+
 def _key(tc: _Toolchain) -> str:
     lib = tc.prefix / "lib" / "libcoal.so"
     st = lib.stat()
-    h = hashlib.sha256(SOURCE.read_bytes())
+    h = hashlib.sha256()
+    for f in sources():
+        h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
     for part in (ABI, FLAGS, tc.coal_version, str(tc.prefix), st.st_size, st.st_mtime_ns, tc.defs, sys.platform):
         h.update(repr(part).encode() + b"\0")
     return h.hexdigest()[:24]

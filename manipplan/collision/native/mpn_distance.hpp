@@ -1,0 +1,137 @@
+// The distance queries (part of mpnative.cpp's one translation unit, after mpn_certify.hpp): coal's
+// pair distances (pin.computeDistance) and the certified validator's clearance profile.
+
+// Distance pairs (for pin.computeDistance's answers): for each pair, its geometries (g1, g2) and
+// distance request: dreq (n, 4) = rel_err, abs_err, gjk_tolerance, epa_tolerance; ireq (n, 9) =
+// enable_nearest_points, enable_signed_distance, gjk_max_iterations, epa_max_iterations,
+// gjk_variant, gjk_convergence_criterion, gjk_convergence_criterion_type, gjk_initial_guess,
+// enable_cached_gjk_guess. Needs the kinematics and the geometries (not the spheres).
+MPN_API int64_t mpn_model_set_distance_pairs(void* h, int64_t n, const int64_t* g1, const int64_t* g2,
+                                             const double* dreq, const int64_t* ireq) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    const int64_t ngeom = static_cast<int64_t>(m.geoms.size());
+    m.dpairs.clear();
+    m.dpairs.resize(static_cast<size_t>(n));
+    for (int64_t p = 0; p < n; ++p) {
+      if (g1[p] < 0 || g1[p] >= ngeom || g2[p] < 0 || g2[p] >= ngeom) {
+        g_error = "distance pair " + std::to_string(p) + ": geometry index out of range";
+        return int64_t(-1);
+      }
+      DPair& P = m.dpairs[p];
+      P.g1 = g1[p];
+      P.g2 = g2[p];
+      const double* d = dreq + 4 * p;
+      const int64_t* i = ireq + 9 * p;
+      coal::DistanceRequest r(i[0] != 0, i[1] != 0, d[0], d[1]);
+      set_query_fields(r, d, i);
+      P.req = r;
+      P.cd.reset();  // built at the pair's first query (dist_of)
+    }
+    m.oMg.assign(m.geoms.size(), coal::Transform3s());
+    m.placed_at.assign(m.geoms.size(), 0);
+    return int64_t(0);
+  });
+}
+
+// out[i] = coal's distance of distance pair pairs[i] at q (pin.computeDistance's min_distance);
+// returns 0, -1 on error.
+MPN_API int64_t mpn_distances(void* h, const double* q, const int64_t* pairs, int64_t n, double* out) {
+  Model& m = *static_cast<Model*>(h);
+  return guarded([&] {
+    ++m.epoch;
+    fk(m, q);
+    const int64_t np = static_cast<int64_t>(m.dpairs.size());
+    for (int64_t i = 0; i < n; ++i) {
+      const int64_t p = pairs[i];
+      if (p < 0 || p >= np) {
+        g_error = "distance pair index out of range";
+        return int64_t(-1);
+      }
+      DPair& P = m.dpairs[p];
+      const coal::Transform3s& t1 = placement(m, P.g1);
+      const coal::Transform3s& t2 = placement(m, P.g2);
+      m.dres.clear();
+      dist_of(m, P)(t1, t2, P.req, m.dres);
+      out[i] = m.dres.min_distance;
+    }
+    return int64_t(0);
+  });
+}
+
+namespace {
+
+constexpr double CLEARANCE_EXACT_WITHIN = 0.02;  // as certified.distances.CLEARANCE_EXACT_WITHIN
+
+// validator.clearance_profile at one configuration: among the world pairs whose sphere lower bound
+// is below the best sphere upper bound, coal's hull distance (the mesh distance where the hull
+// distance is below CLEARANCE_EXACT_WITHIN, or every mesh distance when `all_exact`); the smallest
+// (first) one and its pair.
+void clearance_at(Model& m, Cert& c, const double* q, const std::vector<int64_t>& world, bool all_exact,
+                  double* d_out, int64_t* arg_out, int64_t* cnt) {
+  ++m.epoch;
+  fk(m, q);
+  const int64_t nw = static_cast<int64_t>(world.size());
+  c.e.resize(nw), c.ub.resize(nw), c.A.resize(nw);
+  sphere_bounds(m, c, world.data(), nw, nullptr);
+  double best_ub = INF;
+  for (int64_t k = 0; k < nw; ++k) best_ub = std::min(best_ub, c.ub[k]);
+  double best = INF;
+  int64_t arg = -1;
+  for (int64_t k = 0; k < nw; ++k) {
+    if (!(c.e[k] <= best_ub)) continue;
+    const int64_t p = world[k];
+    double d;
+    if (all_exact) {
+      DPair& P = m.dpairs[p];
+      m.dres.clear();
+      dist_of(m, P)(placement(m, P.g1), placement(m, P.g2), P.req, m.dres);
+      d = m.dres.min_distance;
+      ++cnt[1];
+    } else {
+      DPair& H = m.dpairs[c.np + p];
+      m.dres.clear();
+      dist_of(m, H)(placement(m, H.g1), placement(m, H.g2), H.req, m.dres);
+      d = m.dres.min_distance;
+      ++cnt[0];
+      if (!c.hull_exact[p] && d < CLEARANCE_EXACT_WITHIN) {
+        DPair& P = m.dpairs[p];
+        m.dres.clear();
+        dist_of(m, P)(placement(m, P.g1), placement(m, P.g2), P.req, m.dres);
+        d = m.dres.min_distance;
+        ++cnt[1];
+      }
+    }
+    if (arg < 0 || d < best) best = d, arg = p;
+  }
+  *d_out = best;
+  *arg_out = arg;
+}
+
+}  // namespace
+
+// validator.clearance_profile: out[m], arg[m] for each row of Q (M, dof): the clearance of the
+// robot vs the world (hull distances, mesh distances within 2 cm; the profile's minimum row
+// recomputed on the meshes) and its pair (-1: no world pair). cnt[0..1] += hull and mesh queries.
+MPN_API int64_t mpn_clearance(void* h, const double* Q, int64_t M, double* out, int64_t* arg, int64_t* cnt) {
+  Model& m = *static_cast<Model*>(h);
+  if (!m.cert) {
+    g_error = "certified tables not set";
+    return -1;
+  }
+  return guarded([&] {
+    Cert& c = *m.cert;
+    std::vector<int64_t> world;
+    for (int64_t p = 0; p < c.np; ++p)
+      if (c.pw[p]) world.push_back(p);
+    for (int64_t r = 0; r < M; ++r) out[r] = INF, arg[r] = -1;
+    if (world.empty() || M == 0) return int64_t(0);
+    int64_t rmin = 0;
+    for (int64_t r = 0; r < M; ++r) {
+      clearance_at(m, c, Q + r * c.dof, world, false, out + r, arg + r, cnt);
+      if (out[r] < out[rmin]) rmin = r;
+    }
+    clearance_at(m, c, Q + rmin * c.dof, world, true, out + rmin, arg + rmin, cnt);
+    return int64_t(0);
+  });
+}

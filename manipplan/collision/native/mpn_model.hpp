@@ -1,0 +1,277 @@
+// The checker's model (part of mpnative.cpp's one translation unit, included by it after the coal
+// and standard headers; not compiled alone): its tables (kinematics, spheres, obstacles, coal
+// geometries, pairs), forward kinematics, geometry placements, the obstacles' signed distances
+// and AABBs, the exact pair query (coal, as pin.computeCollision) and the C ABI's error guard.
+
+namespace {
+
+constexpr int JT_FIXED = 0, JT_REVOLUTE = 1, JT_PRISMATIC = 2;
+constexpr int OB_BOX = 0, OB_SPHERE = 1, OB_CYLINDER = 2;  // else capsule
+constexpr double EPS = 1e-7;  // [m] as _kernels.EPS
+
+thread_local std::string g_error;
+
+// The GJK/EPA settings collision and distance requests share (coal::QueryRequest), from a row of
+// the request tables Python builds: d[2..3] tolerances, i[2..8] iterations, variants, guesses.
+void set_query_fields(coal::QueryRequest& r, const double* d, const int64_t* i) {
+  r.gjk_tolerance = d[2];
+  r.epa_tolerance = d[3];
+  r.gjk_max_iterations = static_cast<size_t>(i[2]);
+  r.epa_max_iterations = static_cast<size_t>(i[3]);
+  r.gjk_variant = static_cast<coal::GJKVariant>(i[4]);
+  r.gjk_convergence_criterion = static_cast<coal::GJKConvergenceCriterion>(i[5]);
+  r.gjk_convergence_criterion_type = static_cast<coal::GJKConvergenceCriterionType>(i[6]);
+  r.gjk_initial_guess = static_cast<coal::GJKInitialGuess>(i[7]);
+  COAL_COMPILER_DIAGNOSTIC_PUSH
+  COAL_COMPILER_DIAGNOSTIC_IGNORED_DEPRECECATED_DECLARATIONS
+  r.enable_cached_gjk_guess = i[8] != 0;
+  COAL_COMPILER_DIAGNOSTIC_POP
+}
+
+struct Placed {
+  int64_t joint;
+  double M[16];  // joint -> geometry, row-major 4x4
+  const coal::CollisionGeometry* g;  // owned by the caller's pin.GeometryModel
+};
+
+struct Pair {
+  int64_t g1, g2;  // geometry indices (pin order: first, second)
+  coal::CollisionRequest req;
+  std::unique_ptr<coal::ComputeCollision> cc;
+};
+
+struct DPair {
+  int64_t g1, g2;
+  coal::DistanceRequest req;
+  std::unique_ptr<coal::ComputeDistance> cd;
+};
+
+template <class T>
+std::vector<T> copy(const T* p, int64_t n) {
+  return n > 0 ? std::vector<T>(p, p + n) : std::vector<T>();
+}
+
+struct Cert;
+struct SegBounds;
+
+struct Model {
+  // kinematics (see broadphase.kinematic_arrays)
+  int64_t nj = 0;
+  std::vector<int64_t> parents, jtype, jq;
+  std::vector<double> jplace, jaxis;  // (nj,4,4), (nj,3)
+  // spheres (see broadphase.SphereModel)
+  int64_t ng = 0, nb = 0, nr = 0, no = 0, nw = 0, ns = 0;
+  std::vector<int64_t> g_joint, b_joint, g_b0, g_b1, g_grp, r_joint, otype, wp_g, wp_k, sp_a, sp_b;
+  std::vector<double> g_local, g_r, b_local, b_r, r_local, r_r, oinv, oparam, wp_pad;
+  std::vector<double> oaabb;  // (no, 6): world AABB of each obstacle (lo, hi), for a cheap pre-test
+  double gpad = 0.0;
+  // exact geometry (pin geometry order) and pairs (pair id order: world pairs, then self pairs)
+  std::vector<Placed> geoms;
+  std::vector<Pair> pairs;
+  // scratch
+  std::vector<double> oMi, gc, bc, rc;
+  std::vector<int64_t> rk_start, rk_pairs;  // world pairs by (group, obstacle): CSR
+  std::vector<coal::Transform3s> oMg;
+  std::vector<uint64_t> placed_at, balls_at;
+  uint64_t epoch = 0;
+  coal::CollisionResult res;
+  std::vector<DPair> dpairs;  // distance queries (pin.computeDistance), by the caller's pair index
+  coal::DistanceResult dres;
+  // counters: states checked, pair narrowphase calls, states decided by the spheres alone
+  int64_t n_states = 0, n_exact = 0, n_free = 0;
+  bool ready = false;
+  std::unique_ptr<SegBounds> seg;  // the pruned segment walk's motion-bound tables (built at its first use)
+  std::unique_ptr<Cert> cert;  // the certified search's tables (mpn_cert_set_tables)
+  ~Model();
+};
+
+// out = A * B for rigid transforms stored as row-major 4x4 (the last row is [0 0 0 1]).
+inline void compose(const double* A, const double* B, double* out) {
+  for (int a = 0; a < 3; ++a)
+    for (int b = 0; b < 4; ++b) {
+      double acc = 0.0;
+      for (int k = 0; k < 4; ++k) acc += A[4 * a + k] * B[4 * k + b];
+      out[4 * a + b] = acc;
+    }
+  out[12] = out[13] = out[14] = 0.0;
+  out[15] = 1.0;
+}
+
+inline void fk(Model& m, const double* q) {
+  double* o = m.oMi.data();
+  const double* P = m.jplace.data();
+  for (int a = 0; a < 16; ++a) o[a] = (a % 5 == 0) ? 1.0 : 0.0;
+  double Mm[16], L[16];
+  for (int64_t j = 1; j < m.nj; ++j) {
+    const double* op = o + 16 * m.parents[j];
+    const double* jp = P + 16 * j;
+    double* oj = o + 16 * j;
+    const int64_t t = m.jtype[j];
+    if (t == JT_FIXED) {
+      compose(op, jp, oj);
+      continue;
+    }
+    for (int a = 0; a < 16; ++a) Mm[a] = (a % 5 == 0) ? 1.0 : 0.0;
+    const double* ax = m.jaxis.data() + 3 * j;
+    if (t == JT_REVOLUTE) {
+      const double th = q[m.jq[j]];
+      const double x = ax[0], y = ax[1], z = ax[2];
+      const double c = std::cos(th), s = std::sin(th), C = 1.0 - c;
+      Mm[0] = c + x * x * C;
+      Mm[1] = x * y * C - z * s;
+      Mm[2] = x * z * C + y * s;
+      Mm[4] = y * x * C + z * s;
+      Mm[5] = c + y * y * C;
+      Mm[6] = y * z * C - x * s;
+      Mm[8] = z * x * C - y * s;
+      Mm[9] = z * y * C + x * s;
+      Mm[10] = c + z * z * C;
+    } else if (t == JT_PRISMATIC) {
+      const double d = q[m.jq[j]];
+      Mm[3] = ax[0] * d;
+      Mm[7] = ax[1] * d;
+      Mm[11] = ax[2] * d;
+    }
+    compose(jp, Mm, L);
+    compose(op, L, oj);
+  }
+}
+
+inline void place(const Model& m, const std::vector<int64_t>& joint, const std::vector<double>& local,
+                  std::vector<double>& out) {
+  const double* o = m.oMi.data();
+  for (size_t i = 0; i < joint.size(); ++i) {
+    const double* T = o + 16 * joint[i];
+    const double x = local[3 * i], y = local[3 * i + 1], z = local[3 * i + 2];
+    for (int a = 0; a < 3; ++a) out[3 * i + a] = T[4 * a] * x + T[4 * a + 1] * y + T[4 * a + 2] * z + T[4 * a + 3];
+  }
+}
+
+// Signed distance (<= 0 inside) of the world point (px, py, pz) to a solid primitive of type t
+// (box, sphere, cylinder, else capsule; parameters p) whose inverse pose is I (as _kernels._obstacle_sd).
+inline double prim_sd(int64_t t, const double* I, const double* p, double px, double py, double pz) {
+  const double x = I[0] * px + I[1] * py + I[2] * pz + I[3];
+  const double y = I[4] * px + I[5] * py + I[6] * pz + I[7];
+  const double z = I[8] * px + I[9] * py + I[10] * pz + I[11];
+  if (t == OB_BOX) {
+    const double qx = std::abs(x) - p[0], qy = std::abs(y) - p[1], qz = std::abs(z) - p[2];
+    const double ox = std::max(qx, 0.0), oy = std::max(qy, 0.0), oz = std::max(qz, 0.0);
+    return std::sqrt(ox * ox + oy * oy + oz * oz) + std::min(std::max(qx, std::max(qy, qz)), 0.0);
+  }
+  if (t == OB_SPHERE) return std::sqrt(x * x + y * y + z * z) - p[0];
+  if (t == OB_CYLINDER) {
+    const double dr = std::sqrt(x * x + y * y) - p[0], dz = std::abs(z) - p[1];
+    const double a = std::max(dr, 0.0), b = std::max(dz, 0.0);
+    return std::sqrt(a * a + b * b) + std::min(std::max(dr, dz), 0.0);
+  }
+  const double hz = p[1];
+  const double zc = std::min(std::max(z, -hz), hz);
+  const double dz = z - zc;
+  return std::sqrt(x * x + y * y + dz * dz) - p[0];
+}
+
+inline double obstacle_sd(const Model& m, double px, double py, double pz, int64_t k) {
+  return prim_sd(m.otype[k], m.oinv.data() + 16 * k, m.oparam.data() + 3 * k, px, py, pz);
+}
+
+// World AABB of obstacle k (a superset of the solid): its local box, cylinder or capsule extents
+// through the obstacle's pose (the inverse of oinv[k]).
+void obstacle_aabb(const Model& m, int64_t k, double* out) {
+  const double* I = m.oinv.data() + 16 * k;
+  const double* p = m.oparam.data() + 3 * k;
+  double h[3];
+  const int64_t t = m.otype[k];
+  if (t == OB_BOX) {
+    h[0] = p[0], h[1] = p[1], h[2] = p[2];
+  } else if (t == OB_SPHERE) {
+    h[0] = h[1] = h[2] = p[0];
+  } else if (t == OB_CYLINDER) {
+    h[0] = h[1] = p[0], h[2] = p[1];
+  } else {  // capsule
+    h[0] = h[1] = p[0], h[2] = p[1] + p[0];
+  }
+  // pose = inverse of I: R = I_R^T, c = -I_R^T I_t
+  for (int a = 0; a < 3; ++a) {
+    double c = 0.0, e = 0.0;
+    for (int b = 0; b < 3; ++b) {
+      c -= I[4 * b + a] * I[4 * b + 3];
+      e += std::abs(I[4 * b + a]) * h[b];
+    }
+    e = e * (1.0 + 1e-12) + 1e-12;
+    out[a] = c - e;
+    out[3 + a] = c + e;
+  }
+}
+
+// True iff the ball (x, r) is farther than `margin` from obstacle k's world AABB (so from k).
+inline bool aabb_clear(const Model& m, double x, double y, double z, double r, int64_t k) {
+  const double* A = m.oaabb.data() + 6 * k;
+  const double dx = std::max(std::max(A[0] - x, x - A[3]), 0.0);
+  const double dy = std::max(std::max(A[1] - y, y - A[4]), 0.0);
+  const double dz = std::max(std::max(A[2] - z, z - A[5]), 0.0);
+  return dx * dx + dy * dy + dz * dz > r * r;
+}
+
+inline void place_balls(Model& m, int64_t g) {
+  if (m.balls_at[g] == m.epoch) return;
+  const double* o = m.oMi.data();
+  for (int64_t i = m.g_b0[g]; i < m.g_b1[g]; ++i) {
+    const double* T = o + 16 * m.b_joint[i];
+    const double x = m.b_local[3 * i], y = m.b_local[3 * i + 1], z = m.b_local[3 * i + 2];
+    for (int a = 0; a < 3; ++a) m.bc[3 * i + a] = T[4 * a] * x + T[4 * a + 1] * y + T[4 * a + 2] * z + T[4 * a + 3];
+  }
+  m.balls_at[g] = m.epoch;
+}
+
+inline const coal::Transform3s& placement(Model& m, int64_t g) {
+  if (m.placed_at[g] != m.epoch) {
+    const Placed& G = m.geoms[g];
+    const double* T = m.oMi.data() + 16 * G.joint;
+    coal::Matrix3s R;
+    coal::Vec3s t;
+    for (int a = 0; a < 3; ++a) {
+      for (int b = 0; b < 3; ++b) {
+        double acc = 0.0;
+        for (int k = 0; k < 3; ++k) acc += T[4 * a + k] * G.M[4 * k + b];
+        R(a, b) = acc;
+      }
+      t[a] = T[4 * a] * G.M[3] + T[4 * a + 1] * G.M[7] + T[4 * a + 2] * G.M[11] + T[4 * a + 3];
+    }
+    m.oMg[g] = coal::Transform3s(R, t);
+    m.placed_at[g] = m.epoch;
+  }
+  return m.oMg[g];
+}
+
+// true iff pair pid is in collision under coal (pinocchio's computeCollision)
+inline bool exact(Model& m, int64_t pid) {
+  Pair& P = m.pairs[pid];
+  ++m.n_exact;
+  const coal::Transform3s& t1 = placement(m, P.g1);
+  const coal::Transform3s& t2 = placement(m, P.g2);
+  m.res.clear();
+  if (!P.cc) P.cc.reset(new coal::ComputeCollision(m.geoms[P.g1].g, m.geoms[P.g2].g));  // on first use
+  (*P.cc)(t1, t2, P.req, m.res);
+  return m.res.isCollision();
+}
+
+// The distance functor of a distance pair, built at its first query (coal's ComputeDistance holds
+// no state between calls that changes its answers: the requests turn the cached GJK guess off).
+inline coal::ComputeDistance& dist_of(Model& m, DPair& P) {
+  if (!P.cd) P.cd.reset(new coal::ComputeDistance(m.geoms[P.g1].g, m.geoms[P.g2].g));
+  return *P.cd;
+}
+
+template <class F>
+int64_t guarded(F&& f) {
+  try {
+    return f();
+  } catch (const std::exception& e) {
+    g_error = e.what();
+  } catch (...) {
+    g_error = "unknown C++ exception";
+  }
+  return -1;
+}
+
+}  // namespace

@@ -1,0 +1,233 @@
+// The C ABI's set-up calls (part of mpnative.cpp's one translation unit, after mpn_model.hpp):
+// version, the probes of pin's coal objects, and the model built from the tables Python passes.
+
+// ------------------------------------------------------------------------------------------ C ABI
+
+MPN_API int64_t mpn_abi_version() { return 2; }
+
+MPN_API const char* mpn_coal_version() { return COAL_VERSION; }
+
+MPN_API const char* mpn_last_error() { return g_error.c_str(); }
+
+// Reads a coal geometry through the address its Python object reports (``geometry.id()``): its
+// node type and AABB radius, for the caller to compare with what Python reads (a guard against a
+// binding whose id() is not the object's address). Returns 0, or -1 if it is not a geometry.
+MPN_API int64_t mpn_probe(const void* g, double* out) {
+  return guarded([&] {
+    const auto* cg = static_cast<const coal::CollisionGeometry*>(g);
+    if (cg == nullptr) return int64_t(-1);
+    out[0] = static_cast<double>(cg->getNodeType());
+    out[1] = cg->aabb_radius;
+    return int64_t(0);
+  });
+}
+
+// The convex hull a coal mesh holds (``BVHModelBase::convex``, which buildConvexHull set: the
+// object manipplan.collision.meshes.convex_hull returns, whose Python wrapper has no id()).
+// out = node type, number of points, first point; returns 0, or -1 if the mesh holds no hull.
+MPN_API int64_t mpn_probe_hull(const void* bvh, double* out) {
+  return guarded([&] {
+    const auto* b = dynamic_cast<const coal::BVHModelBase*>(static_cast<const coal::CollisionGeometry*>(bvh));
+    if (b == nullptr || !b->convex) return int64_t(-1);
+    const coal::ConvexBase& c = *b->convex;
+    out[0] = static_cast<double>(c.getNodeType());
+    out[1] = static_cast<double>(c.num_points);
+    for (int a = 0; a < 3; ++a) out[2 + a] = c.num_points ? (*c.points)[0][a] : 0.0;
+    return int64_t(0);
+  });
+}
+
+// Geometry g: the convex hull held by the coal mesh at address `bvh` (see mpn_probe_hull).
+MPN_API int64_t mpn_model_add_hull(void* h, const void* bvh, int64_t joint, const double* M) {
+  return guarded([&] {
+    const auto* b = dynamic_cast<const coal::BVHModelBase*>(static_cast<const coal::CollisionGeometry*>(bvh));
+    if (b == nullptr || !b->convex) {
+      g_error = "mesh holds no convex hull";
+      return int64_t(-1);
+    }
+    Model& m = *static_cast<Model*>(h);
+    Placed p;
+    p.joint = joint;
+    std::memcpy(p.M, M, sizeof(p.M));
+    p.g = b->convex.get();
+    m.geoms.push_back(std::move(p));
+    return static_cast<int64_t>(m.geoms.size() - 1);
+  });
+}
+
+MPN_API void* mpn_model_new() { return new Model(); }
+
+MPN_API void mpn_model_free(void* h) { delete static_cast<Model*>(h); }
+
+MPN_API int64_t mpn_model_set_kinematics(void* h, int64_t nj, const int64_t* parents, const double* jplace,
+                                         const int64_t* jtype, const double* jaxis, const int64_t* jq) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    m.seg.reset();
+    m.nj = nj;
+    m.parents = copy(parents, nj);
+    m.jplace = copy(jplace, 16 * nj);
+    m.jtype = copy(jtype, nj);
+    m.jaxis = copy(jaxis, 3 * nj);
+    m.jq = copy(jq, nj);
+    m.oMi.assign(16 * std::max<int64_t>(nj, 1), 0.0);
+    return int64_t(0);
+  });
+}
+
+MPN_API int64_t mpn_model_set_spheres(void* h, int64_t ng, const int64_t* g_joint, const double* g_local,
+                                      const double* g_r, const int64_t* g_b0, const int64_t* g_b1,
+                                      const int64_t* g_grp, int64_t nb, const int64_t* b_joint,
+                                      const double* b_local, const double* b_r, int64_t nr,
+                                      const int64_t* r_joint, const double* r_local, const double* r_r,
+                                      double gpad) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    m.seg.reset();
+    m.ng = ng;
+    m.g_joint = copy(g_joint, ng);
+    m.g_local = copy(g_local, 3 * ng);
+    m.g_r = copy(g_r, ng);
+    m.g_b0 = copy(g_b0, ng);
+    m.g_b1 = copy(g_b1, ng);
+    m.g_grp = copy(g_grp, ng);
+    m.nb = nb;
+    m.b_joint = copy(b_joint, nb);
+    m.b_local = copy(b_local, 3 * nb);
+    m.b_r = copy(b_r, nb);
+    m.nr = nr;
+    m.r_joint = copy(r_joint, nr);
+    m.r_local = copy(r_local, 3 * nr);
+    m.r_r = copy(r_r, nr);
+    m.gpad = gpad;
+    m.gc.assign(3 * ng, 0.0);
+    m.bc.assign(3 * nb, 0.0);
+    m.rc.assign(3 * nr, 0.0);
+    return int64_t(0);
+  });
+}
+
+MPN_API int64_t mpn_model_set_obstacles(void* h, int64_t no, const int64_t* otype, const double* oinv,
+                                        const double* oparam) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    m.no = no;
+    m.otype = copy(otype, no);
+    m.oinv = copy(oinv, 16 * no);
+    m.oparam = copy(oparam, 3 * no);
+    m.oaabb.assign(6 * no, 0.0);
+    for (int64_t k = 0; k < no; ++k) obstacle_aabb(m, k, m.oaabb.data() + 6 * k);
+    return int64_t(0);
+  });
+}
+
+// Geometry g (pin order): the coal geometry at address `geom` (pin's own object, which the caller
+// keeps alive) on joint `joint` at placement M (row-major 4x4, joint -> geometry).
+MPN_API int64_t mpn_model_add_geom(void* h, const void* geom, int64_t joint, const double* M) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    Placed p;
+    p.joint = joint;
+    std::memcpy(p.M, M, sizeof(p.M));
+    p.g = static_cast<const coal::CollisionGeometry*>(geom);
+    m.geoms.push_back(std::move(p));
+    return static_cast<int64_t>(m.geoms.size() - 1);
+  });
+}
+
+// n geometries at once: geometry i is the coal object at addrs[i] (pin's own, kept alive by the
+// caller) or, where from_mesh[i], the convex hull the mesh at addrs[i] holds; on joint joints[i]
+// at placement M[16 i ...] (row-major 4x4). Returns the index of the first one added, -1 on error.
+MPN_API int64_t mpn_model_add_geoms(void* h, int64_t n, const int64_t* addrs, const int64_t* from_mesh,
+                                    const int64_t* joints, const double* M) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    const int64_t first = static_cast<int64_t>(m.geoms.size());
+    for (int64_t i = 0; i < n; ++i) {
+      const auto* g = reinterpret_cast<const coal::CollisionGeometry*>(static_cast<intptr_t>(addrs[i]));
+      Placed p;
+      p.joint = joints[i];
+      std::memcpy(p.M, M + 16 * i, sizeof(p.M));
+      if (from_mesh[i]) {
+        const auto* b = dynamic_cast<const coal::BVHModelBase*>(g);
+        if (b == nullptr || !b->convex) {
+          g_error = "geometry " + std::to_string(i) + ": the mesh holds no convex hull";
+          return int64_t(-1);
+        }
+        g = b->convex.get();
+      }
+      if (g == nullptr || p.joint < 0 || p.joint >= m.nj) {
+        g_error = "geometry " + std::to_string(i) + ": no object or joint out of range";
+        return int64_t(-1);
+      }
+      p.g = g;
+      m.geoms.push_back(p);
+    }
+    return first;
+  });
+}
+
+// The broadphase pairs: world pairs (robot-side sphere geometry wp_g, obstacle wp_k, padding
+// wp_pad), self pairs (sp_a, sp_b); pair id = world index, or nw + self index. For each pair id:
+// its geometries (g1, g2, pin order) and collision request: dreq (npid, 5) = security_margin,
+// break_distance, gjk_tolerance, epa_tolerance, (unused); ireq (npid, 9) = num_max_contacts,
+// enable_contact, gjk_max_iterations, epa_max_iterations, gjk_variant, gjk_convergence_criterion,
+// gjk_convergence_criterion_type, gjk_initial_guess, enable_cached_gjk_guess.
+MPN_API int64_t mpn_model_set_pairs(void* h, int64_t nw, const int64_t* wp_g, const int64_t* wp_k,
+                                    const double* wp_pad, int64_t ns, const int64_t* sp_a,
+                                    const int64_t* sp_b, const int64_t* g1, const int64_t* g2,
+                                    const double* dreq, const int64_t* ireq) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    m.seg.reset();
+    m.nw = nw;
+    m.wp_g = copy(wp_g, nw);
+    m.wp_k = copy(wp_k, nw);
+    m.wp_pad = copy(wp_pad, nw);
+    m.ns = ns;
+    m.sp_a = copy(sp_a, ns);
+    m.sp_b = copy(sp_b, ns);
+    const int64_t np = nw + ns;
+    m.pairs.clear();
+    m.pairs.resize(static_cast<size_t>(np));
+    const int64_t ngeom = static_cast<int64_t>(m.geoms.size());
+    for (int64_t p = 0; p < np; ++p) {
+      Pair& P = m.pairs[p];
+      if (g1[p] < 0 || g1[p] >= ngeom || g2[p] < 0 || g2[p] >= ngeom) {
+        g_error = "pair " + std::to_string(p) + ": geometry index out of range";
+        return int64_t(-1);
+      }
+      P.g1 = g1[p];
+      P.g2 = g2[p];
+      const double* d = dreq + 5 * p;
+      const int64_t* i = ireq + 9 * p;
+      coal::CollisionRequest r(coal::NO_REQUEST, static_cast<size_t>(i[0]));
+      r.enable_contact = i[1] != 0;
+      r.security_margin = d[0];
+      r.break_distance = d[1];
+      set_query_fields(r, d, i);
+      r.distance_upper_bound = r.security_margin + 1e-6;  // as pinocchio's computeCollision sets it
+      P.req = r;
+      P.cc.reset();  // built at the pair's first narrowphase call (most pairs never get one)
+    }
+    m.oMg.assign(m.geoms.size(), coal::Transform3s());
+    m.placed_at.assign(m.geoms.size(), 0);
+    m.balls_at.assign(static_cast<size_t>(m.ng), 0);
+    // world pairs grouped by (rigid group of the robot-side geometry, obstacle)
+    m.rk_start.assign(static_cast<size_t>(m.nr * m.no + 1), 0);
+    for (int64_t i = 0; i < nw; ++i) {
+      const int64_t g = m.wp_g[i], k = m.wp_k[i];
+      if (g < 0 || g >= m.ng || k < 0 || k >= m.no || m.g_grp[g] < 0 || m.g_grp[g] >= m.nr) {
+        g_error = "world pair " + std::to_string(i) + ": index out of range";
+        return int64_t(-1);
+      }
+      ++m.rk_start[m.g_grp[g] * m.no + k + 1];
+    }
+    for (int64_t c = 0; c < m.nr * m.no; ++c) m.rk_start[c + 1] += m.rk_start[c];
+    m.rk_pairs.assign(static_cast<size_t>(nw), 0);
+    std::vector<int64_t> fill(m.rk_start.begin(), m.rk_start.end() - 1);
+    for (int64_t i = 0; i < nw; ++i) m.rk_pairs[fill[m.g_grp[m.wp_g[i]] * m.no + m.wp_k[i]]++] = i;
+    m.ready = true;
+    return int64_t(0);
+  });
+}
