@@ -239,7 +239,8 @@ def test_coal_answers_do_not_depend_on_query_history(r2):
 
 def test_python_kernel_matches_compiled(r2):
     """The search kernel runs unchanged without numba (slowly): same costs, same expansions."""
-    from manipplan.planning import grid_search as G  # the kernel lives with the search
+    from manipplan.planning import grid_kernel as K  # the compiled kernel
+    from manipplan.planning import grid_search as G  # the search that runs it
 
     prob = _problem(POSTS)
     grid = build_grid(r2, prob.planner_checker, q_base=prob.q_start, cells_per_joint=24)
@@ -248,7 +249,7 @@ def test_python_kernel_matches_compiled(r2):
     args = (grid.free.reshape(-1).copy(), np.array(grid.shape, dtype=np.int64), grid.wrap.copy(), grid.step.copy(),
             np.ascontiguousarray(offs), G._offset_costs(grid), np.zeros(grid.n_cells, dtype=np.uint32), int(free[0]),
             np.array([free[-1]], dtype=np.int64), np.array([0.1]), True)
-    py = G._search_kernel(*args)
+    py = K._search_kernel(*args)
     nb = G._kernel()(*args)
     assert py[3] == nb[3] and py[5] == nb[5]
     assert py[4] == pytest.approx(nb[4], abs=1e-12)

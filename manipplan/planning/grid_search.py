@@ -14,10 +14,11 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import PlanningError
+from .grid_kernel import _kernel
 from .problem import Status
 
 if TYPE_CHECKING:
-    from collections.abc import Callable, Sequence
+    from collections.abc import Sequence
 
     from ..collision.base import CollisionChecker
     from .grid import CSpaceGrid
@@ -57,172 +58,7 @@ def heuristic(grid: CSpaceGrid, cells: np.ndarray | Sequence[int], goal_cells: n
 
 
 # --------------------------------------------------------------------------------- search kernel
-
-
-def _search_kernel(free, shape, wrap, step, offsets, ocost, blocked, start, goal_cells, goal_extra, use_h):  # noqa: ANN001, ANN202, C901, PLR0912, PLR0915
-    """A* (use_h) or Dijkstra from ``start`` to the cheapest of ``goal_cells`` (+ goal_extra).
-
-    Plain loops over arrays so that numba can compile it (it also runs, slowly, as Python).
-    ``blocked[u]`` bit k: the edge from u along offset k is known to collide. An empty goal
-    set runs Dijkstra to exhaustion (costs to every reachable cell). Returns (parent, g,
-    closed, best goal cell or -1, best total cost, expanded cells).
-    """
-    n = free.shape[0]
-    d = shape.shape[0]
-    K = offsets.shape[0]
-    G = goal_cells.shape[0]
-    inf = np.inf
-    stride = np.ones(d, dtype=np.int64)
-    for i in range(d - 2, -1, -1):
-        stride[i] = stride[i + 1] * shape[i + 1]
-    gc = np.zeros((G, d), dtype=np.int64)
-    for j in range(G):
-        rem = goal_cells[j]
-        for i in range(d):
-            gc[j, i] = rem // stride[i]
-            rem -= gc[j, i] * stride[i]
-    goal_of = np.full(n, -1, dtype=np.int64)
-    for j in range(G):
-        c = goal_cells[j]
-        if goal_of[c] < 0 or goal_extra[j] < goal_extra[goal_of[c]]:
-            goal_of[c] = j
-    g = np.full(n, inf)
-    f = np.full(n, inf)
-    parent = np.full(n, -1, dtype=np.int64)
-    closed = np.zeros(n, dtype=np.uint8)
-    heap = np.empty(n, dtype=np.int64)
-    pos = np.full(n, -1, dtype=np.int64)
-    cu = np.zeros(d, dtype=np.int64)
-    cv = np.zeros(d, dtype=np.int64)
-
-    def_h = 0.0
-    g[start] = 0.0
-    if use_h and G > 0:
-        best = inf
-        for j in range(G):
-            s2 = 0.0
-            rem = start
-            for i in range(d):
-                c = rem // stride[i]
-                rem -= c * stride[i]
-                dc = abs(c - gc[j, i])
-                if wrap[i] and shape[i] - dc < dc:
-                    dc = shape[i] - dc
-                s2 += (dc * step[i]) ** 2
-            hj = math.sqrt(s2) + goal_extra[j]
-            if hj < best:
-                best = hj
-        def_h = best
-    f[start] = def_h
-    heap[0] = start
-    pos[start] = 0
-    size = 1
-    best_total = inf
-    best_goal = -1
-    expanded = 0
-    while size > 0:
-        u = heap[0]
-        if f[u] >= best_total:
-            break
-        # pop the root
-        size -= 1
-        pos[u] = -1
-        if size > 0:
-            x = heap[size]
-            i0 = 0
-            while True:
-                l = 2 * i0 + 1  # noqa: E741
-                if l >= size:
-                    break
-                c = l
-                r = l + 1
-                if r < size and (f[heap[r]] < f[heap[l]] or (f[heap[r]] == f[heap[l]] and g[heap[r]] > g[heap[l]])):
-                    c = r
-                y = heap[c]
-                if f[y] < f[x] or (f[y] == f[x] and g[y] > g[x]):
-                    heap[i0] = y
-                    pos[y] = i0
-                    i0 = c
-                else:
-                    break
-            heap[i0] = x
-            pos[x] = i0
-        closed[u] = 1
-        expanded += 1
-        j = goal_of[u]
-        if j >= 0 and g[u] + goal_extra[j] < best_total:
-            best_total = g[u] + goal_extra[j]
-            best_goal = u
-        rem = u
-        for i in range(d):
-            cu[i] = rem // stride[i]
-            rem -= cu[i] * stride[i]
-        bu = blocked[u]
-        for k in range(K):
-            if (bu >> k) & 1:
-                continue
-            v = 0
-            ok = True
-            for i in range(d):
-                c = cu[i] + offsets[k, i]
-                if c < 0 or c >= shape[i]:
-                    if wrap[i]:
-                        c = c % shape[i]
-                    else:
-                        ok = False
-                        break
-                cv[i] = c
-                v += c * stride[i]
-            if not ok or not free[v] or closed[v]:
-                continue
-            ng = g[u] + ocost[k]
-            if ng >= g[v]:
-                continue
-            g[v] = ng
-            parent[v] = u
-            hv = 0.0
-            if use_h and G > 0:
-                hv = inf
-                for jj in range(G):
-                    s2 = 0.0
-                    for i in range(d):
-                        dc = abs(cv[i] - gc[jj, i])
-                        if wrap[i] and shape[i] - dc < dc:
-                            dc = shape[i] - dc
-                        s2 += (dc * step[i]) ** 2
-                    hj = math.sqrt(s2) + goal_extra[jj]
-                    if hj < hv:
-                        hv = hj
-            f[v] = ng + hv
-            # insert or decrease key: sift up
-            i0 = pos[v]
-            if i0 < 0:
-                i0 = size
-                size += 1
-            while i0 > 0:
-                p = (i0 - 1) // 2
-                y = heap[p]
-                if f[v] < f[y] or (f[v] == f[y] and g[v] > g[y]):
-                    heap[i0] = y
-                    pos[y] = i0
-                    i0 = p
-                else:
-                    break
-            heap[i0] = v
-            pos[v] = i0
-    return parent, g, closed, best_goal, best_total, expanded
-
-
-@cache
-def _kernel() -> Callable[..., Any]:
-    """The compiled search kernel (numba, cached on disk), or the Python one without numba."""
-    try:
-        import numba  # noqa: F401
-
-        from .._numba import njit
-    except ImportError:  # pragma: no cover - numba is a dependency of the fast checker
-        return _search_kernel
-    return njit(cache=True, nogil=True)(_search_kernel)
+# (the compiled kernel itself: grid_kernel.py)
 
 
 def _run_kernel(grid: CSpaceGrid, blocked: np.ndarray, start: int, goal_cells: np.ndarray,
