@@ -35,12 +35,7 @@ struct Cert {
 // The balls of side body sb at the current configuration (placed once per configuration).
 inline void body_balls(const Model& m, Cert& c, int64_t sb) {
   if (c.balls_at[sb] == m.epoch) return;
-  const double* o = m.oMi.data();
-  for (int64_t i = c.s_b0[sb]; i < c.s_b1[sb]; ++i) {
-    const double* T = o + 16 * c.b_joint[i];
-    const double x = c.b_local[3 * i], y = c.b_local[3 * i + 1], z = c.b_local[3 * i + 2];
-    for (int a = 0; a < 3; ++a) c.bc[3 * i + a] = T[4 * a] * x + T[4 * a + 1] * y + T[4 * a + 2] * z + T[4 * a + 3];
-  }
+  place_ball_range(m.oMi.data(), c.b_joint.data(), c.b_local.data(), c.bc.data(), c.s_b0[sb], c.s_b1[sb]);
   c.balls_at[sb] = m.epoch;
 }
 
@@ -174,21 +169,13 @@ void exact_bounds(Model& m, Cert& c, const int64_t* pairs, const int64_t* idx, i
   c.dout.resize(static_cast<size_t>(n));
   for (int64_t k = 0; k < n; ++k) c.dpairs[k] = c.np + pairs[idx[k]];
   // one FK already in m.oMi (epoch set by the caller); placements cached per geometry
-  for (int64_t k = 0; k < n; ++k) {
-    DPair& P = m.dpairs[c.dpairs[k]];
-    m.dres.clear();
-    dist_of(m, P)(placement(m, P.g1), placement(m, P.g2), P.req, m.dres);
-    c.dout[k] = m.dres.min_distance;
-  }
+  for (int64_t k = 0; k < n; ++k) c.dout[k] = pair_distance(m, c.dpairs[k]);
   cnt[0] += n;
   for (int64_t k = 0; k < n; ++k) {
     const int64_t p = pairs[idx[k]];
     double d = c.dout[k];
     if (!c.hull_exact[p] && d < HULL_NEAR) {
-      DPair& P = m.dpairs[p];
-      m.dres.clear();
-      dist_of(m, P)(placement(m, P.g1), placement(m, P.g2), P.req, m.dres);
-      d = m.dres.min_distance;
+      d = pair_distance(m, p);
       ++cnt[1];
     }
     const double ex = (d - EXACT_TOL - 1e-6 * std::abs(d)) - c.pad[p];
@@ -393,6 +380,17 @@ struct CurveSearch {
 };
 
 
+// f(m, c) on the model at h and its certified tables (under guarded()); -1 when they are not set.
+template <class F>
+int64_t with_cert(void* h, F&& f) {
+  Model& m = *static_cast<Model*>(h);
+  if (!m.cert) {
+    g_error = "certified tables not set";
+    return -1;
+  }
+  return guarded([&] { return f(m, *m.cert); });
+}
+
 }  // namespace
 
 // The tables of the certified search (certified/tables.py): side bodies' balls (s_b0, s_b1 into
@@ -463,13 +461,7 @@ MPN_API int64_t mpn_cert_set_tables(void* h, int64_t dof, int64_t ns, const int6
 // out (K, 6 + dof): see OUT_HEAD. cnt[0..1] += hull and mesh distance queries. Returns 0, -1.
 MPN_API int64_t mpn_certify(void* h, int64_t kind, int64_t K, const double* A, const double* D, const double* absd,
                             double tol, int64_t budget, double* out, int64_t* cnt) {
-  Model& m = *static_cast<Model*>(h);
-  if (!m.cert) {
-    g_error = "certified tables not set";
-    return -1;
-  }
-  return guarded([&] {
-    Cert& c = *m.cert;
+  return with_cert(h, [&](Model& m, Cert& c) {
     const int64_t dof = c.dof, row = OUT_HEAD + dof;
     for (int64_t k = 0; k < K; ++k) {
       double* o = out + k * row;

@@ -48,12 +48,7 @@ MPN_API int64_t mpn_distances(void* h, const double* q, const int64_t* pairs, in
         g_error = "distance pair index out of range";
         return int64_t(-1);
       }
-      DPair& P = m.dpairs[p];
-      const coal::Transform3s& t1 = placement(m, P.g1);
-      const coal::Transform3s& t2 = placement(m, P.g2);
-      m.dres.clear();
-      dist_of(m, P)(t1, t2, P.req, m.dres);
-      out[i] = m.dres.min_distance;
+      out[i] = pair_distance(m, p);
     }
     return int64_t(0);
   });
@@ -83,22 +78,13 @@ void clearance_at(Model& m, Cert& c, const double* q, const std::vector<int64_t>
     const int64_t p = world[k];
     double d;
     if (all_exact) {
-      DPair& P = m.dpairs[p];
-      m.dres.clear();
-      dist_of(m, P)(placement(m, P.g1), placement(m, P.g2), P.req, m.dres);
-      d = m.dres.min_distance;
+      d = pair_distance(m, p);
       ++cnt[1];
     } else {
-      DPair& H = m.dpairs[c.np + p];
-      m.dres.clear();
-      dist_of(m, H)(placement(m, H.g1), placement(m, H.g2), H.req, m.dres);
-      d = m.dres.min_distance;
+      d = pair_distance(m, c.np + p);
       ++cnt[0];
       if (!c.hull_exact[p] && d < CLEARANCE_EXACT_WITHIN) {
-        DPair& P = m.dpairs[p];
-        m.dres.clear();
-        dist_of(m, P)(placement(m, P.g1), placement(m, P.g2), P.req, m.dres);
-        d = m.dres.min_distance;
+        d = pair_distance(m, p);
         ++cnt[1];
       }
     }
@@ -114,13 +100,7 @@ void clearance_at(Model& m, Cert& c, const double* q, const std::vector<int64_t>
 // robot vs the world (hull distances, mesh distances within 2 cm; the profile's minimum row
 // recomputed on the meshes) and its pair (-1: no world pair). cnt[0..1] += hull and mesh queries.
 MPN_API int64_t mpn_clearance(void* h, const double* Q, int64_t M, double* out, int64_t* arg, int64_t* cnt) {
-  Model& m = *static_cast<Model*>(h);
-  if (!m.cert) {
-    g_error = "certified tables not set";
-    return -1;
-  }
-  return guarded([&] {
-    Cert& c = *m.cert;
+  return with_cert(h, [&](Model& m, Cert& c) {
     std::vector<int64_t> world;
     for (int64_t p = 0; p < c.np; ++p)
       if (c.pw[p]) world.push_back(p);

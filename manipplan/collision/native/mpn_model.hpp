@@ -212,14 +212,20 @@ inline bool aabb_clear(const Model& m, double x, double y, double z, double r, i
   return dx * dx + dy * dy + dz * dz > r * r;
 }
 
+// The world centres of balls [i0, i1): centre i is local[3 i ..] in the frame of joint joint[i],
+// through that joint's placement in oMi, into out[3 i ..] (the checker's and the certified tables').
+inline void place_ball_range(const double* oMi, const int64_t* joint, const double* local, double* out, int64_t i0,
+                             int64_t i1) {
+  for (int64_t i = i0; i < i1; ++i) {
+    const double* T = oMi + 16 * joint[i];
+    const double x = local[3 * i], y = local[3 * i + 1], z = local[3 * i + 2];
+    for (int a = 0; a < 3; ++a) out[3 * i + a] = T[4 * a] * x + T[4 * a + 1] * y + T[4 * a + 2] * z + T[4 * a + 3];
+  }
+}
+
 inline void place_balls(Model& m, int64_t g) {
   if (m.balls_at[g] == m.epoch) return;
-  const double* o = m.oMi.data();
-  for (int64_t i = m.g_b0[g]; i < m.g_b1[g]; ++i) {
-    const double* T = o + 16 * m.b_joint[i];
-    const double x = m.b_local[3 * i], y = m.b_local[3 * i + 1], z = m.b_local[3 * i + 2];
-    for (int a = 0; a < 3; ++a) m.bc[3 * i + a] = T[4 * a] * x + T[4 * a + 1] * y + T[4 * a + 2] * z + T[4 * a + 3];
-  }
+  place_ball_range(m.oMi.data(), m.b_joint.data(), m.b_local.data(), m.bc.data(), m.g_b0[g], m.g_b1[g]);
   m.balls_at[g] = m.epoch;
 }
 
@@ -260,6 +266,14 @@ inline bool exact(Model& m, int64_t pid) {
 inline coal::ComputeDistance& dist_of(Model& m, DPair& P) {
   if (!P.cd) P.cd.reset(new coal::ComputeDistance(m.geoms[P.g1].g, m.geoms[P.g2].g));
   return *P.cd;
+}
+
+// coal's distance of distance pair pid at the current placements (pin.computeDistance's min_distance)
+inline double pair_distance(Model& m, int64_t pid) {
+  DPair& P = m.dpairs[pid];
+  m.dres.clear();
+  dist_of(m, P)(placement(m, P.g1), placement(m, P.g2), P.req, m.dres);
+  return m.dres.min_distance;
 }
 
 template <class F>
