@@ -33,6 +33,25 @@ def panda():
     return Robot.load("panda")
 
 
+@pytest.fixture(scope="module")
+def lib():
+    """The compiled checker's library (built now if it is missing); skips the test if it cannot be
+    had (tests/test_native.py's build tests say why)."""
+    from manipplan.collision import native
+
+    got = native.library()
+    if got is None and native.status().reason.startswith("not built"):
+        try:
+            native.build()
+        except native.NativeUnavailable as exc:
+            pytest.skip(f"the compiled checker cannot be built here: {exc}")
+        native._STATE.clear()
+        got = native.library()
+    if got is None:
+        pytest.skip(f"the compiled checker is unavailable: {native.status().reason}")
+    return got
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     return np.random.default_rng(12345)

@@ -14,21 +14,6 @@ from manipplan.collision import make_checker, native
 REPO = Path(__file__).resolve().parents[1]
 
 
-@pytest.fixture(scope="module")
-def lib():
-    got = native.library()
-    if got is None and native.status().reason.startswith("not built"):
-        try:
-            native.build()
-        except native.NativeUnavailable as exc:
-            pytest.skip(f"the compiled checker cannot be built here: {exc}")
-        native._STATE.clear()
-        got = native.library()
-    if got is None:
-        pytest.skip(f"the compiled checker is unavailable: {native.status().reason}")
-    return got
-
-
 def _states(robot, rng, n: int) -> np.ndarray:
     """Uniform states plus short random walks from them (many near-contact states)."""
     Q = np.array([robot.random_q(rng) for _ in range(n // 2)])

@@ -12,25 +12,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from manipplan.collision import make_checker, native
+from manipplan.collision import make_checker
 from manipplan.collision.broadphase import _segment_order
 
 REPO = Path(__file__).resolve().parents[1]
-
-
-@pytest.fixture(scope="module")
-def lib():
-    got = native.library()
-    if got is None and native.status().reason.startswith("not built"):
-        try:
-            native.build()
-        except native.NativeUnavailable as exc:
-            pytest.skip(f"the compiled checker cannot be built here: {exc}")
-        native._STATE.clear()
-        got = native.library()
-    if got is None:
-        pytest.skip(f"the compiled checker is unavailable: {native.status().reason}")
-    return got
 
 
 def _compare(robot, scene, rng, n_seg: int, resolution: float = 0.01) -> tuple[int, int, int, int]:
