@@ -231,14 +231,14 @@ class SphereBroadphaseChecker(CoalChecker):
         a = np.ascontiguousarray(a, dtype=float)
         d = np.ascontiguousarray(self.robot.distance(a, b), dtype=float)
         n = max(1, math.ceil(math.sqrt(float(d.dot(d))) / resolution))  # = np.linalg.norm(d), ~3 us less a call
-        order = _segment_order(n)
         if self.record is not None:
-            self.record.append(a + d * (order[:, None] / n))
-        i, total = 0, len(order)
+            self.record.append(a + d * (_segment_order(n)[:, None] / n))
         if self.native is not None:  # states proved free by a checked neighbour's clearance are skipped
             free, checked = self.native.segment_free(a, d, n)
             self.n_checks += checked
             return free
+        order = _segment_order(n)
+        i, total = 0, len(order)
         buf = self._pair_buf
         while i < total:
             j, c = self._k.segment_first_flag(a, d, float(n), order, i, *self._args, buf)

@@ -16,6 +16,7 @@ struct SegBounds {
   std::vector<Lin> r, g, p;         // rigid-group centres, geometry centres, self pairs (both branches)
   std::vector<double> Br, Bg, Bgb, Bp, Bpb;  // per segment: centre and ball bounds at s = 1
   std::vector<std::pair<int64_t, double>> near;  // state_slack's scratch
+  std::vector<std::pair<int64_t, int64_t>> todo;  // mpn_segment_pruned's open intervals (reused)
 };
 
 // The sphere tests of _kernels._state_flags, each flagged pair decided by coal at once (so the
@@ -336,8 +337,8 @@ MPN_API int64_t mpn_segment_pruned(void* h, const double* a, const double* d, in
   return guarded([&] {
     if (!m.seg) build_seg_bounds(m);
     seg_bounds_for(m, d);
-    std::vector<std::pair<int64_t, int64_t>> todo;  // open intervals [lo, hi] of t, as a FIFO
-    todo.reserve(64);
+    std::vector<std::pair<int64_t, int64_t>>& todo = m.seg->todo;  // open intervals [lo, hi] of t, a FIFO
+    todo.clear();
     todo.emplace_back(0, n);
     int64_t cnt = 0;
     for (size_t head = 0; head < todo.size(); ++head) {
