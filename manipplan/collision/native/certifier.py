@@ -21,17 +21,6 @@ from . import NativeUnavailable
 from .models import _LibModel, _p, distance_request_table
 
 HEAD = 7  # values per curve before its configuration in mpn_certify's output (see mpnative.cpp)
-# coal objects whose address (id()) was checked, kept alive so that the address stays theirs:
-# robot meshes are shared by every problem's geometry model, so each is checked once per process
-_VERIFIED: dict[int, Any] = {}
-_VERIFIED_HULL: dict[int, tuple] = {}  # mesh address -> (mesh, its hull, the hull it holds)
-_MAX_KEPT = 1024
-
-
-def _remember(cache: dict, key: int, value: Any) -> None:  # noqa: ANN401
-    if len(cache) >= _MAX_KEPT:
-        cache.clear()
-    cache[key] = value
 
 
 class NativeCertifier(_LibModel):
@@ -82,36 +71,6 @@ class NativeCertifier(_LibModel):
         self._dist = lib.mpn_distances
         self._cnt = np.zeros(2, dtype=np.int64)
         self._arrs.clear()  # the library copied them
-
-    def _verified(self, go: Any, g: Any) -> int:  # noqa: ANN401
-        """The address of ``go``'s coal object, checked once per object (its node type read
-        through the address: a guard against a binding whose id() is not the address)."""
-        addr = int(g.id()) if hasattr(g, "id") else 0
-        hit = _VERIFIED.get(addr)
-        if hit is None:
-            probe = np.zeros(2)
-            if not addr or self._lib.mpn_probe(addr, _p(probe)) != 0 or int(probe[0]) != int(g.getNodeType()):
-                raise NativeUnavailable(f"geometry {go.name}: its coal object cannot be read natively")
-            _remember(_VERIFIED, addr, g)  # kept alive: the address stays this object's
-        return addr
-
-    def _verified_hull(self, go: Any, src: Any, hull: Any) -> None:  # noqa: ANN401
-        """Check (once per mesh and hull) that the hull ``go``'s mesh holds is ``hull`` (coal's
-        Python ConvexBase has no id(): the library reaches the hull through the mesh)."""
-        addr = int(src.id())
-        hit = _VERIFIED_HULL.get(addr)
-        if hit is None or hit[1] is not hull:
-            pts = np.asarray(hull.points()) if hasattr(hull, "points") else None
-            probe = np.zeros(5)
-            if pts is None or len(pts) == 0 or self._lib.mpn_probe_hull(addr, _p(probe)) != 0 \
-                    or int(probe[0]) != int(hull.getNodeType()) or int(probe[1]) != len(pts) \
-                    or not np.array_equal(probe[2:], pts[0]):
-                raise NativeUnavailable(f"geometry {go.name}: its convex hull cannot be reached natively")
-            # the mesh and the hull it holds now (a shared_ptr through its Python wrapper) stay alive:
-            # if the mesh's hull were rebuilt later, the object the library points at remains
-            hit = (src, hull, src.convex)
-            _remember(_VERIFIED_HULL, addr, hit)
-        self._keep.append(hit)
 
     def set_tables(self, t: Any, m: Any, hull_exact: np.ndarray) -> None:  # noqa: ANN401
         """Give the search its tables: ``t`` the certified PairTables, ``m`` the sphere model

@@ -6,14 +6,27 @@ built from (coal requests field by field, pin's pairs, the kinematic tables once
 from __future__ import annotations
 
 import ctypes
+from typing import Any
 
 import numpy as np
 
 from . import NativeUnavailable
 
+# coal objects whose address (id()) was checked, kept alive so that the address stays theirs:
+# robot meshes are shared by every problem's geometry model, so each is checked once per process
+_VERIFIED: dict[int, Any] = {}
+_VERIFIED_HULL: dict[int, tuple] = {}  # mesh address -> (mesh, its hull, the hull it holds)
+_MAX_KEPT = 1024
+
 
 def _p(a: np.ndarray) -> int:
     return a.ctypes.data
+
+
+def _remember(cache: dict, key: int, value: Any) -> None:  # noqa: ANN401
+    if len(cache) >= _MAX_KEPT:
+        cache.clear()
+    cache[key] = value
 
 
 class _LibModel:
@@ -47,6 +60,36 @@ class _LibModel:
         self._ok(self._lib.mpn_model_add_geom(self._h, addr, int(go.parentJoint),
                                               self._c(go.placement.homogeneous, np.float64)))
 
+    def _verified(self, go: Any, g: Any) -> int:  # noqa: ANN401
+        """The address of ``go``'s coal object, checked once per object (its node type read
+        through the address: a guard against a binding whose id() is not the address)."""
+        addr = int(g.id()) if hasattr(g, "id") else 0
+        hit = _VERIFIED.get(addr)
+        if hit is None:
+            probe = np.zeros(2)
+            if not addr or self._lib.mpn_probe(addr, _p(probe)) != 0 or int(probe[0]) != int(g.getNodeType()):
+                raise NativeUnavailable(f"geometry {go.name}: its coal object cannot be read natively")
+            _remember(_VERIFIED, addr, g)  # kept alive: the address stays this object's
+        return addr
+
+    def _verified_hull(self, go: Any, src: Any, hull: Any) -> None:  # noqa: ANN401
+        """Check (once per mesh and hull) that the hull ``go``'s mesh holds is ``hull`` (coal's
+        Python ConvexBase has no id(): the library reaches the hull through the mesh)."""
+        addr = int(src.id())
+        hit = _VERIFIED_HULL.get(addr)
+        if hit is None or hit[1] is not hull:
+            pts = np.asarray(hull.points()) if hasattr(hull, "points") else None
+            probe = np.zeros(5)
+            if pts is None or len(pts) == 0 or self._lib.mpn_probe_hull(addr, _p(probe)) != 0 \
+                    or int(probe[0]) != int(hull.getNodeType()) or int(probe[1]) != len(pts) \
+                    or not np.array_equal(probe[2:], pts[0]):
+                raise NativeUnavailable(f"geometry {go.name}: its convex hull cannot be reached natively")
+            # the mesh and the hull it holds now (a shared_ptr through its Python wrapper) stay alive:
+            # if the mesh's hull were rebuilt later, the object the library points at remains
+            hit = (src, hull, src.convex)
+            _remember(_VERIFIED_HULL, addr, hit)
+        self._keep.append(hit)  # and as long as this model, whatever the cache drops
+
     def _ok(self, r: int) -> None:
         if r < 0:
             raise NativeUnavailable(self._lib.mpn_last_error().decode(errors="replace"))
@@ -59,9 +102,12 @@ class _LibModel:
 
 class NativeModel(_LibModel):
     """One checker's model in the library: kinematics, spheres, obstacles, pin's geometries and
-    pairs. ``check`` / ``check_batch`` / ``segment`` answer exactly as the Python path does."""
+    pairs. ``check`` / ``check_batch`` / ``segment`` answer exactly as the Python path does.
 
-    def __init__(self, lib: ctypes.CDLL, checker) -> None:  # noqa: ANN001 - SphereBroadphaseChecker
+    ``hull_pretest``: a pair with a triangle mesh on either side tests the meshes' convex hulls
+    first (:meth:`_set_hulls`); the verdicts are the same, found faster."""
+
+    def __init__(self, lib: ctypes.CDLL, checker, *, hull_pretest: bool = True) -> None:  # noqa: ANN001
         m = checker.model
         gm, gd = checker.geom_model, checker.geom_data
         super().__init__(lib, (m.parents, m.jplace, m.jtype, m.jaxis, m.jq), gm)
@@ -83,6 +129,7 @@ class NativeModel(_LibModel):
         self._ok(lib.mpn_model_set_pairs(h, len(m.wp_g), c(m.wp_g, i), c(m.wp_k, i), c(m.wp_pad, f),
                                          len(m.sp_a), c(m.sp_a, i), c(m.sp_b, i), c(g1, i), c(g2, i),
                                          c(dreq, f), c(ireq, i)))
+        self.hull_pairs = self._set_hulls(gm, g1, g2) if hull_pretest else 0
         self.dof = int(checker.robot.dof)
         # persistent buffers and their addresses (``ndarray.ctypes.data`` costs ~1 µs a call)
         self._q = np.zeros(self.dof)
@@ -90,13 +137,50 @@ class NativeModel(_LibModel):
         self._a, self._d, self._scratch = np.zeros(self.dof), np.zeros(self.dof), np.zeros(self.dof)
         self._aa, self._da, self._sa = _p(self._a), _p(self._d), _p(self._scratch)
         self._orders: dict[int, tuple[np.ndarray, int]] = {}
-        self._cnt = np.zeros(3, dtype=np.int64)
+        self._cnt = np.zeros(4, dtype=np.int64)
         self._check = lib.mpn_check
         self._seg = lib.mpn_segment
         self._pruned = lib.mpn_segment_pruned
         self._checked = np.zeros(1, dtype=np.int64)
         self._checked_a = _p(self._checked)
         self._arrs.clear()  # the library copied them
+
+    def _set_hulls(self, gm, g1: np.ndarray, g2: np.ndarray) -> int:  # noqa: ANN001 - pin.GeometryModel
+        """Give every pair with a triangle mesh on either side the convex-hull pre-test
+        (``mpn_model_set_pair_hulls``): the hulls (``meshes.convex_hull``, held by the meshes: the
+        same objects the certified search bounds distances with) are added as geometries placed as
+        their meshes, and a pair whose hulls are apart by more than its margin + 10 µm is free
+        without the meshes' BVH traversal. Sound because a mesh lies inside its hull; the pad
+        keeps GJK's tolerance (1e-6) from calling touching hulls apart. Returns the number of
+        pairs with the pre-test (0 when no geometry is a mesh qhull can hull)."""
+        import coal
+
+        from ..certified.distances import _hull_of
+        from ..meshes import convex_hull
+
+        gos = list(gm.geometryObjects)
+        gs = [go.geometry for go in gos]
+        hulls = [_hull_of(g, coal, convex_hull) for g in gs]
+        hk = [k for k, hull in enumerate(hulls) if hull is not None]
+        if not hk or not len(g1):
+            return 0
+        for k in hk:
+            self._verified_hull(gos[k], gs[k], hulls[k])
+        f, i = np.float64, np.int64
+        n0 = len(gos)
+        addrs = np.array([int(gs[k].id()) for k in hk], dtype=i)
+        joints = np.array([int(gos[k].parentJoint) for k in hk], dtype=i)
+        M = np.array([gos[k].placement.homogeneous for k in hk], dtype=f).reshape(len(hk), 16)
+        first = self._lib.mpn_model_add_geoms(self._h, len(hk), self._c(addrs, i), self._c(np.ones(len(hk), i), i),
+                                              self._c(joints, i), self._c(M, f))
+        self._ok(first)
+        sub = np.arange(n0, dtype=i)
+        sub[hk] = first + np.arange(len(hk))
+        h1, h2 = sub[g1], sub[g2]
+        none = (h1 == g1) & (h2 == g2)
+        h1[none] = h2[none] = -1
+        self._ok(self._lib.mpn_model_set_pair_hulls(self._h, len(g1), self._c(h1, i), self._c(h2, i), 1e-5))
+        return int((~none).sum())
 
     def check(self, q: np.ndarray) -> bool:
         self._q[:] = q
@@ -145,6 +229,11 @@ class NativeModel(_LibModel):
         """(states checked, exact pair calls, states the spheres cleared)."""
         self._lib.mpn_counters(self._h, _p(self._cnt))
         return int(self._cnt[0]), int(self._cnt[1]), int(self._cnt[2])
+
+    def hull_cleared(self) -> int:
+        """Exact pair calls that the convex-hull pre-test decided (free) without the meshes."""
+        self._lib.mpn_counters(self._h, _p(self._cnt))
+        return int(self._cnt[3])
 
 
 def pair_geometries(gm, pin_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001

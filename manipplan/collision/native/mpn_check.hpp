@@ -37,10 +37,12 @@ bool check_state(Model& m, const double* q) {
     const double reach = m.r_r[r] + m.gpad + EPS;
     for (int64_t k = 0; k < m.no; ++k) {
       const int64_t s0 = m.rk_start[r * m.no + k], s1 = m.rk_start[r * m.no + k + 1];
-      if (s0 == s1 || aabb_clear(m, x, y, z, reach, k) || obstacle_sd(m, x, y, z, k) - m.r_r[r] > m.gpad + EPS)
+      if (s0 == s1 || (m.cull && m.rk_off[r * m.no + k]) || aabb_clear(m, x, y, z, reach, k) ||
+          obstacle_sd(m, x, y, z, k) - m.r_r[r] > m.gpad + EPS)
         continue;
       for (int64_t s = s0; s < s1; ++s) {
         const int64_t i = m.rk_pairs[s];
+        if (m.cull && m.wp_off[i]) continue;
         const int64_t g = m.wp_g[i];
         const double mg = m.wp_pad[i] + EPS;
         if (aabb_clear(m, gc[3 * g], gc[3 * g + 1], gc[3 * g + 2], m.g_r[g] + mg, k) ||
@@ -58,6 +60,7 @@ bool check_state(Model& m, const double* q) {
     }
   }
   for (int64_t i = 0; i < m.ns; ++i) {
+    if (m.cull && m.sp_off[i]) continue;
     const int64_t a = m.sp_a[i], c = m.sp_b[i];
     double dx = gc[3 * a] - gc[3 * c], dy = gc[3 * a + 1] - gc[3 * c + 1], dz = gc[3 * a + 2] - gc[3 * c + 2];
     double rr = m.g_r[a] + m.g_r[c] + EPS;
@@ -147,6 +150,7 @@ namespace {
 // two branches below their common ancestor (the joints above move both rigidly together).
 
 constexpr double SEG_SLACK = 1e-9;  // [m] on every clearance: FK rounding between two evaluations
+constexpr int64_t CULL_MIN_STATES = 4;  // shorter walks do not pay for cull_pairs
 
 // The moving joints above `frame` (itself included) as bound terms for a point at distance `llen`
 // from the frame's origin whose balls reach `w` beyond it; joints with skip[k] set are left out.
@@ -245,6 +249,17 @@ inline bool clear_by(Model& m, int64_t pid, double delta) {
   req.distance_upper_bound = req.security_margin + 1e-6;
   const coal::Transform3s& t1 = placement(m, P.g1);
   const coal::Transform3s& t2 = placement(m, P.g2);
+  if (P.h1 >= 0) {  // the hulls first (see exact)
+    coal::CollisionRequest hreq = P.hreq;
+    hreq.security_margin += delta;
+    hreq.distance_upper_bound = hreq.security_margin + 1e-6;
+    if (!P.hcc) P.hcc.reset(new coal::ComputeCollision(m.geoms[P.h1].g, m.geoms[P.h2].g));
+    m.res.clear();
+    ++m.n_exact;
+    (*P.hcc)(t1, t2, hreq, m.res);
+    P.hreq.updateGuess(m.res);
+    if (!m.res.isCollision()) return true;
+  }
   m.res.clear();
   if (!P.cc) P.cc.reset(new coal::ComputeCollision(m.geoms[P.g1].g, m.geoms[P.g2].g));
   ++m.n_exact;
@@ -277,10 +292,11 @@ double state_slack(Model& m, double want, double step) {
     const double x = m.rc[3 * r], y = m.rc[3 * r + 1], z = m.rc[3 * r + 2];
     for (int64_t k = 0; k < m.no; ++k) {
       const int64_t s0 = m.rk_start[r * m.no + k], s1 = m.rk_start[r * m.no + k + 1];
-      if (s0 == s1) continue;
+      if (s0 == s1 || (m.cull && m.rk_off[r * m.no + k])) continue;
       if (clear(obstacle_sd(m, x, y, z, k) - m.r_r[r] - m.gpad - EPS - SEG_SLACK, S.Br[r])) continue;
       for (int64_t j = s0; j < s1; ++j) {
         const int64_t i = m.rk_pairs[j];
+        if (m.cull && m.wp_off[i]) continue;
         const int64_t g = m.wp_g[i];
         const double mg = m.wp_pad[i] + EPS + SEG_SLACK;
         if (clear(obstacle_sd(m, gc[3 * g], gc[3 * g + 1], gc[3 * g + 2], k) - m.g_r[g] - mg, S.Bg[g])) continue;
@@ -293,6 +309,7 @@ double state_slack(Model& m, double want, double step) {
     }
   }
   for (int64_t i = 0; i < m.ns; ++i) {
+    if (m.cull && m.sp_off[i]) continue;
     const int64_t a = m.sp_a[i], c = m.sp_b[i];
     double dx = gc[3 * a] - gc[3 * c], dy = gc[3 * a + 1] - gc[3 * c + 1], dz = gc[3 * a + 2] - gc[3 * c + 2];
     if (clear(std::sqrt(dx * dx + dy * dy + dz * dz) - m.g_r[a] - m.g_r[c] - EPS - SEG_SLACK, S.Bp[i])) continue;
@@ -317,11 +334,84 @@ double state_slack(Model& m, double want, double step) {
     }
     if (!clear(cb - EPS - SEG_SLACK, S.Bpb[i])) near.emplace_back(m.nw + i, S.Bpb[i]);
   }
-  // the pairs near contact: coal, for the distance the others allow (not below one step)
+  // the pairs near contact: first their hulls' distances (a clearance, as the spheres give),
+  // then coal on the meshes for those the hulls cannot clear, for the distance the others allow
+  // (not below one step)
   if (!near.empty() && s < step) return 0.0;
+  size_t keep = 0;
+  for (size_t j = 0; j < near.size(); ++j) {
+    const double c = hull_clearance(m, near[j].first);
+    if (c > SEG_SLACK) {
+      s = std::min(s, (c - SEG_SLACK) / near[j].second);  // B > 0: clear() let B = 0 pairs through
+      continue;
+    }
+    near[keep++] = near[j];
+  }
+  near.resize(keep);
+  if (s < step) return 0.0;
   for (const auto& [pid, B] : near)
     if (!clear_by(m, pid, B * s + SEG_SLACK)) return 0.0;
   return s;
+}
+
+// After check_state(m, q) returned true for the segment's state at s-distance at most `span`
+// from every other state of it: mark the sphere-level cells and pairs whose clearance at q exceeds
+// their motion bound over `span` (clear on the whole segment, so their tests would pass at every
+// state of it: skipping them changes no verdict) and turn the culling on. The same clearances as
+// state_slack (SEG_SLACK included); a cell or pair that does not move (B = 0) stays as it is at q.
+void cull_pairs(Model& m, double span) {
+  const SegBounds& S = *m.seg;
+  const double* gc = m.gc.data();
+  const double* bc = m.bc.data();
+  auto far = [span](double c, double B) { return c > 0.0 && c > B * span; };
+  m.rk_off.assign(static_cast<size_t>(m.nr * m.no), 0);
+  m.wp_off.assign(static_cast<size_t>(m.nw), 0);
+  m.sp_off.assign(static_cast<size_t>(m.ns), 0);
+  for (int64_t r = 0; r < m.nr; ++r) {
+    const double x = m.rc[3 * r], y = m.rc[3 * r + 1], z = m.rc[3 * r + 2];
+    for (int64_t k = 0; k < m.no; ++k) {
+      const int64_t s0 = m.rk_start[r * m.no + k], s1 = m.rk_start[r * m.no + k + 1];
+      if (s0 == s1) continue;
+      if (far(obstacle_sd(m, x, y, z, k) - m.r_r[r] - m.gpad - EPS - SEG_SLACK, S.Br[r])) {
+        m.rk_off[r * m.no + k] = 1;
+        continue;
+      }
+      for (int64_t j = s0; j < s1; ++j) {
+        const int64_t i = m.rk_pairs[j];
+        const int64_t g = m.wp_g[i];
+        const double mg = m.wp_pad[i] + EPS + SEG_SLACK;
+        if (far(obstacle_sd(m, gc[3 * g], gc[3 * g + 1], gc[3 * g + 2], k) - m.g_r[g] - mg, S.Bg[g])) {
+          m.wp_off[i] = 1;
+          continue;
+        }
+        place_balls(m, g);
+        double cb = std::numeric_limits<double>::infinity();
+        for (int64_t b = m.g_b0[g]; b < m.g_b1[g]; ++b)
+          cb = std::min(cb, obstacle_sd(m, bc[3 * b], bc[3 * b + 1], bc[3 * b + 2], k) - m.b_r[b]);
+        if (far(cb - mg, S.Bgb[g])) m.wp_off[i] = 1;
+      }
+    }
+  }
+  for (int64_t i = 0; i < m.ns; ++i) {
+    const int64_t a = m.sp_a[i], c = m.sp_b[i];
+    double dx = gc[3 * a] - gc[3 * c], dy = gc[3 * a + 1] - gc[3 * c + 1], dz = gc[3 * a + 2] - gc[3 * c + 2];
+    if (far(std::sqrt(dx * dx + dy * dy + dz * dz) - m.g_r[a] - m.g_r[c] - EPS - SEG_SLACK, S.Bp[i])) {
+      m.sp_off[i] = 1;
+      continue;
+    }
+    place_balls(m, a);
+    place_balls(m, c);
+    double cb = std::numeric_limits<double>::infinity();
+    for (int64_t ba = m.g_b0[a]; ba < m.g_b1[a]; ++ba)
+      for (int64_t bb = m.g_b0[c]; bb < m.g_b1[c]; ++bb) {
+        dx = bc[3 * ba] - bc[3 * bb];
+        dy = bc[3 * ba + 1] - bc[3 * bb + 1];
+        dz = bc[3 * ba + 2] - bc[3 * bb + 2];
+        cb = std::min(cb, std::sqrt(dx * dx + dy * dy + dz * dz) - m.b_r[ba] - m.b_r[bb]);
+      }
+    if (far(cb - EPS - SEG_SLACK, S.Bpb[i])) m.sp_off[i] = 1;
+  }
+  m.cull = true;
 }
 
 }  // namespace
@@ -341,6 +431,10 @@ MPN_API int64_t mpn_segment_pruned(void* h, const double* a, const double* d, in
     todo.clear();
     todo.emplace_back(0, n);
     int64_t cnt = 0;
+    struct Uncull {  // the culling lasts this walk only (also when it throws)
+      Model& m;
+      ~Uncull() { m.cull = false; }
+    } uncull{m};
     for (size_t head = 0; head < todo.size(); ++head) {
       const int64_t lo = todo[head].first, hi = todo[head].second;
       const int64_t mid = lo + (hi - lo) / 2;
@@ -351,6 +445,8 @@ MPN_API int64_t mpn_segment_pruned(void* h, const double* a, const double* d, in
         *checked = cnt;
         return int64_t(0);
       }
+      if (head == 0 && n >= CULL_MIN_STATES)  // the first state (the middle): cull for the rest
+        cull_pairs(m, double(std::max(mid, n - mid)) / double(n));
       int64_t k = 0;
       if (hi > lo) {  // the states within k steps of mid are free
         const int64_t need = std::max(mid - lo, hi - mid);
@@ -365,10 +461,12 @@ MPN_API int64_t mpn_segment_pruned(void* h, const double* a, const double* d, in
   });
 }
 
-// counters: out[0] states checked, out[1] exact pair calls, out[2] states the spheres cleared
+// counters: out[0] states checked, out[1] exact pair calls, out[2] states the spheres cleared,
+// out[3] exact pair calls the hull pre-test decided
 MPN_API void mpn_counters(void* h, int64_t* out) {
   const Model& m = *static_cast<Model*>(h);
   out[0] = m.n_states;
   out[1] = m.n_exact;
   out[2] = m.n_free;
+  out[3] = m.n_hull;
 }

@@ -38,6 +38,15 @@ struct Pair {
   int64_t g1, g2;  // geometry indices (pin order: first, second)
   coal::CollisionRequest req;
   std::unique_ptr<coal::ComputeCollision> cc;
+  // the convex-hull pre-test (mpn_model_set_pair_hulls): the geometries standing for g1 and g2 (a
+  // mesh's hull, placed as the mesh; else the geometry itself), -1 where the pair has none; its
+  // request is req with a slightly larger security margin, so "hulls free" implies "meshes free"
+  int64_t h1 = -1, h2 = -1;
+  double hpad = 0.0;  // [m] the widening: hull distances are trusted down to hpad
+  coal::CollisionRequest hreq;
+  std::unique_ptr<coal::ComputeCollision> hcc;
+  coal::DistanceRequest hdreq;  // the hulls' distance (the pruned segment walk's clearance)
+  std::unique_ptr<coal::ComputeDistance> hcd;
 };
 
 struct DPair {
@@ -77,8 +86,14 @@ struct Model {
   coal::CollisionResult res;
   std::vector<DPair> dpairs;  // distance queries (pin.computeDistance), by the caller's pair index
   coal::DistanceResult dres;
-  // counters: states checked, pair narrowphase calls, states decided by the spheres alone
-  int64_t n_states = 0, n_exact = 0, n_free = 0;
+  // counters: states checked, pair narrowphase calls, states decided by the spheres alone, pair
+  // calls decided by the hull pre-test alone
+  int64_t n_states = 0, n_exact = 0, n_free = 0, n_hull = 0;
+  // the pruned segment walk's culled pairs (cull_pairs): while `cull` is set, the sphere tests
+  // skip the (rigid group, obstacle) cells, world pairs and self pairs marked here, which the
+  // first checked state's clearances and the segment's motion bounds prove clear on all of it
+  bool cull = false;
+  std::vector<uint8_t> rk_off, wp_off, sp_off;
   bool ready = false;
   std::unique_ptr<SegBounds> seg;  // the pruned segment walk's motion-bound tables (built at its first use)
   std::unique_ptr<Cert> cert;  // the certified search's tables (mpn_cert_set_tables)
@@ -249,16 +264,44 @@ inline const coal::Transform3s& placement(Model& m, int64_t g) {
   return m.oMg[g];
 }
 
-// true iff pair pid is in collision under coal (pinocchio's computeCollision)
+// true iff pair pid is in collision under coal (pinocchio's computeCollision). Where the pair has
+// a hull pre-test, the hulls are tested first: a mesh lies inside its convex hull, so hulls apart
+// by more than the (padded) margin prove the meshes apart, and only touching hulls pay for the
+// meshes' BVH traversal (tens of microseconds for a 40k-triangle gripper mesh).
 inline bool exact(Model& m, int64_t pid) {
   Pair& P = m.pairs[pid];
   ++m.n_exact;
   const coal::Transform3s& t1 = placement(m, P.g1);
   const coal::Transform3s& t2 = placement(m, P.g2);
+  if (P.h1 >= 0) {
+    m.res.clear();
+    if (!P.hcc) P.hcc.reset(new coal::ComputeCollision(m.geoms[P.h1].g, m.geoms[P.h2].g));
+    (*P.hcc)(t1, t2, P.hreq, m.res);
+    P.hreq.updateGuess(m.res);  // warm-starts the pair's next query (see mpn_model_set_pair_hulls)
+    if (!m.res.isCollision()) {
+      ++m.n_hull;
+      return false;
+    }
+  }
   m.res.clear();
   if (!P.cc) P.cc.reset(new coal::ComputeCollision(m.geoms[P.g1].g, m.geoms[P.g2].g));  // on first use
   (*P.cc)(t1, t2, P.req, m.res);
   return m.res.isCollision();
+}
+
+// A lower bound on the distance minus margin of pair pid at the current placements from its
+// hulls (which hold the meshes): their coal distance less the pair's margin and hpad; -inf for a
+// pair without hulls or hulls within hpad of touching (the caller then asks coal on the meshes).
+inline double hull_clearance(Model& m, int64_t pid) {
+  Pair& P = m.pairs[pid];
+  if (P.h1 < 0) return -std::numeric_limits<double>::infinity();
+  if (!P.hcd) P.hcd.reset(new coal::ComputeDistance(m.geoms[P.h1].g, m.geoms[P.h2].g));
+  ++m.n_exact;
+  m.dres.clear();
+  (*P.hcd)(placement(m, P.g1), placement(m, P.g2), P.hdreq, m.dres);
+  P.hdreq.updateGuess(m.dres);
+  const double c = m.dres.min_distance - P.req.security_margin - P.hpad;
+  return c > 0.0 ? c : -std::numeric_limits<double>::infinity();
 }
 
 // The distance functor of a distance pair, built at its first query (coal's ComputeDistance holds

@@ -3,7 +3,7 @@
 
 // ------------------------------------------------------------------------------------------ C ABI
 
-MPN_API int64_t mpn_abi_version() { return 2; }
+MPN_API int64_t mpn_abi_version() { return 3; }
 
 MPN_API const char* mpn_coal_version() { return COAL_VERSION; }
 
@@ -164,6 +164,54 @@ MPN_API int64_t mpn_model_add_geoms(void* h, int64_t n, const int64_t* addrs, co
       m.geoms.push_back(p);
     }
     return first;
+  });
+}
+
+// The convex-hull pre-test of each pair (after mpn_model_set_pairs): h1[p], h2[p] = the geometries
+// tested in place of pair p's first and second ones (a mesh's hull added by mpn_model_add_geoms,
+// or the geometry itself), or -1, -1 for no pre-test. The hull request is the pair's with its
+// security margin widened by pad [m] (> 0: GJK's tolerance then cannot call touching hulls
+// apart). Returns 0, or -1 on error (nothing changed).
+MPN_API int64_t mpn_model_set_pair_hulls(void* h, int64_t np, const int64_t* h1, const int64_t* h2, double pad) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    const int64_t ngeom = static_cast<int64_t>(m.geoms.size());
+    if (!m.ready || np != static_cast<int64_t>(m.pairs.size()) || !(pad > 0.0)) {
+      g_error = "mpn_model_set_pair_hulls: pairs not set, wrong count or pad <= 0";
+      return int64_t(-1);
+    }
+    for (int64_t p = 0; p < np; ++p) {
+      const bool none = h1[p] < 0 && h2[p] < 0;
+      if (!none && (h1[p] < 0 || h1[p] >= ngeom || h2[p] < 0 || h2[p] >= ngeom)) {
+        g_error = "pair " + std::to_string(p) + ": hull geometry index out of range";
+        return int64_t(-1);
+      }
+    }
+    m.oMg.resize(m.geoms.size());  // hulls added after mpn_model_set_pairs (placed as their meshes)
+    m.placed_at.resize(m.geoms.size(), 0);
+    for (int64_t p = 0; p < np; ++p) {
+      Pair& P = m.pairs[p];
+      P.hcc.reset();
+      if (h1[p] < 0 && h2[p] < 0) {
+        P.h1 = P.h2 = -1;
+        continue;
+      }
+      P.h1 = h1[p];
+      P.h2 = h2[p];
+      P.hreq = P.req;
+      P.hreq.security_margin = P.req.security_margin + pad;
+      P.hreq.distance_upper_bound = P.hreq.security_margin + 1e-6;
+      P.hpad = pad;
+      P.hcd.reset();
+      P.hdreq = coal::DistanceRequest(false, false, 0.0, 0.0);  // exact GJK distance, no witness points
+      static_cast<coal::QueryRequest&>(P.hdreq) = static_cast<const coal::QueryRequest&>(P.req);  // GJK settings
+      // the hull queries start GJK from the pair's last separating direction and support
+      // vertices (consecutive states of a walk are close): fewer iterations, and the verdict is
+      // still GJK's proof of separation by more than the padded margin
+      P.hreq.gjk_initial_guess = coal::GJKInitialGuess::CachedGuess;
+      P.hdreq.gjk_initial_guess = coal::GJKInitialGuess::CachedGuess;
+    }
+    return int64_t(0);
   });
 }
 
