@@ -110,3 +110,31 @@ def test_pruned_walk_skips_states_in_free_space_and_finds_a_thin_obstacle(lib, p
     order = _segment_order(n)
     assert nat.segment(a, b - a, float(n), order) < len(order)
     assert nat.segment_free(a, b - a, n)[0] is False
+
+
+def test_start_valid_skips_only_the_start(lib, panda):
+    """``start_valid`` (OMPL's motion validators assume a motion's start valid): the walk does not
+    check t = 0, and checks every other state as before."""
+    from manipplan.scene.model import Obstacle, Pose, Scene, Shape
+
+    tip = panda.fk(panda.home)[:3, 3]
+    block = Obstacle("block", Shape("box", size=(0.1, 0.1, 0.1)), Pose(tuple(tip)))
+    chk = make_checker(panda, Scene(obstacles=(block,)), "coal")
+    nat = chk.native
+    assert nat is not None, chk.native_reason
+    away = panda.home.copy()
+    away[0] = 1.5
+    assert not chk.is_valid(panda.home) and chk.is_valid(away)  # the hand in the block; swung away
+    # leaving the block passes through states in it: in collision either way
+    assert not chk.segment_valid(panda.home, away, 0.03)
+    assert not chk.segment_valid(panda.home, away, 0.03, start_valid=True)
+    # from the last state in the block (at this resolution) on: only the start collides
+    n = 400
+    d = np.ascontiguousarray(panda.distance(panda.home, away), dtype=float)
+    Q = panda.home + d * (np.arange(n + 1)[:, None] / n)
+    free = nat.check_batch(Q)
+    k = int(np.argmax(free))
+    assert k > 0 and free[k:].all()
+    a, m = Q[k - 1], n - k + 1  # the states a + (away - a) t / m are Q[k - 1:]
+    assert not nat.segment_free(a, away - a, m)[0]
+    assert nat.segment_free(a, away - a, m, start_valid=True)[0]

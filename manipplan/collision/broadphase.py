@@ -217,16 +217,18 @@ class SphereBroadphaseChecker(CoalChecker):
                 out[m] = self._exact(Q[m], pairs[m, : counts[m]])
             return out
 
-    def segment_valid(self, a: np.ndarray, b: np.ndarray, resolution: float) -> bool:
+    def segment_valid(self, a: np.ndarray, b: np.ndarray, resolution: float, *, start_valid: bool = False) -> bool:
         """Every configuration on a→b at ``resolution`` (both ends included) is valid.
 
         The kernel walks the segment in bisection order and stops at the first state the
         spheres cannot clear; only that state goes to the narrowphase, then the walk goes on.
+        ``start_valid``: the caller knows ``a`` is valid (as OMPL's motion validators assume of a
+        motion's start), so the compiled walk need not check it again.
         """
         with self._lock:
-            return self._segment_valid(a, b, resolution)
+            return self._segment_valid(a, b, resolution, start_valid)
 
-    def _segment_valid(self, a: np.ndarray, b: np.ndarray, resolution: float) -> bool:
+    def _segment_valid(self, a: np.ndarray, b: np.ndarray, resolution: float, start_valid: bool = False) -> bool:
         self._sync()
         a = np.ascontiguousarray(a, dtype=float)
         d = np.ascontiguousarray(self.robot.distance(a, b), dtype=float)
@@ -234,7 +236,7 @@ class SphereBroadphaseChecker(CoalChecker):
         if self.record is not None:
             self.record.append(a + d * (_segment_order(n)[:, None] / n))
         if self.native is not None:  # states proved free by a checked neighbour's clearance are skipped
-            free, checked = self.native.segment_free(a, d, n)
+            free, checked = self.native.segment_free(a, d, n, start_valid)
             self.n_checks += checked
             return free
         order = _segment_order(n)

@@ -18,6 +18,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 import time
@@ -206,6 +207,12 @@ class OmplBridge:
             return bool(checker.is_valid(to_np(state)))
 
         seg = getattr(checker, "segment_valid", None)
+        from ..collision.broadphase import SphereBroadphaseChecker
+
+        if isinstance(checker, SphereBroadphaseChecker):
+            # OMPL's motion validators may assume the motion's start valid (it is a tree vertex
+            # or a checked state): the compiled walk skips it
+            seg = functools.partial(checker.segment_valid, start_valid=True)
 
         class _Motion(ob.MotionValidator):  # type: ignore[misc, name-defined]
             def checkMotion(self, s1: Any, s2: Any, *args: Any) -> bool:  # noqa: N802

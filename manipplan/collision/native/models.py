@@ -214,13 +214,14 @@ class NativeModel(_LibModel):
             self._ok(r)
         return int(r)
 
-    def segment_free(self, a: np.ndarray, d: np.ndarray, n: int) -> tuple[bool, int]:
+    def segment_free(self, a: np.ndarray, d: np.ndarray, n: int, start_valid: bool = False) -> tuple[bool, int]:
         """(every state a + d * t / n, t = 0..n, is free; the states checked): the same verdict as
         :meth:`segment` over those states, with the states that the sphere tests' clearances and
-        motion bounds prove free at a checked neighbour skipped (``mpn_segment_pruned``)."""
+        motion bounds prove free at a checked neighbour skipped (``mpn_segment_pruned``).
+        ``start_valid``: the caller knows ``a`` is free (t = 0 is not checked)."""
         self._a[:] = a
         self._d[:] = d
-        r = self._pruned(self._h, self._aa, self._da, self.dof, int(n), self._sa, self._checked_a)
+        r = self._pruned(self._h, self._aa, self._da, self.dof, int(n), int(start_valid), self._sa, self._checked_a)
         if r < 0:
             self._ok(r)
         return r == 1, int(self._checked[0])

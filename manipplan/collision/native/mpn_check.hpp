@@ -416,12 +416,13 @@ void cull_pairs(Model& m, double span) {
 
 }  // namespace
 
-// The states a + d * t / n, t = 0..n (n >= 1), coarse to fine (the middle of each open interval
-// first), skipping those within the free radius of a state checked free (state_slack). Returns 1
-// if every state is free, 0 at the first state found in collision, -1 on error; *checked = the
-// states checked.
-MPN_API int64_t mpn_segment_pruned(void* h, const double* a, const double* d, int64_t dof, int64_t n, double* q,
-                                   int64_t* checked) {
+// The states a + d * t / n, t = first..n (n >= 1; first 0, or 1 when the caller knows a is free:
+// OMPL's motion validators assume the motion's start valid), coarse to fine (the middle of each
+// open interval first), skipping those within the free radius of a state checked free
+// (state_slack). Returns 1 if every state is free, 0 at the first state found in collision, -1 on
+// error; *checked = the states checked.
+MPN_API int64_t mpn_segment_pruned(void* h, const double* a, const double* d, int64_t dof, int64_t n,
+                                   int64_t first, double* q, int64_t* checked) {
   Model& m = *static_cast<Model*>(h);
   if (!m.ready) return -1;
   return guarded([&] {
@@ -429,7 +430,7 @@ MPN_API int64_t mpn_segment_pruned(void* h, const double* a, const double* d, in
     seg_bounds_for(m, d);
     std::vector<std::pair<int64_t, int64_t>>& todo = m.seg->todo;  // open intervals [lo, hi] of t, a FIFO
     todo.clear();
-    todo.emplace_back(0, n);
+    todo.emplace_back(first > 0 && n >= 1 ? int64_t(1) : int64_t(0), n);
     int64_t cnt = 0;
     struct Uncull {  // the culling lasts this walk only (also when it throws)
       Model& m;
@@ -446,7 +447,7 @@ MPN_API int64_t mpn_segment_pruned(void* h, const double* a, const double* d, in
         return int64_t(0);
       }
       if (head == 0 && n >= CULL_MIN_STATES)  // the first state (the middle): cull for the rest
-        cull_pairs(m, double(std::max(mid, n - mid)) / double(n));
+        cull_pairs(m, double(std::max(mid - lo, n - mid)) / double(n));
       int64_t k = 0;
       if (hi > lo) {  // the states within k steps of mid are free
         const int64_t need = std::max(mid - lo, hi - mid);
