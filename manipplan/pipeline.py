@@ -119,12 +119,14 @@ def run(problem: PlanningProblem, options: PipelineOptions | None = None, *,
     dense_path = certified is not None and bool(res.extra.get("grazing_segments"))
     if dense_path:  # the path itself passes within the certificate's tolerance (0.1 mm) of a body
         certified = None  # and was checked densely: so is its timed spline (no proof possible)
-    timed = _retime(out, path, lower, upper, certified)
+    clearance = _Clearance(out, certified)  # begun on each timed trajectory, beside its checks
+    timed = _retime(out, path, lower, upper, certified, clearance)
     if timed is None or not _check_answer(out, timed, context, certified, dense_path):
+        clearance.finish()  # not needed: let it end before the validator is used again
         return _finish(out, t_start)
     t2 = time.perf_counter()
-    sing = _analyse(out, path, certified)
-    out.timings["analysis"] = time.perf_counter() - t2
+    sing = _analyse(out, path, clearance)
+    out.timings["analysis"] = time.perf_counter() - t2 + clearance.start_time
     out.trajectory = timed.trajectory
     from .singularity import SingularityStatus
 
@@ -174,7 +176,7 @@ def _collision_free_fn(problem: PlanningProblem) -> Any:  # noqa: ANN401
 
 
 def _retime(out: Outcome, path: np.ndarray, lower: np.ndarray, upper: np.ndarray,
-            certified: Any) -> Any:  # noqa: ANN401
+            certified: Any, clearance: _Clearance) -> Any:  # noqa: ANN401
     """TOPP-RA, then limits at 1 kHz (torque whenever the robot has effort limits), jerk: the
     ``TimedResult``, or None with ``out`` saying why. The timed spline is certified piece by piece
     while retiming (continuous motion; the pieces refused are densified), instead of sampled and
@@ -189,7 +191,7 @@ def _retime(out: Outcome, path: np.ndarray, lower: np.ndarray, upper: np.ndarray
             problem.robot, path, velocity_scaling=opts.velocity_scaling,
             acceleration_scaling=opts.acceleration_scaling, torque=opts.torque_limits,
             jerk=opts.jerk_scaling, is_collision_free=_collision_free_fn(problem),
-            position_lower=lower, position_upper=upper, certify=certify,
+            position_lower=lower, position_upper=upper, certify=certify, on_retimed=clearance.start,
         )
     except TimingError as exc:
         out.status, out.message = Status.TIMING_FAILED, f"time parameterization failed: {exc}"
@@ -197,7 +199,7 @@ def _retime(out: Outcome, path: np.ndarray, lower: np.ndarray, upper: np.ndarray
         return None
     out.timing = timed
     traj = timed.trajectory
-    out.timings["retime"] = time.perf_counter() - t0 - timed.timings.get("check", 0.0)
+    out.timings["retime"] = time.perf_counter() - t0 - timed.timings.get("check", 0.0) - clearance.start_time
     if traj.path_repairs:
         out.warnings.append(
             f"the timed spline cut a corner into collision; repaired by densifying the path "
@@ -272,9 +274,10 @@ def _check_collisions(out: Outcome, traj: Any, context: PlanningContext, certifi
     return True
 
 
-def _analyse(out: Outcome, path: np.ndarray, certified: Any) -> Any:  # noqa: ANN401
+def _analyse(out: Outcome, path: np.ndarray, clearance: _Clearance) -> Any:  # noqa: ANN401
     """Analysis of the checked trajectory: trapezoidal baseline, singularities (the
-    ``SingularityResult``, returned and kept in ``out``), clearance."""
+    ``SingularityResult``, returned and kept in ``out``), clearance (``clearance``: the profile
+    begun on the trajectory while it was checked)."""
     from .singularity import SingularityOptions, filter_trajectory, robot_jacobians
     from .timing import trapezoidal
 
@@ -291,10 +294,7 @@ def _analyse(out: Outcome, path: np.ndarray, certified: Any) -> Any:  # noqa: AN
     sing = filter_trajectory(traj, robot.jacobian, options=sopts, rate_hz=opts.analysis_rate_hz,
                              jacobians_fn=robot_jacobians(robot))
     out.singularity = sing
-    n = max(2, opts.clearance_samples)
-    ts = np.linspace(0.0, traj.duration, n)
-    qs, _, _ = traj.sample(ts)
-    _clearance(out, problem, ts, qs, certified)
+    clearance.record(traj)
     return sing
 
 
@@ -348,22 +348,64 @@ def _path_checks(problem: PlanningProblem, res: PlanResult) -> list[str]:
     return out
 
 
-def _clearance(out: Outcome, problem: PlanningProblem, ts: np.ndarray, qs: np.ndarray, certified: Any) -> None:  # noqa: ANN401
-    """The clearance profile, its minimum and the closest pair: computed once, here (the report
-    reads these fields). From the sphere model's distance bounds, with coal's exact distance
-    only for the pairs that can be the closest; the plain coal query per state otherwise."""
+class _Clearance:
+    """The clearance profile of the answer's trajectory at ``options.clearance_samples`` times,
+    computed once. ``start(traj)`` (time_path's ``on_retimed``) begins it on each timed trajectory:
+    with the compiled certified search the profile runs on the library's own thread while the
+    trajectory's limits, its checks and the singularity filter run here; ``record(traj)`` puts it
+    in the outcome (computing it now if it was begun on another trajectory, or never)."""
+
+    def __init__(self, out: Outcome, certified: Any) -> None:  # noqa: ANN401
+        self.out, self.certified = out, certified
+        self.traj: Any = None
+        self.ts: np.ndarray | None = None
+        self.pending: Any = None  # () -> (d, arg)
+        self.start_time = 0.0  # [s] spent beginning it (counted in "analysis")
+
+    def _samples(self, traj: Any) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN401
+        ts = np.linspace(0.0, traj.duration, max(2, self.out.options.clearance_samples))
+        return ts, traj.sample(ts)[0]
+
+    def start(self, traj: Any) -> None:  # noqa: ANN401
+        if self.certified is None or self.certified.native_search is None:
+            return  # computed in record(), as it always was
+        t0 = time.perf_counter()
+        self.finish()
+        self.ts, qs = self._samples(traj)
+        self.traj, self.pending = traj, self.certified.clearance_profile_start(qs)
+        self.start_time += time.perf_counter() - t0
+
+    def finish(self) -> Any:  # noqa: ANN401
+        """Wait for the profile begun last (its (d, arg), or None)."""
+        pending, self.pending = self.pending, None
+        return pending() if pending is not None else None
+
+    def record(self, traj: Any) -> None:  # noqa: ANN401
+        out, certified = self.out, self.certified
+        if traj is self.traj and self.pending is not None:
+            ts, (d, arg) = self.ts, self.finish()
+            pairs = [certified.pair_names(int(a)) if a >= 0 else ("", "") for a in arg]
+        else:
+            self.finish()
+            ts, qs = self._samples(traj)
+            d, pairs = _clearance(out.problem, qs, certified)
+        assert ts is not None
+        out.clearance_pairs = pairs
+        out.clearance_t, out.clearance = ts, d
+        if np.isfinite(d).any():
+            k = int(np.nanargmin(d))
+            out.min_clearance, out.min_clearance_time = float(d[k]), float(ts[k])
+            out.min_clearance_pair = out.clearance_pairs[k]
+
+
+def _clearance(problem: PlanningProblem, qs: np.ndarray, certified: Any) -> tuple[np.ndarray, list[tuple[str, str]]]:  # noqa: ANN401
+    """The clearance of each row of ``qs`` and its closest pair. From the sphere model's distance
+    bounds, with coal's exact distance only for the pairs that can be the closest; the plain coal
+    query per state otherwise."""
     if certified is not None:
         d, arg = certified.clearance_profile(qs)
-        out.clearance_pairs = [certified.pair_names(int(a)) if a >= 0 else ("", "") for a in arg]
-    elif hasattr(problem.checker, "closest"):
+        return d, [certified.pair_names(int(a)) if a >= 0 else ("", "") for a in arg]
+    if hasattr(problem.checker, "closest"):
         rows = [problem.checker.closest(q) for q in qs]
-        d = np.array([r[0] for r in rows])
-        out.clearance_pairs = [(r[1], r[2]) for r in rows]
-    else:
-        d = np.array([problem.checker.min_distance(q) for q in qs])
-        out.clearance_pairs = [("", "")] * len(d)
-    out.clearance_t, out.clearance = ts, d
-    if np.isfinite(d).any():
-        k = int(np.nanargmin(d))
-        out.min_clearance, out.min_clearance_time = float(d[k]), float(ts[k])
-        out.min_clearance_pair = out.clearance_pairs[k]
+        return np.array([r[0] for r in rows]), [(r[1], r[2]) for r in rows]
+    return np.array([problem.checker.min_distance(q) for q in qs]), [("", "")] * len(qs)

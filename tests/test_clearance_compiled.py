@@ -59,3 +59,45 @@ def test_compiled_clearance_profile_is_the_python_one(scene, tmp_path):
     d_n, a_n = native.clearance_profile(Q)
     d_p, a_p = python.clearance_profile(Q)
     assert np.allclose(d_n, d_p, rtol=0, atol=1e-9) and np.array_equal(a_n, a_p)
+
+
+def test_clearance_started_on_the_library_thread_is_the_same(tmp_path):
+    """``clearance_profile_start`` (the profile on the library's own thread, read later) gives the
+    synchronous profile; a call made on the model meanwhile waits for it and is still right."""
+    from manipplan.resolve import robot_for_spec
+    from manipplan.scene import load_scene
+
+    spec = load_scene(_mesh_scene(tmp_path))
+    robot = robot_for_spec(spec)
+    v = CertifiedValidator(make_checker(robot, spec.scene))
+    if v.native_search is None:
+        pytest.skip("the compiled library is not available here (tests/test_native.py says why)")
+    Q = np.random.default_rng(3).uniform(robot.lower, robot.upper, (200, robot.dof))
+    want_d, want_a = v.clearance_profile(Q)
+    read = v.clearance_profile_start(Q)
+    pairs = np.arange(min(5, v.native_search.P))
+    mid = v.native_search.distances(Q[0], pairs)  # waits for the profile, then answers
+    np.testing.assert_array_equal(mid, v.native_search.distances(Q[0], pairs))
+    d, a = read()
+    np.testing.assert_array_equal(d, want_d)
+    np.testing.assert_array_equal(a, want_a)
+    again = v.clearance_profile_start(Q[:50])  # one after another on the same model
+    np.testing.assert_array_equal(again()[0], want_d[:50])
+
+
+def test_the_answer_reports_the_clearance_of_its_own_trajectory():
+    """The pipeline begins the profile on each timed trajectory while it is checked: the report's
+    profile is the certified validator's on the returned trajectory's samples."""
+    from manipplan.pipeline import run
+    from manipplan.resolve import problem_from_spec
+    from manipplan.scene import load_scene
+
+    prob = problem_from_spec(load_scene(SCENES / "panda_table.yaml"))
+    out = run(prob)
+    assert out.ok, out.message
+    ts = np.linspace(0.0, out.trajectory.duration, len(out.clearance))
+    np.testing.assert_allclose(out.clearance_t, ts)
+    v = CertifiedValidator(prob.checker)
+    d, _arg = v.clearance_profile(out.trajectory.sample(ts)[0])
+    np.testing.assert_allclose(out.clearance, d, rtol=0, atol=1e-12)
+    assert out.min_clearance == pytest.approx(float(d.min()), abs=1e-12)

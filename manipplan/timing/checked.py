@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -94,6 +95,7 @@ def time_path(
     position_upper: np.ndarray | None = None,
     rate_hz: float = 1000.0,
     certify: Any = None,
+    on_retimed: Callable[[Trajectory], None] | None = None,
 ) -> TimedResult:
     """Time ``path`` (N, dof) for ``robot`` under all of its limits; see the module docstring.
 
@@ -101,18 +103,25 @@ def time_path(
     robot has effort limits) and the path re-timed under them only if exceeded. ``jerk`` is a
     scaling in (0, 1] of ``robot.jerk_limits`` (None: no jerk limit). ``certify``: see
     :func:`~manipplan.timing.retime_validated` (the timed spline certified instead of sampled).
+    ``on_retimed(traj)`` is called with each collision-checked TOPP-RA trajectory before its
+    limits are checked (e.g. to begin work on it meanwhile); the result's trajectory is the last
+    one it was called with, unless a jerk limit replaced it.
     """
     if jerk is not None and not (isinstance(jerk, int | float) and 0 < jerk <= 1):
         raise TimingError(f"jerk scaling must be in (0, 1] or None, got {jerk!r}")
     job = _TimingJob(robot, path, velocity_scaling, acceleration_scaling, torque, is_collision_free,
                      position_lower, position_upper, rate_hz, certify)
     traj = job.retime(torque)
+    if on_retimed is not None:
+        on_retimed(traj)
     lim = job.check(traj, None)
     mode = TorqueCheck.CONSTRAINED if torque else (TorqueCheck.CHECKED if job.effort else TorqueCheck.NOT_CHECKED)
     before = math.nan
     if job.effort and not torque and _torque_violated(lim):
         before = 100.0 * float(np.max(lim.torque_utilisation))  # type: ignore[arg-type]
         traj = job.retime(True)
+        if on_retimed is not None:
+            on_retimed(traj)
         lim = job.check(traj, None)
         mode = TorqueCheck.RETIMED
     jmax = None if jerk is None else np.asarray(robot.jerk_limits, dtype=float) * float(jerk)

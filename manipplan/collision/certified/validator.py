@@ -17,6 +17,8 @@ from .search import _max_abs_quadratic, certify_segments, certify_spline
 from .tables import PairTables, build_tables
 
 if TYPE_CHECKING:
+    from collections.abc import Callable
+
     from ...robot import Robot
     from ..base import CollisionChecker
 
@@ -294,6 +296,24 @@ class CertifiedValidator:
         res = CertifiedPathCheck(True, self.n_queries - n0, 0.0, n_exact=self.n_exact - x0, min_clearance=worst)
         self._certified_splines = [*self._certified_splines[-3:], (sp, res)]
         return res, bad
+
+    def clearance_profile_start(self, Q: np.ndarray) -> Callable[[], tuple[np.ndarray, np.ndarray]]:
+        """:meth:`clearance_profile` of ``Q``, begun now and read by calling what this returns:
+        with the compiled search the profile runs on the library's own thread meanwhile (the
+        caller's Python goes on); otherwise it is computed when read."""
+        Q = np.ascontiguousarray(np.atleast_2d(np.asarray(Q, dtype=float)))
+        pd = self.distances  # rebuilt first if a held joint moved
+        if self.native_search is None or Q.shape[1:] != (self.robot.dof,):
+            return lambda: self.clearance_profile(Q)
+        job = self.native_search.clearance_start(Q)
+
+        def result() -> tuple[np.ndarray, np.ndarray]:
+            out, arg, n_hull, n_mesh = job()
+            pd.n_hull += n_hull
+            pd.n_exact += n_mesh
+            return out, arg
+
+        return result
 
     def clearance_profile(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Clearance of each row of ``Q`` [m] (robot and attached objects vs the world, no

@@ -41,13 +41,13 @@ from pathlib import Path
 
 import numpy as np
 
-ABI = 4
+ABI = 5
 SOURCE = Path(__file__).with_name("mpnative.cpp")  # the one translation unit the build compiles
 # ... and the parts it includes (mpn_*.hpp beside it): the build key hashes them all
 HEADERS = ("mpn_model.hpp", "mpn_setup.hpp", "mpn_check.hpp", "mpn_certify.hpp", "mpn_distance.hpp")
 # -O3: ~25 % faster than -O2 on the MBM states (vectorized sphere loops); no -ffast-math (coal's
 # answers must not change) and no -march=native (the cache folder may be shared by other machines)
-FLAGS = ("-O3", "-fno-math-errno", "-std=c++17", "-fPIC", "-shared", "-fvisibility=hidden", "-DNDEBUG",
+FLAGS = ("-O3", "-fno-math-errno", "-std=c++17", "-fPIC", "-shared", "-pthread", "-fvisibility=hidden", "-DNDEBUG",
          "-Wno-deprecated-declarations")
 _DEFAULT_DEFS = ("COAL_HAS_OCTOMAP", "COAL_HAVE_OCTOMAP")
 
@@ -244,6 +244,8 @@ def _load(path: str) -> ctypes.CDLL:
                                  p, p, p], i64),
         "mpn_certify": ([vp, i64, i64, p, p, p, ctypes.c_double, i64, p, p], i64),
         "mpn_clearance": ([vp, p, i64, p, p, p], i64),
+        "mpn_clearance_start": ([vp, p, i64, p, p, p], i64),
+        "mpn_join": ([vp], i64),
     }
     for name, (args, res) in sigs.items():
         f = getattr(lib, name)

@@ -11,8 +11,10 @@ the same pair on the hulls. Its answers are ``pin.computeDistance``'s on those m
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import threading
+from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
@@ -70,7 +72,18 @@ class NativeCertifier(_LibModel):
         self._qa, self._pa, self._oa = _p(self._q), _p(self._pairs), _p(self._out)
         self._dist = lib.mpn_distances
         self._cnt = np.zeros(2, dtype=np.int64)
+        self._job: _Job | None = None  # a clearance profile running on the library's thread
         self._arrs.clear()  # the library copied them
+
+    @contextlib.contextmanager
+    def _locked(self) -> Iterator[None]:
+        """The model's lock, once a clearance profile started here has finished (its result is
+        kept for its caller)."""
+        job = self._job
+        if job is not None:
+            job.wait()
+        with self.lock:
+            yield
 
     def set_tables(self, t: Any, m: Any, hull_exact: np.ndarray) -> None:  # noqa: ANN401
         """Give the search its tables: ``t`` the certified PairTables, ``m`` the sphere model
@@ -94,7 +107,7 @@ class NativeCertifier(_LibModel):
         if n > len(self._pairs):  # a pair listed more than once
             return np.concatenate([self.distances(q, pairs[k:k + len(self._pairs)], hull)
                                    for k in range(0, n, len(self._pairs))])
-        with self.lock:
+        with self._locked():
             self._q[:] = q
             self._pairs[:n] = pairs
             if hull:
@@ -125,25 +138,68 @@ class NativeCertifier(_LibModel):
             # the library reads these sizes: any other shape would be read out of bounds
             raise ValueError(f"certify: inconsistent shapes {A.shape}, {D.shape}, {absd.shape} (dof {dof})")
         out = np.zeros((K, HEAD + dof))
-        with self.lock:
+        with self._locked():
             self._cnt[:] = 0
             self._ok(self._lib.mpn_certify(self._h, int(kind), K, _p(A) if A.size else 0, _p(D) if D.size else 0,
                                            _p(absd) if absd.size else 0, float(tol), int(budget), _p(out),
                                            _p(self._cnt)))
             return out, int(self._cnt[0]), int(self._cnt[1])
 
-    def clearance(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, int]:
-        """``CertifiedValidator.clearance_profile`` compiled (``mpn_clearance``): per row of Q the
-        clearance [m] and closest world pair (-1: none), plus the hull and mesh distances asked."""
+    def clearance_start(self, Q: np.ndarray) -> Callable[[], tuple[np.ndarray, np.ndarray, int, int]]:
+        """:meth:`clearance` of Q on the library's own thread (``mpn_clearance_start``): returns
+        at once a call that waits for it and returns what :meth:`clearance` would. Meanwhile
+        the caller's Python runs (the thread does not need the interpreter); any other call on
+        this model waits for the profile first."""
+        Q, out, arg = self._clearance_arrays(Q)
+        job = _Job(self, Q, out, arg)
+        with self._locked():
+            self._ok(self._lib.mpn_clearance_start(self._h, _p(Q) if Q.size else 0, len(Q), _p(out) if len(Q) else 0,
+                                                   _p(arg) if len(Q) else 0, _p(job.cnt)))
+            self._job = job
+        return job.result
+
+    def _clearance_arrays(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if not self.searches:
             raise NativeUnavailable("the certified search's tables are not set")
         Q = np.ascontiguousarray(np.atleast_2d(Q), dtype=np.float64)
         if Q.ndim != 2 or Q.shape[1] != self.dof:
             raise ValueError(f"clearance: expected configurations of shape (n, {self.dof}), got {Q.shape}")
-        out = np.empty(len(Q))
-        arg = np.empty(len(Q), dtype=np.int64)
-        with self.lock:
+        return Q, np.empty(len(Q)), np.empty(len(Q), dtype=np.int64)
+
+    def clearance(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, int, int]:
+        """``CertifiedValidator.clearance_profile`` compiled (``mpn_clearance``): per row of Q the
+        clearance [m] and closest world pair (-1: none), plus the hull and mesh distances asked."""
+        Q, out, arg = self._clearance_arrays(Q)
+        with self._locked():
             self._cnt[:] = 0
             self._ok(self._lib.mpn_clearance(self._h, _p(Q) if Q.size else 0, len(Q), _p(out) if len(Q) else 0,
                                              _p(arg) if len(Q) else 0, _p(self._cnt)))
             return out, arg, int(self._cnt[0]), int(self._cnt[1])
+
+
+class _Job:
+    """A clearance profile running on the library's thread (:meth:`NativeCertifier.clearance_start`):
+    its arrays stay alive with it; :meth:`wait` joins it once (under the model's lock)."""
+
+    def __init__(self, owner: NativeCertifier, Q: np.ndarray, out: np.ndarray, arg: np.ndarray) -> None:
+        self.owner, self.Q, self.out, self.arg = owner, Q, out, arg
+        self.cnt = np.zeros(2, dtype=np.int64)
+        self._rc: int | None = None
+        self._err = ""
+
+    def wait(self) -> None:
+        o = self.owner
+        with o.lock:
+            if self._rc is None:
+                self._rc = int(o._lib.mpn_join(o._h))
+                if self._rc < 0:
+                    self._err = o._lib.mpn_last_error().decode(errors="replace")
+                if o._job is self:
+                    o._job = None
+
+    def result(self) -> tuple[np.ndarray, np.ndarray, int, int]:
+        self.wait()
+        if self._rc is not None and self._rc < 0:
+            raise NativeUnavailable(self._err)
+        return self.out, self.arg, int(self.cnt[0]), int(self.cnt[1])
+

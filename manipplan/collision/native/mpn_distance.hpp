@@ -115,3 +115,50 @@ MPN_API int64_t mpn_clearance(void* h, const double* Q, int64_t M, double* out, 
     return int64_t(0);
   });
 }
+
+namespace {
+
+// A call running on a thread of its own, and what it returned (its error message: g_error is
+// per thread).
+struct Background {
+  std::thread th;
+  int64_t rc = 0;
+  std::string err;
+};
+
+}  // namespace
+
+// mpn_clearance on a thread of its own, returning at once (0, or -1 if it could not start): the
+// caller keeps Q, out, arg and cnt alive and makes no other call on this model until mpn_join,
+// which waits for it and returns what it returned. Lets the profile run beside the caller's
+// other work (the caller's interpreter lock is not held by the thread).
+MPN_API int64_t mpn_clearance_start(void* h, const double* Q, int64_t M, double* out, int64_t* arg, int64_t* cnt) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    if (m.bg) {
+      g_error = "mpn_clearance_start: a call is already running on this model (mpn_join first)";
+      return int64_t(-1);
+    }
+    auto b = std::make_unique<Background>();
+    Background* bp = b.get();
+    bp->th = std::thread([h, Q, M, out, arg, cnt, bp] {
+      bp->rc = mpn_clearance(h, Q, M, out, arg, cnt);
+      if (bp->rc < 0) bp->err = g_error;
+    });
+    m.bg = std::move(b);
+    return int64_t(0);
+  });
+}
+
+// Wait for the call mpn_clearance_start began (0 if none): its return value, its error in
+// mpn_last_error.
+MPN_API int64_t mpn_join(void* h) {
+  Model& m = *static_cast<Model*>(h);
+  if (!m.bg) return 0;
+  m.bg->th.join();
+  const int64_t rc = m.bg->rc;
+  if (rc < 0) g_error = m.bg->err;
+  m.bg.reset();
+  return rc;
+}
+

@@ -62,6 +62,7 @@ std::vector<T> copy(const T* p, int64_t n) {
 
 struct Cert;
 struct SegBounds;
+struct Background;
 
 struct Model {
   // kinematics (see broadphase.kinematic_arrays)
@@ -97,6 +98,7 @@ struct Model {
   bool ready = false;
   std::unique_ptr<SegBounds> seg;  // the pruned segment walk's motion-bound tables (built at its first use)
   std::unique_ptr<Cert> cert;  // the certified search's tables (mpn_cert_set_tables)
+  std::unique_ptr<Background> bg;  // a call running on its own thread (mpn_clearance_start)
   ~Model();
 };
 

@@ -29,6 +29,7 @@
 #include <exception>
 #include <memory>
 #include <string>
+#include <thread>
 #include <vector>
 
 #define MPN_API extern "C" __attribute__((visibility("default")))
@@ -43,8 +44,10 @@
 
 namespace {
 
-// here, where Cert and SegBounds are complete
-Model::~Model() = default;
+// here, where Cert, SegBounds and Background are complete
+Model::~Model() {
+  if (bg && bg->th.joinable()) bg->th.join();  // its thread uses this model
+}
 Cert::~Cert() = default;
 
 }  // namespace
