@@ -320,7 +320,33 @@ def test_uncertified_pieces_and_the_certified_spline_cache(wall):
     n = cert.n_queries
     again = cert.validate_trajectory(free)
     assert again.ok and cert.n_queries == n  # answered from the cache
-    assert cert.validate_trajectory(_timed(robot, [qa, qc, robot.home])).ok and cert.n_queries > n
+    # the same path timed again: a new spline object with the same geometry, still cached
+    assert cert.validate_trajectory(_timed(robot, [qa, qc, robot.home])).ok and cert.n_queries == n
+    assert list(cert.uncertified_pieces(through)) == list(bad) and cert.n_queries == n
+    qd = qc.copy()
+    qd[0] = -0.2
+    assert cert.validate_trajectory(_timed(robot, [qa, qd, robot.home])).ok and cert.n_queries > n
+
+
+def test_the_certified_spline_cache_forgets_on_a_held_joint_change():
+    """A spline certified with the fingers at one opening is certified again when they move
+    (the certificate depends on the held joints)."""
+    from manipplan.robot import Robot
+    from manipplan.scene.model import Obstacle, Pose, Scene, Shape
+
+    robot = Robot.load("panda")
+    tip = robot.fk(robot.home)[:3, 3]
+    scene = Scene(obstacles=(Obstacle("block", Shape("box", size=(0.1, 0.1, 0.1)), Pose(tuple(tip + [0.0, 0.0, -0.3]))),))
+    cert = CertifiedValidator(make_checker(robot, scene))
+    q2 = robot.home.copy()
+    q2[0] += 0.5
+    traj = _timed(robot, [robot.home, q2])
+    assert cert.validate_trajectory(traj).ok
+    n = cert.n_queries
+    assert cert.validate_trajectory(traj).ok and cert.n_queries == n
+    finger = robot.fixed_joint_names[0]
+    robot.set_fixed_joints({finger: 0.01})
+    assert cert.validate_trajectory(traj).ok and cert.n_queries > n
 
 
 def test_clearance_profile_is_coal_where_it_matters(wall):

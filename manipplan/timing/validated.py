@@ -11,7 +11,8 @@ import numpy as np
 from manipplan.errors import TimingError
 from manipplan.timing.limits import _vector
 from manipplan.timing.options import CollisionFreeFn, TimingOptions, TorqueFn
-from manipplan.timing.prepare import _arc_length, _prepare, _Problem, _source_location
+from manipplan.timing.prepare import _arc_length, _pieces, _prepare, _Problem, _source_location
+from manipplan.timing.spline import PiecewiseCubic, not_a_knot
 from manipplan.timing.topp import _retime_problem
 from manipplan.timing.trajectory import TimedPath, Trajectory, _uniform_times
 
@@ -265,6 +266,16 @@ def retime_validated(
     inserted = 0
     passes = 0
     while True:
+        if certify is not None and passes < opts.max_path_repairs and len(prob.knots) >= 2:
+            # the spline TOPP-RA will time is the knots' geometry alone: certify it first, and
+            # densify without timing a path that would be refused (the certificate of the timed
+            # spline below is then answered from the validator's cache)
+            early = _certified_bad_segments(_Geometry(prob), prob, certify, lo, hi, opts.position_tolerance)
+            if early is not None and len(early):
+                prob, k = _densify(prob, _marked(prob, early))
+                inserted += k
+                passes += 1
+                continue
         traj = _retime_problem(prob)
         if traj.duration == 0.0:
             return traj
@@ -277,11 +288,35 @@ def retime_validated(
             segs = _sampled_bad_segments(traj, prob, is_collision_free, certify, lo, hi, passes, inserted)
         if not len(segs):
             return traj.with_info(path_repairs=passes, inserted_waypoints=inserted)
-        marked = np.unique(np.concatenate([segs - 1, segs, segs + 1]))
-        marked = marked[(marked >= 0) & (marked < len(prob.knots) - 1)]
-        prob, k = _densify(prob, marked)
+        prob, k = _densify(prob, _marked(prob, segs))
         inserted += k
         passes += 1
+
+
+class _Geometry:
+    """The geometric path TOPP-RA times for ``prob`` (each rest-to-rest piece's not-a-knot spline
+    through its knots, joined: the same arrays as the timed trajectory's ``_spline`` when no
+    piece is re-split), as a timed path at one unit of path length per second (``sample``,
+    ``duration``, ``waypoints``: what a ``certify`` callable may read of a trajectory; the
+    certificate itself reads only the spline)."""
+
+    def __init__(self, prob: _Problem) -> None:
+        self._spline = PiecewiseCubic.join([not_a_knot(prob.s_knots[a : b + 1], prob.knots[a : b + 1])
+                                            for a, b in _pieces(prob.knot_stop)])
+        self.duration = float(prob.s_knots[-1] - prob.s_knots[0])
+        self.waypoints = prob.knots
+        self._s0 = float(prob.s_knots[0])
+
+    def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        s = np.clip(np.asarray(t, dtype=float) + self._s0, self._s0, self._s0 + self.duration)
+        sp = self._spline
+        return sp(s), sp(s, 1), sp(s, 2)
+
+
+def _marked(prob: _Problem, segs: np.ndarray) -> np.ndarray:
+    """The knot segments to bisect for the refused ones: they and their neighbours."""
+    marked = np.unique(np.concatenate([segs - 1, segs, segs + 1]))
+    return marked[(marked >= 0) & (marked < len(prob.knots) - 1)]
 
 
 def _check_waypoints(prob: _Problem, is_collision_free: CollisionFreeFn | None, lo: np.ndarray | None,

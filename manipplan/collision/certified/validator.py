@@ -69,7 +69,8 @@ class CertifiedValidator:
         self.max_configs = int(max_configs)
         self.n_queries = 0  # configurations evaluated
         self.n_segments = 0
-        self._certified_splines: list[tuple[Any, CertifiedPathCheck]] = []  # (spline, result)
+        # the last splines certified: (spline, result, every refused piece); looked up by content
+        self._certified_splines: list[tuple[Any, CertifiedPathCheck, list[int]]] = []
         self._held_version = getattr(self.robot, "held_version", 0)
         self._tables, self._distances = self._build(src)
 
@@ -84,6 +85,7 @@ class CertifiedValidator:
             n_exact, n_hull = self._distances.n_exact, self._distances.n_hull
             self._tables, self._distances = self._build(self.source)
             self._distances.n_exact, self._distances.n_hull = n_exact, n_hull
+            self._certified_splines = []  # certified with the other held values
 
     def _build(self, src: Any) -> tuple[PairTables, PairDistances]:  # noqa: ANN401 - SphereBroadphaseChecker
         """The pair tables and pair distances of ``src`` (compiled when the library is available);
@@ -250,22 +252,35 @@ class CertifiedValidator:
         the cubic's coefficients). ``segment`` of a failure is the spline piece; ``first_invalid_q``
         the configuration found touching (or least clear).
 
-        A spline already certified by this validator (the same object, e.g. by
-        :meth:`uncertified_pieces` during collision-aware retiming) is not certified again."""
-        sp = getattr(traj, "_spline", None)
-        if sp is not None and getattr(traj, "duration", 0.0) != 0.0:
-            for done, res in self._certified_splines:
-                if done is sp:
-                    return res
+        A spline already certified by this validator (the same breakpoints and coefficients, e.g.
+        by :meth:`uncertified_pieces` during collision-aware retiming) is not certified again."""
+        hit = self._certified(traj)
+        if hit is not None:
+            return hit[0]
         res, _bad = self._certify_pieces(traj, first_only=True)
         return res
+
+    def _certified(self, traj: Any) -> tuple[CertifiedPathCheck, list[int]] | None:  # noqa: ANN401
+        """The result and refused pieces of a spline certified before with the same breakpoints
+        and coefficients as ``traj``'s (the same geometric path), or None."""
+        self._sync()  # a held joint moved: what was certified before no longer holds
+        sp = getattr(traj, "_spline", None)
+        if sp is None or getattr(traj, "duration", 0.0) == 0.0:
+            return None
+        for done, res, bad in self._certified_splines:
+            if done is sp or (done.c.shape == sp.c.shape and np.array_equal(done.x, sp.x)
+                              and np.array_equal(done.c, sp.c)):
+                return res, bad
+        return None
 
     def uncertified_pieces(self, traj: Any) -> np.ndarray:  # noqa: ANN401 - timing.Trajectory
         """Indices of the spline pieces of ``traj`` (intervals of its ``_spline.x``) that could not
         be certified free (every piece is tried; empty: the whole timed path is certified, and
         :meth:`validate_trajectory` of the same spline then answers without certifying again).
-        -1 when the trajectory has no spline and its single configuration is not free."""
-        res, bad = self._certify_pieces(traj, first_only=False)
+        -1 when the trajectory has no spline and its single configuration is not free. A spline
+        certified before (the same breakpoints and coefficients) is answered from that."""
+        hit = self._certified(traj)
+        res, bad = hit if hit is not None else self._certify_pieces(traj, first_only=False)
         return np.asarray(bad if not res.ok else [], dtype=np.int64)
 
     def _certify_pieces(self, traj: Any, first_only: bool) -> tuple[CertifiedPathCheck, list[int]]:  # noqa: ANN401
@@ -290,11 +305,14 @@ class CertifiedValidator:
             k = bad[0]
             q_bad, info = failed[k]
             worst = min(worst, info.get("min_clearance", math.inf))
-            return CertifiedPathCheck(False, self.n_queries - n0, 0.0, None, q_bad, k,
-                                      evidence=self._evidence(info), n_exact=self.n_exact - x0,
-                                      min_clearance=worst), (bad[:1] if first_only else bad)
+            res = CertifiedPathCheck(False, self.n_queries - n0, 0.0, None, q_bad, k,
+                                     evidence=self._evidence(info), n_exact=self.n_exact - x0,
+                                     min_clearance=worst)
+            # certify_spline tries every piece: ``bad`` is all of the spline's refusals
+            self._certified_splines = [*self._certified_splines[-3:], (sp, res, bad)]
+            return res, (bad[:1] if first_only else bad)
         res = CertifiedPathCheck(True, self.n_queries - n0, 0.0, n_exact=self.n_exact - x0, min_clearance=worst)
-        self._certified_splines = [*self._certified_splines[-3:], (sp, res)]
+        self._certified_splines = [*self._certified_splines[-3:], (sp, res, bad)]
         return res, bad
 
     def clearance_profile_start(self, Q: np.ndarray) -> Callable[[], tuple[np.ndarray, np.ndarray]]:
