@@ -151,6 +151,11 @@ namespace {
 
 constexpr double SEG_SLACK = 1e-9;  // [m] on every clearance: FK rounding between two evaluations
 constexpr int64_t CULL_MIN_STATES = 4;  // shorter walks do not pay for cull_pairs
+// coal on the pairs near contact (their hulls' distance, the meshes with a widened margin) only
+// when it could skip at least this many states: below, it costs more than the states it saves
+// (replays of the checks of 24 Panda / 18 UR5 MBM answers: 1 step 8.2 / 74.5 ms per answer,
+// 4 steps 7.9 / 60.1 ms, never 8.0 / 60.6 ms; the same verdicts)
+constexpr double NEAR_MIN_STEPS = 4.0;
 
 // The moving joints above `frame` (itself included) as bound terms for a point at distance `llen`
 // from the frame's origin whose balls reach `w` beyond it; joints with skip[k] set are left out.
@@ -336,8 +341,8 @@ double state_slack(Model& m, double want, double step) {
   }
   // the pairs near contact: first their hulls' distances (a clearance, as the spheres give),
   // then coal on the meshes for those the hulls cannot clear, for the distance the others allow
-  // (not below one step)
-  if (!near.empty() && s < step) return 0.0;
+  // (not below NEAR_MIN_STEPS steps)
+  if (!near.empty() && s < NEAR_MIN_STEPS * step) return 0.0;
   size_t keep = 0;
   for (size_t j = 0; j < near.size(); ++j) {
     const double c = hull_clearance(m, near[j].first);
@@ -348,7 +353,7 @@ double state_slack(Model& m, double want, double step) {
     near[keep++] = near[j];
   }
   near.resize(keep);
-  if (s < step) return 0.0;
+  if (!near.empty() && s < NEAR_MIN_STEPS * step) return 0.0;
   for (const auto& [pid, B] : near)
     if (!clear_by(m, pid, B * s + SEG_SLACK)) return 0.0;
   return s;
