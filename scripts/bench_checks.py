@@ -2,7 +2,7 @@
 cost per answer, and the pruned segment walk against the full walk in the same run.
 
 ``manipplan.run`` answers MBM problems (warm process; the requests' planner and attempts); every
-``check`` and ``segment_free`` call on the compiled models is recorded (the planner's states and
+``check``, ``segment_free`` and ``segment_between`` call on the compiled models is recorded (the planner's states and
 motions, the shortcutter's segments, the retiming's waypoints), then replayed on the same models:
 
 * **replay**: the calls as made (the pruned walk), best of ``--reps`` runs, per answer;
@@ -18,6 +18,7 @@ walk's (mismatches are printed and fail the run with exit code 1).
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import statistics
 import sys
@@ -55,7 +56,7 @@ def main() -> int:
         return 2
     opts = PipelineOptions()
     rec: list[tuple] = []  # (model, kind, a, d, n, start_valid, verdict, checked)
-    check, seg = models.NativeModel.check, models.NativeModel.segment_free
+    check, seg, between = models.NativeModel.check, models.NativeModel.segment_free, models.NativeModel.segment_between
 
     def rec_check(self, q):  # noqa: ANN001, ANN202
         r = check(self, q)
@@ -67,7 +68,20 @@ def main() -> int:
         rec.append((self, "s", np.array(a, dtype=float), np.array(d, dtype=float), int(n), bool(start_valid), r[0], r[1]))
         return r
 
+    def rec_between(self, a, b, resolution, start_valid=False):  # noqa: ANN001, ANN202
+        # recorded as the segment_free call it is: the direction and step count as the library
+        # computes them (the short way round continuous joints, max(1, ceil(|d| / resolution)))
+        a = np.array(a, dtype=float)
+        d = np.array(b, dtype=float) - a
+        c = self.continuous
+        d[c] = (d[c] + np.pi) % (2 * np.pi) - np.pi
+        n = max(1, math.ceil(math.sqrt(float(d @ d)) / resolution))
+        r = between(self, a, b, resolution, start_valid)
+        rec.append((self, "s", a, d, n, bool(start_valid), r[0], r[1]))
+        return r
+
     models.NativeModel.check, models.NativeModel.segment_free = rec_check, rec_seg
+    models.NativeModel.segment_between = rec_between
     try:
         run(probs[0], opts)  # warm-up, not recorded
         rec.clear()
@@ -75,6 +89,7 @@ def main() -> int:
             run(p, opts)
     finally:
         models.NativeModel.check, models.NativeModel.segment_free = check, seg
+        models.NativeModel.segment_between = between
     if not rec:
         print("no compiled checks were recorded (is the compiled checker built? "
               "python -m manipplan.collision.native)", file=sys.stderr)
@@ -83,7 +98,7 @@ def main() -> int:
     print(f"robot {args.robot}, {len(probs)} answers from {root}; {len(rec)} calls recorded "
           f"({n_seg} segments, {len(rec) - n_seg} states); load average {os.getloadavg()[0]:.2f}")
 
-    bad = 0
+    bad = recount = 0
     times = []
     for _ in range(args.reps):
         t0 = time.perf_counter()
@@ -92,7 +107,8 @@ def main() -> int:
                 bad += m.check(a) != verdict
             else:
                 ok, c = m.segment_free(a, d, n, sv)
-                bad += ok != verdict or c != checked
+                bad += ok != verdict
+                recount += c != checked  # the hull queries' warm-started GJK: a slack may differ
         times.append(time.perf_counter() - t0)
     pruned_states = sum(r[7] for r in rec if r[1] == "s")
     full_states = 0
@@ -120,7 +136,8 @@ def main() -> int:
         t_seg.append(time.perf_counter() - t0)
     best = min(times)
     print(f"replay (as made): best {1e3 * best / len(probs):.2f} ms per answer (median "
-          f"{1e3 * statistics.median(times) / len(probs):.2f}); replay mismatches: {bad}")
+          f"{1e3 * statistics.median(times) / len(probs):.2f}); verdicts differing from the recorded ones: {bad}; "
+          f"segments with another count of states checked: {recount}")
     print(f"segments: pruned walk {1e3 * min(t_seg) / len(probs):.2f} ms per answer, {pruned_states} states; "
           f"full walk {1e3 * t_full_seg / len(probs):.2f} ms per answer, {full_states} states; "
           f"ratio time {min(t_seg) / t_full_seg:.2f}, states {pruned_states / max(1, full_states):.2f}; "

@@ -552,6 +552,42 @@ def test_certify_replaces_the_sample_check_and_densifies_refused_pieces():
     assert_within_limits(traj, vmax, amax)
 
 
+def test_only_a_geometric_certify_is_asked_before_timing():
+    """A ``certify`` is given timed trajectories only, unless it says it reads the geometry alone
+    (``geometric = True``): then the path's geometry is certified first, and its refused pieces
+    densified before TOPP-RA runs; both ways end with every piece accepted."""
+    from manipplan.timing import Trajectory
+
+    path, vmax, amax = random_problem(12, 7, k=6)
+    limit = 0.02
+
+    def refuse(traj):  # every piece straying more than ``limit`` from the polyline
+        x = traj._spline.x
+        return np.array([k for k in range(len(x) - 1)
+                         if np.any(distance_to_polyline(traj._spline(np.linspace(x[k], x[k + 1], 40)), path) > limit)],
+                        dtype=int)
+
+    seen: dict[str, list] = {"plain": [], "geometric": []}
+
+    def plain(traj):
+        seen["plain"].append((type(traj).__name__, len(refuse(traj))))
+        return refuse(traj)
+
+    def geometric(traj):
+        seen["geometric"].append((type(traj).__name__, len(refuse(traj))))
+        return refuse(traj)
+
+    geometric.geometric = True  # type: ignore[attr-defined]
+    for name, fn in (("plain", plain), ("geometric", geometric)):
+        traj = retime_validated(path, vmax, amax, joint_names=names(7), certify=fn,
+                                is_collision_free=lambda q: np.ones(len(q), dtype=bool))
+        assert traj.path_repairs >= 1 and seen[name][-1][1] == 0
+    assert {t for t, _ in seen["plain"]} == {Trajectory.__name__}
+    kinds = [t for t, _ in seen["geometric"]]
+    assert kinds[0] == "_Geometry" and kinds[-1] == Trajectory.__name__
+    assert seen["geometric"][0][1] > 0  # refused before any timing
+
+
 def test_collision_repair_gives_up_with_time_and_waypoint():
     path, vmax, amax = random_problem(12, 7, k=6)
     blocked = 0.5 * (

@@ -230,6 +230,11 @@ class SphereBroadphaseChecker(CoalChecker):
 
     def _segment_valid(self, a: np.ndarray, b: np.ndarray, resolution: float, start_valid: bool = False) -> bool:
         self._sync()
+        if self.native is not None and self.record is None:
+            # direction and step count in the library: the same formula as below, no arrays here
+            free, checked = self.native.segment_between(a, b, resolution, start_valid)
+            self.n_checks += checked
+            return free
         a = np.ascontiguousarray(a, dtype=float)
         d = np.ascontiguousarray(self.robot.distance(a, b), dtype=float)
         n = max(1, math.ceil(math.sqrt(float(d.dot(d))) / resolution))  # = np.linalg.norm(d), ~3 us less a call

@@ -213,6 +213,9 @@ class OmplBridge:
             # OMPL's motion validators may assume the motion's start valid (it is a tree vertex
             # or a checked state): the compiled walk skips it
             seg = functools.partial(checker.segment_valid, start_valid=True)
+            if not self.compound:
+                # it takes the states' values as they come (lists): no arrays built per call
+                to_np = lambda s: s[0:n]  # noqa: E731
 
         class _Motion(ob.MotionValidator):  # type: ignore[misc, name-defined]
             def checkMotion(self, s1: Any, s2: Any, *args: Any) -> bool:  # noqa: N802

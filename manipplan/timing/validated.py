@@ -255,7 +255,9 @@ def retime_validated(
     collision-free`` (e.g. ``CertifiedValidator.uncertified_pieces``: continuous motion) replaces
     ``is_collision_free`` on the samples when given: the pieces it refuses are densified like
     segments with invalid samples (``is_collision_free`` still checks the input waypoints, and the
-    samples are still checked against the position limits).
+    samples are still checked against the position limits). A ``certify`` with the attribute
+    ``geometric = True`` (it reads only ``traj._spline`` and remembers what it certified, as
+    ``uncertified_pieces`` does) is also asked about the path's geometry before TOPP-RA times it.
     """
     opts = TimingOptions() if options is None else options
     prob = _prepare(path, vmax, amax, joint_names, opts, torque_fn, effort_max)
@@ -266,7 +268,7 @@ def retime_validated(
     inserted = 0
     passes = 0
     while True:
-        if certify is not None and passes < opts.max_path_repairs and len(prob.knots) >= 2:
+        if getattr(certify, "geometric", False) and passes < opts.max_path_repairs and len(prob.knots) >= 2:
             # the spline TOPP-RA will time is the knots' geometry alone: certify it first, and
             # densify without timing a path that would be refused (the certificate of the timed
             # spline below is then answered from the validator's cache)

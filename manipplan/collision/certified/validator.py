@@ -283,6 +283,10 @@ class CertifiedValidator:
         res, bad = hit if hit is not None else self._certify_pieces(traj, first_only=False)
         return np.asarray(bad if not res.ok else [], dtype=np.int64)
 
+    # it reads only the spline's geometry and remembers what it certified: retime_validated may
+    # certify the geometry before timing it (timing.validated._Geometry)
+    uncertified_pieces.geometric = True  # type: ignore[attr-defined]
+
     def _certify_pieces(self, traj: Any, first_only: bool) -> tuple[CertifiedPathCheck, list[int]]:  # noqa: ANN401
         sp = getattr(traj, "_spline", None)
         n0, x0 = self.n_queries, self.n_exact

@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-ABI = 5
+ABI = 6
 SOURCE = Path(__file__).with_name("mpnative.cpp")  # the one translation unit the build compiles
 # ... and the parts it includes (mpn_*.hpp beside it): the build key hashes them all
 HEADERS = ("mpn_model.hpp", "mpn_setup.hpp", "mpn_check.hpp", "mpn_certify.hpp", "mpn_distance.hpp")
@@ -233,6 +233,8 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_check_batch": ([vp, p, i64, i64, p], i64),
         "mpn_segment": ([vp, p, p, i64, ctypes.c_double, p, i64, i64, p], i64),
         "mpn_segment_pruned": ([vp, p, p, i64, i64, i64, p, p], i64),
+        "mpn_segment_between": ([vp, p, p, i64, ctypes.c_double, i64, p, p, p], i64),
+        "mpn_model_set_continuous": ([vp, i64, p], i64),
         "mpn_counters": ([vp, p], None),
         "mpn_model_set_distance_pairs": ([vp, i64, p, p, p, p], i64),
         "mpn_distances": ([vp, p, p, i64, p], i64),

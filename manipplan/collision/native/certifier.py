@@ -79,10 +79,9 @@ class NativeCertifier(_LibModel):
     def _locked(self) -> Iterator[None]:
         """The model's lock, once a clearance profile started here has finished (its result is
         kept for its caller)."""
-        job = self._job
-        if job is not None:
-            job.wait()
         with self.lock:
+            if self._job is not None:
+                self._job.join_locked()
             yield
 
     def set_tables(self, t: Any, m: Any, hull_exact: np.ndarray) -> None:  # noqa: ANN401
@@ -92,13 +91,18 @@ class NativeCertifier(_LibModel):
         P, dof = len(t.pa), self.dof
         if P != self.P:
             raise NativeUnavailable(f"certified tables: {P} pairs, the model has {self.P}")
+        with self._locked():  # not while a clearance profile reads the tables
+            self._set_tables(t, m, hull_exact, f, i, c, P, dof)
+        self._arrs.clear()
+        self.searches = True
+
+    def _set_tables(self, t: Any, m: Any, hull_exact: np.ndarray, f: type, i: type, c: Any, P: int,  # noqa: ANN401
+                    dof: int) -> None:
         self._ok(self._lib.mpn_cert_set_tables(
             self._h, dof, len(m.g_b0), c(m.g_b0, i), c(m.g_b1, i), len(m.b_r), c(m.b_joint, i), c(m.b_local, f),
             c(m.b_r, f), len(m.otype), c(m.otype, i), c(m.oinv, f), c(m.oparam, f), P, c(t.pa, i), c(t.pb, i),
             c(t.pw, i), c(t.pad, f), c(t.no_ub, i), c(hull_exact, i), c(t.mask_a, f), c(t.mask_b, f),
             c(t.Wmax, f), c(t.Qm, f), c(t.gj, i), c(t.anc, i)))
-        self._arrs.clear()
-        self.searches = True
 
     def distances(self, q: np.ndarray, pairs: np.ndarray, hull: bool = False) -> np.ndarray:
         """coal's distance [m] of each listed pair (indices into ``pin_idx``) at q, on the meshes
@@ -150,7 +154,7 @@ class NativeCertifier(_LibModel):
         at once a call that waits for it and returns what :meth:`clearance` would. Meanwhile
         the caller's Python runs (the thread does not need the interpreter); any other call on
         this model waits for the profile first."""
-        Q, out, arg = self._clearance_arrays(Q)
+        Q, out, arg = self._clearance_arrays(np.array(Q, dtype=np.float64, order="C", copy=True))  # its own copy
         job = _Job(self, Q, out, arg)
         with self._locked():
             self._ok(self._lib.mpn_clearance_start(self._h, _p(Q) if Q.size else 0, len(Q), _p(out) if len(Q) else 0,
@@ -188,14 +192,18 @@ class _Job:
         self._err = ""
 
     def wait(self) -> None:
+        with self.owner.lock:
+            self.join_locked()
+
+    def join_locked(self) -> None:
+        """Join the library's thread (the owner's lock held by the caller)."""
         o = self.owner
-        with o.lock:
-            if self._rc is None:
-                self._rc = int(o._lib.mpn_join(o._h))
-                if self._rc < 0:
-                    self._err = o._lib.mpn_last_error().decode(errors="replace")
-                if o._job is self:
-                    o._job = None
+        if self._rc is None:
+            self._rc = int(o._lib.mpn_join(o._h))
+            if self._rc < 0:
+                self._err = o._lib.mpn_last_error().decode(errors="replace")
+        if o._job is self:
+            o._job = None
 
     def result(self) -> tuple[np.ndarray, np.ndarray, int, int]:
         self.wait()

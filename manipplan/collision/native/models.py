@@ -88,7 +88,9 @@ class _LibModel:
             # if the mesh's hull were rebuilt later, the object the library points at remains
             hit = (src, hull, src.convex)
             _remember(_VERIFIED_HULL, addr, hit)
-        self._keep.append(hit)  # and as long as this model, whatever the cache drops
+        # and as long as this model, whatever the cache drops; with the hull the mesh holds now
+        # (the one the library will point at, should the mesh's hull have been rebuilt since)
+        self._keep.append((hit, src.convex))
 
     def _ok(self, r: int) -> None:
         if r < 0:
@@ -129,7 +131,12 @@ class NativeModel(_LibModel):
         self._ok(lib.mpn_model_set_pairs(h, len(m.wp_g), c(m.wp_g, i), c(m.wp_k, i), c(m.wp_pad, f),
                                          len(m.sp_a), c(m.sp_a, i), c(m.sp_b, i), c(g1, i), c(g2, i),
                                          c(dreq, f), c(ireq, i)))
-        self.hull_pairs = self._set_hulls(gm, g1, g2) if hull_pretest else 0
+        self.hull_pairs = 0
+        if hull_pretest:
+            try:
+                self.hull_pairs = self._set_hulls(gm, g1, g2)
+            except NativeUnavailable:  # an optional speed-up: the checker answers the same without it
+                self.hull_pairs = 0
         self.dof = int(checker.robot.dof)
         # persistent buffers and their addresses (``ndarray.ctypes.data`` costs ~1 µs a call)
         self._q = np.zeros(self.dof)
@@ -141,8 +148,17 @@ class NativeModel(_LibModel):
         self._check = lib.mpn_check
         self._seg = lib.mpn_segment
         self._pruned = lib.mpn_segment_pruned
-        self._checked = np.zeros(1, dtype=np.int64)
+        self._between = lib.mpn_segment_between
+        self._checked = np.zeros(2, dtype=np.int64)  # states checked, states of the segment (between)
         self._checked_a = _p(self._checked)
+        self._n_a = self._checked_a + self._checked.itemsize
+        self._b = np.zeros(self.dof)
+        self._ba = _p(self._b)
+        cont = np.ascontiguousarray(np.asarray(checker.robot.continuous, dtype=np.uint8).reshape(-1))
+        if len(cont) != self.dof:
+            raise NativeUnavailable(f"{len(cont)} continuous-joint flags for {self.dof} joints")
+        self._ok(lib.mpn_model_set_continuous(h, self.dof, _p(cont)))
+        self.continuous = cont.astype(bool)
         self._arrs.clear()  # the library copied them
 
     def _set_hulls(self, gm, g1: np.ndarray, g2: np.ndarray) -> int:  # noqa: ANN001 - pin.GeometryModel
@@ -222,6 +238,18 @@ class NativeModel(_LibModel):
         self._a[:] = a
         self._d[:] = d
         r = self._pruned(self._h, self._aa, self._da, self.dof, int(n), int(start_valid), self._sa, self._checked_a)
+        if r < 0:
+            self._ok(r)
+        return r == 1, int(self._checked[0])
+
+    def segment_between(self, a, b, resolution: float, start_valid: bool = False) -> tuple[bool, int]:  # noqa: ANN001
+        """:meth:`segment_free` of the segment a -> b (sequences of ``dof`` values) at ``resolution``:
+        the direction (the short way round continuous joints) and the number of steps,
+        ``max(1, ceil(|d| / resolution))``, computed in the library (``mpn_segment_between``)."""
+        self._a[:] = a
+        self._b[:] = b
+        r = self._between(self._h, self._aa, self._ba, self.dof, float(resolution), int(start_valid), self._sa,
+                          self._checked_a, self._n_a)
         if r < 0:
             self._ok(r)
         return r == 1, int(self._checked[0])

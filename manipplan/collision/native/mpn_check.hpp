@@ -426,11 +426,71 @@ void cull_pairs(Model& m, double span) {
 // open interval first), skipping those within the free radius of a state checked free
 // (state_slack). Returns 1 if every state is free, 0 at the first state found in collision, -1 on
 // error; *checked = the states checked.
+namespace {
+
+int64_t pruned_walk(Model& m, const double* a, const double* d, int64_t dof, int64_t n, int64_t first, double* q,
+                    int64_t* checked);
+
+}  // namespace
+
 MPN_API int64_t mpn_segment_pruned(void* h, const double* a, const double* d, int64_t dof, int64_t n,
                                    int64_t first, double* q, int64_t* checked) {
   Model& m = *static_cast<Model*>(h);
   if (!m.ready) return -1;
+  return guarded([&] { return pruned_walk(m, a, d, dof, n, first, q, checked); });
+}
+
+// mpn_segment_pruned of the segment from a to b at `resolution` [rad]: d = b - a (the short way
+// round for the joints marked continuous by mpn_model_set_continuous, as Robot.distance computes
+// it: ((d + pi) mod 2 pi) - pi with Python's floor modulo) and n = max(1, ceil(|d| / resolution)),
+// as SphereBroadphaseChecker.segment_valid computes them; *n_out = n.
+MPN_API int64_t mpn_segment_between(void* h, const double* a, const double* b, int64_t dof, double resolution,
+                                    int64_t first, double* q, int64_t* checked, int64_t* n_out) {
+  Model& m = *static_cast<Model*>(h);
+  if (!m.ready) return -1;
   return guarded([&] {
+    if (!(resolution > 0.0)) {
+      g_error = "mpn_segment_between: resolution must be > 0";
+      return int64_t(-1);
+    }
+    m.seg_d.resize(static_cast<size_t>(dof));
+    double* d = m.seg_d.data();
+    constexpr double PI = 3.141592653589793, TWO_PI = 6.283185307179586;
+    double s2 = 0.0;
+    for (int64_t i = 0; i < dof; ++i) {
+      double x = b[i] - a[i];
+      if (i < static_cast<int64_t>(m.continuous.size()) && m.continuous[i]) {
+        double mod = std::fmod(x + PI, TWO_PI);  // Python's float %: the sign of the divisor
+        if (mod != 0.0) {
+          if (mod < 0.0) mod += TWO_PI;
+        } else {
+          mod = 0.0;
+        }
+        x = mod - PI;
+      }
+      d[i] = x;
+      s2 += x * x;
+    }
+    const int64_t n = std::max<int64_t>(1, static_cast<int64_t>(std::ceil(std::sqrt(s2) / resolution)));
+    *n_out = n;
+    return pruned_walk(m, a, d, dof, n, first, q, checked);
+  });
+}
+
+// The joints (configuration indices) whose segments go the short way round (mask[i] != 0).
+MPN_API int64_t mpn_model_set_continuous(void* h, int64_t dof, const uint8_t* mask) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    m.continuous.assign(mask, mask + dof);
+    return int64_t(0);
+  });
+}
+
+namespace {
+
+int64_t pruned_walk(Model& m, const double* a, const double* d, int64_t dof, int64_t n, int64_t first, double* q,
+                    int64_t* checked) {
+  {
     if (!m.seg) build_seg_bounds(m);
     seg_bounds_for(m, d);
     std::vector<std::pair<int64_t, int64_t>>& todo = m.seg->todo;  // open intervals [lo, hi] of t, a FIFO
@@ -464,8 +524,10 @@ MPN_API int64_t mpn_segment_pruned(void* h, const double* a, const double* d, in
     }
     *checked = cnt;
     return int64_t(1);
-  });
+  }
 }
+
+}  // namespace
 
 // counters: out[0] states checked, out[1] exact pair calls, out[2] states the spheres cleared,
 // out[3] exact pair calls the hull pre-test decided

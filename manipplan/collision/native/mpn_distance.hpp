@@ -153,12 +153,15 @@ MPN_API int64_t mpn_clearance_start(void* h, const double* Q, int64_t M, double*
 // Wait for the call mpn_clearance_start began (0 if none): its return value, its error in
 // mpn_last_error.
 MPN_API int64_t mpn_join(void* h) {
-  Model& m = *static_cast<Model*>(h);
-  if (!m.bg) return 0;
-  m.bg->th.join();
-  const int64_t rc = m.bg->rc;
-  if (rc < 0) g_error = m.bg->err;
-  m.bg.reset();
-  return rc;
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    if (!m.bg) return int64_t(0);
+    m.bg->th.join();
+    const int64_t rc = m.bg->rc;
+    const std::string err = m.bg->err;
+    m.bg.reset();
+    if (rc < 0) g_error = err;
+    return rc;
+  });
 }
 

@@ -95,6 +95,8 @@ struct Model {
   // first checked state's clearances and the segment's motion bounds prove clear on all of it
   bool cull = false;
   std::vector<uint8_t> rk_off, wp_off, sp_off;
+  std::vector<uint8_t> continuous;  // per configuration index: a continuous joint (mpn_segment_between)
+  std::vector<double> seg_d;        // mpn_segment_between's direction
   bool ready = false;
   std::unique_ptr<SegBounds> seg;  // the pruned segment walk's motion-bound tables (built at its first use)
   std::unique_ptr<Cert> cert;  // the certified search's tables (mpn_cert_set_tables)

@@ -3,7 +3,7 @@
 
 // ------------------------------------------------------------------------------------------ C ABI
 
-MPN_API int64_t mpn_abi_version() { return 5; }
+MPN_API int64_t mpn_abi_version() { return 6; }
 
 MPN_API const char* mpn_coal_version() { return COAL_VERSION; }
 
@@ -192,19 +192,27 @@ MPN_API int64_t mpn_model_set_pair_hulls(void* h, int64_t np, const int64_t* h1,
     for (int64_t p = 0; p < np; ++p) {
       Pair& P = m.pairs[p];
       P.hcc.reset();
-      if (h1[p] < 0 && h2[p] < 0) {
+      // no pre-test with a negative margin: the hulls' distance request is unsigned, so
+      // overlapping hulls (distance 0) would pass for clear
+      if ((h1[p] < 0 && h2[p] < 0) || P.req.security_margin < 0.0) {
         P.h1 = P.h2 = -1;
         continue;
       }
       P.h1 = h1[p];
       P.h2 = h2[p];
+      // GJK's answer on the hulls is trusted down to its tolerance: coal's default convergence
+      // test (its gap below gjk_tolerance (1 + distance)), and a pad of at least 10 tolerances
+      const double hp = std::max(pad, 10.0 * P.req.gjk_tolerance);
       P.hreq = P.req;
-      P.hreq.security_margin = P.req.security_margin + pad;
+      P.hreq.gjk_convergence_criterion = coal::GJKConvergenceCriterion::Default;
+      P.hreq.gjk_convergence_criterion_type = coal::GJKConvergenceCriterionType::Relative;
+      P.hreq.gjk_max_iterations = std::max<size_t>(P.req.gjk_max_iterations, 256);
+      P.hreq.security_margin = P.req.security_margin + hp;
       P.hreq.distance_upper_bound = P.hreq.security_margin + 1e-6;
-      P.hpad = pad;
+      P.hpad = hp;
       P.hcd.reset();
       P.hdreq = coal::DistanceRequest(false, false, 0.0, 0.0);  // exact GJK distance, no witness points
-      static_cast<coal::QueryRequest&>(P.hdreq) = static_cast<const coal::QueryRequest&>(P.req);  // GJK settings
+      static_cast<coal::QueryRequest&>(P.hdreq) = static_cast<const coal::QueryRequest&>(P.hreq);  // GJK settings
       // the hull queries start GJK from the pair's last separating direction and support
       // vertices (consecutive states of a walk are close): fewer iterations, and the verdict is
       // still GJK's proof of separation by more than the padded margin
