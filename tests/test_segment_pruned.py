@@ -138,3 +138,32 @@ def test_start_valid_skips_only_the_start(lib, panda):
     a, m = Q[k - 1], n - k + 1  # the states a + (away - a) t / m are Q[k - 1:]
     assert not nat.segment_free(a, away - a, m)[0]
     assert nat.segment_free(a, away - a, m, start_valid=True)[0]
+
+
+@pytest.mark.parametrize("name", ["panda", "kinova"])
+def test_segment_between_is_the_walk_of_the_robots_own_direction(lib, name):
+    """``segment_between`` (direction and step count computed in the library) walks the segment
+    ``segment_free`` walks with ``Robot.distance`` (the short way round kinova's continuous joints)
+    and ``max(1, ceil(|d| / resolution))`` steps: the same verdict and step count."""
+    from manipplan.robot import Robot
+    from manipplan.scene.model import Obstacle, Pose, Scene, Shape
+
+    robot = Robot.load(name)
+    tip = robot.fk(robot.home)[:3, 3]
+    scene = Scene(obstacles=(Obstacle("block", Shape("box", size=(0.2, 0.2, 0.2)), Pose(tuple(tip))),))
+    nat = make_checker(robot, scene, "coal").native
+    assert nat is not None
+    rng = np.random.default_rng(4)
+    verdicts = set()
+    for k in range(200):
+        a = robot.random_q(rng)
+        b = a + rng.normal(scale=(0.05, 0.5, 3.0)[k % 3], size=robot.dof)  # continuous: past +-pi too
+        d = np.ascontiguousarray(robot.distance(a, b), dtype=float)
+        n = max(1, math.ceil(float(np.linalg.norm(d)) / 0.03))
+        got = nat.segment_between(a, b, 0.03)
+        assert int(nat._checked[1]) == n
+        assert got[0] == nat.segment_free(a, d, n)[0]
+        verdicts.add(got[0])
+    assert verdicts == {True, False}
+    if name == "kinova":
+        assert robot.continuous.any()
