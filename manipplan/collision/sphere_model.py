@@ -96,6 +96,7 @@ class CheckedPairs:
     world_pin: list[int]
     self_pin: list[int]
     static_dropped: int  # world pairs of never-moving bodies found free once, not tested again
+    proven_dropped: int = 0  # self pairs proven never in collision (pair_proofs), not tested
 
     @property
     def pid_to_pin(self) -> np.ndarray:
@@ -209,7 +210,12 @@ def _checked_pairs(checker: CoalChecker, gidx: dict[int, int], oidx: dict[int, i
         out.wp_k.append(oidx[b])
         out.wp_pad.append(pad)
         out.world_pin.append(k_pin)
+    from .pair_proofs import proven_apart
+
     for i, j in checker.self_pairs:
+        if proven_apart(checker, i, j):
+            out.proven_dropped += 1
+            continue
         out.sp_a.append(gidx[i])
         out.sp_b.append(gidx[j])
         out.self_pin.append(gm.findCollisionPair(pin.CollisionPair(i, j)))
