@@ -255,15 +255,8 @@ inline bool clear_by(Model& m, int64_t pid, double delta) {
   const coal::Transform3s& t1 = placement(m, P.g1);
   const coal::Transform3s& t2 = placement(m, P.g2);
   if (P.h1 >= 0) {  // the hulls first (see exact)
-    coal::CollisionRequest hreq = P.hreq;
-    hreq.security_margin += delta;
-    hreq.distance_upper_bound = hreq.security_margin + 1e-6;
-    if (!P.hcc) P.hcc.reset(new coal::ComputeCollision(m.geoms[P.h1].g, m.geoms[P.h2].g));
-    m.res.clear();
     ++m.n_exact;
-    (*P.hcc)(t1, t2, hreq, m.res);
-    P.hreq.updateGuess(m.res);
-    if (!m.res.isCollision()) return true;
+    if (hulls_apart(m, P, t1, t2, delta)) return true;
   }
   m.res.clear();
   if (!P.cc) P.cc.reset(new coal::ComputeCollision(m.geoms[P.g1].g, m.geoms[P.g2].g));

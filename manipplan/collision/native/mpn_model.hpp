@@ -272,20 +272,32 @@ inline const coal::Transform3s& placement(Model& m, int64_t g) {
 // a hull pre-test, the hulls are tested first: a mesh lies inside its convex hull, so hulls apart
 // by more than the (padded) margin prove the meshes apart, and only touching hulls pay for the
 // meshes' BVH traversal (tens of microseconds for a 40k-triangle gripper mesh).
+// True iff pair P's hulls (it has them: P.h1 >= 0) are apart by more than its padded margin
+// widened by delta [m] at placements t1, t2: then its meshes are too.
+inline bool hulls_apart(Model& m, Pair& P, const coal::Transform3s& t1, const coal::Transform3s& t2,
+                        double delta) {
+  if (!P.hcc) P.hcc.reset(new coal::ComputeCollision(m.geoms[P.h1].g, m.geoms[P.h2].g));
+  m.res.clear();
+  if (delta == 0.0) {
+    (*P.hcc)(t1, t2, P.hreq, m.res);
+  } else {
+    coal::CollisionRequest hreq = P.hreq;
+    hreq.security_margin += delta;
+    hreq.distance_upper_bound = hreq.security_margin + 1e-6;
+    (*P.hcc)(t1, t2, hreq, m.res);
+  }
+  P.hreq.updateGuess(m.res);  // warm-starts the pair's next query (see mpn_model_set_pair_hulls)
+  return !m.res.isCollision();
+}
+
 inline bool exact(Model& m, int64_t pid) {
   Pair& P = m.pairs[pid];
   ++m.n_exact;
   const coal::Transform3s& t1 = placement(m, P.g1);
   const coal::Transform3s& t2 = placement(m, P.g2);
-  if (P.h1 >= 0) {
-    m.res.clear();
-    if (!P.hcc) P.hcc.reset(new coal::ComputeCollision(m.geoms[P.h1].g, m.geoms[P.h2].g));
-    (*P.hcc)(t1, t2, P.hreq, m.res);
-    P.hreq.updateGuess(m.res);  // warm-starts the pair's next query (see mpn_model_set_pair_hulls)
-    if (!m.res.isCollision()) {
-      ++m.n_hull;
-      return false;
-    }
+  if (P.h1 >= 0 && hulls_apart(m, P, t1, t2, 0.0)) {
+    ++m.n_hull;
+    return false;
   }
   m.res.clear();
   if (!P.cc) P.cc.reset(new coal::ComputeCollision(m.geoms[P.g1].g, m.geoms[P.g2].g));  // on first use
