@@ -38,6 +38,7 @@ import os
 import statistics
 import subprocess
 import sys
+import tempfile
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -55,19 +56,34 @@ def _default_mbm() -> Path:
     return repo.parent / "shared" / "mbm" / "panda"
 
 
-def _robot_message(robot) -> dict:  # noqa: ANN001
-    """What the worker needs to build MPLib's Planner for manipplan's robot (example-robot-data)."""
+def _robot_message(robot, tmp: Path) -> dict:  # noqa: ANN001
+    """What the worker needs to build MPLib's Planner for manipplan's robot: example-robot-data's
+    files as they are, any other robot as a copy of its URDF in ``tmp`` whose collision meshes
+    are the files manipplan resolved (relative to ``tmp``: MPLib reads them from the URDF's folder) and without visual elements, with its SRDF."""
     urdf = Path(robot.urdf_path)
-    spec_srdf = robot.spec.srdf or ""
+    spec_srdf = str(robot.spec.srdf or "")
     share = next((p for p in urdf.parents if (p / "example-robot-data").is_dir()), None)
-    if not spec_srdf.startswith("package://") or share is None:
-        sys.exit(f"bench_mplib: robot {robot.name}: expected example-robot-data package paths, got {spec_srdf!r}")
-    srdf = share / spec_srdf[len("package://"):]
-    return {"urdf": str(urdf), "srdf": str(srdf), "move_group": robot.tip_frame,
-            # MPLib resolves the replaced package:// paths from the URDF's folder
-            "package_dir": os.path.relpath(share, urdf.parent) + "/",
-            "joints": list(robot.joint_names), "vmax": robot.velocity_limits.tolist(),
-            "amax": robot.acceleration_limits.tolist()}
+    limits = {"joints": list(robot.joint_names), "vmax": robot.velocity_limits.tolist(),
+              "amax": robot.acceleration_limits.tolist(), "move_group": robot.tip_frame}
+    if spec_srdf.startswith("package://") and share is not None:
+        # MPLib resolves the replaced package:// paths from the URDF's folder
+        return {"urdf": str(urdf), "srdf": str(share / spec_srdf[len("package://"):]),
+                "package_dir": os.path.relpath(share, urdf.parent) + "/", **limits}
+    if not spec_srdf or not Path(spec_srdf).is_file():
+        sys.exit(f"bench_mplib: robot {robot.name}: MPLib needs an SRDF file, got {spec_srdf!r}")
+    import xml.etree.ElementTree as ET
+
+    from manipplan.robot_files import _resolved_urdf_text, package_dirs
+
+    root = ET.fromstring(_resolved_urdf_text(str(urdf), tuple(package_dirs(robot.spec.package_dirs))))
+    for link in root.findall("link"):
+        for v in link.findall("visual"):
+            link.remove(v)
+        for mesh in link.findall("collision/geometry/mesh"):  # MPLib reads them from the URDF's folder
+            mesh.set("filename", os.path.relpath(mesh.get("filename") or "", tmp))
+    out = tmp / urdf.name
+    out.write_text(ET.tostring(root, encoding="unicode"))
+    return {"urdf": str(out), "srdf": str(Path(spec_srdf).resolve()), "package_dir": "", **limits}
 
 
 def _problem_message(prob, name: str, time_limit: float, rrt_range: float, time_step: float) -> dict:  # noqa: ANN001
@@ -100,6 +116,7 @@ def _problem_message(prob, name: str, time_limit: float, rrt_range: float, time_
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mbm", default=str(_default_mbm()))
+    ap.add_argument("--robot", default="panda", help="registry name or URDF path (SRDF beside it)")
     ap.add_argument("--per-set", type=int, default=25, help="problems per set (0 = all)")
     ap.add_argument("--sets", default="", help="comma-separated set names (default: every folder)")
     ap.add_argument("--time-limit", type=float, default=1.0)
@@ -119,8 +136,9 @@ def main() -> int:
     from manipplan.scene import load_moveit
 
     root = Path(args.mbm)
-    sets = [s for s in args.sets.split(",") if s] or sorted(p.name for p in root.iterdir() if p.is_dir())
-    base = Robot.load("panda")
+    sets = [s for s in args.sets.split(",") if s] or sorted(
+        p.name for p in root.iterdir() if p.is_dir() and mbm_pairs(p))
+    base = Robot.load(args.robot)
     opts = PipelineOptions()
     settings: dict = {"time_limit": args.time_limit, "seed": args.seed}
     if args.planner != "request":
@@ -140,7 +158,8 @@ def main() -> int:
             sys.exit(f"bench_mplib: the MPLib worker ({args.mplib_python}) exited (code {worker.wait()})")
         return json.loads(line)
 
-    hello = ask({"robot": _robot_message(base)})
+    tmp = Path(tempfile.mkdtemp(prefix="bench_mplib_"))
+    hello = ask({"robot": _robot_message(base, tmp)})
     if "error" in hello:
         sys.exit(f"bench_mplib: {hello['error']}")
     # warm-up both (kernels, first calls)

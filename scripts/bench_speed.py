@@ -1,4 +1,4 @@
-"""Speed of exact collision checking and of the planning pipeline on the MBM Panda problems.
+"""Speed of exact collision checking and of the planning pipeline on MBM problems (Panda by default).
 
 Part 1 — states/s: every configuration the planner asked about while solving MBM problems
 (RRTConnect) is re-checked by the plain coal full-model check (``pin.computeCollisions``
@@ -11,6 +11,7 @@ Part 2 — per MBM set: success on valid problems, median and p95 of plan, simpl
 times, with our default settings.
 
     python scripts/bench_speed.py [--states 100000] [--per-set 25] [--time-limit 1]
+    python scripts/bench_speed.py --mbm ../shared/mbm/ur5 --robot ../shared/mbm/ur5/robot/ur5.urdf --skip-pipeline
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ def med(xs: list[float]) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--mbm", default=str(Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"))
+    ap.add_argument("--robot", default="panda", help="registry name or URDF path (e.g. the MBM UR5's)")
     ap.add_argument("--states", type=int, default=100_000, help="states to compare (part 1)")
     ap.add_argument("--per-set", type=int, default=25, help="problems per set (part 2; 0 = all)")
     ap.add_argument("--time-limit", type=float, default=1.0)
@@ -50,8 +52,8 @@ def main() -> None:
     ap.add_argument("--simplifier-per-set", type=int, default=15, help="problems per set (part 3; 0 = skip)")
     args = ap.parse_args()
     root = Path(args.mbm)
-    sets = sorted(p.name for p in root.iterdir() if p.is_dir())
-    base = Robot.load("panda")
+    sets = sorted(p.name for p in root.iterdir() if p.is_dir() and mbm_pairs(p))
+    base = Robot.load(args.robot)
 
     if not args.skip_states:
         print("== part 1: exact checking, states sampled from planning on MBM scenes")
@@ -130,7 +132,7 @@ def main() -> None:
 
     if args.skip_pipeline:
         if args.simplifier_per_set:
-            simplifier_comparison(root, args.simplifier_per_set, args.time_limit)
+            simplifier_comparison(root, args.simplifier_per_set, args.time_limit, args.robot)
         return
     print(f"\n== part 2: pipeline per MBM set (RRTConnect, {args.time_limit:g} s, our defaults)")
     print(f"{'set':<18} {'valid':>5} {'succ%':>6} {'plan med':>9} {'p95':>7} {'simp med':>9} {'p95':>7} "
@@ -177,22 +179,22 @@ def main() -> None:
               f"{1e3 * p95(plan_t):>5.0f}ms {1e3 * med(simp_t):>7.1f}ms {1e3 * p95(simp_t):>5.0f}ms "
               f"{1e3 * med(ret_t):>8.1f}ms {1e3 * p95(ret_t):>5.0f}ms {1e3 * med(tot_t):>7.1f}ms {fcl_ok:>4}/{solved}")
     if args.simplifier_per_set:
-        simplifier_comparison(root, args.simplifier_per_set, args.time_limit)
+        simplifier_comparison(root, args.simplifier_per_set, args.time_limit, args.robot)
 
 
 
 
 
-def simplifier_comparison(root: Path, per_set: int, time_limit: float) -> None:
+def simplifier_comparison(root: Path, per_set: int, time_limit: float, robot: str = "panda") -> None:
     """Part 3: our budgeted shortcutter vs OMPL's PathSimplifier on the same raw paths."""
     from manipplan.paths import path_length, shortcut, validate_path
     from manipplan.planning.ompl_bridge import OmplBridge
 
-    base = Robot.load("panda")
+    base = Robot.load(robot)
     print("\n== part 3: simplification of the same raw RRTConnect paths")
     print(f"{'set':<18} {'n':>3} {'raw len':>8} {'ours len':>8} {'ours ms':>8} {'OMPL len':>8} {'OMPL ms':>8} "
           f"{'time ratio':>10} {'len ratio':>9}")
-    for set_dir in sorted(p for p in root.iterdir() if p.is_dir()):
+    for set_dir in sorted(p for p in root.iterdir() if p.is_dir() and mbm_pairs(p)):
         rows = []
         for sc, rq in mbm_pairs(set_dir)[:per_set]:
             prob = problem_from_moveit(load_moveit(sc, rq), base, time_limit=time_limit, simplify=False,

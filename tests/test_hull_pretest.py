@@ -1,9 +1,11 @@
-"""The compiled checker's convex-hull pre-test and the pruned walk's pair culling.
+"""The compiled checker's convex-hull pre-test, convex pieces, collision witnesses and the pruned
+walk's pair culling.
 
 A pair with a triangle mesh on either side first tests the meshes' convex hulls (with its margin
-widened by 10 µm); only touching hulls go to the meshes' BVH. A pruned segment walk culls the
-cells and pairs its first state's clearances prove clear on the whole segment. Neither may change
-a verdict: the compiled answers are compared with the pre-test off, with coal's full-model check,
+widened by 10 µm), then, where those touch, the meshes' convex pieces; a robot mesh against a
+primitive obstacle then tries witness vertices inside the obstacle; only what is left goes to the
+meshes' BVH. A pruned segment walk culls the cells and pairs its first state's clearances prove
+clear on the whole segment. None may change a verdict: the compiled answers are compared with the pre-test off, with coal's full-model check,
 and with the full (unpruned) walk, on the UR5 + Robotiq gripper of MotionBenchMaker (40k-triangle
 meshes) and on a concave mesh obstacle whose hull swallows the Panda's hand."""
 
@@ -66,15 +68,19 @@ def test_hull_pretest_on_the_ur5_robotiq(lib, mbm_dir):
         pytest.skip("the MBM UR5 robot is not here")
     base = Robot.load(str(urdf))
     rng = np.random.default_rng(5)
-    cleared = free = hit = 0
+    cleared = free = hit = pieces = witnessed = 0
     for set_name in ("box", "bookshelf_small"):
         sc, rq = mbm_pairs(mbm_dir / "ur5" / set_name)[0]
         prob = problem_from_moveit(load_moveit(sc, rq), base, time_limit=1.0)
         Q = np.vstack([_states(prob.robot, rng, 200), _states(prob.robot, rng, 200, around=prob.q_start, scale=0.6)])
         on, f, h = _compare(lib, prob.robot, prob.scene, Q, rng, n_seg=30)
+        assert on.piece_meshes >= 10 and on.witness_pairs > 50, (on.piece_meshes, on.witness_pairs)
         cleared, free, hit = cleared + on.hull_cleared(), free + f, hit + h
-    # the comparison means something: both verdicts occur, and the hulls decided many pairs
+        pieces, witnessed = pieces + on.piece_cleared(), witnessed + on.witnessed()
+    # the comparison means something: both verdicts occur, the hulls decided many pairs, the
+    # meshes' convex pieces many where the hulls touched, and witness vertices some collisions
     assert free > 50 and hit > 50 and cleared > 200, (free, hit, cleared)
+    assert pieces > 20 and witnessed > 20, (pieces, witnessed)
 
 
 def _channel(center: np.ndarray):  # noqa: ANN202 - Obstacle
@@ -129,6 +135,54 @@ def test_hull_pretest_falls_through_to_the_mesh_inside_a_concave_obstacle(lib, p
             m = coal.collide(g, Ti, mesh, Tk, coal.CollisionRequest(), coal.CollisionResult())
             through += bool(h and not m)
     assert through > 50, through
+
+
+def test_pieces_of_a_concave_mesh_obstacle_keep_coal_verdicts(lib, panda):
+    """A finely meshed channel (>= PIECE_MIN_TRIS triangles) around the hand: its hull swallows the
+    hand, its pieces (walls, floor) do not, so the pieces decide pairs the hull could not; no
+    witness for it (the kernel holds a mesh obstacle as a box around it); verdicts are coal's."""
+    import trimesh
+
+    from manipplan.collision.meshes import PIECE_MIN_TRIS
+    from manipplan.scene.model import Obstacle, Pose, Scene, Shape
+
+    coarse = _channel(np.zeros(3)).shape
+    m = trimesh.Trimesh(np.array(coarse.mesh_vertices), np.array(coarse.mesh_triangles))
+    while len(m.faces) < PIECE_MIN_TRIS:
+        m = m.subdivide()
+    tip = panda.fk(panda.home)[:3, 3]
+    shape = Shape("mesh", mesh_vertices=tuple(map(tuple, m.vertices.tolist())),
+                  mesh_triangles=tuple(map(tuple, m.faces.tolist())))
+    scene = Scene(obstacles=(Obstacle("channel", shape, Pose(tuple(tip + np.array([0.0, 0.0, -0.05])))),))
+    rng = np.random.default_rng(11)
+    Q = _states(panda, rng, 400, around=panda.home, scale=0.25)
+    on, free, hit = _compare(lib, panda, scene, Q, rng, n_seg=30)
+    assert free > 20 and hit > 20, (free, hit)
+    assert on.witness_pairs == 0
+    assert on.piece_meshes >= 1 and on.piece_cleared() > 20, (on.piece_meshes, on.piece_cleared())
+
+
+def test_pieces_hold_every_triangle():
+    """Soundness of the pieces: each triangle's three vertices are among one piece's points, and
+    every point of a piece lies in that piece's hull (qhull's, as coal holds it)."""
+    from scipy.spatial import ConvexHull
+
+    from manipplan.collision.meshes import ConvexPieces, piece_points
+
+    rng = np.random.default_rng(3)
+    V = rng.normal(size=(400, 3)) * np.array([0.3, 0.05, 0.02])  # an elongated point soup
+    F = np.array([rng.choice(len(V), 3, replace=False) for _ in range(600)])
+    pts = piece_points(V, F)
+    assert len(pts) == 8
+    sets = [{tuple(p) for p in P} for P in pts]
+    for t in F:
+        tri = {tuple(V[i]) for i in t}
+        assert any(tri <= s for s in sets)
+    pieces = ConvexPieces(pts)
+    for P, H, c, r in zip(pts, pieces.hull_points(), pieces.centres, pieces.radii, strict=True):
+        eq = ConvexHull(H).equations
+        assert (P @ eq[:, :3].T + eq[:, 3]).max() < 1e-9
+        assert np.linalg.norm(P - c, axis=1).max() <= r
 
 
 def test_culling_ends_with_the_walk(lib, panda):

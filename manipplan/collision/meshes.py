@@ -98,3 +98,127 @@ def convex_hull(geometry):  # noqa: ANN001, ANN201 - coal geometry in, coal geom
         del _HULLS[next(iter(_HULLS))]
     _HULLS[key] = hull
     return hull
+
+
+PIECE_DEPTH = 3  # a mesh's convex pieces: 2**PIECE_DEPTH of them
+PIECE_MIN_TRIS = 200  # meshes with fewer triangles get none (their BVH test is cheap already)
+_PIECES: dict[tuple, ConvexPieces | None] = {}  # (file digest, scale, sizes) or (mesh digest,) -> pieces
+
+
+class ConvexPieces:
+    """Convex pieces of a triangle mesh that hold all its triangles between them: the triangles
+    split in halves by their centroids' median along the longest extent, ``PIECE_DEPTH`` times,
+    and each part's convex hull (of its triangles' vertices). Tighter than the mesh's one hull
+    (measured on the MBM UR5: of the states where base_link's and upper_arm_link's hulls overlap
+    but the meshes do not, 94 % have every pair of pieces apart; forearm/wrist_2: 98 %), so a
+    hull pre-test that fails can still prove the meshes apart without their BVH traversal.
+
+    ``holders[k]``: a coal point-cloud ``BVHModelOBBRSS`` whose ``convex`` is piece k (the compiled
+    checker reaches a hull through the object holding it); ``centres`` (k, 3), ``radii`` (k,):
+    each piece's bounding sphere, in the mesh's frame."""
+
+    def __init__(self, hull_points: list[np.ndarray]) -> None:
+        import coal
+
+        self.holders = []
+        C, R = [], []
+        for pts in hull_points:
+            pts = np.ascontiguousarray(pts, dtype=float).reshape(-1, 3)
+            if len(pts) < 4 or not np.all(np.isfinite(pts)):
+                raise ValueError("a piece with fewer than 4 points")  # (qhull would crash on none)
+            holder = coal.BVHModelOBBRSS()
+            holder.beginModel(0, len(pts))
+            holder.addVertices(pts)
+            holder.endModel()
+            try:
+                holder.buildConvexHull(False, "Qt")
+            except Exception as exc:  # noqa: BLE001 - qhull's errors for flat or degenerate points
+                raise ValueError(f"no convex hull for a piece: {exc}") from exc
+            if holder.convex is None:
+                raise ValueError("no convex hull for a piece")
+            P = np.asarray(holder.convex.points(), dtype=float).reshape(-1, 3)
+            c = 0.5 * (P.min(axis=0) + P.max(axis=0))
+            C.append(c)
+            R.append(float(np.linalg.norm(P - c, axis=1).max()) * (1.0 + 1e-9) + 1e-9)
+            self.holders.append(holder)
+        self.centres = np.array(C, dtype=float).reshape(-1, 3)
+        self.radii = np.array(R, dtype=float)
+
+    def hull_points(self) -> list[np.ndarray]:
+        return [np.asarray(h.convex.points(), dtype=float).reshape(-1, 3) for h in self.holders]
+
+
+def _split_halves(C: np.ndarray, idx: np.ndarray, depth: int) -> list[np.ndarray]:
+    if depth == 0 or len(idx) < 2:
+        return [idx]
+    P = C[idx]
+    ax = int(np.argmax(P.max(axis=0) - P.min(axis=0)))
+    o = idx[np.argsort(P[:, ax], kind="stable")]
+    h = len(o) // 2
+    return _split_halves(C, o[:h], depth - 1) + _split_halves(C, o[h:], depth - 1)
+
+
+def piece_points(V: np.ndarray, F: np.ndarray, depth: int = PIECE_DEPTH) -> list[np.ndarray]:
+    """The vertex sets of a mesh's pieces (see :class:`ConvexPieces`): every triangle's three
+    vertices are in one of them."""
+    C = V[F].mean(axis=1)
+    return [V[np.unique(F[grp].ravel())] for grp in _split_halves(C, np.arange(len(F)), depth)]
+
+
+def convex_pieces(go) -> ConvexPieces | None:  # noqa: ANN001 - pin.GeometryObject
+    """The convex pieces of ``go``'s triangle mesh (:class:`ConvexPieces`), or None (not a mesh,
+    fewer than ``PIECE_MIN_TRIS`` triangles, or a piece qhull cannot hull). Cached per process and
+    on disk (the pieces' hull vertices, keyed by the mesh file's content, scale and size; a mesh
+    without a file by its vertices and triangles)."""
+    import coal
+
+    from .. import _cache
+
+    g = go.geometry
+    if not isinstance(g, coal.BVHModelBase) or g.num_tris < PIECE_MIN_TRIS:
+        return None
+    path = getattr(go, "meshPath", "")
+    digest = _cache.file_digest(path) if path else None
+    mem = (digest, tuple(np.asarray(go.meshScale)), int(g.num_vertices), int(g.num_tris)) if digest else None
+    if mem is not None and mem in _PIECES:
+        return _PIECES[mem]
+    disk = None
+    if mem is not None:
+        disk = _cache.key("pieces", *mem, PIECE_DEPTH)
+        hit = _cache.load_arrays("pieces", disk)
+        if hit is not None and "P" in hit and "n" in hit:
+            if not len(hit["n"]):  # stored: this mesh has no pieces
+                _PIECES[mem] = None
+                return None
+            try:
+                pieces = ConvexPieces(np.split(hit["P"], np.cumsum(hit["n"])[:-1]))
+            except ValueError:  # a corrupt entry: computed again
+                pieces = None
+            if pieces is not None:
+                _PIECES[mem] = pieces
+                return pieces
+    V = np.asarray(g.vertices(), dtype=float)
+    F = np.empty((g.num_tris, 3), dtype=np.int64)
+    for i in range(g.num_tris):
+        t = g.tri_indices(i)
+        F[i] = (t[0], t[1], t[2])
+    if mem is None:
+        import hashlib
+
+        h = hashlib.blake2b(V.tobytes(), digest_size=20)
+        h.update(F.tobytes())
+        mem = (h.hexdigest(),)
+        if mem in _PIECES:
+            return _PIECES[mem]
+    try:
+        pieces: ConvexPieces | None = ConvexPieces(piece_points(V, F))
+    except ValueError:  # a flat or degenerate piece: the mesh is tested with its one hull
+        pieces = None
+    if len(_PIECES) >= _HULLS_MAX:
+        del _PIECES[next(iter(_PIECES))]
+    _PIECES[mem] = pieces
+    if disk is not None:
+        pts = pieces.hull_points() if pieces is not None else []
+        _cache.save_arrays("pieces", disk, P=np.concatenate(pts) if pts else np.zeros((0, 3)),
+                           n=np.array([len(p) for p in pts], dtype=np.int64))
+    return pieces

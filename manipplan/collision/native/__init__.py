@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-ABI = 6
+ABI = 7
 SOURCE = Path(__file__).with_name("mpnative.cpp")  # the one translation unit the build compiles
 # ... and the parts it includes (mpn_*.hpp beside it): the build key hashes them all
 HEADERS = ("mpn_model.hpp", "mpn_setup.hpp", "mpn_check.hpp", "mpn_certify.hpp", "mpn_distance.hpp")
@@ -242,6 +242,8 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_model_add_hull": ([vp, vp, i64, p], i64),
         "mpn_model_add_geoms": ([vp, i64, p, p, p, p], i64),
         "mpn_model_set_pair_hulls": ([vp, i64, p, p, ctypes.c_double], i64),
+        "mpn_model_set_pieces": ([vp, i64, p, p, p, p], i64),
+        "mpn_model_set_witnesses": ([vp, i64, p, p, i64, p, p, p], i64),
         "mpn_cert_set_tables": ([vp, i64, i64, p, p, i64, p, p, p, i64, p, p, p, i64, p, p, p, p, p, p, p, p, p,
                                  p, p, p], i64),
         "mpn_certify": ([vp, i64, i64, p, p, p, ctypes.c_double, i64, p, p], i64),

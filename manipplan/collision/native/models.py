@@ -132,11 +132,17 @@ class NativeModel(_LibModel):
                                          len(m.sp_a), c(m.sp_a, i), c(m.sp_b, i), c(g1, i), c(g2, i),
                                          c(dreq, f), c(ireq, i)))
         self.hull_pairs = 0
+        self.piece_meshes = 0  # meshes with convex pieces (see _set_pieces)
+        self.witness_pairs = 0  # world pairs with the collision witness (see _set_witnesses)
         if hull_pretest:
             try:
                 self.hull_pairs = self._set_hulls(gm, g1, g2)
             except NativeUnavailable:  # an optional speed-up: the checker answers the same without it
                 self.hull_pairs = 0
+            try:
+                self.witness_pairs = self._set_witnesses(checker, g1[: len(m.wp_g)], g2[: len(m.wp_g)], dreq[: len(m.wp_g), 0])
+            except NativeUnavailable:
+                self.witness_pairs = 0
         self.dof = int(checker.robot.dof)
         # persistent buffers and their addresses (``ndarray.ctypes.data`` costs ~1 µs a call)
         self._q = np.zeros(self.dof)
@@ -144,7 +150,7 @@ class NativeModel(_LibModel):
         self._a, self._d, self._scratch = np.zeros(self.dof), np.zeros(self.dof), np.zeros(self.dof)
         self._aa, self._da, self._sa = _p(self._a), _p(self._d), _p(self._scratch)
         self._orders: dict[int, tuple[np.ndarray, int]] = {}
-        self._cnt = np.zeros(4, dtype=np.int64)
+        self._cnt = np.zeros(6, dtype=np.int64)
         self._check = lib.mpn_check
         self._seg = lib.mpn_segment
         self._pruned = lib.mpn_segment_pruned
@@ -196,7 +202,86 @@ class NativeModel(_LibModel):
         none = (h1 == g1) & (h2 == g2)
         h1[none] = h2[none] = -1
         self._ok(self._lib.mpn_model_set_pair_hulls(self._h, len(g1), self._c(h1, i), self._c(h2, i), 1e-5))
+        used = np.unique(np.concatenate([g1[~none], g2[~none]])) if len(g1) else np.zeros(0, dtype=i)
+        self.piece_meshes = self._set_pieces(gos, [int(k) for k in used if hulls[int(k)] is not None])
         return int((~none).sum())
+
+    def _set_pieces(self, gos: list, meshes: list[int]) -> int:
+        """Give the meshes ``meshes`` (geometry indices, each with a hull pre-test) their convex
+        pieces (``meshes.convex_pieces``; ``mpn_model_set_pieces``): where a pair's hulls touch,
+        its pieces are tested before the meshes (the same verdicts). Returns the meshes given
+        pieces."""
+        from ..meshes import convex_pieces
+
+        f, i = np.float64, np.int64
+        owners, addrs, joints, Ms, centres, radii = [], [], [], [], [], []
+        for k in meshes:
+            go = gos[k]
+            pieces = convex_pieces(go)
+            if pieces is None:
+                continue
+            for holder in pieces.holders:
+                self._verified_hull(go, holder, holder.convex)
+            self._keep.append(pieces)
+            n = len(pieces.holders)
+            owners += [k] * n
+            addrs += [int(h.id()) for h in pieces.holders]
+            joints += [int(go.parentJoint)] * n
+            Ms += [go.placement.homogeneous] * n
+            centres.append(pieces.centres)
+            radii.append(pieces.radii)
+        if not owners:
+            return 0
+        first = self._lib.mpn_model_add_geoms(self._h, len(addrs), self._c(np.array(addrs), i),
+                                              self._c(np.ones(len(addrs)), i), self._c(np.array(joints), i),
+                                              self._c(np.array(Ms, dtype=f).reshape(len(addrs), 16), f))
+        self._ok(first)
+        self._ok(self._lib.mpn_model_set_pieces(self._h, len(owners), self._c(np.array(owners), i),
+                                                self._c(first + np.arange(len(owners)), i),
+                                                self._c(np.concatenate(centres), f), self._c(np.concatenate(radii), f)))
+        return len(set(owners))
+
+    def _set_witnesses(self, checker, g1: np.ndarray, g2: np.ndarray, margins: np.ndarray) -> int:  # noqa: ANN001
+        """Give the world pairs of a robot mesh and a primitive obstacle the collision witness
+        (``mpn_model_set_witnesses``): before the meshes' traversal, some of the mesh's outer
+        vertices (its hull's, and its pieces' hulls') are tested against the obstacle's exact
+        signed distance, and one inside proves the collision. Only where the kernel's obstacle is
+        the pair's very solid (a box, sphere, cylinder or capsule of the same size and pose; a mesh
+        obstacle is a box around it there) and the margin is >= 0. Returns the pairs given it."""
+        import coal
+
+        from ..meshes import convex_hull, convex_pieces
+
+        m, gm, bodies = checker.model, checker.geom_model, checker.bodies
+        gos = list(gm.geometryObjects)
+        verts: dict[int, np.ndarray] = {}
+        pids, wg, wk = [], [], []
+        for i in range(len(g1)):
+            a, b = int(g1[i]), int(g2[i])
+            if bodies[a].kind == "world":
+                a, b = b, a
+            if bodies[b].kind != "world" or bodies[a].kind == "world" or not margins[i] >= 0.0:
+                continue
+            k = int(m.wp_k[i])
+            if not _same_solid(coal, gos[b], int(m.otype[k]), np.asarray(m.oinv[k]), np.asarray(m.oparam[k])):
+                continue
+            if a not in verts:
+                verts[a] = _witness_points(gos[a], convex_hull, convex_pieces)
+            if not len(verts[a]):
+                continue
+            pids.append(i)
+            wg.append(a)
+            wk.append(k)
+        if not pids:
+            return 0
+        owners = sorted({g for g in wg})
+        V = np.concatenate([verts[g] for g in owners])
+        own = np.concatenate([np.full(len(verts[g]), g, dtype=np.int64) for g in owners])
+        f, i64 = np.float64, np.int64
+        self._ok(self._lib.mpn_model_set_witnesses(self._h, len(own), self._c(own, i64), self._c(V, f), len(pids),
+                                                   self._c(np.array(pids), i64), self._c(np.array(wg), i64),
+                                                   self._c(np.array(wk), i64)))
+        return len(pids)
 
     def check(self, q: np.ndarray) -> bool:
         self._q[:] = q
@@ -263,6 +348,64 @@ class NativeModel(_LibModel):
         """Exact pair calls that the convex-hull pre-test decided (free) without the meshes."""
         self._lib.mpn_counters(self._h, _p(self._cnt))
         return int(self._cnt[3])
+
+    def witnessed(self) -> int:
+        """Exact pair calls a witness vertex decided (in collision) without the meshes."""
+        self._lib.mpn_counters(self._h, _p(self._cnt))
+        return int(self._cnt[5])
+
+    def piece_cleared(self) -> int:
+        """Of :meth:`hull_cleared`, the calls that the meshes' convex pieces decided (the hulls
+        touched)."""
+        self._lib.mpn_counters(self._h, _p(self._cnt))
+        return int(self._cnt[4])
+
+
+WITNESS_MAX = 256  # witness vertices per mesh
+
+
+def _witness_points(go, convex_hull, convex_pieces) -> np.ndarray:  # noqa: ANN001
+    """(k, 3) vertices of ``go``'s mesh in its frame to try as collision witnesses: its hull's and
+    its pieces' hulls' (outer vertices: the first to reach into an obstacle), at most WITNESS_MAX
+    (evenly strided); empty for a geometry that is not a mesh qhull can hull."""
+    import coal
+
+    g = go.geometry
+    if not isinstance(g, coal.BVHModelBase):
+        return np.zeros((0, 3))
+    try:
+        hull = convex_hull(g)
+    except ValueError:
+        return np.zeros((0, 3))
+    pts = [np.asarray(hull.points(), dtype=float).reshape(-1, 3)]
+    pieces = convex_pieces(go)
+    if pieces is not None:
+        pts += pieces.hull_points()
+    P = np.unique(np.concatenate(pts), axis=0)
+    if len(P) > WITNESS_MAX:
+        P = P[np.linspace(0, len(P) - 1, WITNESS_MAX).round().astype(int)]
+    return np.ascontiguousarray(P)
+
+
+def _same_solid(coal, go, otype: int, oinv: np.ndarray, oparam: np.ndarray) -> bool:  # noqa: ANN001
+    """True iff pin's geometry ``go`` (a world obstacle) is the kernel's obstacle solid (type,
+    size and pose; see sphere_model._obstacle_solids), so that the kernel's signed distance is
+    the distance to the very solid coal tests."""
+    g = go.geometry
+    if otype == 0 and isinstance(g, coal.Box):
+        want = np.asarray(g.halfSide, dtype=float)
+    elif otype == 1 and isinstance(g, coal.Sphere):
+        want = np.array([g.radius, 0.0, 0.0])
+    elif otype == 2 and isinstance(g, coal.Cylinder):
+        want = np.array([g.radius, g.halfLength, 0.0])
+    elif otype == 3 and isinstance(g, coal.Capsule):
+        want = np.array([g.radius, g.halfLength, 0.0])
+    else:
+        return False
+    if not np.allclose(want, oparam[:3], rtol=1e-12, atol=1e-12):
+        return False
+    T = np.asarray(go.placement.homogeneous, dtype=float)
+    return int(go.parentJoint) == 0 and bool(np.allclose(T @ oinv, np.eye(4), rtol=0.0, atol=1e-9))
 
 
 def pair_geometries(gm, pin_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001

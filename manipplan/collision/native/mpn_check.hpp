@@ -254,10 +254,11 @@ inline bool clear_by(Model& m, int64_t pid, double delta) {
   req.distance_upper_bound = req.security_margin + 1e-6;
   const coal::Transform3s& t1 = placement(m, P.g1);
   const coal::Transform3s& t2 = placement(m, P.g2);
-  if (P.h1 >= 0) {  // the hulls first (see exact)
+  if (P.h1 >= 0) {  // the hulls first, then the pieces (see exact)
     ++m.n_exact;
-    if (hulls_apart(m, P, t1, t2, delta)) return true;
+    if (hulls_apart(m, P, t1, t2, delta) || pieces_apart(m, P, t1, t2, delta)) return true;
   }
+  if (P.wk >= 0 && witness_inside(m, P)) return false;  // in collision here
   m.res.clear();
   if (!P.cc) P.cc.reset(new coal::ComputeCollision(m.geoms[P.g1].g, m.geoms[P.g2].g));
   ++m.n_exact;
@@ -523,11 +524,14 @@ int64_t pruned_walk(Model& m, const double* a, const double* d, int64_t dof, int
 }  // namespace
 
 // counters: out[0] states checked, out[1] exact pair calls, out[2] states the spheres cleared,
-// out[3] exact pair calls the hull pre-test decided
+// out[3] exact pair calls the hull pre-test decided, out[4] of those, decided by the convex pieces,
+// out[5] exact pair calls a witness vertex decided (collision)
 MPN_API void mpn_counters(void* h, int64_t* out) {
   const Model& m = *static_cast<Model*>(h);
   out[0] = m.n_states;
   out[1] = m.n_exact;
   out[2] = m.n_free;
   out[3] = m.n_hull;
+  out[4] = m.n_piece;
+  out[5] = m.n_witness;
 }

@@ -47,6 +47,22 @@ struct Pair {
   std::unique_ptr<coal::ComputeCollision> hcc;
   coal::DistanceRequest hdreq;  // the hulls' distance (the pruned segment walk's clearance)
   std::unique_ptr<coal::ComputeDistance> hcd;
+  // pieces_apart's GJK warm starts, one per (piece, piece or hull) it tests (allocated at its first use)
+  std::vector<coal::Vec3s> pdir;
+  std::vector<coal::support_func_guess_t> psup;
+  std::vector<std::unique_ptr<coal::ComputeCollision>> pcc;  // and their collision functors
+  // the collision witness (mpn_model_set_witnesses): a world pair of a robot mesh (geometry wg)
+  // and a primitive obstacle (kernel obstacle wk, the same solid as the pair's geometry), -1: none
+  int64_t wg = -1, wk = -1;
+};
+
+// A convex piece of a mesh (mpn_model_set_pieces): the hull of some of its triangles, placed as
+// the mesh (geometry `geom`, added by mpn_model_add_geoms), with a bounding sphere (c, r) in the
+// mesh's frame. A mesh's pieces hold all its triangles between them.
+struct Piece {
+  int64_t geom;
+  double c[3];
+  double r;
 };
 
 struct DPair {
@@ -78,6 +94,14 @@ struct Model {
   // exact geometry (pin geometry order) and pairs (pair id order: world pairs, then self pairs)
   std::vector<Placed> geoms;
   std::vector<Pair> pairs;
+  // convex pieces of meshes (mpn_model_set_pieces): geometry g's are pieces[pc0[g] .. pc0[g + 1])
+  // (pc0 empty: none)
+  std::vector<int64_t> pc0;
+  std::vector<Piece> pieces;
+  // witness vertices of meshes (mpn_model_set_witnesses): geometry g's are wv[3 wv0[g] .. 3 wv0[g + 1])
+  // in its frame (wv0 empty: none)
+  std::vector<int64_t> wv0;
+  std::vector<double> wv;
   // scratch
   std::vector<double> oMi, gc, bc, rc;
   std::vector<int64_t> rk_start, rk_pairs;  // world pairs by (group, obstacle): CSR
@@ -89,7 +113,7 @@ struct Model {
   coal::DistanceResult dres;
   // counters: states checked, pair narrowphase calls, states decided by the spheres alone, pair
   // calls decided by the hull pre-test alone
-  int64_t n_states = 0, n_exact = 0, n_free = 0, n_hull = 0;
+  int64_t n_states = 0, n_exact = 0, n_free = 0, n_hull = 0, n_piece = 0, n_witness = 0;
   // the pruned segment walk's culled pairs (cull_pairs): while `cull` is set, the sphere tests
   // skip the (rigid group, obstacle) cells, world pairs and self pairs marked here, which the
   // first checked state's clearances and the segment's motion bounds prove clear on all of it
@@ -290,6 +314,94 @@ inline bool hulls_apart(Model& m, Pair& P, const coal::Transform3s& t1, const co
   return !m.res.isCollision();
 }
 
+inline int64_t n_pieces(const Model& m, int64_t g) {
+  return m.pc0.empty() ? 0 : m.pc0[g + 1] - m.pc0[g];
+}
+
+// The world centre of piece k of a mesh placed at t.
+inline coal::Vec3s piece_centre(const Piece& k, const coal::Transform3s& t) {
+  return t.transform(coal::Vec3s(k.c[0], k.c[1], k.c[2]));
+}
+
+// After hulls_apart(m, P, t1, t2, delta) found pair P's hulls within its padded margin (+ delta):
+// true iff the convex pieces of its meshes (a side without pieces: its hull, or the geometry) are
+// pairwise apart by more than that margin, which proves the meshes apart (each triangle lies in
+// one of its mesh's pieces). A piece is first tested against the other side's whole hull, then
+// against its pieces (those whose bounding spheres come within the margin). False when some two
+// touch, or neither side has pieces.
+inline bool pieces_apart(Model& m, Pair& P, const coal::Transform3s& t1, const coal::Transform3s& t2,
+                         double delta) {
+  const int64_t n1 = n_pieces(m, P.g1), n2 = n_pieces(m, P.g2);
+  if (n1 == 0 && n2 == 0) return false;
+  const int64_t na = n1 ? n1 : 1, nb = n2;  // side 1: its pieces, or its hull; side 2: pieces + hull
+  const size_t slots = static_cast<size_t>(na * (nb + 1));
+  if (P.pdir.size() != slots) {
+    P.pdir.assign(slots, coal::Vec3s(1.0, 0.0, 0.0));
+    P.psup.assign(slots, coal::support_func_guess_t::Zero());
+    P.pcc.clear();
+    P.pcc.resize(slots);
+  }
+  // GJK from each tested couple's own last separating direction and support vertices (a couple
+  // holds the same two shapes every time: its support hints are its own); the verdict is still
+  // GJK's proof of separation by more than the padded margin
+  coal::CollisionRequest req = P.hreq;
+  req.gjk_initial_guess = coal::GJKInitialGuess::CachedGuess;
+  req.security_margin += delta;
+  req.distance_upper_bound = req.security_margin + 1e-6;
+  const double margin = req.security_margin;
+  auto touch = [&](int64_t ga, int64_t gb, size_t slot) {
+    req.cached_gjk_guess = P.pdir[slot];
+    req.cached_support_func_guess = P.psup[slot];
+    m.res.clear();
+    std::unique_ptr<coal::ComputeCollision>& cc = P.pcc[slot];
+    if (!cc) cc.reset(new coal::ComputeCollision(m.geoms[ga].g, m.geoms[gb].g));
+    (*cc)(t1, t2, req, m.res);
+    P.pdir[slot] = m.res.cached_gjk_guess;
+    P.psup[slot] = m.res.cached_support_func_guess;
+    return m.res.isCollision();
+  };
+  const int64_t a0 = n1 ? m.pc0[P.g1] : 0, b0 = n2 ? m.pc0[P.g2] : 0;
+  for (int64_t ia = 0; ia < na; ++ia) {
+    const int64_t ga = n1 ? m.pieces[a0 + ia].geom : P.h1;
+    const size_t row = static_cast<size_t>(ia * (nb + 1));
+    // (side 1's hull against side 2's is what hulls_apart found touching)
+    if (n1 && !touch(ga, P.h2, row + static_cast<size_t>(nb))) continue;  // clears side 2's whole hull
+    if (!n2) return false;  // touches side 2 itself (its hull, or a primitive)
+    coal::Vec3s ca;
+    double ra = 0.0;
+    if (n1) {
+      ca = piece_centre(m.pieces[a0 + ia], t1);
+      ra = m.pieces[a0 + ia].r;
+    }
+    for (int64_t ib = 0; ib < nb; ++ib) {
+      const Piece& B = m.pieces[b0 + ib];
+      if (n1 && (ca - piece_centre(B, t2)).norm() - ra - B.r > margin) continue;
+      if (touch(ga, B.geom, row + static_cast<size_t>(ib))) return false;
+    }
+  }
+  return true;
+}
+
+// True iff one of the witness vertices of pair P's robot mesh lies inside its primitive obstacle
+// by more than 1 um: then the pair is in collision as coal decides it (the triangles holding that
+// vertex reach into the solid, so their signed distance to it is below the vertex's, below 0 and
+// below any margin >= 0, which mpn_model_set_witnesses requires), without the meshes' traversal
+// (hundreds of microseconds to milliseconds for a 40k-triangle gripper part inside a shelf's wall).
+inline bool witness_inside(Model& m, const Pair& P) {
+  const coal::Transform3s& t = placement(m, P.wg);
+  const coal::Matrix3s& R = t.getRotation();
+  const coal::Vec3s& c = t.getTranslation();
+  const double* v = m.wv.data();
+  for (int64_t i = m.wv0[P.wg]; i < m.wv0[P.wg + 1]; ++i) {
+    const double x = v[3 * i], y = v[3 * i + 1], z = v[3 * i + 2];
+    const double px = R(0, 0) * x + R(0, 1) * y + R(0, 2) * z + c[0];
+    const double py = R(1, 0) * x + R(1, 1) * y + R(1, 2) * z + c[1];
+    const double pz = R(2, 0) * x + R(2, 1) * y + R(2, 2) * z + c[2];
+    if (obstacle_sd(m, px, py, pz, P.wk) < -1e-6) return true;
+  }
+  return false;
+}
+
 inline bool exact(Model& m, int64_t pid) {
   Pair& P = m.pairs[pid];
   ++m.n_exact;
@@ -298,6 +410,15 @@ inline bool exact(Model& m, int64_t pid) {
   if (P.h1 >= 0 && hulls_apart(m, P, t1, t2, 0.0)) {
     ++m.n_hull;
     return false;
+  }
+  if (P.h1 >= 0 && pieces_apart(m, P, t1, t2, 0.0)) {
+    ++m.n_hull;
+    ++m.n_piece;
+    return false;
+  }
+  if (P.wk >= 0 && witness_inside(m, P)) {
+    ++m.n_witness;
+    return true;
   }
   m.res.clear();
   if (!P.cc) P.cc.reset(new coal::ComputeCollision(m.geoms[P.g1].g, m.geoms[P.g2].g));  // on first use

@@ -3,7 +3,7 @@
 
 // ------------------------------------------------------------------------------------------ C ABI
 
-MPN_API int64_t mpn_abi_version() { return 6; }
+MPN_API int64_t mpn_abi_version() { return 7; }
 
 MPN_API const char* mpn_coal_version() { return COAL_VERSION; }
 
@@ -192,6 +192,9 @@ MPN_API int64_t mpn_model_set_pair_hulls(void* h, int64_t np, const int64_t* h1,
     for (int64_t p = 0; p < np; ++p) {
       Pair& P = m.pairs[p];
       P.hcc.reset();
+      P.pdir.clear();  // pieces_apart's warm starts (sized for the pieces it will meet)
+      P.psup.clear();
+      P.pcc.clear();
       // no pre-test with a negative margin: the hulls' distance request is unsigned, so
       // overlapping hulls (distance 0) would pass for clear
       if ((h1[p] < 0 && h2[p] < 0) || P.req.security_margin < 0.0) {
@@ -218,6 +221,81 @@ MPN_API int64_t mpn_model_set_pair_hulls(void* h, int64_t np, const int64_t* h1,
       // still GJK's proof of separation by more than the padded margin
       P.hreq.gjk_initial_guess = coal::GJKInitialGuess::CachedGuess;
       P.hdreq.gjk_initial_guess = coal::GJKInitialGuess::CachedGuess;
+    }
+    return int64_t(0);
+  });
+}
+
+// The convex pieces of meshes (after the pieces' geometries were added by mpn_model_add_geoms,
+// placed as their meshes): piece i belongs to geometry owner[i], is geometry geom[i] and has the
+// bounding sphere c[3 i ..], r[i] in its mesh's frame. A mesh's pieces must hold all its triangles
+// (pieces_apart relies on it). Replaces any pieces set before. Returns 0, or -1 on error (nothing
+// changed).
+MPN_API int64_t mpn_model_set_pieces(void* h, int64_t n, const int64_t* owner, const int64_t* geom, const double* c,
+                                     const double* r) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    const int64_t ngeom = static_cast<int64_t>(m.geoms.size());
+    for (int64_t i = 0; i < n; ++i) {
+      if (owner[i] < 0 || owner[i] >= ngeom || geom[i] < 0 || geom[i] >= ngeom || !(r[i] >= 0.0) ||
+          (i && owner[i] < owner[i - 1])) {
+        g_error = "mpn_model_set_pieces: piece " + std::to_string(i) +
+                  ": geometry out of range, negative radius or owners not sorted";
+        return int64_t(-1);
+      }
+    }
+    for (Pair& P : m.pairs) {  // the warm starts and functors belong to the old pieces
+      P.pdir.clear();
+      P.psup.clear();
+      P.pcc.clear();
+    }
+    m.pieces.clear();
+    m.pc0.assign(n ? static_cast<size_t>(ngeom + 1) : 0, 0);
+    for (int64_t i = 0; i < n; ++i) {
+      m.pieces.push_back(Piece{geom[i], {c[3 * i], c[3 * i + 1], c[3 * i + 2]}, r[i]});
+      ++m.pc0[owner[i] + 1];
+    }
+    for (int64_t g = 0; g < static_cast<int64_t>(m.pc0.size()) - 1; ++g) m.pc0[g + 1] += m.pc0[g];
+    m.oMg.resize(m.geoms.size());
+    m.placed_at.resize(m.geoms.size(), 0);
+    return int64_t(0);
+  });
+}
+
+// The collision witnesses (after mpn_model_set_pairs and the obstacles): witness vertex i belongs
+// to geometry owner[i] (sorted) at V[3 i ..] in its frame; world pair pid[j] of robot mesh
+// geometry wg[j] and kernel obstacle wk[j] gets the witness test, which the caller vouches for:
+// the pair's other geometry is that obstacle's very solid (a primitive, not a mesh's box), wg[j]
+// has witnesses and the pair's security margin is >= 0. Replaces any set before. Returns 0, or
+// -1 on error (nothing changed).
+MPN_API int64_t mpn_model_set_witnesses(void* h, int64_t nv, const int64_t* owner, const double* V, int64_t np,
+                                        const int64_t* pid, const int64_t* wg, const int64_t* wk) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    const int64_t ngeom = static_cast<int64_t>(m.geoms.size());
+    for (int64_t i = 0; i < nv; ++i) {
+      if (owner[i] < 0 || owner[i] >= ngeom || (i && owner[i] < owner[i - 1])) {
+        g_error = "mpn_model_set_witnesses: vertex " + std::to_string(i) + ": owner out of range or not sorted";
+        return int64_t(-1);
+      }
+    }
+    std::vector<int64_t> w0(static_cast<size_t>(ngeom + 1), 0);
+    for (int64_t i = 0; i < nv; ++i) ++w0[owner[i] + 1];
+    for (int64_t g = 0; g < ngeom; ++g) w0[g + 1] += w0[g];
+    for (int64_t j = 0; j < np; ++j) {
+      if (pid[j] < 0 || pid[j] >= m.nw || wg[j] < 0 || wg[j] >= ngeom || wk[j] < 0 || wk[j] >= m.no ||
+          w0[wg[j] + 1] == w0[wg[j]] || (m.pairs[pid[j]].g1 != wg[j] && m.pairs[pid[j]].g2 != wg[j]) ||
+          m.pairs[pid[j]].req.security_margin < 0.0) {
+        g_error = "mpn_model_set_witnesses: pair " + std::to_string(j) + " out of range, without witnesses or margin < 0";
+        return int64_t(-1);
+      }
+    }
+    m.wv0 = std::move(w0);
+    m.wv.assign(V, V + 3 * nv);
+    for (Pair& P : m.pairs) P.wg = P.wk = -1;
+    for (int64_t j = 0; j < np; ++j) {
+      m.pairs[pid[j]].wg = wg[j];
+      m.pairs[pid[j]].wk = wk[j];
     }
     return int64_t(0);
   });
