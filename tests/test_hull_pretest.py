@@ -185,6 +185,39 @@ def test_pieces_hold_every_triangle():
         assert np.linalg.norm(P - c, axis=1).max() <= r
 
 
+def test_pieces_of_a_scene_mesh_from_its_arrays_or_its_triangles():
+    """A scene mesh's pieces from the (V, F) it was built from are the pieces of its own triangles;
+    arrays that are not its vertices are not used."""
+    import trimesh
+
+    from manipplan.collision import meshes
+    from manipplan.collision.coal_backend import coal_geometry
+    from manipplan.scene.model import Shape
+
+    m = trimesh.creation.icosphere(subdivisions=3)
+    m.vertices[:, 0] *= 3.0
+    shape = Shape("mesh", mesh_vertices=tuple(map(tuple, m.vertices.tolist())),
+                  mesh_triangles=tuple(map(tuple, m.faces.tolist())))
+
+    class Go:  # what convex_pieces reads of a pin.GeometryObject
+        meshPath = ""
+        meshScale = np.ones(3)
+
+        def __init__(self) -> None:
+            self.geometry = coal_geometry(shape)
+
+    V, F = meshes.mesh_arrays(shape)
+    got = []
+    for arrays in (None, (V, F), (V + 1.0, F)):
+        meshes._PIECES.clear()
+        p = meshes.convex_pieces(Go(), arrays)
+        assert p is not None and len(p.holders) == 2 ** meshes.PIECE_DEPTH
+        got.append(p.hull_points())
+    for other in got[1:]:
+        for a, b in zip(got[0], other, strict=True):
+            np.testing.assert_array_equal(np.unique(a, axis=0), np.unique(b, axis=0))
+
+
 def test_culling_ends_with_the_walk(lib, panda):
     """A walk far from an obstacle culls its pairs; the next single-state check must test them
     again (a state in the obstacle is in collision)."""

@@ -165,11 +165,13 @@ def piece_points(V: np.ndarray, F: np.ndarray, depth: int = PIECE_DEPTH) -> list
     return [V[np.unique(F[grp].ravel())] for grp in _split_halves(C, np.arange(len(F)), depth)]
 
 
-def convex_pieces(go) -> ConvexPieces | None:  # noqa: ANN001 - pin.GeometryObject
+def convex_pieces(go, arrays: tuple[np.ndarray, np.ndarray] | None = None) -> ConvexPieces | None:  # noqa: ANN001
     """The convex pieces of ``go``'s triangle mesh (:class:`ConvexPieces`), or None (not a mesh,
     fewer than ``PIECE_MIN_TRIS`` triangles, or a piece qhull cannot hull). Cached per process and
-    on disk (the pieces' hull vertices, keyed by the mesh file's content, scale and size; a mesh
-    without a file by its vertices and triangles)."""
+    on disk (the pieces' hull vertices, keyed by the mesh file's content, scale and size). A mesh
+    without a file (a scene's) is keyed by its vertices and triangles: ``arrays``, the (V, F) it
+    was built from (``mesh_arrays`` of its shape; used when V is the mesh's vertices and F has
+    as many triangles), else read from the mesh (~2 us a triangle)."""
     import coal
 
     from .. import _cache
@@ -198,10 +200,13 @@ def convex_pieces(go) -> ConvexPieces | None:  # noqa: ANN001 - pin.GeometryObje
                 _PIECES[mem] = pieces
                 return pieces
     V = np.asarray(g.vertices(), dtype=float)
-    F = np.empty((g.num_tris, 3), dtype=np.int64)
-    for i in range(g.num_tris):
-        t = g.tri_indices(i)
-        F[i] = (t[0], t[1], t[2])
+    if arrays is not None and len(arrays[1]) == g.num_tris and np.array_equal(np.asarray(arrays[0], dtype=float), V):
+        F = np.ascontiguousarray(arrays[1], dtype=np.int64)
+    else:
+        F = np.empty((g.num_tris, 3), dtype=np.int64)
+        for i in range(g.num_tris):
+            t = g.tri_indices(i)
+            F[i] = (t[0], t[1], t[2])
     if mem is None:
         import hashlib
 

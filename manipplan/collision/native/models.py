@@ -136,7 +136,7 @@ class NativeModel(_LibModel):
         self.witness_pairs = 0  # world pairs with the collision witness (see _set_witnesses)
         if hull_pretest:
             try:
-                self.hull_pairs = self._set_hulls(gm, g1, g2)
+                self.hull_pairs = self._set_hulls(gm, g1, g2, checker)
             except NativeUnavailable:  # an optional speed-up: the checker answers the same without it
                 self.hull_pairs = 0
             try:
@@ -167,7 +167,7 @@ class NativeModel(_LibModel):
         self.continuous = cont.astype(bool)
         self._arrs.clear()  # the library copied them
 
-    def _set_hulls(self, gm, g1: np.ndarray, g2: np.ndarray) -> int:  # noqa: ANN001 - pin.GeometryModel
+    def _set_hulls(self, gm, g1: np.ndarray, g2: np.ndarray, checker=None) -> int:  # noqa: ANN001 - pin.GeometryModel
         """Give every pair with a triangle mesh on either side the convex-hull pre-test
         (``mpn_model_set_pair_hulls``): the hulls (``meshes.convex_hull``, held by the meshes: the
         same objects the certified search bounds distances with) are added as geometries placed as
@@ -203,10 +203,10 @@ class NativeModel(_LibModel):
         h1[none] = h2[none] = -1
         self._ok(self._lib.mpn_model_set_pair_hulls(self._h, len(g1), self._c(h1, i), self._c(h2, i), 1e-5))
         used = np.unique(np.concatenate([g1[~none], g2[~none]])) if len(g1) else np.zeros(0, dtype=i)
-        self.piece_meshes = self._set_pieces(gos, [int(k) for k in used if hulls[int(k)] is not None])
+        self.piece_meshes = self._set_pieces(gos, [int(k) for k in used if hulls[int(k)] is not None], checker)
         return int((~none).sum())
 
-    def _set_pieces(self, gos: list, meshes: list[int]) -> int:
+    def _set_pieces(self, gos: list, meshes: list[int], checker=None) -> int:  # noqa: ANN001
         """Give the meshes ``meshes`` (geometry indices, each with a hull pre-test) their convex
         pieces (``meshes.convex_pieces``; ``mpn_model_set_pieces``): where a pair's hulls touch,
         its pieces are tested before the meshes (the same verdicts). Returns the meshes given
@@ -217,7 +217,7 @@ class NativeModel(_LibModel):
         owners, addrs, joints, Ms, centres, radii = [], [], [], [], [], []
         for k in meshes:
             go = gos[k]
-            pieces = convex_pieces(go)
+            pieces = convex_pieces(go, _scene_mesh_arrays(checker, k))
             if pieces is None:
                 continue
             for holder in pieces.holders:
@@ -359,6 +359,25 @@ class NativeModel(_LibModel):
         touched)."""
         self._lib.mpn_counters(self._h, _p(self._cnt))
         return int(self._cnt[4])
+
+
+def _scene_mesh_arrays(checker, k: int) -> tuple[np.ndarray, np.ndarray] | None:  # noqa: ANN001
+    """(V, F) a scene body's mesh (world obstacle or attached object) geometry k was built from
+    (``coal_backend.coal_geometry``), or None (a robot link, a primitive, no checker)."""
+    if checker is None:
+        return None
+    from ..meshes import mesh_arrays
+
+    body = checker.bodies[k]
+    scene = checker.scene
+    found = [o.shape for o in (*scene.obstacles, *scene.attached) if o.name == body.name] \
+        if body.kind in ("world", "attached") else []
+    if len(found) != 1 or found[0].kind != "mesh":
+        return None
+    try:
+        return mesh_arrays(found[0])
+    except Exception:  # noqa: BLE001 - an optional speed-up: the mesh's own triangles are read instead
+        return None
 
 
 WITNESS_MAX = 256  # witness vertices per mesh
