@@ -101,3 +101,60 @@ def test_the_answer_reports_the_clearance_of_its_own_trajectory():
     d, _arg = v.clearance_profile(out.trajectory.sample(ts)[0])
     np.testing.assert_allclose(out.clearance, d, rtol=0, atol=1e-12)
     assert out.min_clearance == pytest.approx(float(d.min()), abs=1e-12)
+
+
+def _exhaustive_profile(v: CertifiedValidator, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """The profile's rule without pruning: every candidate pair's hull distance, coal's mesh
+    distance wherever the hull is within CLEARANCE_EXACT_WITHIN, every pair's own distance at the
+    minimum row; (values, pairs, mesh distances asked)."""
+    from manipplan.collision.certified import CLEARANCE_EXACT_WITHIN
+
+    pd = v.distances
+    z = np.zeros((len(v.tables.pa), v.robot.dof))
+    lb, ub, _A = v._evaluate(Q, z, z)
+    world = np.flatnonzero(v.tables.pw)
+    out, arg, asked = np.full(len(Q), np.inf), np.full(len(Q), -1), 0
+    cands = []
+    for m in range(len(Q)):
+        cand = world[lb[m, world] <= ub[m, world].min()]
+        cands.append(cand)
+        h = pd.hull_raw(Q[m], cand)
+        need = ~pd.hull_exact[cand] & (h < CLEARANCE_EXACT_WITHIN)
+        if need.any():
+            h[need] = pd.exact_raw(Q[m], cand[need])
+            asked += int(need.sum())
+        out[m], arg[m] = h.min(), cand[int(np.argmin(h))]
+    m = int(np.argmin(out))
+    d = pd.exact_raw(Q[m], cands[m])
+    asked += len(cands[m])
+    out[m], arg[m] = d.min(), cands[m][int(np.argmin(d))]
+    return out, arg, asked
+
+
+def test_pruned_clearance_profile_is_the_exhaustive_one(mbm_dir):
+    """The profile asks a mesh distance only while the pair's hull distance can beat the smallest
+    value found: the same values and pairs as asking every one (compiled and Python), for fewer
+    mesh distances, on the MBM UR5 (40k-triangle gripper meshes) near its table."""
+    from manipplan.resolve import mbm_pairs, problem_from_moveit
+    from manipplan.robot import Robot
+    from manipplan.scene import load_moveit
+
+    urdf = mbm_dir / "ur5" / "robot" / "ur5.urdf"
+    if not urdf.exists():
+        pytest.skip("the MBM UR5 robot is not here")
+    sc, rq = mbm_pairs(mbm_dir / "ur5" / "table_pick")[0]
+    prob = problem_from_moveit(load_moveit(sc, rq), Robot.load(str(urdf)), time_limit=1.0)
+    v = CertifiedValidator(prob.checker)
+    python = CertifiedValidator(prob.checker, search="python")
+    qa, qb = prob.q_start, prob.q_goals[0]
+    rng = np.random.default_rng(4)
+    Q = np.vstack([qa + np.linspace(0, 1, 40)[:, None] * (qb - qa),
+                   np.clip(qb + rng.normal(scale=0.05, size=(40, prob.robot.dof)), prob.robot.lower, prob.robot.upper)])
+    want_d, want_a, asked = _exhaustive_profile(v, Q)
+    for val in ([v] if v.native_search is None else [v, python]):
+        n0 = val.distances.n_exact
+        d, a = val.clearance_profile(Q)
+        np.testing.assert_allclose(d, want_d, rtol=0, atol=1e-12)
+        np.testing.assert_array_equal(a, want_a)
+        assert val.distances.n_exact - n0 < asked, (val.distances.n_exact - n0, asked)
+    assert np.isfinite(want_d).all() and want_d.min() < 0.02  # near contact: mesh distances asked

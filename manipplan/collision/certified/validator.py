@@ -16,6 +16,8 @@ from .kernel import kernel
 from .search import _max_abs_quadratic, certify_segments, certify_spline
 from .tables import PairTables, build_tables
 
+_PRUNE_SLACK = 1e-6  # [m] clearance profile: a mesh distance not asked when its hull bound exceeds the best by more
+
 if TYPE_CHECKING:
     from collections.abc import Callable
 
@@ -345,9 +347,11 @@ class CertifiedValidator:
         One kernel call gives sphere lower and upper bounds on every pair's distance; coal is asked
         only about the pairs whose lower bound is below the best upper bound of that state (the
         pairs that can be the closest one): on convex hulls, and on the meshes where the hull
-        distance is below ``CLEARANCE_EXACT_WITHIN`` (2 cm). Entries above that are the hull
-        distance (a lower bound, within the hull's gap of coal's); the profile's minimum is
-        always coal's exact mesh distance. Compiled (one call) with the compiled search."""
+        distance is below ``CLEARANCE_EXACT_WITHIN`` (2 cm), in order of hull distance and only
+        while the hull distance can still beat the smallest value found (:meth:`_closest`: the
+        same answer). Entries above that are the hull distance (a lower bound, within the hull's
+        gap of coal's); the profile's minimum is always coal's exact mesh distance. Compiled (one
+        call) with the compiled search."""
         Q = np.ascontiguousarray(np.atleast_2d(np.asarray(Q, dtype=float)))
         pd = self.distances  # rebuilt first if a held joint moved
         if self.native_search is not None and Q.shape[1:] == (self.robot.dof,):  # the same, compiled
@@ -366,17 +370,32 @@ class CertifiedValidator:
         lbw, ubw = lb[:, world], ub[:, world]
         best_ub = ubw.min(axis=1)
         for m in range(M):
-            cand = world[lbw[m] <= best_ub[m]]
-            d = self.distances.distances(Q[m], cand, CLEARANCE_EXACT_WITHIN)
-            k = int(np.argmin(d))
-            out[m], arg[m] = float(d[k]), int(cand[k])
+            out[m], arg[m] = self._closest(Q[m], world[lbw[m] <= best_ub[m]], CLEARANCE_EXACT_WITHIN)
         if M:  # the minimum itself is always coal's exact mesh distance
             m = int(np.argmin(out))
-            cand = world[lbw[m] <= best_ub[m]]
-            d = self.distances.exact_raw(Q[m], cand)
-            k = int(np.argmin(d))
-            out[m], arg[m] = float(d[k]), int(cand[k])
+            out[m], arg[m] = self._closest(Q[m], world[lbw[m] <= best_ub[m]], math.inf)
         return out, arg
+
+    def _closest(self, q: np.ndarray, cand: np.ndarray, near: float) -> tuple[float, int]:
+        """(smallest value, its pair; the lowest index among equals) over ``cand`` at q: the hull
+        distance, or coal's distance where the hull distance is below ``near`` (a mesh's; every
+        pair's own for ``near`` = inf). Those go in order of hull distance, and one whose hull
+        distance (a lower bound) exceeds the smallest value by more than ``_PRUNE_SLACK`` is not
+        asked: the answer every exact distance would give, for fewer of them."""
+        pd = self.distances
+        h = pd.hull_raw(q, cand)
+        need = (~pd.hull_exact[cand] | math.isinf(near)) & (h < near)
+        best, arg = math.inf, -1
+        for j in np.flatnonzero(~need):
+            if arg < 0 or h[j] < best or (h[j] == best and cand[j] < arg):
+                best, arg = float(h[j]), int(cand[j])
+        for j in sorted(np.flatnonzero(need), key=lambda j: (h[j], cand[j])):
+            if arg >= 0 and h[j] > best + _PRUNE_SLACK:
+                break
+            d = float(pd.exact_raw(q, cand[j:j + 1])[0])
+            if arg < 0 or d < best or (d == best and cand[j] < arg):
+                best, arg = d, int(cand[j])
+        return best, arg
 
     def _evidence(self, info: dict) -> str:
         p = info.get("pair", -1)

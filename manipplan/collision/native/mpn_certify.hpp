@@ -30,6 +30,7 @@ struct Cert {
   std::vector<double> q_v;
   std::vector<int64_t> dpairs;
   std::vector<double> dout;
+  std::vector<std::pair<double, int64_t>> mesh_todo;  // clearance_at's (hull distance, pair) to ask
 };
 
 // The balls of side body sb at the current configuration (placed once per configuration).

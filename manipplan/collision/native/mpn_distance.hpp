@@ -59,10 +59,15 @@ namespace {
 constexpr double CLEARANCE_EXACT_WITHIN = 0.02;  // as certified.distances.CLEARANCE_EXACT_WITHIN
 
 // validator.clearance_profile at one configuration: among the world pairs whose sphere lower bound
-// is below the best sphere upper bound, coal's hull distance (the mesh distance where the hull
-// distance is below CLEARANCE_EXACT_WITHIN, or every mesh distance when `all_exact`); the smallest
-// (first) one and its pair.
-void clearance_at(Model& m, Cert& c, const double* q, const std::vector<int64_t>& world, bool all_exact,
+// is below the best sphere upper bound, coal's hull distance, and the mesh distance where the hull
+// distance is below `near` (CLEARANCE_EXACT_WITHIN; or infinity: every pair's own distance); the
+// smallest value and its pair (the lowest index among equals). A pair's mesh distance is not asked
+// when its hull distance, a lower bound of it, exceeds the smallest value found by more than
+// PRUNE_SLACK (more than GJK's error): the pairs needing one go in order of hull distance, so the
+// answer is the one every mesh distance would give, for fewer of them.
+constexpr double PRUNE_SLACK = 1e-6;  // [m] as certified.validator._PRUNE_SLACK
+
+void clearance_at(Model& m, Cert& c, const double* q, const std::vector<int64_t>& world, double near,
                   double* d_out, int64_t* arg_out, int64_t* cnt) {
   ++m.epoch;
   fk(m, q);
@@ -73,22 +78,27 @@ void clearance_at(Model& m, Cert& c, const double* q, const std::vector<int64_t>
   for (int64_t k = 0; k < nw; ++k) best_ub = std::min(best_ub, c.ub[k]);
   double best = INF;
   int64_t arg = -1;
+  auto take = [&](double d, int64_t p) {
+    if (arg < 0 || d < best || (d == best && p < arg)) best = d, arg = p;
+  };
+  const bool all = !(near < INF);  // every pair's own distance (a primitive pair's too, as before)
+  std::vector<std::pair<double, int64_t>>& mesh = c.mesh_todo;
+  mesh.clear();
   for (int64_t k = 0; k < nw; ++k) {
     if (!(c.e[k] <= best_ub)) continue;
     const int64_t p = world[k];
-    double d;
-    if (all_exact) {
-      d = pair_distance(m, p);
-      ++cnt[1];
-    } else {
-      d = pair_distance(m, c.np + p);
-      ++cnt[0];
-      if (!c.hull_exact[p] && d < CLEARANCE_EXACT_WITHIN) {
-        d = pair_distance(m, p);
-        ++cnt[1];
-      }
-    }
-    if (arg < 0 || d < best) best = d, arg = p;
+    const double h = pair_distance(m, c.np + p);
+    ++cnt[0];
+    if ((!c.hull_exact[p] || all) && h < near)
+      mesh.emplace_back(h, p);
+    else
+      take(h, p);
+  }
+  std::sort(mesh.begin(), mesh.end());
+  for (const auto& [h, p] : mesh) {
+    if (arg >= 0 && h > best + PRUNE_SLACK) break;  // this and every later one: above the best
+    take(pair_distance(m, p), p);
+    ++cnt[1];
   }
   *d_out = best;
   *arg_out = arg;
@@ -108,10 +118,10 @@ MPN_API int64_t mpn_clearance(void* h, const double* Q, int64_t M, double* out, 
     if (world.empty() || M == 0) return int64_t(0);
     int64_t rmin = 0;
     for (int64_t r = 0; r < M; ++r) {
-      clearance_at(m, c, Q + r * c.dof, world, false, out + r, arg + r, cnt);
+      clearance_at(m, c, Q + r * c.dof, world, CLEARANCE_EXACT_WITHIN, out + r, arg + r, cnt);
       if (out[r] < out[rmin]) rmin = r;
     }
-    clearance_at(m, c, Q + rmin * c.dof, world, true, out + rmin, arg + rmin, cnt);
+    clearance_at(m, c, Q + rmin * c.dof, world, INF, out + rmin, arg + rmin, cnt);
     return int64_t(0);
   });
 }
