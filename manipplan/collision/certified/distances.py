@@ -10,6 +10,7 @@ of it whose meshes are replaced by their hulls (built on first use)."""
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -158,8 +159,17 @@ class PairDistances:
             d[mesh] = self.exact_raw(q, pairs[mesh])
         return d
 
-    def lower_bound(self, q: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    def lower_bound(self, q: np.ndarray, pairs: np.ndarray,
+                    enough: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
         """A lower bound on each listed pair's distance at q [m]: convex hulls first, the meshes
-        where the hulls come within ``_HULL_NEAR`` of contact, minus a small tolerance."""
-        d = self.distances(q, pairs, _HULL_NEAR)
+        where the hulls come within ``_HULL_NEAR`` of contact, minus a small tolerance.
+        ``enough(bounds)``: per pair, whether its hull bound (``bounds``, this function's answer
+        from the hulls) already serves the caller; those get no mesh distance."""
+        pairs = np.asarray(pairs, dtype=np.int64)
+        d = self.hull_raw(q, pairs)
+        mesh = ~self.hull_exact[pairs] & (d < _HULL_NEAR)
+        if enough is not None and mesh.any():
+            mesh &= ~enough(d - _EXACT_TOL - 1e-6 * np.abs(d))
+        if mesh.any():
+            d[mesh] = self.exact_raw(q, pairs[mesh])
         return d - _EXACT_TOL - 1e-6 * np.abs(d)

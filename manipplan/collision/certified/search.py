@@ -82,6 +82,7 @@ class _Search:
         self.piece_min = np.full(K, math.inf) if K > 1 else None
         # least clear configuration found by an exact query, per curve: (clearance, q, pair)
         self.worst: dict[int, tuple[float, np.ndarray, int]] = {}
+        self._entry_terms: tuple[np.ndarray, ...] = ()  # (L, A, B, half-width) per entry of the level
         n = len(live)
         self.U, self.V, self.G = np.zeros(n), np.ones(n), np.asarray(live, dtype=np.int64)
         if n == 1:
@@ -133,8 +134,9 @@ class _Search:
                                       "s": float(mids[node]), "min_clearance": float(e[k])})
 
     def _exact(self, fi: np.ndarray, e: np.ndarray, Q: np.ndarray, mids: np.ndarray) -> None:
-        """Raise the clearances ``e[fi]`` to coal's distances (node by node); refuse the curves
-        where one is within the touch tolerance."""
+        """Raise the clearances ``e[fi]`` to coal's distances (node by node: hulls, the meshes
+        where the hull's bound does not already pass the entry); refuse the curves where one is
+        within the touch tolerance."""
         v, G, ent_pair, tol = self.v, self.G, self.ent_pair, self.tol
         fn = self.ent_node[fi]
         starts = np.flatnonzero(np.r_[True, fn[1:] != fn[:-1]])
@@ -146,7 +148,16 @@ class _Search:
                 continue
             idx = fi[s0:s1]
             pairs = ent_pair[idx]
-            ex = v.distances.lower_bound(Q[node], pairs) - v.tables.pad[pairs]
+            pad = v.tables.pad[pairs]
+
+            def enough(bound: np.ndarray, idx: np.ndarray = idx, pad: np.ndarray = pad) -> np.ndarray:
+                # the hull's bound passes the entry already: a mesh distance would change nothing
+                Le, Ae, Be, hx = self._entry_terms
+                eh = np.maximum(e[idx], bound - pad)
+                sg = safe_radius(eh, Le[idx], Ae[idx], Be[idx])
+                return ~((sg < hx[idx]) | (eh <= tol))
+
+            ex = v.distances.lower_bound(Q[node], pairs, enough) - pad
             e[idx] = np.maximum(e[idx], ex)
             k = int(np.argmin(e[idx]))
             ek = float(e[idx][k])
@@ -223,6 +234,7 @@ class _Search:
         exact = fail & ((need <= ub) | (e <= tol))
         if exact.any():
             fi = np.flatnonzero(exact)
+            self._entry_terms = (Le, Ae, Be, hx)  # what _exact's mesh distances must serve
             self._exact(fi, e, Q, mids)
             sig[fi] = safe_radius(e[fi], Le[fi], Ae[fi], Be[fi])
             fail[fi] = (sig[fi] < hx[fi]) | (e[fi] <= tol)

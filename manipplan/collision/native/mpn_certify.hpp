@@ -162,10 +162,13 @@ struct Node {
 // (the configuration refused; unused when certified).
 constexpr int OUT_HEAD = 7;
 
-// The lower bounds of search._exact on the pairs of one node: hull distances, the meshes where the
-// hull distance is below HULL_NEAR; minus the tolerance and the padding. Raises e in place.
+// The lower bounds of search._exact on the pairs of one node (entries idx of the pool `pairs`):
+// hull distances, then the meshes where the hull distance is below HULL_NEAR and the hull's bound
+// does not already pass the entry (its safe radius covers the half-width hx and it is above the
+// touch tolerance: the mesh distance could change nothing there); minus the tolerance and the
+// padding. Raises e in place.
 void exact_bounds(Model& m, Cert& c, const int64_t* pairs, const int64_t* idx, int64_t n, double* e,
-                  int64_t* cnt) {
+                  const double* hx, const double* Av, double tol, int64_t* cnt) {
   c.dpairs.resize(static_cast<size_t>(n));
   c.dout.resize(static_cast<size_t>(n));
   for (int64_t k = 0; k < n; ++k) c.dpairs[k] = c.np + pairs[idx[k]];
@@ -173,14 +176,18 @@ void exact_bounds(Model& m, Cert& c, const int64_t* pairs, const int64_t* idx, i
   for (int64_t k = 0; k < n; ++k) c.dout[k] = pair_distance(m, c.dpairs[k]);
   cnt[0] += n;
   for (int64_t k = 0; k < n; ++k) {
-    const int64_t p = pairs[idx[k]];
+    const int64_t x = idx[k], p = pairs[x];
     double d = c.dout[k];
     if (!c.hull_exact[p] && d < HULL_NEAR) {
-      d = pair_distance(m, p);
-      ++cnt[1];
+      const double eh = std::max(e[x], (d - EXACT_TOL - 1e-6 * std::abs(d)) - c.pad[p]);
+      const double sg = safe_radius(eh, c.L[p], Av[x], c.B[p]);
+      if ((sg < hx[x]) || (eh <= tol)) {
+        d = pair_distance(m, p);
+        ++cnt[1];
+      }
     }
     const double ex = (d - EXACT_TOL - 1e-6 * std::abs(d)) - c.pad[p];
-    if (ex > e[idx[k]]) e[idx[k]] = ex;
+    if (ex > e[x]) e[x] = ex;
   }
 }
 
@@ -304,7 +311,8 @@ struct CurveSearch {
       const double* q = s.Qn.data() + k * dof;
       ++m.epoch;
       fk(m, q);
-      exact_bounds(m, c, s.pool.data(), s.fidx.data(), static_cast<int64_t>(s.fidx.size()), s.ev.data(), cnt);
+      exact_bounds(m, c, s.pool.data(), s.fidx.data(), static_cast<int64_t>(s.fidx.size()), s.ev.data(),
+                   s.hx.data(), s.Av.data(), tol, cnt);
       int64_t kb = s.fidx[0];
       for (int64_t x : s.fidx)
         if (s.ev[x] < s.ev[kb]) kb = x;
