@@ -4,6 +4,8 @@
 
 namespace {
 
+constexpr int SLACK_MISSES = 2;  // pruned_walk: state_slack calls skipping nothing before it stops asking
+
 // The pruned segment walk's motion-bound terms (see mpn_segment_pruned)
 struct Lin {
   int64_t q;  // configuration index of the joint
@@ -491,6 +493,8 @@ int64_t pruned_walk(Model& m, const double* a, const double* d, int64_t dof, int
     todo.clear();
     todo.emplace_back(first > 0 && n >= 1 ? int64_t(1) : int64_t(0), n);
     int64_t cnt = 0;
+    bool slack_on = true;
+    int misses = 0;
     struct Uncull {  // the culling lasts this walk only (also when it throws)
       Model& m;
       ~Uncull() { m.cull = false; }
@@ -508,10 +512,14 @@ int64_t pruned_walk(Model& m, const double* a, const double* d, int64_t dof, int
       if (head == 0 && n >= CULL_MIN_STATES)  // the first state (the middle): cull for the rest
         cull_pairs(m, double(std::max(mid - lo, n - mid)) / double(n));
       int64_t k = 0;
-      if (hi > lo) {  // the states within k steps of mid are free
+      if (hi > lo && slack_on) {  // the states within k steps of mid are free
         const int64_t need = std::max(mid - lo, hi - mid);
         const double r = state_slack(m, double(need) / double(n), 1.0 / double(n)) * double(n);
         k = std::min<int64_t>(need, int64_t(std::floor(r)));
+        // a walk whose slack skipped nothing SLACK_MISSES times in a row (pairs near contact all
+        // along, as two UR5 links always are) checks the rest of its states without it
+        misses = k > 0 ? 0 : misses + 1;
+        if (misses >= SLACK_MISSES) slack_on = false;
       }
       if (mid - k - 1 >= lo) todo.emplace_back(lo, mid - k - 1);
       if (mid + k + 1 <= hi) todo.emplace_back(mid + k + 1, hi);
