@@ -212,12 +212,13 @@ class NativeModel(_LibModel):
         its pieces are tested before the meshes (the same verdicts). Returns the meshes given
         pieces."""
         from ..meshes import convex_pieces
+        from .pretests import scene_mesh_arrays
 
         f, i = np.float64, np.int64
         owners, addrs, joints, Ms, centres, radii = [], [], [], [], [], []
         for k in meshes:
             go = gos[k]
-            pieces = convex_pieces(go, _scene_mesh_arrays(checker, k))
+            pieces = convex_pieces(go, scene_mesh_arrays(checker, k))
             if pieces is None:
                 continue
             for holder in pieces.holders:
@@ -251,6 +252,7 @@ class NativeModel(_LibModel):
         import coal
 
         from ..meshes import convex_hull, convex_pieces
+        from .pretests import same_solid, witness_points
 
         m, gm, bodies = checker.model, checker.geom_model, checker.bodies
         gos = list(gm.geometryObjects)
@@ -263,10 +265,10 @@ class NativeModel(_LibModel):
             if bodies[b].kind != "world" or bodies[a].kind == "world" or not margins[i] >= 0.0:
                 continue
             k = int(m.wp_k[i])
-            if not _same_solid(coal, gos[b], int(m.otype[k]), np.asarray(m.oinv[k]), np.asarray(m.oparam[k])):
+            if not same_solid(coal, gos[b], int(m.otype[k]), np.asarray(m.oinv[k]), np.asarray(m.oparam[k])):
                 continue
             if a not in verts:
-                verts[a] = _witness_points(gos[a], convex_hull, convex_pieces)
+                verts[a] = witness_points(gos[a], convex_hull, convex_pieces)
             if not len(verts[a]):
                 continue
             pids.append(i)
@@ -359,72 +361,6 @@ class NativeModel(_LibModel):
         touched)."""
         self._lib.mpn_counters(self._h, _p(self._cnt))
         return int(self._cnt[4])
-
-
-def _scene_mesh_arrays(checker, k: int) -> tuple[np.ndarray, np.ndarray] | None:  # noqa: ANN001
-    """(V, F) a scene body's mesh (world obstacle or attached object) geometry k was built from
-    (``coal_backend.coal_geometry``), or None (a robot link, a primitive, no checker)."""
-    if checker is None:
-        return None
-    from ..meshes import mesh_arrays
-
-    body = checker.bodies[k]
-    scene = checker.scene
-    found = [o.shape for o in (*scene.obstacles, *scene.attached) if o.name == body.name] \
-        if body.kind in ("world", "attached") else []
-    if len(found) != 1 or found[0].kind != "mesh":
-        return None
-    try:
-        return mesh_arrays(found[0])
-    except Exception:  # noqa: BLE001 - an optional speed-up: the mesh's own triangles are read instead
-        return None
-
-
-WITNESS_MAX = 256  # witness vertices per mesh
-
-
-def _witness_points(go, convex_hull, convex_pieces) -> np.ndarray:  # noqa: ANN001
-    """(k, 3) vertices of ``go``'s mesh in its frame to try as collision witnesses: its hull's and
-    its pieces' hulls' (outer vertices: the first to reach into an obstacle), at most WITNESS_MAX
-    (evenly strided); empty for a geometry that is not a mesh qhull can hull."""
-    import coal
-
-    g = go.geometry
-    if not isinstance(g, coal.BVHModelBase):
-        return np.zeros((0, 3))
-    try:
-        hull = convex_hull(g)
-    except ValueError:
-        return np.zeros((0, 3))
-    pts = [np.asarray(hull.points(), dtype=float).reshape(-1, 3)]
-    pieces = convex_pieces(go)
-    if pieces is not None:
-        pts += pieces.hull_points()
-    P = np.unique(np.concatenate(pts), axis=0)
-    if len(P) > WITNESS_MAX:
-        P = P[np.linspace(0, len(P) - 1, WITNESS_MAX).round().astype(int)]
-    return np.ascontiguousarray(P)
-
-
-def _same_solid(coal, go, otype: int, oinv: np.ndarray, oparam: np.ndarray) -> bool:  # noqa: ANN001
-    """True iff pin's geometry ``go`` (a world obstacle) is the kernel's obstacle solid (type,
-    size and pose; see sphere_model._obstacle_solids), so that the kernel's signed distance is
-    the distance to the very solid coal tests."""
-    g = go.geometry
-    if otype == 0 and isinstance(g, coal.Box):
-        want = np.asarray(g.halfSide, dtype=float)
-    elif otype == 1 and isinstance(g, coal.Sphere):
-        want = np.array([g.radius, 0.0, 0.0])
-    elif otype == 2 and isinstance(g, coal.Cylinder):
-        want = np.array([g.radius, g.halfLength, 0.0])
-    elif otype == 3 and isinstance(g, coal.Capsule):
-        want = np.array([g.radius, g.halfLength, 0.0])
-    else:
-        return False
-    if not np.allclose(want, oparam[:3], rtol=1e-12, atol=1e-12):
-        return False
-    T = np.asarray(go.placement.homogeneous, dtype=float)
-    return int(go.parentJoint) == 0 and bool(np.allclose(T @ oinv, np.eye(4), rtol=0.0, atol=1e-9))
 
 
 def pair_geometries(gm, pin_idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001
