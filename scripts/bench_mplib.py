@@ -14,8 +14,9 @@ every problem, in turn:
   velocity + acceleration limits, sampled at MPLib's default 0.1 s). MPLib does not re-check
   the timed trajectory for collisions or limits.
 
-Both get the same robot (example-robot-data's Panda URDF/SRDF, its collision meshes, fingers as
-the problem holds them), the same world objects (boxes, cylinders, spheres at their world poses,
+Both get the same robot (``--robot``: example-robot-data's Panda URDF/SRDF by default, its
+collision meshes, fingers as the problem holds them; or any URDF with its SRDF beside it, e.g.
+the MBM UR5's, handed to MPLib as a copy of the URDF with the collision meshes manipplan resolved), the same world objects (boxes, cylinders, spheres at their world poses,
 as manipplan reads the MoveIt scene), the scene's allowed collision pairs, the same velocity and
 acceleration limits and the same planning budget (``--time-limit``, 1 s). manipplan plans with
 ``--planner`` (default RRTConnect, MPLib's only planner) and ``--attempts`` (default 1: MPLib
@@ -28,6 +29,7 @@ both solved: plan (target <= 0.1) and whole answer (target <= 0.3). Also the rat
 and how many problems each solved within the budget.
 
     python scripts/bench_mplib.py [--per-set 25] [--sets box,table_pick] [--mplib-python PY]
+    python scripts/bench_mplib.py --mbm ../shared/mbm/ur5 --robot ../shared/mbm/ur5/robot/ur5.urdf --rrt-range 0
 """
 
 from __future__ import annotations
