@@ -292,10 +292,6 @@ inline const coal::Transform3s& placement(Model& m, int64_t g) {
   return m.oMg[g];
 }
 
-// true iff pair pid is in collision under coal (pinocchio's computeCollision). Where the pair has
-// a hull pre-test, the hulls are tested first: a mesh lies inside its convex hull, so hulls apart
-// by more than the (padded) margin prove the meshes apart, and only touching hulls pay for the
-// meshes' BVH traversal (tens of microseconds for a 40k-triangle gripper mesh).
 // True iff pair P's hulls (it has them: P.h1 >= 0) are apart by more than its padded margin
 // widened by delta [m] at placements t1, t2: then its meshes are too.
 inline bool hulls_apart(Model& m, Pair& P, const coal::Transform3s& t1, const coal::Transform3s& t2,
@@ -402,6 +398,12 @@ inline bool witness_inside(Model& m, const Pair& P) {
   return false;
 }
 
+// true iff pair pid is in collision under coal (pinocchio's computeCollision). Where the pair has
+// a hull pre-test, the hulls are tested first: a mesh lies inside its convex hull, so hulls apart
+// by more than the (padded) margin prove the meshes apart; where they touch, the meshes' convex
+// pieces (pieces_apart); then, for a robot mesh against a primitive obstacle, its witness vertices
+// (witness_inside: one inside proves the collision). Only what is left pays for the meshes' BVH
+// traversal (tens of microseconds to milliseconds for a 40k-triangle gripper mesh).
 inline bool exact(Model& m, int64_t pid) {
   Pair& P = m.pairs[pid];
   ++m.n_exact;
