@@ -232,3 +232,46 @@ def test_python_search_answers_without_the_library(monkeypatch):
     assert v.segment_valid(qa, qc)
     with pytest.raises(ValueError, match="search must be one of"):
         CertifiedValidator(checker, search="fast")
+
+
+def test_piece_bounds_lie_between_hull_and_mesh_distances(lib, mbm_dir):
+    """The compiled search's piece bound of a pair (its meshes' convex pieces, couple by couple) is
+    a lower bound on coal's mesh distance and at least the hulls' distance, on the MBM UR5's
+    meshes (its base and upper arm, forearm and wrist_2: always within a few cm of each other's
+    hull) at random and near-start states; with a stop, a value at or below it ends the search."""
+    from manipplan.resolve import mbm_pairs, problem_from_moveit
+    from manipplan.robot import Robot
+    from manipplan.scene import load_moveit
+
+    urdf = mbm_dir / "ur5" / "robot" / "ur5.urdf"
+    if not urdf.exists():
+        pytest.skip("the MBM UR5 robot is not here")
+    sc, rq = mbm_pairs(mbm_dir / "ur5" / "bookshelf_small")[0]
+    prob = problem_from_moveit(load_moveit(sc, rq), Robot.load(str(urdf)), time_limit=1.0)
+    v = CertifiedValidator(prob.checker)
+    nat = v.distances.native
+    assert nat is not None and nat.piece_meshes >= 10
+    pairs = np.flatnonzero(~v.distances.hull_exact)
+    rng = np.random.default_rng(8)
+    Q = np.vstack([[prob.robot.random_q(rng) for _ in range(30)],
+                   np.clip(prob.q_start + rng.normal(scale=0.3, size=(30, prob.robot.dof)),
+                           prob.robot.lower, prob.robot.upper)])
+    tighter = 0
+    for q in Q:
+        hull = nat.distances(q, pairs, hull=True)
+        mesh = nat.distances(q, pairs)
+        pb = nat.piece_bounds(q, pairs, np.full(len(pairs), -np.inf))
+        has = np.isfinite(pb)
+        assert has.any()
+        # within GJK's tolerance (1e-6, relative), well inside the 1e-5 the search subtracts
+        tol = 2e-6 * (1.0 + np.abs(mesh[has]))
+        assert (pb[has] >= hull[has] - tol).all(), (hull[has] - pb[has]).max()
+        assert (pb[has] <= mesh[has] + tol).all(), (pb[has] - mesh[has]).max()
+        tighter += int((pb[has] > hull[has] + 1e-4).sum())
+        # with a stop: the same bound where it is above the stop, else some value at or below it
+        stop = np.full(len(pairs), 0.05)
+        ps = nat.piece_bounds(q, pairs, stop)[has]
+        above = pb[has] > 0.05
+        np.testing.assert_array_equal(ps[above], pb[has][above])
+        assert (ps[~above] <= 0.05).all()
+    assert tighter > 20  # the pieces bound some pairs better than their hulls

@@ -160,16 +160,31 @@ class PairDistances:
         return d
 
     def lower_bound(self, q: np.ndarray, pairs: np.ndarray,
-                    enough: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
+                    enough: Callable[[np.ndarray], np.ndarray] | None = None,
+                    stop: np.ndarray | None = None) -> np.ndarray:
         """A lower bound on each listed pair's distance at q [m]: convex hulls first, the meshes
         where the hulls come within ``_HULL_NEAR`` of contact, minus a small tolerance.
-        ``enough(bounds)``: per pair, whether its hull bound (``bounds``, this function's answer
-        from the hulls) already serves the caller; those get no mesh distance."""
+        ``enough(bounds)``: per pair, whether a bound (``bounds``, as this function answers) already
+        serves the caller; those get no mesh distance: the hulls', then (with the compiled
+        library) the meshes' convex pieces', whose search ends at a couple within ``stop`` (per
+        pair: a distance too low to serve)."""
         pairs = np.asarray(pairs, dtype=np.int64)
         d = self.hull_raw(q, pairs)
         mesh = ~self.hull_exact[pairs] & (d < _HULL_NEAR)
         if enough is not None and mesh.any():
             mesh &= ~enough(d - _EXACT_TOL - 1e-6 * np.abs(d))
+            if mesh.any() and self.native is not None and getattr(self.native, "piece_meshes", 0):
+                # the meshes' convex pieces first (one more hull query where a mesh has them): where
+                # their bound passes, no mesh distance (the compiled search's exact_bounds)
+                k = np.flatnonzero(mesh)
+                dp = self.native.piece_bounds(q, pairs[k], np.full(len(k), -np.inf) if stop is None else stop[k])
+                has = np.isfinite(dp)
+                self.n_hull += int(has.sum())
+                trial = d.copy()
+                trial[k] = np.where(dp > d[k], dp, d[k])
+                ok = enough(trial - _EXACT_TOL - 1e-6 * np.abs(trial))[k] & has & (dp > d[k])
+                d[k[ok]] = dp[ok]
+                mesh[k[ok]] = False
         if mesh.any():
             d[mesh] = self.exact_raw(q, pairs[mesh])
         return d - _EXACT_TOL - 1e-6 * np.abs(d)

@@ -157,7 +157,10 @@ class _Search:
                 sg = safe_radius(eh, Le[idx], Ae[idx], Be[idx])
                 return ~((sg < hx[idx]) | (eh <= tol))
 
-            ex = v.distances.lower_bound(Q[node], pairs, enough) - pad
+            Le, Ae, Be, hx = self._entry_terms
+            h = hx[idx]  # (a bound below half what an entry needs plus its padding cannot pass it)
+            stop = 0.5 * (np.minimum(Le[idx] * h, Ae[idx] * h + 0.5 * Be[idx] * h * h) + pad)
+            ex = v.distances.lower_bound(Q[node], pairs, enough, stop) - pad
             e[idx] = np.maximum(e[idx], ex)
             k = int(np.argmin(e[idx]))
             ek = float(e[idx][k])

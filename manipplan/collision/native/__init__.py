@@ -244,6 +244,7 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_model_set_pair_hulls": ([vp, i64, p, p, ctypes.c_double], i64),
         "mpn_model_set_pieces": ([vp, i64, p, p, p, p], i64),
         "mpn_model_set_witnesses": ([vp, i64, p, p, i64, p, p, p], i64),
+        "mpn_piece_bounds": ([vp, p, p, i64, p, p], i64),
         "mpn_cert_set_tables": ([vp, i64, i64, p, p, i64, p, p, p, i64, p, p, p, i64, p, p, p, p, p, p, p, p, p,
                                  p, p, p], i64),
         "mpn_certify": ([vp, i64, i64, p, p, p, ctypes.c_double, i64, p, p], i64),

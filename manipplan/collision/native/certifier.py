@@ -63,6 +63,7 @@ class NativeCertifier(_LibModel):
             self._h, 2 * P, self._c(np.r_[g1, hidx[g1]], i), self._c(np.r_[g2, hidx[g2]], i),
             self._c(np.r_[dreq, dreq], f), self._c(np.r_[ireq, ireq], i)))
         self.P = P
+        self.piece_meshes = self._set_pieces(gos, hk)
         self.dof = int(robot.dof)
         self.lock = threading.Lock()
         self.searches = False  # the certified search's tables are set (set_tables)
@@ -74,6 +75,62 @@ class NativeCertifier(_LibModel):
         self._cnt = np.zeros(2, dtype=np.int64)
         self._job: _Job | None = None  # a clearance profile running on the library's thread
         self._arrs.clear()  # the library copied them
+
+    def _set_pieces(self, gos: list, meshes: list[int]) -> int:
+        """The convex pieces (``meshes.convex_pieces``) of the meshes among ``meshes`` that come
+        from a file (a robot's: cached; a scene mesh keeps its hull bound only), for the search's
+        piece bounds (``piece_bound``). Returns the meshes given pieces (0 if any step fails: an
+        optional refinement of the hull bounds)."""
+        from ..meshes import convex_pieces
+
+        f, i = np.float64, np.int64
+        owners, addrs, joints, Ms, centres, radii = [], [], [], [], [], []
+        try:
+            for k in meshes:
+                go = gos[k]
+                pieces = convex_pieces(go) if getattr(go, "meshPath", "") else None
+                if pieces is None:
+                    continue
+                for holder in pieces.holders:
+                    self._verified_hull(go, holder, holder.convex)
+                self._keep.append(pieces)
+                n = len(pieces.holders)
+                owners += [k] * n
+                addrs += [int(h.id()) for h in pieces.holders]
+                joints += [int(go.parentJoint)] * n
+                Ms += [go.placement.homogeneous] * n
+                centres.append(pieces.centres)
+                radii.append(pieces.radii)
+            if not owners:
+                return 0
+            first = self._lib.mpn_model_add_geoms(self._h, len(addrs), self._c(np.array(addrs), i),
+                                                  self._c(np.ones(len(addrs)), i), self._c(np.array(joints), i),
+                                                  self._c(np.array(Ms, dtype=f).reshape(len(addrs), 16), f))
+            self._ok(first)
+            self._ok(self._lib.mpn_model_set_pieces(self._h, len(owners), self._c(np.array(owners), i),
+                                                    self._c(first + np.arange(len(owners)), i),
+                                                    self._c(np.concatenate(centres), f),
+                                                    self._c(np.concatenate(radii), f)))
+        except NativeUnavailable:
+            return 0
+        return len(set(owners))
+
+    def piece_bounds(self, q: np.ndarray, pairs: np.ndarray, stop: np.ndarray) -> np.ndarray:
+        """Per listed pair (indices into ``pin_idx``): a lower bound on its mesh distance at q
+        from its meshes' convex pieces (at least its hull distance; -inf where neither mesh has
+        pieces), or, once a couple of pieces comes within ``stop``, that couple's distance: the
+        compiled search's ``piece_bound``."""
+        n = len(pairs)
+        out = np.empty(n)
+        pa = np.ascontiguousarray(pairs, dtype=np.int64)
+        st = np.ascontiguousarray(stop, dtype=np.float64)
+        if st.shape != (n,):
+            raise ValueError(f"piece_bounds: {n} pairs, {st.shape} stops")
+        with self._locked():
+            self._q[:] = q
+            self._ok(self._lib.mpn_piece_bounds(self._h, self._qa, _p(pa) if n else 0, n, _p(st) if n else 0,
+                                                _p(out) if n else 0))
+        return out
 
     @contextlib.contextmanager
     def _locked(self) -> Iterator[None]:

@@ -162,11 +162,47 @@ struct Node {
 // (the configuration refused; unused when certified).
 constexpr int OUT_HEAD = 7;
 
+// A lower bound on the mesh distance of distance pair p (< np, the mesh pairs; np + p its hulls)
+// at the current placements from the
+// meshes' convex pieces (mpn_model_set_pieces; a side without pieces: its hull): the smallest
+// distance over couples of pieces (couples whose bounding spheres are farther apart than the
+// smallest so far skipped), at least the hulls' distance since each piece lies in its mesh's hull;
+// a couple's distance at or below `stop` is returned at once (the caller can use no bound that low).
+// -inf where neither mesh has pieces.
+double piece_bound(Model& m, int64_t np, int64_t p, double stop) {
+  const DPair& M = m.dpairs[p];
+  const DPair& H = m.dpairs[np + p];
+  const int64_t n1 = n_pieces(m, M.g1), n2 = n_pieces(m, M.g2);
+  if (n1 == 0 && n2 == 0) return -INF;
+  const coal::Transform3s& t1 = placement(m, M.g1);
+  const coal::Transform3s& t2 = placement(m, M.g2);
+  const int64_t na = n1 ? n1 : 1, nb = n2 ? n2 : 1;
+  const int64_t a0 = n1 ? m.pc0[M.g1] : 0, b0 = n2 ? m.pc0[M.g2] : 0;
+  double best = INF;
+  for (int64_t ia = 0; ia < na; ++ia) {
+    const int64_t ga = n1 ? m.pieces[a0 + ia].geom : H.g1;
+    for (int64_t ib = 0; ib < nb; ++ib) {
+      const int64_t gb = n2 ? m.pieces[b0 + ib].geom : H.g2;
+      if (n1 && n2) {
+        const Piece& A = m.pieces[a0 + ia];
+        const Piece& B = m.pieces[b0 + ib];
+        if ((piece_centre(A, t1) - piece_centre(B, t2)).norm() - A.r - B.r >= best) continue;
+      }
+      m.dres.clear();
+      const double d = coal::distance(m.geoms[ga].g, t1, m.geoms[gb].g, t2, H.req, m.dres);
+      if (d < best) best = d;
+      if (!(best > stop)) return best;  // below what the caller can use: no need for the smallest
+    }
+  }
+  return best;
+}
+
 // The lower bounds of search._exact on the pairs of one node (entries idx of the pool `pairs`):
 // hull distances, then the meshes where the hull distance is below HULL_NEAR and the hull's bound
 // does not already pass the entry (its safe radius covers the half-width hx and it is above the
-// touch tolerance: the mesh distance could change nothing there); minus the tolerance and the
-// padding. Raises e in place.
+// touch tolerance: the mesh distance could change nothing there), unless the meshes' convex
+// pieces' bound passes it (piece_bound, one more hull query); minus the tolerance and the padding.
+// Raises e in place.
 void exact_bounds(Model& m, Cert& c, const int64_t* pairs, const int64_t* idx, int64_t n, double* e,
                   const double* hx, const double* Av, double tol, int64_t* cnt) {
   c.dpairs.resize(static_cast<size_t>(n));
@@ -179,11 +215,25 @@ void exact_bounds(Model& m, Cert& c, const int64_t* pairs, const int64_t* idx, i
     const int64_t x = idx[k], p = pairs[x];
     double d = c.dout[k];
     if (!c.hull_exact[p] && d < HULL_NEAR) {
-      const double eh = std::max(e[x], (d - EXACT_TOL - 1e-6 * std::abs(d)) - c.pad[p]);
-      const double sg = safe_radius(eh, c.L[p], Av[x], c.B[p]);
-      if ((sg < hx[x]) || (eh <= tol)) {
-        d = pair_distance(m, p);
-        ++cnt[1];
+      auto passes = [&](double dist) {
+        const double eh = std::max(e[x], (dist - EXACT_TOL - 1e-6 * std::abs(dist)) - c.pad[p]);
+        const double sg = safe_radius(eh, c.L[p], Av[x], c.B[p]);
+        return !((sg < hx[x]) || (eh <= tol));
+      };
+      if (!passes(d)) {
+        double dp = -INF;
+        if (n_pieces(m, m.dpairs[p].g1) || n_pieces(m, m.dpairs[p].g2)) {
+          // (a bound below half what the entry needs plus its padding cannot pass it)
+          const double need = std::min(c.L[p] * hx[x], Av[x] * hx[x] + 0.5 * c.B[p] * hx[x] * hx[x]);
+          dp = piece_bound(m, c.np, p, 0.5 * (need + c.pad[p]));
+          ++cnt[0];
+        }
+        if (dp > d && passes(dp)) {
+          d = dp;
+        } else {
+          d = pair_distance(m, p);
+          ++cnt[1];
+        }
       }
     }
     const double ex = (d - EXACT_TOL - 1e-6 * std::abs(d)) - c.pad[p];

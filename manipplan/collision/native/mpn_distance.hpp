@@ -54,6 +54,26 @@ MPN_API int64_t mpn_distances(void* h, const double* q, const int64_t* pairs, in
   });
 }
 
+// out[i] = piece_bound of mesh distance pair pairs[i] at q with stop[i] (-inf: no pieces); the
+// model's distance pairs are the np mesh pairs, then their np hulls. Returns 0, -1 on error.
+MPN_API int64_t mpn_piece_bounds(void* h, const double* q, const int64_t* pairs, int64_t n, const double* stop,
+                                 double* out) {
+  Model& m = *static_cast<Model*>(h);
+  return guarded([&] {
+    const int64_t np = static_cast<int64_t>(m.dpairs.size()) / 2;
+    ++m.epoch;
+    fk(m, q);
+    for (int64_t i = 0; i < n; ++i) {
+      if (pairs[i] < 0 || pairs[i] >= np) {
+        g_error = "mpn_piece_bounds: pair index out of range";
+        return int64_t(-1);
+      }
+      out[i] = piece_bound(m, np, pairs[i], stop[i]);
+    }
+    return int64_t(0);
+  });
+}
+
 namespace {
 
 constexpr double CLEARANCE_EXACT_WITHIN = 0.02;  // as certified.distances.CLEARANCE_EXACT_WITHIN
