@@ -121,6 +121,7 @@ class ConvexPieces:
         import coal
 
         self.holders = []
+        self.convexes = []  # holders[k].convex, one Python wrapper each (coal hands out a new one per access)
         C, R = [], []
         for pts in hull_points:
             pts = np.ascontiguousarray(pts, dtype=float).reshape(-1, 3)
@@ -134,18 +135,21 @@ class ConvexPieces:
                 holder.buildConvexHull(False, "Qt")
             except Exception as exc:  # noqa: BLE001 - qhull's errors for flat or degenerate points
                 raise ValueError(f"no convex hull for a piece: {exc}") from exc
-            if holder.convex is None:
+            convex = holder.convex
+            if convex is None:
                 raise ValueError("no convex hull for a piece")
-            P = np.asarray(holder.convex.points(), dtype=float).reshape(-1, 3)
+            P = np.asarray(convex.points(), dtype=float).reshape(-1, 3)
             c = 0.5 * (P.min(axis=0) + P.max(axis=0))
             C.append(c)
             R.append(float(np.linalg.norm(P - c, axis=1).max()) * (1.0 + 1e-9) + 1e-9)
             self.holders.append(holder)
+            self.convexes.append(convex)
+        self.addrs = [int(h.id()) for h in self.holders]  # the compiled checker's handles on them
         self.centres = np.array(C, dtype=float).reshape(-1, 3)
         self.radii = np.array(R, dtype=float)
 
     def hull_points(self) -> list[np.ndarray]:
-        return [np.asarray(h.convex.points(), dtype=float).reshape(-1, 3) for h in self.holders]
+        return [np.asarray(c.points(), dtype=float).reshape(-1, 3) for c in self.convexes]
 
 
 def _split_halves(C: np.ndarray, idx: np.ndarray, depth: int) -> list[np.ndarray]:

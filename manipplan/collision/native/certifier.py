@@ -91,12 +91,12 @@ class NativeCertifier(_LibModel):
                 pieces = convex_pieces(go) if getattr(go, "meshPath", "") else None
                 if pieces is None:
                     continue
-                for holder in pieces.holders:
-                    self._verified_hull(go, holder, holder.convex)
+                for holder, convex in zip(pieces.holders, pieces.convexes, strict=True):
+                    self._verified_hull(go, holder, convex)
                 self._keep.append(pieces)
                 n = len(pieces.holders)
                 owners += [k] * n
-                addrs += [int(h.id()) for h in pieces.holders]
+                addrs += pieces.addrs
                 joints += [int(go.parentJoint)] * n
                 Ms += [go.placement.homogeneous] * n
                 centres.append(pieces.centres)

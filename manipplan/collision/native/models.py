@@ -221,12 +221,12 @@ class NativeModel(_LibModel):
             pieces = convex_pieces(go, scene_mesh_arrays(checker, k))
             if pieces is None:
                 continue
-            for holder in pieces.holders:
-                self._verified_hull(go, holder, holder.convex)
+            for holder, convex in zip(pieces.holders, pieces.convexes, strict=True):
+                self._verified_hull(go, holder, convex)
             self._keep.append(pieces)
             n = len(pieces.holders)
             owners += [k] * n
-            addrs += [int(h.id()) for h in pieces.holders]
+            addrs += pieces.addrs
             joints += [int(go.parentJoint)] * n
             Ms += [go.placement.homogeneous] * n
             centres.append(pieces.centres)
@@ -257,6 +257,7 @@ class NativeModel(_LibModel):
         m, gm, bodies = checker.model, checker.geom_model, checker.bodies
         gos = list(gm.geometryObjects)
         verts: dict[int, np.ndarray] = {}
+        solid: dict[tuple[int, int], bool] = {}  # (obstacle geometry, kernel obstacle) -> same solid
         pids, wg, wk = [], [], []
         for i in range(len(g1)):
             a, b = int(g1[i]), int(g2[i])
@@ -265,7 +266,9 @@ class NativeModel(_LibModel):
             if bodies[b].kind != "world" or bodies[a].kind == "world" or not margins[i] >= 0.0:
                 continue
             k = int(m.wp_k[i])
-            if not same_solid(coal, gos[b], int(m.otype[k]), np.asarray(m.oinv[k]), np.asarray(m.oparam[k])):
+            if (b, k) not in solid:
+                solid[b, k] = same_solid(coal, gos[b], int(m.otype[k]), np.asarray(m.oinv[k]), np.asarray(m.oparam[k]))
+            if not solid[b, k]:
                 continue
             if a not in verts:
                 verts[a] = witness_points(gos[a], convex_hull, convex_pieces)

@@ -30,7 +30,29 @@ def scene_mesh_arrays(checker, k: int) -> tuple[np.ndarray, np.ndarray] | None: 
 WITNESS_MAX = 256  # witness vertices per mesh
 
 
+_WITNESS: dict[int, tuple] = {}  # address of a coal mesh -> (the mesh, kept alive; its witness points)
+
+
 def witness_points(go, convex_hull, convex_pieces) -> np.ndarray:  # noqa: ANN001
+    """:func:`_witness_points` of ``go``, once per coal mesh (robot meshes are shared by every
+    problem's geometry model; the mesh is kept alive with its entry, so the address stays its own)."""
+    import coal
+
+    g = go.geometry
+    if not isinstance(g, coal.BVHModelBase):
+        return np.zeros((0, 3))
+    addr = int(g.id())
+    hit = _WITNESS.get(addr)
+    if hit is not None and hit[0].num_vertices == g.num_vertices and hit[0].num_tris == g.num_tris:
+        return hit[1]  # type: ignore[no-any-return]
+    pts = _witness_points(go, convex_hull, convex_pieces)
+    if len(_WITNESS) >= 512:
+        _WITNESS.clear()
+    _WITNESS[addr] = (g, pts)
+    return pts
+
+
+def _witness_points(go, convex_hull, convex_pieces) -> np.ndarray:  # noqa: ANN001
     """(k, 3) vertices of ``go``'s mesh in its frame to try as collision witnesses: its hull's and
     its pieces' hulls' (outer vertices: the first to reach into an obstacle), at most WITNESS_MAX
     (evenly strided); empty for a geometry that is not a mesh qhull can hull."""
