@@ -218,6 +218,42 @@ def test_pieces_of_a_scene_mesh_from_its_arrays_or_its_triangles():
             np.testing.assert_array_equal(np.unique(a, axis=0), np.unique(b, axis=0))
 
 
+def test_a_vertex_no_triangle_uses_is_no_witness(lib, panda):
+    """A mesh's hull can hold a vertex no triangle uses: inside an obstacle, it must not make the
+    compiled checker call the pair in collision where coal (the triangles) says free."""
+    import trimesh
+
+    from manipplan.scene.model import AttachedObject, Obstacle, Pose, Scene, Shape
+
+    m = trimesh.creation.icosphere(subdivisions=1, radius=0.03)  # near the hand's tip
+    stray = np.array([[0.0, 0.0, 0.045]])  # 1 cm inside the block (below), used by no triangle
+    shape = Shape("mesh", mesh_vertices=tuple(map(tuple, np.vstack([m.vertices, stray]).tolist())),
+                  mesh_triangles=tuple(map(tuple, m.faces.tolist())))
+    att = AttachedObject("blob", "panda_hand", shape, Pose((0.0, 0.0, 0.1)), ("panda_leftfinger", "panda_rightfinger"))
+    hand = panda.fk(panda.home, "panda_hand")
+    # the block's near face 5 mm beyond the blob (its triangles reach 0.03 m from its centre; the
+    # icosphere's faces come a little closer in), its orientation the hand's
+    at = hand[:3, :3] @ np.array([0.0, 0.0, 0.1 + 0.035 + 0.04]) + hand[:3, 3]
+    from scipy.spatial.transform import Rotation
+
+    xyzw = Rotation.from_matrix(hand[:3, :3]).as_quat()
+    box = Obstacle("block", Shape("box", size=(0.08, 0.08, 0.08)), Pose(tuple(at), tuple(xyzw)))
+    scene = Scene(obstacles=(box,), attached=(att,))
+    chk = make_checker(panda, scene, "coal")
+    plain = make_checker(panda, scene, "coal", broadphase=False)
+    nat = chk.native
+    assert nat is not None, chk.native_reason
+    assert nat.witness_pairs >= 1  # the blob against the block has the witness test
+    from manipplan.collision.meshes import convex_hull
+
+    go = next(g for g in chk.geom_model.geometryObjects if g.name.startswith("blob"))
+    hull = np.asarray(convex_hull(go.geometry).points())
+    assert np.isclose(hull, stray).all(axis=1).any()  # its hull holds the stray vertex
+    assert plain.is_valid(panda.home)  # the triangles are clear of the block
+    assert nat.check(panda.home)
+    assert nat.witnessed() == 0
+
+
 def test_culling_ends_with_the_walk(lib, panda):
     """A walk far from an obstacle culls its pairs; the next single-state check must test them
     again (a state in the obstacle is in collision)."""

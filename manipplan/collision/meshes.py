@@ -169,6 +169,30 @@ def piece_points(V: np.ndarray, F: np.ndarray, depth: int = PIECE_DEPTH) -> list
     return [V[np.unique(F[grp].ravel())] for grp in _split_halves(C, np.arange(len(F)), depth)]
 
 
+def _loader_versions() -> tuple[str, str]:
+    import coal
+    import pinocchio as pin
+
+    return str(getattr(pin, "__version__", "?")), str(getattr(coal, "__version__", "?"))
+
+
+def _pieces_from_entry(P: np.ndarray, n: np.ndarray, g) -> ConvexPieces | None:  # noqa: ANN001
+    """The pieces of a disk entry, or None for an entry that is not this mesh's (corrupt, or
+    their points' bounding box is not the mesh's: computed again)."""
+    P = np.asarray(P, dtype=float).reshape(-1, 3)
+    n = np.asarray(n, dtype=np.int64)
+    if n.min() < 4 or int(n.sum()) != len(P) or not np.all(np.isfinite(P)):
+        return None
+    V = np.asarray(g.vertices(), dtype=float)
+    if not (np.allclose(P.min(axis=0), V.min(axis=0), rtol=0.0, atol=1e-12)
+            and np.allclose(P.max(axis=0), V.max(axis=0), rtol=0.0, atol=1e-12)):
+        return None
+    try:
+        return ConvexPieces(np.split(P, np.cumsum(n)[:-1]))
+    except ValueError:
+        return None
+
+
 def convex_pieces(go, arrays: tuple[np.ndarray, np.ndarray] | None = None) -> ConvexPieces | None:  # noqa: ANN001
     """The convex pieces of ``go``'s triangle mesh (:class:`ConvexPieces`), or None (not a mesh,
     fewer than ``PIECE_MIN_TRIS`` triangles, or a piece qhull cannot hull). Cached per process and
@@ -190,16 +214,14 @@ def convex_pieces(go, arrays: tuple[np.ndarray, np.ndarray] | None = None) -> Co
         return _PIECES[mem]
     disk = None
     if mem is not None:
-        disk = _cache.key("pieces", *mem, PIECE_DEPTH)
+        # the file as pin's loader reads it (its versions: a new loader may read the file otherwise)
+        disk = _cache.key("pieces", *mem, PIECE_DEPTH, _loader_versions())
         hit = _cache.load_arrays("pieces", disk)
         if hit is not None and "P" in hit and "n" in hit:
             if not len(hit["n"]):  # stored: this mesh has no pieces
                 _PIECES[mem] = None
                 return None
-            try:
-                pieces = ConvexPieces(np.split(hit["P"], np.cumsum(hit["n"])[:-1]))
-            except ValueError:  # a corrupt entry: computed again
-                pieces = None
+            pieces = _pieces_from_entry(hit["P"], hit["n"], g)
             if pieces is not None:
                 _PIECES[mem] = pieces
                 return pieces

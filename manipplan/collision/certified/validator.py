@@ -16,7 +16,7 @@ from .kernel import kernel
 from .search import _max_abs_quadratic, certify_segments, certify_spline
 from .tables import PairTables, build_tables
 
-_PRUNE_SLACK = 1e-6  # [m] clearance profile: a mesh distance not asked when its hull bound exceeds the best by more
+_PRUNE_SLACK = 1e-5  # [m] clearance profile: a mesh distance not asked when its hull bound exceeds the best by more (GJK's error at its default tolerance: ~1e-6)
 
 if TYPE_CHECKING:
     from collections.abc import Callable

@@ -46,9 +46,11 @@ SOURCE = Path(__file__).with_name("mpnative.cpp")  # the one translation unit th
 # ... and the parts it includes (mpn_*.hpp beside it): the build key hashes them all
 HEADERS = ("mpn_model.hpp", "mpn_setup.hpp", "mpn_check.hpp", "mpn_certify.hpp", "mpn_distance.hpp")
 # -O3: ~25 % faster than -O2 on the MBM states (vectorized sphere loops); no -ffast-math (coal's
-# answers must not change) and no -march=native (the cache folder may be shared by other machines)
-FLAGS = ("-O3", "-fno-math-errno", "-std=c++17", "-fPIC", "-shared", "-pthread", "-fvisibility=hidden", "-DNDEBUG",
-         "-Wno-deprecated-declarations")
+# answers must not change) and no -march=native (the cache folder may be shared by other machines);
+# -ffp-contract=off: no fused multiply-adds (aarch64's default), so the certified search's
+# thresholds are the Python search's to the bit
+FLAGS = ("-O3", "-fno-math-errno", "-ffp-contract=off", "-std=c++17", "-fPIC", "-shared", "-pthread",
+         "-fvisibility=hidden", "-DNDEBUG", "-Wno-deprecated-declarations")
 _DEFAULT_DEFS = ("COAL_HAS_OCTOMAP", "COAL_HAVE_OCTOMAP")
 
 

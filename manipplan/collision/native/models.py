@@ -134,14 +134,22 @@ class NativeModel(_LibModel):
         self.hull_pairs = 0
         self.piece_meshes = 0  # meshes with convex pieces (see _set_pieces)
         self.witness_pairs = 0  # world pairs with the collision witness (see _set_witnesses)
+        self._piece_candidates: list[int] = []  # meshes with a hull pre-test (set by _set_hulls)
         if hull_pretest:
             try:
                 self.hull_pairs = self._set_hulls(gm, g1, g2, checker)
             except NativeUnavailable:  # an optional speed-up: the checker answers the same without it
                 self.hull_pairs = 0
+            # optional speed-ups after the hulls (the checker answers the same without them): a
+            # failure leaves them off
+            if self.hull_pairs:
+                try:
+                    self.piece_meshes = self._set_pieces(list(gm.geometryObjects), self._piece_candidates, checker)
+                except Exception:  # noqa: BLE001 - e.g. coal's bindings on an odd mesh
+                    self.piece_meshes = 0
             try:
                 self.witness_pairs = self._set_witnesses(checker, g1[: len(m.wp_g)], g2[: len(m.wp_g)], dreq[: len(m.wp_g), 0])
-            except NativeUnavailable:
+            except Exception:  # noqa: BLE001 - as above
                 self.witness_pairs = 0
         self.dof = int(checker.robot.dof)
         # persistent buffers and their addresses (``ndarray.ctypes.data`` costs ~1 µs a call)
@@ -203,7 +211,7 @@ class NativeModel(_LibModel):
         h1[none] = h2[none] = -1
         self._ok(self._lib.mpn_model_set_pair_hulls(self._h, len(g1), self._c(h1, i), self._c(h2, i), 1e-5))
         used = np.unique(np.concatenate([g1[~none], g2[~none]])) if len(g1) else np.zeros(0, dtype=i)
-        self.piece_meshes = self._set_pieces(gos, [int(k) for k in used if hulls[int(k)] is not None], checker)
+        self._piece_candidates = [int(k) for k in used if hulls[int(k)] is not None]
         return int((~none).sum())
 
     def _set_pieces(self, gos: list, meshes: list[int], checker=None) -> int:  # noqa: ANN001
@@ -252,7 +260,7 @@ class NativeModel(_LibModel):
         import coal
 
         from ..meshes import convex_hull, convex_pieces
-        from .pretests import same_solid, witness_points
+        from .pretests import same_solid, scene_mesh_arrays, witness_points
 
         m, gm, bodies = checker.model, checker.geom_model, checker.bodies
         gos = list(gm.geometryObjects)
@@ -271,7 +279,7 @@ class NativeModel(_LibModel):
             if not solid[b, k]:
                 continue
             if a not in verts:
-                verts[a] = witness_points(gos[a], convex_hull, convex_pieces)
+                verts[a] = witness_points(gos[a], convex_hull, convex_pieces, scene_mesh_arrays(checker, a))
             if not len(verts[a]):
                 continue
             pids.append(i)

@@ -260,7 +260,7 @@ inline bool clear_by(Model& m, int64_t pid, double delta) {
     ++m.n_exact;
     if (hulls_apart(m, P, t1, t2, delta) || pieces_apart(m, P, t1, t2, delta)) return true;
   }
-  if (P.wk >= 0 && witness_inside(m, P)) return false;  // in collision here
+  if (has_witness(m, P) && witness_inside(m, P)) return false;  // in collision here
   m.res.clear();
   if (!P.cc) P.cc.reset(new coal::ComputeCollision(m.geoms[P.g1].g, m.geoms[P.g2].g));
   ++m.n_exact;

@@ -83,9 +83,10 @@ constexpr double CLEARANCE_EXACT_WITHIN = 0.02;  // as certified.distances.CLEAR
 // distance is below `near` (CLEARANCE_EXACT_WITHIN; or infinity: every pair's own distance); the
 // smallest value and its pair (the lowest index among equals). A pair's mesh distance is not asked
 // when its hull distance, a lower bound of it, exceeds the smallest value found by more than
-// PRUNE_SLACK (more than GJK's error): the pairs needing one go in order of hull distance, so the
+// PRUNE_SLACK (10 um: more than GJK's error at its default tolerance, 1e-6 (1 + d)): the pairs
+// needing one go in order of hull distance, so the
 // answer is the one every mesh distance would give, for fewer of them.
-constexpr double PRUNE_SLACK = 1e-6;  // [m] as certified.validator._PRUNE_SLACK
+constexpr double PRUNE_SLACK = 1e-5;  // [m] as certified.validator._PRUNE_SLACK (10x GJK's default tolerance)
 
 void clearance_at(Model& m, Cert& c, const double* q, const std::vector<int64_t>& world, double near,
                   double* d_out, int64_t* arg_out, int64_t* cnt) {

@@ -311,7 +311,8 @@ inline bool hulls_apart(Model& m, Pair& P, const coal::Transform3s& t1, const co
 }
 
 inline int64_t n_pieces(const Model& m, int64_t g) {
-  return m.pc0.empty() ? 0 : m.pc0[g + 1] - m.pc0[g];
+  // (a geometry added after mpn_model_set_pieces has none)
+  return g >= 0 && g + 1 < static_cast<int64_t>(m.pc0.size()) ? m.pc0[g + 1] - m.pc0[g] : 0;
 }
 
 // The world centre of piece k of a mesh placed at t.
@@ -383,6 +384,10 @@ inline bool pieces_apart(Model& m, Pair& P, const coal::Transform3s& t1, const c
 // vertex reach into the solid, so their signed distance to it is below the vertex's, below 0 and
 // below any margin >= 0, which mpn_model_set_witnesses requires), without the meshes' traversal
 // (hundreds of microseconds to milliseconds for a 40k-triangle gripper part inside a shelf's wall).
+inline bool has_witness(const Model& m, const Pair& P) {
+  return P.wk >= 0 && P.wk < m.no && P.wg + 1 < static_cast<int64_t>(m.wv0.size());
+}
+
 inline bool witness_inside(Model& m, const Pair& P) {
   const coal::Transform3s& t = placement(m, P.wg);
   const coal::Matrix3s& R = t.getRotation();
@@ -418,7 +423,7 @@ inline bool exact(Model& m, int64_t pid) {
     ++m.n_piece;
     return false;
   }
-  if (P.wk >= 0 && witness_inside(m, P)) {
+  if (has_witness(m, P) && witness_inside(m, P)) {
     ++m.n_witness;
     return true;
   }

@@ -30,46 +30,58 @@ def scene_mesh_arrays(checker, k: int) -> tuple[np.ndarray, np.ndarray] | None: 
 WITNESS_MAX = 256  # witness vertices per mesh
 
 
-_WITNESS: dict[int, tuple] = {}  # address of a coal mesh -> (the mesh, kept alive; its witness points)
+_WITNESS: dict[int, tuple] = {}  # address of a robot's coal mesh -> (the mesh, kept alive; its witness points)
 
 
-def witness_points(go, convex_hull, convex_pieces) -> np.ndarray:  # noqa: ANN001
-    """:func:`_witness_points` of ``go``, once per coal mesh (robot meshes are shared by every
-    problem's geometry model; the mesh is kept alive with its entry, so the address stays its own)."""
+def witness_points(go, convex_hull, convex_pieces, arrays: tuple[np.ndarray, np.ndarray] | None = None) -> np.ndarray:  # noqa: ANN001
+    """:func:`_witness_points` of ``go``; a robot's mesh (one with a file) once per coal mesh (robot
+    meshes are shared by every problem's geometry model; the mesh is kept alive with its entry,
+    so the address stays its own). ``arrays``: the (V, F) a scene mesh was built from."""
     import coal
 
     g = go.geometry
     if not isinstance(g, coal.BVHModelBase):
         return np.zeros((0, 3))
+    if not getattr(go, "meshPath", ""):
+        return _witness_points(go, convex_hull, convex_pieces, arrays)
     addr = int(g.id())
     hit = _WITNESS.get(addr)
     if hit is not None and hit[0].num_vertices == g.num_vertices and hit[0].num_tris == g.num_tris:
         return hit[1]  # type: ignore[no-any-return]
-    pts = _witness_points(go, convex_hull, convex_pieces)
+    pts = _witness_points(go, convex_hull, convex_pieces, arrays)
     if len(_WITNESS) >= 512:
         _WITNESS.clear()
     _WITNESS[addr] = (g, pts)
     return pts
 
 
-def _witness_points(go, convex_hull, convex_pieces) -> np.ndarray:  # noqa: ANN001
-    """(k, 3) vertices of ``go``'s mesh in its frame to try as collision witnesses: its hull's and
-    its pieces' hulls' (outer vertices: the first to reach into an obstacle), at most WITNESS_MAX
-    (evenly strided); empty for a geometry that is not a mesh qhull can hull."""
+def _witness_points(go, convex_hull, convex_pieces, arrays) -> np.ndarray:  # noqa: ANN001
+    """(k, 3) vertices of ``go``'s mesh in its frame to try as collision witnesses: outer vertices
+    (the first to reach into an obstacle) that some triangle uses (a vertex no triangle holds
+    proves nothing): its pieces' hulls' (built from its triangles' vertices), else its hull's
+    among its triangles' vertices; at most WITNESS_MAX (evenly strided); empty for a geometry
+    that is not a mesh qhull can hull."""
     import coal
 
     g = go.geometry
     if not isinstance(g, coal.BVHModelBase):
         return np.zeros((0, 3))
-    try:
-        hull = convex_hull(g)
-    except ValueError:
-        return np.zeros((0, 3))
-    pts = [np.asarray(hull.points(), dtype=float).reshape(-1, 3)]
-    pieces = convex_pieces(go)
+    pieces = convex_pieces(go, arrays)
     if pieces is not None:
-        pts += pieces.hull_points()
-    P = np.unique(np.concatenate(pts), axis=0)
+        P = np.unique(np.concatenate(pieces.hull_points()), axis=0)
+    else:
+        try:
+            hull = np.asarray(convex_hull(g).points(), dtype=float).reshape(-1, 3)
+        except ValueError:
+            return np.zeros((0, 3))
+        V = np.asarray(g.vertices(), dtype=float)
+        if arrays is not None and len(arrays[1]) == g.num_tris and np.array_equal(np.asarray(arrays[0], dtype=float), V):
+            F = np.asarray(arrays[1], dtype=np.int64)
+        else:
+            F = np.array([tuple(g.tri_indices(i)[j] for j in range(3)) for i in range(g.num_tris)],
+                         dtype=np.int64).reshape(-1, 3)
+        used = {tuple(v) for v in V[np.unique(F)]}
+        P = np.unique(np.array([p for p in hull if tuple(p) in used], dtype=float).reshape(-1, 3), axis=0)
     if len(P) > WITNESS_MAX:
         P = P[np.linspace(0, len(P) - 1, WITNESS_MAX).round().astype(int)]
     return np.ascontiguousarray(P)
