@@ -64,6 +64,25 @@ def mbm_dir() -> Path:
     return MBM
 
 
+@pytest.fixture(scope="session")
+def mbm_ur5_problem(mbm_dir: Path):
+    """``(set name, index) -> PlanningProblem`` of the MBM UR5 with its own URDF (1 s budget)."""
+    from manipplan.resolve import mbm_pairs, problem_from_moveit
+    from manipplan.robot import Robot
+    from manipplan.scene import load_moveit
+
+    urdf = mbm_dir / "ur5" / "robot" / "ur5.urdf"
+    if not urdf.exists():
+        pytest.skip("the MBM UR5 robot is not here")
+    robot = Robot.load(str(urdf))
+
+    def make(set_name: str, k: int = 0):  # noqa: ANN202
+        sc, rq = mbm_pairs(mbm_dir / "ur5" / set_name)[k]
+        return problem_from_moveit(load_moveit(sc, rq), robot, time_limit=1.0)
+
+    return make
+
+
 # OMPL's nanobind bindings report "leaked instances" at interpreter exit for OMPL objects kept in
 # Python<->C++ reference cycles (a Python MotionValidator held by the SpaceInformation it
 # references). They are harmless but would print after pytest's summary line; exit right after

@@ -234,20 +234,12 @@ def test_python_search_answers_without_the_library(monkeypatch):
         CertifiedValidator(checker, search="fast")
 
 
-def test_piece_bounds_lie_between_hull_and_mesh_distances(lib, mbm_dir):
+def test_piece_bounds_lie_between_hull_and_mesh_distances(lib, mbm_ur5_problem):
     """The compiled search's piece bound of a pair (its meshes' convex pieces, couple by couple) is
     a lower bound on coal's mesh distance and at least the hulls' distance, on the MBM UR5's
     meshes (its base and upper arm, forearm and wrist_2: always within a few cm of each other's
     hull) at random and near-start states; with a stop, a value at or below it ends the search."""
-    from manipplan.resolve import mbm_pairs, problem_from_moveit
-    from manipplan.robot import Robot
-    from manipplan.scene import load_moveit
-
-    urdf = mbm_dir / "ur5" / "robot" / "ur5.urdf"
-    if not urdf.exists():
-        pytest.skip("the MBM UR5 robot is not here")
-    sc, rq = mbm_pairs(mbm_dir / "ur5" / "bookshelf_small")[0]
-    prob = problem_from_moveit(load_moveit(sc, rq), Robot.load(str(urdf)), time_limit=1.0)
+    prob = mbm_ur5_problem("bookshelf_small")
     v = CertifiedValidator(prob.checker)
     nat = v.distances.native
     assert nat is not None and nat.piece_meshes >= 10

@@ -131,19 +131,11 @@ def _exhaustive_profile(v: CertifiedValidator, Q: np.ndarray) -> tuple[np.ndarra
     return out, arg, asked
 
 
-def test_pruned_clearance_profile_is_the_exhaustive_one(mbm_dir):
+def test_pruned_clearance_profile_is_the_exhaustive_one(mbm_ur5_problem):
     """The profile asks a mesh distance only while the pair's hull distance can beat the smallest
     value found: the same values and pairs as asking every one (compiled and Python), for fewer
     mesh distances, on the MBM UR5 (40k-triangle gripper meshes) near its table."""
-    from manipplan.resolve import mbm_pairs, problem_from_moveit
-    from manipplan.robot import Robot
-    from manipplan.scene import load_moveit
-
-    urdf = mbm_dir / "ur5" / "robot" / "ur5.urdf"
-    if not urdf.exists():
-        pytest.skip("the MBM UR5 robot is not here")
-    sc, rq = mbm_pairs(mbm_dir / "ur5" / "table_pick")[0]
-    prob = problem_from_moveit(load_moveit(sc, rq), Robot.load(str(urdf)), time_limit=1.0)
+    prob = mbm_ur5_problem("table_pick")
     v = CertifiedValidator(prob.checker)
     python = CertifiedValidator(prob.checker, search="python")
     qa, qb = prob.q_start, prob.q_goals[0]

@@ -83,37 +83,11 @@ class NativeCertifier(_LibModel):
         optional refinement of the hull bounds)."""
         from ..meshes import convex_pieces
 
-        f, i = np.float64, np.int64
-        owners, addrs, joints, Ms, centres, radii = [], [], [], [], [], []
         try:
-            for k in meshes:
-                go = gos[k]
-                pieces = convex_pieces(go) if getattr(go, "meshPath", "") else None
-                if pieces is None:
-                    continue
-                for holder, convex in zip(pieces.holders, pieces.convexes, strict=True):
-                    self._verified_hull(go, holder, convex)
-                self._keep.append(pieces)
-                n = len(pieces.holders)
-                owners += [k] * n
-                addrs += pieces.addrs
-                joints += [int(go.parentJoint)] * n
-                Ms += [go.placement.homogeneous] * n
-                centres.append(pieces.centres)
-                radii.append(pieces.radii)
-            if not owners:
-                return 0
-            first = self._lib.mpn_model_add_geoms(self._h, len(addrs), self._c(np.array(addrs), i),
-                                                  self._c(np.ones(len(addrs)), i), self._c(np.array(joints), i),
-                                                  self._c(np.array(Ms, dtype=f).reshape(len(addrs), 16), f))
-            self._ok(first)
-            self._ok(self._lib.mpn_model_set_pieces(self._h, len(owners), self._c(np.array(owners), i),
-                                                    self._c(first + np.arange(len(owners)), i),
-                                                    self._c(np.concatenate(centres), f),
-                                                    self._c(np.concatenate(radii), f)))
+            return self._add_pieces(gos, [(k, convex_pieces(gos[k])) for k in meshes
+                                          if getattr(gos[k], "meshPath", "")])
         except NativeUnavailable:
             return 0
-        return len(set(owners))
 
     def piece_bounds(self, q: np.ndarray, pairs: np.ndarray, stop: np.ndarray) -> np.ndarray:
         """Per listed pair (indices into ``pin_idx``): a lower bound on its mesh distance at q

@@ -92,6 +92,37 @@ class _LibModel:
         # (the one the library will point at, should the mesh's hull have been rebuilt since)
         self._keep.append((hit, src.convex))
 
+    def _add_pieces(self, gos: list, pieces_of: list[tuple[int, Any]]) -> int:
+        """Hand the library the convex pieces ``pieces_of`` ((geometry index, ``ConvexPieces`` or
+        None) per mesh; ``mpn_model_set_pieces``): their hulls added as geometries placed as their
+        meshes (each checked once, as the hulls are). Returns the meshes given pieces."""
+        f, i = np.float64, np.int64
+        owners, addrs, joints, Ms, centres, radii = [], [], [], [], [], []
+        for k, pieces in pieces_of:
+            if pieces is None:
+                continue
+            go = gos[k]
+            for holder, convex in zip(pieces.holders, pieces.convexes, strict=True):
+                self._verified_hull(go, holder, convex)
+            self._keep.append(pieces)
+            n = len(pieces.holders)
+            owners += [k] * n
+            addrs += pieces.addrs
+            joints += [int(go.parentJoint)] * n
+            Ms += [go.placement.homogeneous] * n
+            centres.append(pieces.centres)
+            radii.append(pieces.radii)
+        if not owners:
+            return 0
+        first = self._lib.mpn_model_add_geoms(self._h, len(addrs), self._c(np.array(addrs), i),
+                                              self._c(np.ones(len(addrs)), i), self._c(np.array(joints), i),
+                                              self._c(np.array(Ms, dtype=f).reshape(len(addrs), 16), f))
+        self._ok(first)
+        self._ok(self._lib.mpn_model_set_pieces(self._h, len(owners), self._c(np.array(owners), i),
+                                                self._c(first + np.arange(len(owners)), i),
+                                                self._c(np.concatenate(centres), f), self._c(np.concatenate(radii), f)))
+        return len(set(owners))
+
     def _ok(self, r: int) -> None:
         if r < 0:
             raise NativeUnavailable(self._lib.mpn_last_error().decode(errors="replace"))
@@ -216,39 +247,13 @@ class NativeModel(_LibModel):
 
     def _set_pieces(self, gos: list, meshes: list[int], checker=None) -> int:  # noqa: ANN001
         """Give the meshes ``meshes`` (geometry indices, each with a hull pre-test) their convex
-        pieces (``meshes.convex_pieces``; ``mpn_model_set_pieces``): where a pair's hulls touch,
-        its pieces are tested before the meshes (the same verdicts). Returns the meshes given
-        pieces."""
+        pieces (``meshes.convex_pieces``; a scene mesh's from the arrays it was built from):
+        where a pair's hulls touch, its pieces are tested before the meshes (the same verdicts).
+        Returns the meshes given pieces."""
         from ..meshes import convex_pieces
         from .pretests import scene_mesh_arrays
 
-        f, i = np.float64, np.int64
-        owners, addrs, joints, Ms, centres, radii = [], [], [], [], [], []
-        for k in meshes:
-            go = gos[k]
-            pieces = convex_pieces(go, scene_mesh_arrays(checker, k))
-            if pieces is None:
-                continue
-            for holder, convex in zip(pieces.holders, pieces.convexes, strict=True):
-                self._verified_hull(go, holder, convex)
-            self._keep.append(pieces)
-            n = len(pieces.holders)
-            owners += [k] * n
-            addrs += pieces.addrs
-            joints += [int(go.parentJoint)] * n
-            Ms += [go.placement.homogeneous] * n
-            centres.append(pieces.centres)
-            radii.append(pieces.radii)
-        if not owners:
-            return 0
-        first = self._lib.mpn_model_add_geoms(self._h, len(addrs), self._c(np.array(addrs), i),
-                                              self._c(np.ones(len(addrs)), i), self._c(np.array(joints), i),
-                                              self._c(np.array(Ms, dtype=f).reshape(len(addrs), 16), f))
-        self._ok(first)
-        self._ok(self._lib.mpn_model_set_pieces(self._h, len(owners), self._c(np.array(owners), i),
-                                                self._c(first + np.arange(len(owners)), i),
-                                                self._c(np.concatenate(centres), f), self._c(np.concatenate(radii), f)))
-        return len(set(owners))
+        return self._add_pieces(gos, [(k, convex_pieces(gos[k], scene_mesh_arrays(checker, k))) for k in meshes])
 
     def _set_witnesses(self, checker, g1: np.ndarray, g2: np.ndarray, margins: np.ndarray) -> int:  # noqa: ANN001
         """Give the world pairs of a robot mesh and a primitive obstacle the collision witness
