@@ -196,7 +196,8 @@ def _pieces_from_entry(P: np.ndarray, n: np.ndarray, g) -> ConvexPieces | None: 
 def convex_pieces(go, arrays: tuple[np.ndarray, np.ndarray] | None = None) -> ConvexPieces | None:  # noqa: ANN001
     """The convex pieces of ``go``'s triangle mesh (:class:`ConvexPieces`), or None (not a mesh,
     fewer than ``PIECE_MIN_TRIS`` triangles, or a piece qhull cannot hull). Cached per process and
-    on disk (the pieces' hull vertices, keyed by the mesh file's content, scale and size). A mesh
+    on disk (the pieces' hull vertices, keyed by the mesh file's content, scale, size and pin's and
+    coal's versions; an entry whose points do not span the mesh's bounding box is recomputed). A mesh
     without a file (a scene's) is keyed by its vertices and triangles: ``arrays``, the (V, F) it
     was built from (``mesh_arrays`` of its shape; used when V is the mesh's vertices and F has
     as many triangles), else read from the mesh (~2 us a triangle)."""

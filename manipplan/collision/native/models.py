@@ -258,7 +258,7 @@ class NativeModel(_LibModel):
     def _set_witnesses(self, checker, g1: np.ndarray, g2: np.ndarray, margins: np.ndarray) -> int:  # noqa: ANN001
         """Give the world pairs of a robot mesh and a primitive obstacle the collision witness
         (``mpn_model_set_witnesses``): before the meshes' traversal, some of the mesh's outer
-        vertices (its hull's, and its pieces' hulls') are tested against the obstacle's exact
+        vertices that triangles use (``pretests.witness_points``) are tested against the obstacle's exact
         signed distance, and one inside proves the collision. Only where the kernel's obstacle is
         the pair's very solid (a box, sphere, cylinder or capsule of the same size and pose; a mesh
         obstacle is a box around it there) and the margin is >= 0. Returns the pairs given it."""
