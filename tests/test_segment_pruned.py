@@ -89,6 +89,32 @@ def test_pruned_walk_on_a_robot_with_a_prismatic_joint(lib, tmp_path):
     assert free > 10 and hit > 10, (free, hit)
 
 
+@pytest.mark.parametrize("which", ["panda", "ur5", "mbm_ur5", "torso_arm"])
+def test_pruned_walk_self_collisions_only(lib, which, request, tmp_path):
+    """No obstacles: every collision is the robot's own, and the walk's motion bounds for self
+    pairs take the smaller of the two bodies' reaches from each joint's axis (the base and the
+    upper arm about the shoulder's joints). The verdicts are the full walk's, the skipped states
+    free; the MBM UR5 (a gripper and a force-torque sensor on its flange) and an arm on a
+    prismatic torso included."""
+    from test_any_robot import torso_arm
+
+    from manipplan.robot import Robot
+    from manipplan.scene.model import Scene
+
+    if which == "mbm_ur5":
+        urdf = request.getfixturevalue("mbm_dir") / "ur5" / "robot" / "ur5.urdf"
+        if not urdf.exists():
+            pytest.skip("the MBM UR5 robot is not here")
+        robot = Robot.load(str(urdf))
+    elif which == "torso_arm":
+        robot = Robot.load(torso_arm(tmp_path))
+    else:
+        robot = Robot.load(which)
+    free, hit, pruned, full = _compare(robot, Scene(), np.random.default_rng(23), n_seg=240)
+    assert free > 10 and hit > 10, (free, hit)
+    assert pruned < full, (pruned, full)
+
+
 def test_pruned_walk_skips_states_in_free_space_and_finds_a_thin_obstacle(lib, panda):
     """Far from everything, a long segment is decided from a few states; a thin plate that only the
     middle states of a segment touch is still found."""

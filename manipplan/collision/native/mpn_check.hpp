@@ -178,6 +178,51 @@ void chain_terms(const Model& m, int64_t frame, double llen, double w, const std
   }
 }
 
+// Length of the chain from joint `from`'s origin down to that of its ancestor `to` (placement
+// translations); infinite when a prismatic joint on the way moves them apart (`from` itself
+// counts only with `with_from`: a joint turning about its own origin does not move it).
+double path_len(const Model& m, int64_t from, int64_t to, bool with_from) {
+  double acc = 0.0;
+  for (int64_t k = from; k != to && k > 0; k = m.parents[k]) {
+    if ((with_from || k != from) && m.jtype[k] == JT_PRISMATIC) return std::numeric_limits<double>::infinity();
+    const double* P = m.jplace.data() + 16 * k;
+    acc += std::sqrt(P[3] * P[3] + P[7] * P[7] + P[11] * P[11]);
+  }
+  return acc;
+}
+
+// A self pair's terms for the joints of one branch (frame fa; the joints above the other body's
+// frame fo, marked in `above_o`, move both together and are left out). A revolute joint k of the
+// branch turns the one body relative to the other: the distance of the two point sets changes by
+// at most the angle times how far either body reaches from k's axis, as d(A, R B) = d(R^-1 A, B).
+// So each term takes the smaller of chain_terms' bound (this branch's body, reaching from k up)
+// and the other body's: the chain from k's origin down to the branches' common joint, up the
+// other branch to its frame, its centre and its reach (`lo`, `wo`). Sums of such terms bound the
+// motion coordinate by coordinate, as chain_terms' do. (On the UR5: the base and the upper arm,
+// turned by the shoulder's joints, reach 0.1-0.2 m from those axes where the arm reaches ~0.6 m.)
+void pair_terms(const Model& m, int64_t fa, double la, double wa, int64_t fo, double lo, double wo,
+                const std::vector<char>& above_o, std::vector<Lin>& out) {
+  const size_t first = out.size();
+  chain_terms(m, fa, la, wa, &above_o, out);
+  int64_t common = fa;  // the deepest joint above both frames (0: the world)
+  while (common > 0 && !above_o[common]) common = m.parents[common];
+  const double other = path_len(m, fo, common, true) + lo;
+  size_t t = first;
+  for (int64_t k = fa; k > 0 && t < out.size(); k = m.parents[k]) {
+    if (m.jtype[k] == JT_FIXED || above_o[k]) continue;
+    Lin& L = out[t++];  // chain_terms' term of joint k (the same walk)
+    if (m.jtype[k] != JT_REVOLUTE) continue;
+    const double c = path_len(m, k, common, false) + other;  // k's origin to the other body's centre
+    if (!(c < L.c)) {
+      if (c + wo < L.c + L.w) L.w = c + wo - L.c;
+      continue;
+    }
+    const double cw = std::min(L.c + L.w, c + wo);
+    L.c = c;
+    L.w = cw - c;
+  }
+}
+
 void build_seg_bounds(Model& m) {
   constexpr double INF_ = std::numeric_limits<double>::infinity();
   auto S = std::make_unique<SegBounds>();
@@ -215,8 +260,9 @@ void build_seg_bounds(Model& m) {
     for (int64_t k = m.g_joint[a]; k > 0; k = m.parents[k]) above_a[k] = 1;
     for (int64_t k = m.g_joint[c]; k > 0; k = m.parents[k]) above_c[k] = 1;
     S->p0.push_back(int64_t(S->p.size()));
-    chain_terms(m, m.g_joint[a], norm3(m.g_local.data() + 3 * a), reach[a], &above_c, S->p);
-    chain_terms(m, m.g_joint[c], norm3(m.g_local.data() + 3 * c), reach[c], &above_a, S->p);
+    const double la = norm3(m.g_local.data() + 3 * a), lc = norm3(m.g_local.data() + 3 * c);
+    pair_terms(m, m.g_joint[a], la, reach[a], m.g_joint[c], lc, reach[c], above_c, S->p);
+    pair_terms(m, m.g_joint[c], lc, reach[c], m.g_joint[a], la, reach[a], above_a, S->p);
   }
   S->p0.push_back(int64_t(S->p.size()));
   S->Br.assign(m.nr, 0.0);
