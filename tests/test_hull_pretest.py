@@ -81,6 +81,7 @@ def test_hull_pretest_on_the_ur5_robotiq(lib, mbm_dir):
     # meshes' convex pieces many where the hulls touched, and witness vertices some collisions
     assert free > 50 and hit > 50 and cleared > 200, (free, hit, cleared)
     assert pieces > 20 and witnessed > 20, (pieces, witnessed)
+    assert on.plane_cleared() > 100, on.plane_cleared()  # and separating planes many hull tests
 
 
 def _channel(center: np.ndarray):  # noqa: ANN202 - Obstacle
@@ -274,3 +275,81 @@ def test_culling_ends_with_the_walk(lib, panda):
     assert free and checked >= 1
     assert not nat.check(panda.home)
     assert not nat.segment_free(far, panda.home - far, 200)[0]
+
+
+def _plane_scene(robot):  # noqa: ANN001, ANN202 - Scene
+    """One obstacle of each primitive kind (and a mesh) around the robot's home reach."""
+    import trimesh
+
+    from manipplan.scene.model import Obstacle, Pose, Scene, Shape
+
+    p = robot.fk(robot.home)[:3, 3]
+    m = trimesh.creation.icosphere(subdivisions=1, radius=0.08)
+    mesh = Shape("mesh", mesh_vertices=tuple(map(tuple, m.vertices.tolist())),
+                 mesh_triangles=tuple(map(tuple, m.faces.tolist())))
+    return Scene(obstacles=(
+        Obstacle("block", Shape("box", size=(0.2, 0.2, 0.2)), Pose(tuple(p + [0.25, 0.1, 0.0]))),
+        Obstacle("ball", Shape("sphere", radius=0.12), Pose(tuple(p + [-0.1, 0.3, 0.05]))),
+        Obstacle("pill", Shape("capsule", radius=0.05, length=0.4), Pose(tuple(p + [0.0, -0.3, 0.1]))),
+        Obstacle("post", Shape("cylinder", radius=0.04, length=1.0), Pose((-0.35, 0.3, 0.5))),
+        Obstacle("rock", mesh, Pose(tuple(p + [0.1, 0.0, 0.3])))))
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5"])
+def test_separating_planes_keep_coal_verdicts_in_any_order(lib, name):
+    """Random states checked in two orders (each plane then comes from an unrelated state) against
+    a box, a sphere, a capsule, a cylinder and a mesh: coal's verdicts both times (a sphere's or
+    a capsule's radius is not in coal's support function; the planes must count it)."""
+    from manipplan.robot import Robot
+
+    robot = Robot.load(name)
+    scene = _plane_scene(robot)
+    nat = make_checker(robot, scene, "coal").native
+    assert nat is not None
+    plain = make_checker(robot, scene, "coal", broadphase=False)
+    rng = np.random.default_rng(11)
+    Q = np.vstack([np.array([robot.random_q(rng) for _ in range(800)]),
+                   np.clip(robot.home + rng.normal(scale=0.5, size=(800, robot.dof)), robot.lower, robot.upper)])
+    want = np.array([plain.is_valid(q) for q in Q])
+    assert 0.1 < want.mean() < 0.9, want.mean()
+    p0 = nat.plane_cleared()
+    for order in (np.arange(len(Q)), np.r_[1:len(Q):2, 0:len(Q):2]):
+        got = np.empty(len(Q), dtype=bool)
+        for i in order:
+            got[i] = nat.check(Q[i])
+        bad = np.flatnonzero(got != want)
+        assert len(bad) == 0, f"{len(bad)} verdicts differ from coal, e.g. q={Q[bad[0]].tolist()} coal={want[bad[0]]}"
+    assert nat.plane_cleared() - p0 > 50, nat.plane_cleared() - p0
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5"])
+def test_separating_planes_keep_coal_verdicts_up_to_contact(lib, name):
+    """The hull test first tries the plane of the pair's previous GJK answer (one support query):
+    fine sweeps of one joint (2 mrad steps, checked in order, so the planes carry from state to
+    state) into self contact and into obstacles of every primitive kind and a mesh, each state's
+    verdict coal's own, and the planes deciding many of the hull tests."""
+    from manipplan.robot import Robot
+
+    robot = Robot.load(name)
+    scene = _plane_scene(robot)
+    chk = make_checker(robot, scene, "coal")
+    nat = chk.native
+    assert nat is not None, chk.native_reason
+    plain = make_checker(robot, scene, "coal", broadphase=False)
+    rng = np.random.default_rng(3)
+    changes = states = 0
+    p0 = nat.plane_cleared()
+    for _ in range(12):
+        q = robot.random_q(rng)
+        j = int(rng.integers(robot.dof))
+        lo, hi = max(robot.lower[j], -3.0), min(robot.upper[j], 3.0)
+        Q = np.repeat(q[None], int((hi - lo) / 0.002) + 1, axis=0)
+        Q[:, j] = np.linspace(lo, hi, len(Q))
+        got = np.array([nat.check(x) for x in Q])
+        want = np.array([plain.is_valid(x) for x in Q])
+        bad = np.flatnonzero(got != want)
+        assert len(bad) == 0, f"joint {j} sweep: {len(bad)} verdicts differ from coal, e.g. q={Q[bad[0]].tolist()}"
+        changes += int(np.count_nonzero(got[1:] != got[:-1]))
+        states += len(Q)
+    assert changes >= 6, changes  # the sweeps cross into and out of contact
+    assert nat.plane_cleared() - p0 > 1000, (nat.plane_cleared() - p0, states)

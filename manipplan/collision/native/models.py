@@ -189,7 +189,7 @@ class NativeModel(_LibModel):
         self._a, self._d, self._scratch = np.zeros(self.dof), np.zeros(self.dof), np.zeros(self.dof)
         self._aa, self._da, self._sa = _p(self._a), _p(self._d), _p(self._scratch)
         self._orders: dict[int, tuple[np.ndarray, int]] = {}
-        self._cnt = np.zeros(6, dtype=np.int64)
+        self._cnt = np.zeros(7, dtype=np.int64)  # mpn_counters writes 7 (ABI 8)
         self._check = lib.mpn_check
         self._seg = lib.mpn_segment
         self._pruned = lib.mpn_segment_pruned
@@ -371,6 +371,12 @@ class NativeModel(_LibModel):
         """Exact pair calls a witness vertex decided (in collision) without the meshes."""
         self._lib.mpn_counters(self._h, _p(self._cnt))
         return int(self._cnt[5])
+
+    def plane_cleared(self) -> int:
+        """Hull tests that the pair's separating plane from its previous hull query decided (apart)
+        without coal (of :meth:`hull_cleared`, and of the pruned walk's widened tests)."""
+        self._lib.mpn_counters(self._h, _p(self._cnt))
+        return int(self._cnt[6])
 
     def piece_cleared(self) -> int:
         """Of :meth:`hull_cleared`, the calls that the meshes' convex pieces decided (the hulls

@@ -579,7 +579,8 @@ int64_t pruned_walk(Model& m, const double* a, const double* d, int64_t dof, int
 
 // counters: out[0] states checked, out[1] exact pair calls, out[2] states the spheres cleared,
 // out[3] exact pair calls the hull pre-test decided, out[4] of those, decided by the convex pieces,
-// out[5] exact pair calls a witness vertex decided (collision)
+// out[5] exact pair calls a witness vertex decided (collision), out[6] hull tests a separating
+// plane decided (of out[3], and of the walk's clear_by)
 MPN_API void mpn_counters(void* h, int64_t* out) {
   const Model& m = *static_cast<Model*>(h);
   out[0] = m.n_states;
@@ -588,4 +589,5 @@ MPN_API void mpn_counters(void* h, int64_t* out) {
   out[3] = m.n_hull;
   out[4] = m.n_piece;
   out[5] = m.n_witness;
+  out[6] = m.n_plane;
 }

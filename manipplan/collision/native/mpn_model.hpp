@@ -54,6 +54,14 @@ struct Pair {
   // the collision witness (mpn_model_set_witnesses): a world pair of a robot mesh (geometry wg)
   // and a primitive obstacle (kernel obstacle wk, the same solid as the pair's geometry), -1: none
   int64_t wg = -1, wk = -1;
+  // hulls_apart's separating plane (plane_apart): a unit normal sep_n in the frame of shape
+  // `sep_big` (1: h1, 2: h2; 0: no plane now), that shape lying where n . x >= sep_ext; the other
+  // is tested against it. sep_ok: -1 not looked at, 0 the pair's shapes do not qualify, 1 they
+  // do; sep_large: the side whose support costs more (the one the plane is kept in)
+  int sep_big = 0, sep_ok = -1, sep_large = 1;
+  coal::Vec3s sep_n = coal::Vec3s(1.0, 0.0, 0.0);
+  double sep_ext = 0.0;
+  int sep_hint = 0;  // the other side's last support vertex (a hull's hill climbing starts there)
 };
 
 // A convex piece of a mesh (mpn_model_set_pieces): the hull of some of its triangles, placed as
@@ -113,7 +121,8 @@ struct Model {
   coal::DistanceResult dres;
   // counters: states checked, pair narrowphase calls, states decided by the spheres alone, pair
   // calls decided by the hull pre-test alone
-  int64_t n_states = 0, n_exact = 0, n_free = 0, n_hull = 0, n_piece = 0, n_witness = 0;
+  int64_t n_states = 0, n_exact = 0, n_free = 0, n_hull = 0, n_piece = 0, n_witness = 0, n_plane = 0;
+  coal::details::ShapeSupportData sup_data;  // plane_apart's scratch for coal's support function
   // the pruned segment walk's culled pairs (cull_pairs): while `cull` is set, the sphere tests
   // skip the (rigid group, obstacle) cells, world pairs and self pairs marked here, which the
   // first checked state's clearances and the segment's motion bounds prove clear on all of it
@@ -292,10 +301,143 @@ inline const coal::Transform3s& placement(Model& m, int64_t g) {
   return m.oMg[g];
 }
 
+// ---- the separating plane: a cheap first try of hulls_apart ------------------------------------
+// Two convex shapes the previous query of the pair found apart are, at a nearby state, usually
+// still apart along (nearly) the same direction. A plane proves it with one support query on one
+// side: if max over shape S of n . x is below min over shape L of n . x (kept with the plane, in
+// L's frame) less the margin, the shapes are farther apart than the margin. L is the side whose
+// support costs more (the hull with more vertices; a hull rather than a primitive), so a state
+// pays for the cheaper one. The supports are coal's own (for a hull, hill climbing on its vertex
+// graph, as in GJK), so the plane trusts nothing the hull pre-test did not. The plane is the GJK
+// direction of the pair's last coal query that found the shapes apart; a state it does not prove
+// goes to coal as before (whose answer gives the next plane). So the plane changes the cost, never
+// a verdict: it proves only what is true (rounding: ~1e-15 m against the 10 um hpad).
+
+inline const coal::ShapeBase* plane_shape(const Model& m, int64_t g) {
+  const coal::CollisionGeometry* c = m.geoms[g].g;
+  if (c == nullptr || c->getObjectType() != coal::OT_GEOM) return nullptr;
+  switch (c->getNodeType()) {  // the shapes support_value knows
+    case coal::GEOM_CONVEX:
+      return dynamic_cast<const coal::ConvexBase*>(c) != nullptr ? static_cast<const coal::ShapeBase*>(c) : nullptr;
+    case coal::GEOM_BOX:
+    case coal::GEOM_SPHERE:
+    case coal::GEOM_CAPSULE:
+    case coal::GEOM_CYLINDER:
+    case coal::GEOM_CONE:
+    case coal::GEOM_ELLIPSOID:
+      return static_cast<const coal::ShapeBase*>(c);
+    default:
+      return nullptr;
+  }
+}
+
+// How much a support query on the shape costs, roughly: a hull's vertex count, else 0.
+inline unsigned support_cost(const coal::ShapeBase& s) {
+  return s.getNodeType() == coal::GEOM_CONVEX ? static_cast<const coal::ConvexBase&>(s).num_points : 0u;
+}
+
+// max over the shape of d . x in its own frame: a hull's by coal's support function (its vertices;
+// hint: where the hill climbing starts), a primitive's in closed form (coal's own support functions
+// leave a sphere's or a capsule's radius to GJK's inflation, so they are not asked)
+inline double support_value(Model& m, const coal::ShapeBase& s, const coal::Vec3s& d, int& hint) {
+  using std::abs;
+  using std::sqrt;
+  switch (s.getNodeType()) {
+    case coal::GEOM_CONVEX: {
+      coal::Vec3s sup;
+      coal::details::getShapeSupport<coal::details::SupportOptions::NoSweptSphere>(
+          &static_cast<const coal::ConvexBase&>(s), d, sup, hint, m.sup_data);
+      return d.dot(sup);
+    }
+    case coal::GEOM_BOX: {
+      const coal::Vec3s& h = static_cast<const coal::Box&>(s).halfSide;
+      return h[0] * abs(d[0]) + h[1] * abs(d[1]) + h[2] * abs(d[2]);
+    }
+    case coal::GEOM_SPHERE:
+      return static_cast<const coal::Sphere&>(s).radius * d.norm();
+    case coal::GEOM_CAPSULE: {
+      const auto& c = static_cast<const coal::Capsule&>(s);
+      return c.halfLength * abs(d[2]) + c.radius * d.norm();
+    }
+    case coal::GEOM_CYLINDER: {
+      const auto& c = static_cast<const coal::Cylinder&>(s);
+      return c.radius * sqrt(d[0] * d[0] + d[1] * d[1]) + c.halfLength * abs(d[2]);
+    }
+    case coal::GEOM_CONE: {  // apex at +halfLength, base disc of `radius` at -halfLength
+      const auto& c = static_cast<const coal::Cone&>(s);
+      return std::max(c.halfLength * d[2], -c.halfLength * d[2] + c.radius * sqrt(d[0] * d[0] + d[1] * d[1]));
+    }
+    case coal::GEOM_ELLIPSOID: {
+      const coal::Vec3s& r = static_cast<const coal::Ellipsoid&>(s).radii;
+      return sqrt(r[0] * r[0] * d[0] * d[0] + r[1] * r[1] * d[1] * d[1] + r[2] * r[2] * d[2] * d[2]);
+    }
+    default:
+      return std::numeric_limits<double>::infinity();  // (plane_shape lets no other shape through)
+  }
+}
+
+inline bool plane_qualifies(const Model& m, Pair& P) {
+  if (P.sep_ok < 0) {
+    const coal::ShapeBase* a = plane_shape(m, P.h1);
+    const coal::ShapeBase* b = plane_shape(m, P.h2);
+    bool ok = a != nullptr && b != nullptr;
+    for (const coal::ShapeBase* x : {a, b})  // hulls with vertices, shapes without a swept sphere
+      if (ok) {
+        const bool hull = x->getNodeType() == coal::GEOM_CONVEX;
+        const auto* c = hull ? static_cast<const coal::ConvexBase*>(x) : nullptr;
+        ok = (!hull || (c->points && c->num_points > 0)) && x->getSweptSphereRadius() == 0.0;
+      }
+    P.sep_ok = ok;
+    P.sep_big = 0;
+    if (ok) P.sep_large = support_cost(*a) >= support_cost(*b) ? 1 : 2;
+  }
+  return P.sep_ok == 1;
+}
+
+// The plane's test: true iff shape S lies below L's plane by more than `margin`.
+inline bool plane_apart(Model& m, Pair& P, const coal::Transform3s& t1, const coal::Transform3s& t2, double margin) {
+  if (P.sep_big == 0) return false;
+  const bool big1 = P.sep_big == 1;
+  const coal::Transform3s& tb = big1 ? t1 : t2;
+  const coal::Transform3s& ts = big1 ? t2 : t1;
+  const coal::Vec3s nw = tb.getRotation() * P.sep_n;  // the normal in the world
+  const coal::Vec3s ns = ts.getRotation().transpose() * nw;  // and in S's frame
+  const double hi = support_value(m, *plane_shape(m, big1 ? P.h2 : P.h1), ns, P.sep_hint) + nw.dot(ts.getTranslation());
+  return hi < P.sep_ext + nw.dot(tb.getTranslation()) - margin;
+}
+
+// After coal found P's shapes apart (m.res holds its answer): the plane of its GJK direction
+// (frame of h1, between the shapes), kept if it proves the separation here (either sign).
+inline void update_plane(Model& m, Pair& P, const coal::Transform3s& t1, const coal::Transform3s& t2,
+                         double margin) {
+  const coal::Vec3s& v = m.res.cached_gjk_guess;
+  const double len = v.norm();
+  P.sep_big = 0;
+  if (!(len > 1e-12) || !std::isfinite(len)) return;
+  const int big = P.sep_large;
+  coal::Vec3s n = v / len;  // frame of h1
+  if (big == 2) n = t2.getRotation().transpose() * (t1.getRotation() * n);
+  const coal::ShapeBase& L = *plane_shape(m, big == 1 ? P.h1 : P.h2);
+  for (const double sign : {1.0, -1.0}) {
+    P.sep_big = big;
+    P.sep_n = sign * n;
+    int hint = 0;
+    P.sep_ext = -support_value(m, L, -P.sep_n, hint);  // min over L of n . x
+    if (plane_apart(m, P, t1, t2, margin)) return;
+  }
+  P.sep_big = 0;
+}
+
 // True iff pair P's hulls (it has them: P.h1 >= 0) are apart by more than its padded margin
-// widened by delta [m] at placements t1, t2: then its meshes are too.
+// widened by delta [m] at placements t1, t2: then its meshes are too. The pair's separating plane
+// first (plane_apart), then coal.
 inline bool hulls_apart(Model& m, Pair& P, const coal::Transform3s& t1, const coal::Transform3s& t2,
                         double delta) {
+  const bool planes = plane_qualifies(m, P);
+  if (planes && plane_apart(m, P, t1, t2, P.hreq.security_margin + delta)) {
+    ++m.n_plane;
+    return true;
+  }
   if (!P.hcc) P.hcc.reset(new coal::ComputeCollision(m.geoms[P.h1].g, m.geoms[P.h2].g));
   m.res.clear();
   if (delta == 0.0) {
@@ -307,7 +449,9 @@ inline bool hulls_apart(Model& m, Pair& P, const coal::Transform3s& t1, const co
     (*P.hcc)(t1, t2, hreq, m.res);
   }
   P.hreq.updateGuess(m.res);  // warm-starts the pair's next query (see mpn_model_set_pair_hulls)
-  return !m.res.isCollision();
+  const bool apart = !m.res.isCollision();
+  if (planes && apart) update_plane(m, P, t1, t2, P.hreq.security_margin + delta);
+  return apart;
 }
 
 inline int64_t n_pieces(const Model& m, int64_t g) {

@@ -20,6 +20,7 @@
 #include <coal/distance.h>
 #include <coal/BVH/BVH_model.h>
 #include <coal/shape/convex.h>
+#include <coal/narrowphase/support_functions.h>
 
 #include <algorithm>
 #include <cmath>
