@@ -297,7 +297,7 @@ def _plane_scene(robot):  # noqa: ANN001, ANN202 - Scene
 
 @pytest.mark.parametrize("name", ["panda", "ur5"])
 def test_separating_planes_keep_coal_verdicts_in_any_order(lib, name):
-    """Random states checked in two orders (each plane then comes from an unrelated state) against
+    """Random states checked in two orders, as batches (each plane then comes from an unrelated state), against
     a box, a sphere, a capsule, a cylinder and a mesh: coal's verdicts both times (a sphere's or
     a capsule's radius is not in coal's support function; the planes must count it)."""
     from manipplan.robot import Robot
@@ -315,8 +315,7 @@ def test_separating_planes_keep_coal_verdicts_in_any_order(lib, name):
     p0 = nat.plane_cleared()
     for order in (np.arange(len(Q)), np.r_[1:len(Q):2, 0:len(Q):2]):
         got = np.empty(len(Q), dtype=bool)
-        for i in order:
-            got[i] = nat.check(Q[i])
+        got[order] = nat.check_batch(Q[order])  # a batch's states use the planes (a single state's do not)
         bad = np.flatnonzero(got != want)
         assert len(bad) == 0, f"{len(bad)} verdicts differ from coal, e.g. q={Q[bad[0]].tolist()} coal={want[bad[0]]}"
     assert nat.plane_cleared() - p0 > 50, nat.plane_cleared() - p0
@@ -325,8 +324,8 @@ def test_separating_planes_keep_coal_verdicts_in_any_order(lib, name):
 @pytest.mark.parametrize("name", ["panda", "ur5"])
 def test_separating_planes_keep_coal_verdicts_up_to_contact(lib, name):
     """The hull test first tries the plane of the pair's previous GJK answer (one support query):
-    fine sweeps of one joint (2 mrad steps, checked in order, so the planes carry from state to
-    state) into self contact and into obstacles of every primitive kind and a mesh, each state's
+    fine sweeps of one joint (2 mrad steps, checked in order as a batch, so the planes carry from
+    state to state) into self contact and into obstacles of every primitive kind and a mesh, each state's
     verdict coal's own, and the planes deciding many of the hull tests."""
     from manipplan.robot import Robot
 
@@ -345,8 +344,9 @@ def test_separating_planes_keep_coal_verdicts_up_to_contact(lib, name):
         lo, hi = max(robot.lower[j], -3.0), min(robot.upper[j], 3.0)
         Q = np.repeat(q[None], int((hi - lo) / 0.002) + 1, axis=0)
         Q[:, j] = np.linspace(lo, hi, len(Q))
-        got = np.array([nat.check(x) for x in Q])
+        got = nat.check_batch(Q)  # in order: each state's planes come from the one before
         want = np.array([plain.is_valid(x) for x in Q])
+        assert [nat.check(x) for x in Q[::25]] == want[::25].tolist()  # on its own: no planes
         bad = np.flatnonzero(got != want)
         assert len(bad) == 0, f"joint {j} sweep: {len(bad)} verdicts differ from coal, e.g. q={Q[bad[0]].tolist()}"
         changes += int(np.count_nonzero(got[1:] != got[:-1]))

@@ -105,6 +105,13 @@ MPN_API int64_t mpn_check(void* h, const double* q) {
     g_error = "model not finished (mpn_model_set_pairs not called)";
     return -1;
   }
+  // one state on its own (a planner's sample): the pairs' planes are from unrelated states and
+  // would cost a support query each for little (UR5 states/s 0.8x with them); not asked, not moved
+  struct Planes {
+    Model& m;
+    explicit Planes(Model& mm) : m(mm) { m.planes = false; }
+    ~Planes() { m.planes = true; }
+  } off{m};
   return guarded([&] { return int64_t(check_state(m, q)); });
 }
 

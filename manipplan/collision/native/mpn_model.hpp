@@ -123,6 +123,7 @@ struct Model {
   // calls decided by the hull pre-test alone
   int64_t n_states = 0, n_exact = 0, n_free = 0, n_hull = 0, n_piece = 0, n_witness = 0, n_plane = 0;
   coal::details::ShapeSupportData sup_data;  // plane_apart's scratch for coal's support function
+  bool planes = true;  // hulls_apart's separating planes in use (off for a single state: mpn_check)
   // the pruned segment walk's culled pairs (cull_pairs): while `cull` is set, the sphere tests
   // skip the (rigid group, obstacle) cells, world pairs and self pairs marked here, which the
   // first checked state's clearances and the segment's motion bounds prove clear on all of it
@@ -307,8 +308,9 @@ inline const coal::Transform3s& placement(Model& m, int64_t g) {
 // side: if max over shape S of n . x is below min over shape L of n . x (kept with the plane, in
 // L's frame) less the margin, the shapes are farther apart than the margin. L is the side whose
 // support costs more (the hull with more vertices; a hull rather than a primitive), so a state
-// pays for the cheaper one. The supports are coal's own (for a hull, hill climbing on its vertex
-// graph, as in GJK), so the plane trusts nothing the hull pre-test did not. The plane is the GJK
+// pays for the cheaper one. A hull's support is coal's own (hill climbing on its vertex graph, as
+// in GJK), so the plane trusts nothing the hull pre-test did not; a primitive's is in closed form
+// (support_value). The plane is the GJK
 // direction of the pair's last coal query that found the shapes apart; a state it does not prove
 // goes to coal as before (whose answer gives the next plane). So the plane changes the cost, never
 // a verdict: it proves only what is true (rounding: ~1e-15 m against the 10 um hpad).
@@ -430,10 +432,10 @@ inline void update_plane(Model& m, Pair& P, const coal::Transform3s& t1, const c
 
 // True iff pair P's hulls (it has them: P.h1 >= 0) are apart by more than its padded margin
 // widened by delta [m] at placements t1, t2: then its meshes are too. The pair's separating plane
-// first (plane_apart), then coal.
+// first (plane_apart; in walks and batches, whose states follow each other), then coal.
 inline bool hulls_apart(Model& m, Pair& P, const coal::Transform3s& t1, const coal::Transform3s& t2,
                         double delta) {
-  const bool planes = plane_qualifies(m, P);
+  const bool planes = m.planes && plane_qualifies(m, P);
   if (planes && plane_apart(m, P, t1, t2, P.hreq.security_margin + delta)) {
     ++m.n_plane;
     return true;
