@@ -1,8 +1,9 @@
-"""The compiled checker's convex-hull pre-test, convex pieces, collision witnesses and the pruned
-walk's pair culling.
+"""The compiled checker's convex-hull pre-test (with its separating planes), convex pieces,
+collision witnesses and the pruned walk's pair culling.
 
 A pair with a triangle mesh on either side first tests the meshes' convex hulls (with its margin
-widened by 10 µm), then, where those touch, the meshes' convex pieces; a robot mesh against a
+widened by 10 µm; in walks and batches first by the plane of the pair's previous GJK answer),
+then, where those touch, the meshes' convex pieces; a robot mesh against a
 primitive obstacle then tries witness vertices inside the obstacle; only what is left goes to the
 meshes' BVH. A pruned segment walk culls the cells and pairs its first state's clearances prove
 clear on the whole segment. None may change a verdict: the compiled answers are compared with the pre-test off, with coal's full-model check,
