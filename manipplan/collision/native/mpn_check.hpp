@@ -166,6 +166,13 @@ constexpr int64_t CULL_MIN_STATES = 4;  // shorter walks do not pay for cull_pai
 // 4 steps 7.9 / 60.1 ms, never 8.0 / 60.6 ms; the same verdicts)
 constexpr double NEAR_MIN_STEPS = 4.0;
 
+// |translation| of joint k's placement in its parent's frame: how far k's origin lies from its
+// parent's, whatever the parent's joint angle
+inline double place_len(const Model& m, int64_t k) {
+  const double* P = m.jplace.data() + 16 * k;
+  return std::sqrt(P[3] * P[3] + P[7] * P[7] + P[11] * P[11]);
+}
+
 // The moving joints above `frame` (itself included) as bound terms for a point at distance `llen`
 // from the frame's origin whose balls reach `w` beyond it; joints with skip[k] set are left out.
 void chain_terms(const Model& m, int64_t frame, double llen, double w, const std::vector<char>* skip,
@@ -180,8 +187,7 @@ void chain_terms(const Model& m, int64_t frame, double llen, double w, const std
       else out.push_back({m.jq[k], 1.0, 0.0});
     }
     if (t == JT_PRISMATIC) prismatic_below = true;
-    const double* P = m.jplace.data() + 16 * k;
-    acc += std::sqrt(P[3] * P[3] + P[7] * P[7] + P[11] * P[11]);
+    acc += place_len(m, k);
   }
 }
 
@@ -192,8 +198,7 @@ double path_len(const Model& m, int64_t from, int64_t to, bool with_from) {
   double acc = 0.0;
   for (int64_t k = from; k != to && k > 0; k = m.parents[k]) {
     if ((with_from || k != from) && m.jtype[k] == JT_PRISMATIC) return std::numeric_limits<double>::infinity();
-    const double* P = m.jplace.data() + 16 * k;
-    acc += std::sqrt(P[3] * P[3] + P[7] * P[7] + P[11] * P[11]);
+    acc += place_len(m, k);
   }
   return acc;
 }
