@@ -4,8 +4,10 @@ Part 1 — states/s: every configuration the planner asked about while solving M
 (RRTConnect) is re-checked by the plain coal full-model check (``pin.computeCollisions``
 through Python, the straightforward baseline), by the numba sphere broadphase + coal per pair
 from Python (the fallback), and by the compiled checker (sphere broadphase + coal narrowphase
-in C++, :mod:`manipplan.collision.native`; built now if missing), single-state calls
-(``is_valid``) for all, interleaved per problem; each one's disagreements with plain coal must be 0.
+in C++, :mod:`manipplan.collision.native`; built now if missing), and the compiled checker
+without its self-pair cell tables (``pair_tables=False``, the baseline of the tables), single-state
+calls (``is_valid``) for all, interleaved per problem; each one's disagreements with plain coal
+must be 0.
 
 Part 2 — per MBM set: success on valid problems, median and p95 of plan, simplify and retime
 times, with our default settings.
@@ -87,7 +89,7 @@ def main() -> None:
         print(f"compiled checker: {native.status().path or '-'} ({native.status().reason})")
         # wall (perf_counter) and CPU time of this thread (thread_time: what one core spends,
         # unaffected by other processes sharing the machine)
-        wall = {"plain": 0.0, "numba": 0.0, "native": 0.0}
+        wall = {"plain": 0.0, "numba": 0.0, "native": 0.0, "notables": 0.0}
         cpu = dict(wall)
         disagree = dis_nat = n_free = 0
 
@@ -110,9 +112,12 @@ def main() -> None:
             disagree += sum(x != y for x, y in zip(a, b, strict=True))
             n_free += sum(a)
             if nat is not None:
+                # the same compiled checker without the self pairs' cell tables (the baseline)
+                fast.native = type(nat)(nat._lib, fast, pair_tables=False)
+                e = timed("notables", fast.is_valid, Q)
                 fast.native = nat
                 c = timed("native", fast.is_valid, Q)
-                dis_nat += sum(x != y for x, y in zip(a, c, strict=True))
+                dis_nat += sum(x != y for x, y in zip(a, c, strict=True)) + sum(x != y for x, y in zip(a, e, strict=True))
         print(f"states compared: {n} ({100 * n_free / max(n, 1):.1f}% free) from {len(rows)} problems; "
               f"load average {os.getloadavg()[0]:.1f}")
 
@@ -124,9 +129,11 @@ def main() -> None:
         print(line("numba spheres + coal per pair:", "numba")
               + f"  {cpu['plain'] / cpu['numba']:.1f}x plain, disagreements: {disagree}")
         if lib is not None:
+            print(line("compiled, no self-pair tables:", "notables")
+                  + f"  {cpu['plain'] / cpu['notables']:.1f}x plain")
             print(line("compiled (C++ spheres + coal):", "native")
                   + f"  {cpu['plain'] / cpu['native']:.1f}x plain, {cpu['numba'] / cpu['native']:.1f}x numba, "
-                  f"disagreements: {dis_nat}")
+                  f"{cpu['notables'] / cpu['native']:.2f}x no tables, disagreements (either): {dis_nat}")
         else:
             print(f"compiled checker unavailable: {native.status().reason}")
 

@@ -41,10 +41,10 @@ from pathlib import Path
 
 import numpy as np
 
-ABI = 8
+ABI = 9
 SOURCE = Path(__file__).with_name("mpnative.cpp")  # the one translation unit the build compiles
 # ... and the parts it includes (mpn_*.hpp beside it): the build key hashes them all
-HEADERS = ("mpn_model.hpp", "mpn_setup.hpp", "mpn_check.hpp", "mpn_certify.hpp", "mpn_distance.hpp")
+HEADERS = ("mpn_model.hpp", "mpn_setup.hpp", "mpn_check.hpp", "mpn_tables.hpp", "mpn_certify.hpp", "mpn_distance.hpp")
 # -O3: ~25 % faster than -O2 on the MBM states (vectorized sphere loops); no -ffast-math (coal's
 # answers must not change) and no -march=native (the cache folder may be shared by other machines);
 # -ffp-contract=off: no fused multiply-adds (aarch64's default), so the certified search's
@@ -253,6 +253,10 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_clearance": ([vp, p, i64, p, p, p], i64),
         "mpn_clearance_start": ([vp, p, i64, p, p, p], i64),
         "mpn_join": ([vp], i64),
+        "mpn_pair_joints": ([vp, p, p], i64),
+        "mpn_model_set_pair_tables": ([vp, i64, i64, p, p, p, p, p, p, p], i64),
+        "mpn_pair_table_fill": ([vp, i64, p], i64),
+        "mpn_pair_table_proves": ([vp, p, p], i64),
     }
     for name, (args, res) in sigs.items():
         f = getattr(lib, name)

@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from . import NativeUnavailable
+from . import NativeUnavailable, tables
 
 # coal objects whose address (id()) was checked, kept alive so that the address stays theirs:
 # robot meshes are shared by every problem's geometry model, so each is checked once per process
@@ -140,7 +140,8 @@ class NativeModel(_LibModel):
     ``hull_pretest``: a pair with a triangle mesh on either side tests the meshes' convex hulls
     first (:meth:`_set_hulls`); the verdicts are the same, found faster."""
 
-    def __init__(self, lib: ctypes.CDLL, checker, *, hull_pretest: bool = True) -> None:  # noqa: ANN001
+    def __init__(self, lib: ctypes.CDLL, checker, *, hull_pretest: bool = True,  # noqa: ANN001
+                 pair_tables: bool | None = None) -> None:
         m = checker.model
         gm, gd = checker.geom_model, checker.geom_data
         super().__init__(lib, (m.parents, m.jplace, m.jtype, m.jaxis, m.jq), gm)
@@ -182,6 +183,15 @@ class NativeModel(_LibModel):
                 self.witness_pairs = self._set_witnesses(checker, g1[: len(m.wp_g)], g2[: len(m.wp_g)], dreq[: len(m.wp_g), 0])
             except Exception:  # noqa: BLE001 - as above
                 self.witness_pairs = 0
+        self.table_pairs = 0  # self pairs with a cell table (tables.set_pair_tables)
+        self.table_sp: list[int] = []  # their self-pair indices, per table
+        if pair_tables is None:
+            pair_tables = tables.ENABLED
+        if pair_tables:
+            try:
+                self.table_pairs = tables.set_pair_tables(self, checker, g1, g2, dreq, ireq)
+            except Exception:  # noqa: BLE001 - an optional speed-up (the same verdicts without it)
+                self.table_pairs = 0
         self.dof = int(checker.robot.dof)
         # persistent buffers and their addresses (``ndarray.ctypes.data`` costs ~1 µs a call)
         self._q = np.zeros(self.dof)
@@ -189,7 +199,7 @@ class NativeModel(_LibModel):
         self._a, self._d, self._scratch = np.zeros(self.dof), np.zeros(self.dof), np.zeros(self.dof)
         self._aa, self._da, self._sa = _p(self._a), _p(self._d), _p(self._scratch)
         self._orders: dict[int, tuple[np.ndarray, int]] = {}
-        self._cnt = np.zeros(7, dtype=np.int64)  # mpn_counters writes 7 (ABI 8)
+        self._cnt = np.zeros(9, dtype=np.int64)  # mpn_counters writes 9 (ABI 9)
         self._check = lib.mpn_check
         self._seg = lib.mpn_segment
         self._pruned = lib.mpn_segment_pruned
@@ -371,6 +381,11 @@ class NativeModel(_LibModel):
         """Exact pair calls a witness vertex decided (in collision) without the meshes."""
         self._lib.mpn_counters(self._h, _p(self._cnt))
         return int(self._cnt[5])
+
+    def table_cleared(self) -> tuple[int, int]:
+        """(self-pair tests a cell table decided, cells evaluated) (see :mod:`.tables`)."""
+        self._lib.mpn_counters(self._h, _p(self._cnt))
+        return int(self._cnt[7]), int(self._cnt[8])
 
     def plane_cleared(self) -> int:
         """Hull tests that the pair's separating plane from its previous hull query decided (apart)

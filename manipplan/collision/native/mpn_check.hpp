@@ -66,7 +66,7 @@ bool check_state(Model& m, const double* q) {
     const int64_t a = m.sp_a[i], c = m.sp_b[i];
     double dx = gc[3 * a] - gc[3 * c], dy = gc[3 * a + 1] - gc[3 * c + 1], dz = gc[3 * a + 2] - gc[3 * c + 2];
     double rr = m.g_r[a] + m.g_r[c] + EPS;
-    if (dx * dx + dy * dy + dz * dz > rr * rr) continue;
+    if (dx * dx + dy * dy + dz * dz > rr * rr || table_free(m, i, q)) continue;
     place_balls(m, a);
     place_balls(m, c);
     bool hit = false;
@@ -592,7 +592,8 @@ int64_t pruned_walk(Model& m, const double* a, const double* d, int64_t dof, int
 // counters: out[0] states checked, out[1] exact pair calls, out[2] states the spheres cleared,
 // out[3] exact pair calls the hull pre-test decided, out[4] of those, decided by the convex pieces,
 // out[5] exact pair calls a witness vertex decided (collision), out[6] hull tests a separating
-// plane decided (of out[3], and of the walk's clear_by)
+// plane decided (of out[3], and of the walk's clear_by), out[7] self-pair tests a cell table
+// decided (mpn_tables.hpp), out[8] cells evaluated
 MPN_API void mpn_counters(void* h, int64_t* out) {
   const Model& m = *static_cast<Model*>(h);
   out[0] = m.n_states;
@@ -602,4 +603,6 @@ MPN_API void mpn_counters(void* h, int64_t* out) {
   out[4] = m.n_piece;
   out[5] = m.n_witness;
   out[6] = m.n_plane;
+  out[7] = m.n_table;
+  out[8] = m.n_cell;
 }

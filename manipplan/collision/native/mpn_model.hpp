@@ -73,6 +73,23 @@ struct Piece {
   double r;
 };
 
+// A self pair's cell table (mpn_model_set_pair_tables): the one or two joints that set the pair's
+// relative pose, a grid over their values and, per cell, a lower bound of the pair's distance at
+// the cell's centre (see mpn_tables.hpp). The cells are the caller's memory, shared by the models
+// of one robot.
+struct PairTable {
+  int64_t sp = -1;                // the self pair
+  int nq = 0;                     // joints: 1 or 2
+  int64_t q[2] = {0, 0};          // their configuration indices
+  double lo[2] = {0.0, 0.0};      // cell c of joint j covers [lo + c w, lo + (c + 1) w)
+  double w[2] = {1.0, 1.0};
+  int64_t n[2] = {1, 1};          // cells per joint
+  bool periodic[2] = {false, false};  // a revolute joint taken modulo 2 pi (n w = 2 pi)
+  double L[2] = {0.0, 0.0};       // [m per rad or m] the pair's motion bound per joint
+  double unit = 0.0;              // [m] a cell's value v stands for a distance beyond the margin >= v unit
+  const uint8_t* cell = nullptr;  // n[0] n[1] values, row-major
+};
+
 struct DPair {
   int64_t g1, g2;
   coal::DistanceRequest req;
@@ -122,6 +139,13 @@ struct Model {
   // counters: states checked, pair narrowphase calls, states decided by the spheres alone, pair
   // calls decided by the hull pre-test alone
   int64_t n_states = 0, n_exact = 0, n_free = 0, n_hull = 0, n_piece = 0, n_witness = 0, n_plane = 0;
+  // self-pair cell tables (mpn_tables.hpp): sp_tab[i] = self pair i's index into tabs, or -1;
+  // tab_q, tab_o: scratch (a cell centre's configuration and FK); n_table: pair tests a table
+  // decided, n_cell: cells evaluated
+  std::vector<int32_t> sp_tab;
+  std::vector<PairTable> tabs;
+  std::vector<double> tab_q, tab_o;
+  int64_t n_table = 0, n_cell = 0;
   coal::details::ShapeSupportData sup_data;  // plane_apart's scratch for coal's support function
   bool planes = true;  // hulls_apart's separating planes in use (off for a single state: mpn_check)
   // the pruned segment walk's culled pairs (cull_pairs): while `cull` is set, the sphere tests
@@ -138,6 +162,9 @@ struct Model {
   ~Model();
 };
 
+// True when self pair i's cell table proves it apart at q (mpn_tables.hpp)
+bool table_free(Model& m, int64_t i, const double* q);
+
 // out = A * B for rigid transforms stored as row-major 4x4 (the last row is [0 0 0 1]).
 inline void compose(const double* A, const double* B, double* out) {
   for (int a = 0; a < 3; ++a)
@@ -150,8 +177,8 @@ inline void compose(const double* A, const double* B, double* out) {
   out[15] = 1.0;
 }
 
-inline void fk(Model& m, const double* q) {
-  double* o = m.oMi.data();
+// FK of configuration q into o (nj row-major 4x4 world placements of the joints)
+inline void fk_into(const Model& m, const double* q, double* o) {
   const double* P = m.jplace.data();
   for (int a = 0; a < 16; ++a) o[a] = (a % 5 == 0) ? 1.0 : 0.0;
   double Mm[16], L[16];
@@ -189,6 +216,8 @@ inline void fk(Model& m, const double* q) {
     compose(op, L, oj);
   }
 }
+
+inline void fk(Model& m, const double* q) { fk_into(m, q, m.oMi.data()); }
 
 inline void place(const Model& m, const std::vector<int64_t>& joint, const std::vector<double>& local,
                   std::vector<double>& out) {
@@ -282,21 +311,25 @@ inline void place_balls(Model& m, int64_t g) {
   m.balls_at[g] = m.epoch;
 }
 
+// geometry G's world placement from the joints' placements oMi (see fk_into)
+inline coal::Transform3s transform_of(const Placed& G, const double* oMi) {
+  const double* T = oMi + 16 * G.joint;
+  coal::Matrix3s R;
+  coal::Vec3s t;
+  for (int a = 0; a < 3; ++a) {
+    for (int b = 0; b < 3; ++b) {
+      double acc = 0.0;
+      for (int k = 0; k < 3; ++k) acc += T[4 * a + k] * G.M[4 * k + b];
+      R(a, b) = acc;
+    }
+    t[a] = T[4 * a] * G.M[3] + T[4 * a + 1] * G.M[7] + T[4 * a + 2] * G.M[11] + T[4 * a + 3];
+  }
+  return coal::Transform3s(R, t);
+}
+
 inline const coal::Transform3s& placement(Model& m, int64_t g) {
   if (m.placed_at[g] != m.epoch) {
-    const Placed& G = m.geoms[g];
-    const double* T = m.oMi.data() + 16 * G.joint;
-    coal::Matrix3s R;
-    coal::Vec3s t;
-    for (int a = 0; a < 3; ++a) {
-      for (int b = 0; b < 3; ++b) {
-        double acc = 0.0;
-        for (int k = 0; k < 3; ++k) acc += T[4 * a + k] * G.M[4 * k + b];
-        R(a, b) = acc;
-      }
-      t[a] = T[4 * a] * G.M[3] + T[4 * a + 1] * G.M[7] + T[4 * a + 2] * G.M[11] + T[4 * a + 3];
-    }
-    m.oMg[g] = coal::Transform3s(R, t);
+    m.oMg[g] = transform_of(m.geoms[g], m.oMi.data());
     m.placed_at[g] = m.epoch;
   }
   return m.oMg[g];

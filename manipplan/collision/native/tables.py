@@ -1,0 +1,180 @@
+"""Self pairs' cell tables (``mpn_tables.hpp``) on the Python side: which pairs get one, their
+grids, and the tables themselves, kept per process and on disk.
+
+A robot–robot pair of two meshes whose relative pose one or two group joints set (the library
+reports them, with the pair's motion bound per joint: ``mpn_pair_joints``) gets a grid over those
+joints' values, cells small enough that the two bodies move relative to each other by at most
+``HALF_CELL`` from a cell's centre. The library fills the table once (a hull distance per cell:
+``mpn_pair_table_fill``); a state then skips the pair when the bound at its cell exceeds how far
+it lies from the cell's centre. Tables are kept in this process and in the cache folder
+(``tables/``), keyed by everything they are computed from: the library build, the kinematic
+tables (held joints included), both hulls' vertices and placements, the pair's request and the
+grid. A cache entry holds its own digest, checked at load.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from .models import NativeModel
+
+# NativeModel's default; MANIPPLAN_PAIR_TABLES=off turns the tables off (to compare, or to rule them out)
+ENABLED = os.environ.get("MANIPPLAN_PAIR_TABLES", "on").lower() not in ("off", "0", "no")
+HALF_CELL = 0.016  # [m] the motion bound from a cell's centre to its corners
+MAX_CELLS = 1 << 17  # per pair (bytes)
+MAX_PER_JOINT = 4096
+MAX_KEPT_BYTES = 64 << 20  # the process's tables together; beyond, the cache starts again
+_TABLES: dict[str, np.ndarray] = {}  # key -> filled cells (read-only)
+_kept_bytes = [0]
+_HULL_DIGESTS: dict[int, tuple[Any, bytes]] = {}  # id(hull) -> (hull, digest of its vertices)
+
+
+def _grid(robot: Any, q: list[int], L: list[float]) -> tuple[list[float], list[float], list[int], list[int]] | None:  # noqa: ANN401
+    """(lo, w, cells, periodic) per joint of a pair moved by joints q with bounds L, or None
+    (a joint without finite limits that is not revolute)."""
+    lo, w, n, per, span = [], [], [], [], []
+    for j, b in zip(q, L, strict=True):
+        a, z = float(robot.lower[j]), float(robot.upper[j])
+        periodic = robot.joints[j].kind != "prismatic" and (bool(robot.continuous[j]) or z - a >= 2 * math.pi - 1e-9)
+        s = 2 * math.pi if periodic else z - a
+        if not (math.isfinite(s) and s > 0.0):
+            return None
+        want = 2.0 * HALF_CELL / (len(q) * b) if b > 0.0 else s
+        k = max(1, min(MAX_PER_JOINT, math.ceil(s / want)))
+        lo.append(0.0 if periodic else a)
+        n.append(k)
+        w.append(s / k)
+        per.append(int(periodic))
+        span.append(s)
+    while math.prod(n) > MAX_CELLS:  # coarser, joint by joint (fewer states proven)
+        i = int(np.argmax(n))
+        n[i] = (n[i] + 1) // 2
+        w[i] = span[i] / n[i]
+    return lo, w, n, per
+
+
+def _hull_digest(hull: Any) -> bytes:  # noqa: ANN401
+    hit = _HULL_DIGESTS.get(id(hull))
+    if hit is None or hit[0] is not hull:
+        if len(_HULL_DIGESTS) >= 1024:
+            _HULL_DIGESTS.clear()
+        hit = (hull, hashlib.sha256(np.ascontiguousarray(hull.points(), dtype=np.float64).tobytes()).digest())
+        _HULL_DIGESTS[id(hull)] = hit  # the hull stays alive: its id stays its own
+    return hit[1]
+
+
+def _load(k: str, size: int) -> np.ndarray | None:
+    from ... import _cache
+
+    hit = _cache.load_arrays("tables", k)
+    if hit is None or "cells" not in hit or "digest" not in hit:
+        return None
+    cells = np.ascontiguousarray(hit["cells"], dtype=np.uint8)
+    if cells.shape != (size,) or hashlib.sha256(cells.tobytes()).hexdigest() != str(hit["digest"]):
+        return None  # a damaged entry: computed again
+    return cells
+
+
+def _save(k: str, cells: np.ndarray) -> None:
+    from ... import _cache
+
+    _cache.save_arrays("tables", k, cells=cells, digest=np.array(hashlib.sha256(cells.tobytes()).hexdigest()))
+
+
+def set_pair_tables(model: NativeModel, checker: Any, g1: np.ndarray, g2: np.ndarray, dreq: np.ndarray,  # noqa: ANN401
+                    ireq: np.ndarray) -> int:
+    """Give ``model``'s robot–robot self pairs of two meshes moved by one or two joints their cell
+    tables (``g1``, ``g2``, ``dreq``, ``ireq``: each pair id's geometries and request fields, as
+    the library got them). Returns the number of pairs given one."""
+    import coal
+
+    from ...collision.certified.distances import _hull_of
+    from ...collision.meshes import convex_hull
+    from . import status
+
+    lib, h = model._lib, model._h
+    sm = checker.model
+    ns, nw = len(sm.sp_a), len(sm.wp_g)
+    if ns == 0:
+        return 0
+    q = np.zeros((ns, 2), dtype=np.int64)
+    L = np.zeros((ns, 2))
+    model._ok(lib.mpn_pair_joints(h, q.ctypes.data, L.ctypes.data))
+    robot, bodies, gos = checker.robot, checker.bodies, checker.geom_model.geometryObjects
+    base = hashlib.sha256(repr((status().path, HALF_CELL)).encode())
+    for a in (sm.parents, sm.jplace, sm.jtype, sm.jaxis, sm.jq):
+        base.update(np.ascontiguousarray(a).tobytes())
+    rows, keys = [], []
+    for i in range(ns):
+        pid = nw + i
+        a, b = int(g1[pid]), int(g2[pid])
+        if q[i, 0] < 0 or bodies[a].kind != "robot" or bodies[b].kind != "robot":
+            continue
+        hulls = [_hull_of(gos[g].geometry, coal, convex_hull) for g in (a, b)]
+        joints = [int(x) for x in q[i] if x >= 0]
+        grid = _grid(robot, joints, [float(x) for x in L[i, : len(joints)]])
+        if grid is None or hulls[0] is None or hulls[1] is None:
+            continue
+        key = base.copy()
+        for g, hull in zip((a, b), hulls, strict=True):
+            key.update(_hull_digest(hull))
+            key.update(repr((int(gos[g].parentJoint), gos[g].placement.homogeneous.tolist())).encode())
+        key.update(repr((dreq[pid].tolist(), ireq[pid].tolist(), joints, grid)).encode())
+        k = key.hexdigest()[:40]
+        cells = _TABLES.get(k)
+        filled = cells is not None
+        if cells is None:
+            cells = _load(k, math.prod(grid[2]))
+            filled = cells is not None
+            if cells is not None:
+                cells.flags.writeable = False
+            if cells is None:
+                cells = np.zeros(math.prod(grid[2]), dtype=np.uint8)
+        lo, w, n, per = grid
+        pad = 2 - len(joints)
+        rows.append((i, joints + [-1] * pad, lo + [0.0] * pad, w + [1.0] * pad, n + [1] * pad, per + [0] * pad,
+                     cells.ctypes.data))
+        keys.append((k, cells, filled))
+    if not rows:
+        return 0
+    c, f, i64 = model._c, np.float64, np.int64
+    sp, qi, lo, w, n, per, buf = (list(x) for x in zip(*rows, strict=True))
+    model._ok(lib.mpn_model_set_pair_tables(
+        h, len(rows), int(robot.dof), c(np.array(sp), i64), c(np.array(qi), i64), c(np.array(lo), f),
+        c(np.array(w), f), c(np.array(n), i64), c(np.array(per, dtype=np.uint8), np.uint8), c(np.array(buf), i64)))
+    model.table_sp = [int(r[0]) for r in rows]
+    for t, (k, cells, filled) in enumerate(keys):
+        model._keep.append(cells)
+        if filled:
+            if k not in _TABLES:
+                _remember(k, cells)
+            continue
+        model._ok(lib.mpn_pair_table_fill(h, t, cells.ctypes.data))
+        cells.flags.writeable = False
+        _remember(k, cells)
+        _save(k, cells)
+    return len(rows)
+
+
+def _remember(k: str, cells: np.ndarray) -> None:
+    if _kept_bytes[0] + cells.nbytes > MAX_KEPT_BYTES:
+        _TABLES.clear()
+        _kept_bytes[0] = 0
+    _TABLES[k] = cells
+    _kept_bytes[0] += cells.nbytes
+
+
+def proofs(model: NativeModel, q: np.ndarray) -> np.ndarray:
+    """Per table of ``model`` (its self pair: ``model.table_sp``), whether it proves the pair apart
+    at configuration ``q`` (tests check each proof against coal)."""
+    q = np.ascontiguousarray(q, dtype=np.float64)
+    out = np.zeros(len(model.table_sp), dtype=np.uint8)
+    if len(out):
+        model._ok(model._lib.mpn_pair_table_proves(model._h, q.ctypes.data, out.ctypes.data))
+    return out.astype(bool)
