@@ -257,6 +257,7 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_model_set_pair_tables": ([vp, i64, i64, p, p, p, p, p, p, p], i64),
         "mpn_pair_table_fill": ([vp, i64, p], i64),
         "mpn_pair_table_proves": ([vp, p, p], i64),
+        "mpn_pair_flag_rates": ([vp, p, i64, i64, p], i64),
     }
     for name, (args, res) in sigs.items():
         f = getattr(lib, name)

@@ -21,6 +21,35 @@ struct SegBounds {
   std::vector<std::pair<int64_t, int64_t>> todo;  // mpn_segment_pruned's open intervals (reused)
 };
 
+// Self pair i's sphere test at the placed state (its geometries' bounding spheres, then their
+// balls): true when they touch. With `tables`, a pair its cell table proves apart at q
+// (table_free) does not touch, the balls not looked at.
+inline bool self_balls_touch(Model& m, int64_t i, const double* q, bool tables) {
+  const double* gc = m.gc.data();
+  const double* bc = m.bc.data();
+  const int64_t a = m.sp_a[i], c = m.sp_b[i];
+  double dx = gc[3 * a] - gc[3 * c], dy = gc[3 * a + 1] - gc[3 * c + 1], dz = gc[3 * a + 2] - gc[3 * c + 2];
+  double rr = m.g_r[a] + m.g_r[c] + EPS;
+  if (dx * dx + dy * dy + dz * dz > rr * rr || (tables && table_free(m, i, q))) return false;
+  place_balls(m, a);
+  place_balls(m, c);
+  for (int64_t ba = m.g_b0[a]; ba < m.g_b1[a]; ++ba) {
+    dx = bc[3 * ba] - gc[3 * c];
+    dy = bc[3 * ba + 1] - gc[3 * c + 1];
+    dz = bc[3 * ba + 2] - gc[3 * c + 2];
+    rr = m.b_r[ba] + m.g_r[c] + EPS;
+    if (dx * dx + dy * dy + dz * dz > rr * rr) continue;
+    for (int64_t bb = m.g_b0[c]; bb < m.g_b1[c]; ++bb) {
+      dx = bc[3 * ba] - bc[3 * bb];
+      dy = bc[3 * ba + 1] - bc[3 * bb + 1];
+      dz = bc[3 * ba + 2] - bc[3 * bb + 2];
+      rr = m.b_r[ba] + m.b_r[bb] + EPS;
+      if (dx * dx + dy * dy + dz * dz <= rr * rr) return true;
+    }
+  }
+  return false;
+}
+
 // The sphere tests of _kernels._state_flags, each flagged pair decided by coal at once (so the
 // first colliding pair ends the state): returns true iff q is collision-free.
 bool check_state(Model& m, const double* q) {
@@ -63,31 +92,7 @@ bool check_state(Model& m, const double* q) {
   }
   for (int64_t i = 0; i < m.ns; ++i) {
     if (m.cull && m.sp_off[i]) continue;
-    const int64_t a = m.sp_a[i], c = m.sp_b[i];
-    double dx = gc[3 * a] - gc[3 * c], dy = gc[3 * a + 1] - gc[3 * c + 1], dz = gc[3 * a + 2] - gc[3 * c + 2];
-    double rr = m.g_r[a] + m.g_r[c] + EPS;
-    if (dx * dx + dy * dy + dz * dz > rr * rr || table_free(m, i, q)) continue;
-    place_balls(m, a);
-    place_balls(m, c);
-    bool hit = false;
-    for (int64_t ba = m.g_b0[a]; ba < m.g_b1[a] && !hit; ++ba) {
-      dx = bc[3 * ba] - gc[3 * c];
-      dy = bc[3 * ba + 1] - gc[3 * c + 1];
-      dz = bc[3 * ba + 2] - gc[3 * c + 2];
-      rr = m.b_r[ba] + m.g_r[c] + EPS;
-      if (dx * dx + dy * dy + dz * dz > rr * rr) continue;
-      for (int64_t bb = m.g_b0[c]; bb < m.g_b1[c]; ++bb) {
-        dx = bc[3 * ba] - bc[3 * bb];
-        dy = bc[3 * ba + 1] - bc[3 * bb + 1];
-        dz = bc[3 * ba + 2] - bc[3 * bb + 2];
-        rr = m.b_r[ba] + m.b_r[bb] + EPS;
-        if (dx * dx + dy * dy + dz * dz <= rr * rr) {
-          hit = true;
-          break;
-        }
-      }
-    }
-    if (hit) {
+    if (self_balls_touch(m, i, q, true)) {
       flagged = true;
       if (exact(m, m.nw + i)) return false;
     }

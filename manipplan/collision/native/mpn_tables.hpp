@@ -283,3 +283,25 @@ MPN_API int64_t mpn_pair_table_proves(void* h, const double* q, uint8_t* out) {
     return int64_t(m.tabs.size());
   });
 }
+
+// How often the spheres flag each self pair over the n states Q (n, dof): out[i] = the fraction of
+// the states at which self pair i's balls touch (self_balls_touch, tables aside; no narrowphase).
+// Python gives tables only to pairs the spheres often leave to coal. Returns 0, or -1 on error.
+MPN_API int64_t mpn_pair_flag_rates(void* h, const double* Q, int64_t n, int64_t dof, double* out) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    if (!m.ready || n < 1 || dof < 1) {
+      g_error = "mpn_pair_flag_rates: pairs not set, or no states";
+      return int64_t(-1);
+    }
+    std::fill(out, out + m.ns, 0.0);
+    for (int64_t s = 0; s < n; ++s) {
+      ++m.epoch;
+      fk(m, Q + dof * s);
+      place(m, m.g_joint, m.g_local, m.gc);
+      for (int64_t i = 0; i < m.ns; ++i) out[i] += self_balls_touch(m, i, Q + dof * s, false) ? 1.0 : 0.0;
+    }
+    for (int64_t i = 0; i < m.ns; ++i) out[i] /= double(n);
+    return int64_t(0);
+  });
+}

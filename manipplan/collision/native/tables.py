@@ -2,7 +2,8 @@
 grids, and the tables themselves, kept per process and on disk.
 
 A robot–robot pair of two meshes whose relative pose one or two group joints set (the library
-reports them, with the pair's motion bound per joint: ``mpn_pair_joints``) gets a grid over those
+reports them, with the pair's motion bound per joint: ``mpn_pair_joints``), and that the spheres
+leave to coal at ``MIN_RATE`` of random states or more (``mpn_pair_flag_rates``), gets a grid over those
 joints' values, cells small enough that the two bodies move relative to each other by at most
 ``HALF_CELL`` from a cell's centre. The library fills the table once (a hull distance per cell:
 ``mpn_pair_table_fill``); a state then skips the pair when the bound at its cell exceeds how far
@@ -28,6 +29,10 @@ if TYPE_CHECKING:
 ENABLED = os.environ.get("MANIPPLAN_PAIR_TABLES", "on").lower() not in ("off", "0", "no")
 HALF_CELL = 0.016  # [m] the motion bound from a cell's centre to its corners
 MAX_CELLS = 1 << 17  # per pair (bytes)
+# a table only for a pair the spheres leave to coal at this fraction of RATE_STATES random states
+# or more (others cost little without one; the MBM UR5's base / upper arm: 1.0, forearm / wrist 2:
+# ~0.5)
+MIN_RATE, RATE_STATES = 0.05, 256
 MAX_PER_JOINT = 4096
 MAX_KEPT_BYTES = 64 << 20  # the process's tables together; beyond, the cache starts again
 _TABLES: dict[str, np.ndarray] = {}  # key -> filled cells (read-only)
@@ -107,6 +112,11 @@ def set_pair_tables(model: NativeModel, checker: Any, g1: np.ndarray, g2: np.nda
     L = np.zeros((ns, 2))
     model._ok(lib.mpn_pair_joints(h, q.ctypes.data, L.ctypes.data))
     robot, bodies, gos = checker.robot, checker.bodies, checker.geom_model.geometryObjects
+    # how often the spheres leave each pair to coal, at seeded random states within the limits
+    lo_, hi_ = np.asarray(robot.lower, dtype=float), np.asarray(robot.upper, dtype=float)
+    S = np.random.default_rng(0).uniform(lo_, hi_, (RATE_STATES, int(robot.dof)))
+    rates = np.zeros(ns)
+    model._ok(lib.mpn_pair_flag_rates(h, S.ctypes.data, len(S), int(robot.dof), rates.ctypes.data))
     base = hashlib.sha256(repr((status().path, HALF_CELL)).encode())
     for a in (sm.parents, sm.jplace, sm.jtype, sm.jaxis, sm.jq):
         base.update(np.ascontiguousarray(a).tobytes())
@@ -114,7 +124,7 @@ def set_pair_tables(model: NativeModel, checker: Any, g1: np.ndarray, g2: np.nda
     for i in range(ns):
         pid = nw + i
         a, b = int(g1[pid]), int(g2[pid])
-        if q[i, 0] < 0 or bodies[a].kind != "robot" or bodies[b].kind != "robot":
+        if q[i, 0] < 0 or rates[i] < MIN_RATE or bodies[a].kind != "robot" or bodies[b].kind != "robot":
             continue
         hulls = [_hull_of(gos[g].geometry, coal, convex_hull) for g in (a, b)]
         joints = [int(x) for x in q[i] if x >= 0]
