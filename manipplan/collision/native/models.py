@@ -187,7 +187,7 @@ class NativeModel(_LibModel):
         self.table_sp: list[int] = []  # their self-pair indices, per table
         if pair_tables is None:
             pair_tables = tables.ENABLED
-        if pair_tables:
+        if pair_tables and self.hull_pairs:  # (the tables' cells are filled from the hulls)
             try:
                 self.table_pairs = tables.set_pair_tables(self, checker, g1, g2, dreq, ireq)
             except Exception:  # noqa: BLE001 - an optional speed-up (the same verdicts without it)

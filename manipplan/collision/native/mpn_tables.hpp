@@ -120,7 +120,8 @@ MPN_API int64_t mpn_pair_joints(void* h, int64_t* q, double* L) {
   });
 }
 
-// Cell tables for n self pairs (after mpn_model_set_pairs and mpn_model_set_pair_hulls): pair
+// Cell tables for n self pairs with the hull pre-test (after mpn_model_set_pairs and
+// mpn_model_set_pair_hulls): pair
 // sp[t] (self pair index) gets a grid over its joints qi (n, 2; -1 for a one-joint pair's second):
 // cells[2 t + j] cells of width w from lo (periodic[2 t + j]: modulo 2 pi, cells w = 2 pi), with
 // values at address buf[t] (prod(cells) bytes, kept by the caller for the model's life, filled by
@@ -150,6 +151,7 @@ MPN_API int64_t mpn_model_set_pair_tables(void* h, int64_t n, int64_t dof, const
       double b[2];
       int nq = 0;
       if (!pair_joint_bounds(m, sp[t], qs, b, nq) || nq == 0) return fail("not moved by one or two joints");
+      if (m.pairs[m.nw + sp[t]].h1 < 0) return fail("no hull pre-test (mpn_model_set_pair_hulls)");
       PairTable& T = tabs[t];
       T.nq = qi[2 * t + 1] >= 0 ? 2 : 1;
       int64_t total = 1;
@@ -234,8 +236,7 @@ struct PieceBounds {
 // the same memory): per cell, floor(the pair's hull distance at the centre, less hpad, its margin
 // and CELL_TOL, over the unit), at most 255; 0 where that is not positive; where the hulls come
 // within a unit, the meshes' convex pieces' bound (PieceBounds) instead. The other joints stay
-// at 0: they do not move one body relative to the other. Pairs without hulls use their own
-// geometries (coal's exact distance). Returns the cells filled, or -1 on error.
+// at 0: they do not move one body relative to the other. Returns the cells filled, or -1 on error.
 MPN_API int64_t mpn_pair_table_fill(void* h, int64_t t, uint8_t* out) {
   return guarded([&] {
     Model& m = *static_cast<Model*>(h);
@@ -245,11 +246,9 @@ MPN_API int64_t mpn_pair_table_fill(void* h, int64_t t, uint8_t* out) {
     }
     const PairTable& T = m.tabs[t];
     Pair& P = m.pairs[m.nw + T.sp];
-    const bool hulls = P.h1 >= 0;
-    const int64_t a = hulls ? P.h1 : P.g1, b = hulls ? P.h2 : P.g2;
-    coal::ComputeDistance cd(m.geoms[a].g, m.geoms[b].g);
-    coal::DistanceRequest req = hulls ? P.hdreq : coal::DistanceRequest(false, false, 0.0, 0.0);
-    const double below = (hulls ? P.hpad : 0.0) + P.req.security_margin + CELL_TOL;
+    coal::ComputeDistance cd(m.geoms[P.h1].g, m.geoms[P.h2].g);
+    coal::DistanceRequest req = P.hdreq;
+    const double below = P.hpad + P.req.security_margin + CELL_TOL;
     std::unique_ptr<PieceBounds> pieces;  // built where the hulls first touch
     std::fill(m.tab_q.begin(), m.tab_q.end(), 0.0);
     const int64_t total = T.n[0] * T.n[1];
@@ -262,7 +261,7 @@ MPN_API int64_t mpn_pair_table_fill(void* h, int64_t t, uint8_t* out) {
       cd(t1, t2, req, m.dres);
       req.updateGuess(m.dres);  // the next cell is a neighbour: GJK starts from this one's answer
       double d = m.dres.min_distance;
-      if (hulls && d < below + T.unit && (n_pieces(m, P.g1) || n_pieces(m, P.g2))) {  // the hulls touch
+      if (d < below + T.unit && (n_pieces(m, P.g1) || n_pieces(m, P.g2))) {  // the hulls touch
         if (!pieces) pieces.reset(new PieceBounds(m, P, req));
         d = std::max(d, pieces->lower(m, t1, t2));
       }
