@@ -61,6 +61,8 @@ def test_a_table_proves_a_pair_apart_only_where_coal_finds_it_apart(lib, request
             free += not hit
     if which == "mbm_ur5":  # (the registry's SRDF disables this pair)
         assert frozenset(("base_link_0", "upper_arm_link_0")) in names
+        # pairs moved by three joints, one side swept about its own joint (forearm / wrist 3, ...)
+        assert sum(s > 0 for s in nat.table_swept) >= 2, nat.table_swept
     assert hits > 100, hits
     assert proven > 0.75 * free, (proven, free)
 

@@ -41,7 +41,7 @@ from pathlib import Path
 
 import numpy as np
 
-ABI = 9
+ABI = 10
 SOURCE = Path(__file__).with_name("mpnative.cpp")  # the one translation unit the build compiles
 # ... and the parts it includes (mpn_*.hpp beside it): the build key hashes them all
 HEADERS = ("mpn_model.hpp", "mpn_setup.hpp", "mpn_check.hpp", "mpn_tables.hpp", "mpn_certify.hpp", "mpn_distance.hpp")
@@ -254,7 +254,8 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_clearance_start": ([vp, p, i64, p, p, p], i64),
         "mpn_join": ([vp], i64),
         "mpn_pair_joints": ([vp, p, p], i64),
-        "mpn_model_set_pair_tables": ([vp, i64, i64, p, p, p, p, p, p, p], i64),
+        "mpn_model_set_pair_tables": ([vp, i64, i64, p, p, p, p, p, p, p, p, p], i64),
+        "mpn_swept_joints": ([vp, i64, i64, i64, p, p], i64),
         "mpn_pair_table_fill": ([vp, i64, p], i64),
         "mpn_pair_table_proves": ([vp, p, p], i64),
         "mpn_pair_flag_rates": ([vp, p, i64, i64, p], i64),

@@ -185,6 +185,7 @@ class NativeModel(_LibModel):
                 self.witness_pairs = 0
         self.table_pairs = 0  # self pairs with a cell table (tables.set_pair_tables)
         self.table_sp: list[int] = []  # their self-pair indices, per table
+        self.table_swept: list[int] = []  # per table: 0, or the side (1/2) swept about its own joint
         if pair_tables is None:
             pair_tables = tables.ENABLED
         if pair_tables and self.hull_pairs:  # (the tables' cells are filled from the hulls)
@@ -199,7 +200,7 @@ class NativeModel(_LibModel):
         self._a, self._d, self._scratch = np.zeros(self.dof), np.zeros(self.dof), np.zeros(self.dof)
         self._aa, self._da, self._sa = _p(self._a), _p(self._d), _p(self._scratch)
         self._orders: dict[int, tuple[np.ndarray, int]] = {}
-        self._cnt = np.zeros(9, dtype=np.int64)  # mpn_counters writes 9 (ABI 9)
+        self._cnt = np.zeros(9, dtype=np.int64)  # mpn_counters writes 9 (since ABI 9)
         self._check = lib.mpn_check
         self._seg = lib.mpn_segment
         self._pruned = lib.mpn_segment_pruned

@@ -87,6 +87,11 @@ struct PairTable {
   bool periodic[2] = {false, false};  // a revolute joint taken modulo 2 pi (n w = 2 pi)
   double L[2] = {0.0, 0.0};       // [m per rad or m] the pair's motion bound per joint
   double unit = 0.0;              // [m] a cell's value v stands for a distance beyond the margin >= v unit
+  // a swept side (1: the pair's first geometry, 2: its second; 0: none) stands as geometry sw_geom:
+  // its hull swept about the joint that turns it, within sw_sag of the swept volume (tables.py)
+  int sw_side = 0;
+  int64_t sw_geom = -1;
+  double sw_sag = 0.0;
   const uint8_t* cell = nullptr;  // n[0] n[1] values, row-major
 };
 

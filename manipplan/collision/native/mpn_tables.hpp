@@ -95,6 +95,83 @@ bool pair_joint_bounds(Model& m, int64_t i, int64_t* qs, double* L, int& nq) {
 
 }  // namespace
 
+// A convex geometry's frame (its joint), the distance of its vertices' centre from the joint's
+// origin and how far its vertices reach from that centre; false if g is not a convex with points.
+bool hull_frame(const Model& m, int64_t g, int64_t& frame, double& len, double& reach) {
+  if (g < 0 || g >= int64_t(m.geoms.size())) return false;
+  const Placed& G = m.geoms[g];
+  const auto* cv = dynamic_cast<const coal::ConvexBase*>(G.g);
+  if (cv == nullptr || cv->num_points == 0 || !cv->points) return false;
+  std::vector<coal::Vec3s> P;
+  coal::Vec3s c = coal::Vec3s::Zero();
+  for (unsigned k = 0; k < cv->num_points; ++k) {
+    const coal::Vec3s& v = (*cv->points)[k];
+    coal::Vec3s x;
+    for (int r = 0; r < 3; ++r) x[r] = G.M[4 * r] * v[0] + G.M[4 * r + 1] * v[1] + G.M[4 * r + 2] * v[2] + G.M[4 * r + 3];
+    P.push_back(x);
+    c += x;
+  }
+  c /= double(P.size());
+  reach = 0.0;
+  for (const coal::Vec3s& x : P) reach = std::max(reach, (x - c).norm());
+  reach = reach * (1.0 + 1e-9) + 1e-9;
+  len = c.norm();
+  frame = G.joint;
+  return true;
+}
+
+// The same as pair_joint_bounds for self pair i with its side `side` (1: the pair's first
+// geometry, 2: its second) standing as geometry sg (a hull swept about the joint that turns that
+// side, placed on the joint's parent: tables.py), the other side as its hull: the pair terms of
+// the two convex shapes, their frames, centres and reaches from their vertices.
+bool swept_joint_bounds(Model& m, int64_t i, int side, int64_t sg, int64_t* qs, double* L, int& nq) {
+  const Pair& P = m.pairs[m.nw + i];
+  int64_t fa, fo;
+  double la, wa, lo, wo;
+  if (P.h1 < 0 || !hull_frame(m, side == 1 ? P.h2 : P.h1, fa, la, wa) || !hull_frame(m, sg, fo, lo, wo)) return false;
+  std::vector<char> above_a(m.nj, 0), above_o(m.nj, 0);
+  for (int64_t k = fa; k > 0; k = m.parents[k]) above_a[k] = 1;
+  for (int64_t k = fo; k > 0; k = m.parents[k]) above_o[k] = 1;
+  std::vector<Lin> terms;
+  pair_terms(m, fa, la, wa, fo, lo, wo, above_o, terms);
+  pair_terms(m, fo, lo, wo, fa, la, wa, above_a, terms);
+  nq = 0;
+  for (const Lin& l : terms) {
+    const double b = l.c + l.w;
+    if (!(b < std::numeric_limits<double>::infinity())) return false;
+    int k = 0;
+    while (k < nq && qs[k] != l.q) ++k;
+    if (k == nq) {
+      if (nq == 2) return false;
+      qs[nq] = l.q;
+      L[nq++] = 0.0;
+    }
+    L[k] += b;
+  }
+  return true;
+}
+
+// The joints that move self pair i when side `side` (1 or 2) stands as swept geometry sg (see
+// swept_joint_bounds): q[2], L[2] as mpn_pair_joints gives them (-2, -2: more than two joints).
+MPN_API int64_t mpn_swept_joints(void* h, int64_t i, int64_t side, int64_t sg, int64_t* q, double* L) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    if (!m.ready || i < 0 || i >= m.ns || (side != 1 && side != 2)) {
+      g_error = "mpn_swept_joints: no such self pair or side";
+      return int64_t(-1);
+    }
+    int64_t qs[2] = {-1, -1};
+    double b[2] = {0.0, 0.0};
+    int nq = 0;
+    if (!swept_joint_bounds(m, i, int(side), sg, qs, b, nq)) qs[0] = qs[1] = -2;
+    for (int k = 0; k < 2; ++k) {
+      q[k] = qs[k];
+      L[k] = b[k];
+    }
+    return int64_t(0);
+  });
+}
+
 // The joints that move each self pair (one body relative to the other) and the pair's motion
 // bound per joint (see pair_joint_bounds): q (ns, 2) configuration indices, -1 past the pair's
 // joints, both -2 when more than two joints move it or a bound is infinite; L (ns, 2). Needs
@@ -130,7 +207,8 @@ MPN_API int64_t mpn_pair_joints(void* h, int64_t* q, double* L) {
 // tables set before. Returns 0, or -1 on error (no tables then).
 MPN_API int64_t mpn_model_set_pair_tables(void* h, int64_t n, int64_t dof, const int64_t* sp, const int64_t* qi,
                                           const double* lo, const double* w, const int64_t* cells,
-                                          const uint8_t* periodic, const int64_t* buf) {
+                                          const uint8_t* periodic, const int64_t* buf, const int64_t* sw,
+                                          const double* sag) {
   return guarded([&] {
     Model& m = *static_cast<Model*>(h);
     m.tabs.clear();
@@ -150,9 +228,16 @@ MPN_API int64_t mpn_model_set_pair_tables(void* h, int64_t n, int64_t dof, const
       int64_t qs[2];
       double b[2];
       int nq = 0;
-      if (!pair_joint_bounds(m, sp[t], qs, b, nq) || nq == 0) return fail("not moved by one or two joints");
+      const int side = int(sw[2 * t]);
+      if (side != 0 && (side < 1 || side > 2 || !(sag[t] >= 0.0))) return fail("bad swept side");
+      if (!(side ? swept_joint_bounds(m, sp[t], side, sw[2 * t + 1], qs, b, nq) : pair_joint_bounds(m, sp[t], qs, b, nq)) ||
+          nq == 0)
+        return fail("not moved by one or two joints");
       if (m.pairs[m.nw + sp[t]].h1 < 0) return fail("no hull pre-test (mpn_model_set_pair_hulls)");
       PairTable& T = tabs[t];
+      T.sw_side = side;
+      T.sw_geom = side ? sw[2 * t + 1] : -1;
+      T.sw_sag = side ? sag[t] : 0.0;
       T.nq = qi[2 * t + 1] >= 0 ? 2 : 1;
       int64_t total = 1;
       for (int j = 0; j < T.nq; ++j) {
@@ -182,6 +267,8 @@ MPN_API int64_t mpn_model_set_pair_tables(void* h, int64_t n, int64_t dof, const
     }
     m.tab_q.assign(static_cast<size_t>(dof), 0.0);
     m.tab_o.assign(m.oMi.size(), 0.0);
+    m.oMg.resize(m.geoms.size());  // swept hulls added after mpn_model_set_pair_hulls
+    m.placed_at.resize(m.geoms.size(), 0);
     m.tabs = std::move(tabs);
     m.sp_tab = std::move(sp_tab);
     return int64_t(0);
@@ -246,22 +333,25 @@ MPN_API int64_t mpn_pair_table_fill(void* h, int64_t t, uint8_t* out) {
     }
     const PairTable& T = m.tabs[t];
     Pair& P = m.pairs[m.nw + T.sp];
-    coal::ComputeDistance cd(m.geoms[P.h1].g, m.geoms[P.h2].g);
+    // the shapes measured: the two hulls, or one hull and the other side's swept hull
+    const int64_t s1 = T.sw_side == 1 ? T.sw_geom : P.h1, s2 = T.sw_side == 2 ? T.sw_geom : P.h2;
+    const int64_t p1 = T.sw_side == 1 ? T.sw_geom : P.g1, p2 = T.sw_side == 2 ? T.sw_geom : P.g2;  // placed as
+    coal::ComputeDistance cd(m.geoms[s1].g, m.geoms[s2].g);
     coal::DistanceRequest req = P.hdreq;
-    const double below = P.hpad + P.req.security_margin + CELL_TOL;
+    const double below = P.hpad + T.sw_sag + P.req.security_margin + CELL_TOL;
     std::unique_ptr<PieceBounds> pieces;  // built where the hulls first touch
     std::fill(m.tab_q.begin(), m.tab_q.end(), 0.0);
     const int64_t total = T.n[0] * T.n[1];
     for (int64_t idx = 0; idx < total; ++idx) {
       for (int j = 0; j < T.nq; ++j) m.tab_q[T.q[j]] = cell_centre(T, idx, j);
       fk_into(m, m.tab_q.data(), m.tab_o.data());
-      const coal::Transform3s t1 = transform_of(m.geoms[P.g1], m.tab_o.data());
-      const coal::Transform3s t2 = transform_of(m.geoms[P.g2], m.tab_o.data());
+      const coal::Transform3s t1 = transform_of(m.geoms[p1], m.tab_o.data());
+      const coal::Transform3s t2 = transform_of(m.geoms[p2], m.tab_o.data());
       m.dres.clear();
       cd(t1, t2, req, m.dres);
       req.updateGuess(m.dres);  // the next cell is a neighbour: GJK starts from this one's answer
       double d = m.dres.min_distance;
-      if (d < below + T.unit && (n_pieces(m, P.g1) || n_pieces(m, P.g2))) {  // the hulls touch
+      if (T.sw_side == 0 && d < below + T.unit && (n_pieces(m, P.g1) || n_pieces(m, P.g2))) {  // the hulls touch
         if (!pieces) pieces.reset(new PieceBounds(m, P, req));
         d = std::max(d, pieces->lower(m, t1, t2));
       }

@@ -33,6 +33,7 @@ MAX_CELLS = 1 << 17  # per pair (bytes)
 # or more (others cost little without one; the MBM UR5's base / upper arm: 1.0, forearm / wrist 2:
 # ~0.5)
 MIN_RATE, RATE_STATES = 0.05, 256
+SWEEP_STEPS = 32  # turned copies in a swept hull (its sagitta: 0.5 % of the radius)
 MAX_PER_JOINT = 4096
 MAX_KEPT_BYTES = 64 << 20  # the process's tables together; beyond, the cache starts again
 _TABLES: dict[str, np.ndarray] = {}  # key -> filled cells (read-only)
@@ -62,6 +63,52 @@ def _grid(robot: Any, q: list[int], L: list[float]) -> tuple[list[float], list[f
         n[i] = (n[i] + 1) // 2
         w[i] = span[i] / n[i]
     return lo, w, n, per
+
+
+def _swept(model: NativeModel, sm: Any, go: Any, hull: Any) -> tuple[int, float, bytes] | None:  # noqa: ANN401
+    """Side ``go`` (a mesh with ``hull``) swept about the group joint that turns it (its own
+    joint, revolute): the hull of ``SWEEP_STEPS`` turned copies of its hull's vertices, in the
+    joint's frame, placed on the joint's parent (the swept volume does not turn with the joint), so
+    the pair no longer depends on that joint. Every turned copy lies within ``sag`` (the chord's
+    sagitta at the largest radius) of that hull. Returns (its geometry index in the library, sag,
+    digest of its vertices), or None (not a revolute group joint, or no hull)."""
+    import coal
+
+    j = int(go.parentJoint)
+    if j <= 0 or int(sm.jtype[j]) != 1 or int(sm.jq[j]) < 0:
+        return None
+    V = np.asarray(hull.points(), dtype=np.float64).reshape(-1, 3)
+    M = go.placement.homogeneous
+    P = V @ M[:3, :3].T + M[:3, 3]  # in the joint's frame
+    a = np.asarray(sm.jaxis[j], dtype=np.float64)
+    a = a / np.linalg.norm(a)
+    r = float(np.linalg.norm(P - np.outer(P @ a, a), axis=1).max())
+    A = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])  # A v = a x v
+    copies = []
+    for th in np.linspace(0.0, 2 * math.pi, SWEEP_STEPS, endpoint=False):
+        R = np.eye(3) + math.sin(th) * A + (1 - math.cos(th)) * (A @ A)  # Rodrigues: about a by th
+        copies.append(P @ R.T)
+    S = np.ascontiguousarray(np.vstack(copies))
+    mesh = coal.BVHModelOBBRSS()
+    mesh.beginModel(1, len(S))
+    mesh.addVertices(S)
+    mesh.addTriangles(np.array([[0, 1, 2]]))
+    mesh.endModel()
+    mesh.buildConvexHull(False, "Qt")
+    if mesh.convex is None:
+        return None
+    pts = np.asarray(mesh.convex.points())
+    addr = int(mesh.id())
+    probe = np.zeros(5)
+    if model._lib.mpn_probe_hull(addr, probe.ctypes.data) != 0 or int(probe[1]) != len(pts) \
+            or not np.array_equal(probe[2:], pts[0]):
+        return None
+    place = np.ascontiguousarray(sm.jplace[j], dtype=np.float64)
+    g = model._lib.mpn_model_add_hull(model._h, addr, int(sm.parents[j]), place.ctypes.data)
+    model._ok(g)
+    model._keep.append((mesh, mesh.convex))
+    sag = r * (1.0 - math.cos(math.pi / SWEEP_STEPS)) * (1.0 + 1e-9) + 1e-9
+    return int(g), sag, hashlib.sha256(pts.tobytes() + place.tobytes()).digest()
 
 
 def _hull_digest(hull: Any) -> bytes:  # noqa: ANN401
@@ -124,18 +171,34 @@ def set_pair_tables(model: NativeModel, checker: Any, g1: np.ndarray, g2: np.nda
     for i in range(ns):
         pid = nw + i
         a, b = int(g1[pid]), int(g2[pid])
-        if q[i, 0] < 0 or rates[i] < MIN_RATE or bodies[a].kind != "robot" or bodies[b].kind != "robot":
+        if q[i, 0] == -1 or rates[i] < MIN_RATE or bodies[a].kind != "robot" or bodies[b].kind != "robot":
             continue
         hulls = [_hull_of(gos[g].geometry, coal, convex_hull) for g in (a, b)]
-        joints = [int(x) for x in q[i] if x >= 0]
-        grid = _grid(robot, joints, [float(x) for x in L[i, : len(joints)]])
-        if grid is None or hulls[0] is None or hulls[1] is None:
+        if hulls[0] is None or hulls[1] is None:
+            continue
+        qi, Li, sw = q[i], L[i], (0, -1, 0.0, b"")
+        if qi[0] == -2:  # more than two joints: one side swept about its own joint, if that leaves two
+            for side, g in ((2, b), (1, a)):
+                found = _swept(model, sm, gos[g], hulls[side - 1])
+                if found is None:
+                    continue
+                qs, Ls = np.zeros(2, dtype=np.int64), np.zeros(2)
+                model._ok(lib.mpn_swept_joints(h, i, side, found[0], qs.ctypes.data, Ls.ctypes.data))
+                if qs[0] >= 0:
+                    qi, Li, sw = qs, Ls, (side, *found)
+                    break
+            if sw[0] == 0:
+                continue
+        joints = [int(x) for x in qi if x >= 0]
+        grid = _grid(robot, joints, [float(x) for x in Li[: len(joints)]])
+        if grid is None:
             continue
         key = base.copy()
         for g, hull in zip((a, b), hulls, strict=True):
             key.update(_hull_digest(hull))
             key.update(repr((int(gos[g].parentJoint), gos[g].placement.homogeneous.tolist())).encode())
-        key.update(repr((dreq[pid].tolist(), ireq[pid].tolist(), joints, grid)).encode())
+        key.update(repr((dreq[pid].tolist(), ireq[pid].tolist(), joints, grid, sw[0], sw[2], SWEEP_STEPS)).encode())
+        key.update(sw[3])
         k = key.hexdigest()[:40]
         cells = _TABLES.get(k)
         filled = cells is not None
@@ -149,16 +212,18 @@ def set_pair_tables(model: NativeModel, checker: Any, g1: np.ndarray, g2: np.nda
         lo, w, n, per = grid
         pad = 2 - len(joints)
         rows.append((i, joints + [-1] * pad, lo + [0.0] * pad, w + [1.0] * pad, n + [1] * pad, per + [0] * pad,
-                     cells.ctypes.data))
+                     cells.ctypes.data, [sw[0], sw[1]], sw[2]))
         keys.append((k, cells, filled))
     if not rows:
         return 0
     c, f, i64 = model._c, np.float64, np.int64
-    sp, qi, lo, w, n, per, buf = (list(x) for x in zip(*rows, strict=True))
+    sp, qi, lo, w, n, per, buf, sws, sag = (list(x) for x in zip(*rows, strict=True))
     model._ok(lib.mpn_model_set_pair_tables(
         h, len(rows), int(robot.dof), c(np.array(sp), i64), c(np.array(qi), i64), c(np.array(lo), f),
-        c(np.array(w), f), c(np.array(n), i64), c(np.array(per, dtype=np.uint8), np.uint8), c(np.array(buf), i64)))
+        c(np.array(w), f), c(np.array(n), i64), c(np.array(per, dtype=np.uint8), np.uint8), c(np.array(buf), i64),
+        c(np.array(sws), i64), c(np.array(sag), f)))
     model.table_sp = [int(r[0]) for r in rows]
+    model.table_swept = [int(r[7][0]) for r in rows]
     for t, (k, cells, filled) in enumerate(keys):
         model._keep.append(cells)
         if filled:
