@@ -9,6 +9,7 @@ mimic joints following their leader); forward kinematics, world-aligned Jacobian
 from __future__ import annotations
 
 import math
+import os
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -225,7 +226,8 @@ class RobotKinematics:
 
     def inverse_dynamics_batch(self, Q: np.ndarray, QD: np.ndarray, QDD: np.ndarray) -> np.ndarray:
         """(M, dof) torques [N m] of the group joints for (M, dof) q, qd, qdd: one call of
-        Pinocchio's ``rneaInParallel`` (~2 us per sample on a Panda against ~12 us per Python call)."""
+        Pinocchio's ``rneaInParallel`` (~2 us per sample on a Panda against ~12 us per Python call),
+        on up to ``_rnea_threads(M)`` threads (each sample on its own: the same torques)."""
         pin = self._pin
         Q = np.atleast_2d(np.asarray(Q, dtype=float))
         M, nv = len(Q), self.model.nv
@@ -246,13 +248,15 @@ class RobotKinematics:
             V = np.ascontiguousarray((self._v_map @ QD.T)[iv])
             A = np.ascontiguousarray((self._v_map @ QDD.T)[iv])
             tau = np.zeros((model.nv, M))
-            pin.rneaInParallel(1, pin.ModelPool(model, 1), P, V, A, tau)
+            th = _rnea_threads(M)
+            pin.rneaInParallel(th, pin.ModelPool(model, th), P, V, A, tau)
             return (self._v_map[iv].T @ tau).T
         V = np.ascontiguousarray((self._v_map @ QD.T).reshape(nv, M))  # mimic followers move too
         A = np.ascontiguousarray((self._v_map @ QDD.T).reshape(nv, M))
-        pool = pin.ModelPool(self.model, 1)  # per call (~80 us): it copies the model, which must not go stale
+        th = _rnea_threads(M)
+        pool = pin.ModelPool(self.model, th)  # per call (~80 us): it copies the model, which must not go stale
         tau = np.zeros((nv, M))
-        pin.rneaInParallel(1, pool, np.ascontiguousarray(self.to_pin_batch(Q).T), V, A, tau)
+        pin.rneaInParallel(th, pool, np.ascontiguousarray(self.to_pin_batch(Q).T), V, A, tau)
         return (self._v_map.T @ tau).T  # generalized forces of the group coordinates
 
     def _reduced_dynamics(self) -> tuple[Any, np.ndarray, np.ndarray] | None:
@@ -283,6 +287,21 @@ class RobotKinematics:
         out = (red, np.array(iq, dtype=np.intp), np.array(iv, dtype=np.intp))
         self._reduced_cache = (key, out)
         return out
+
+
+_RNEA_PER_THREAD = 1000  # samples: below, another thread costs more than it saves (~1.5 us a sample)
+_RNEA_MAX_THREADS = 4
+
+
+def _rnea_threads(m: int) -> int:
+    """Threads for a batch of ``m`` RNEA samples: one per ``_RNEA_PER_THREAD`` samples, at most the
+    cores this process may use and ``_RNEA_MAX_THREADS`` (the 1 kHz check of a 10 s UR5 trajectory,
+    10,000 samples: 15.3 ms on one thread, 8.4 ms on two)."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(m // _RNEA_PER_THREAD, cores, _RNEA_MAX_THREADS))
 
 
 def manipulability_of(J: np.ndarray) -> float:

@@ -279,6 +279,22 @@ def test_batched_rnea_matches_per_sample(name: str) -> None:
     np.testing.assert_allclose(r.inverse_dynamics_batch(Q, QD, QDD), one, rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize("name", ["panda", "ur5"])  # panda: the reduced model (fingers held); ur5: the full one
+def test_batched_rnea_on_several_threads_matches_per_sample(name: str, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A batch split over threads (forced: 10 samples a thread) gives every sample's own torques."""
+    from manipplan import robot_kinematics
+    from manipplan.robot import Robot
+
+    monkeypatch.setattr(robot_kinematics, "_RNEA_PER_THREAD", 10)
+    monkeypatch.setattr(robot_kinematics.os, "sched_getaffinity", lambda _pid: {0, 1, 2})
+    assert robot_kinematics._rnea_threads(45) == 3 and robot_kinematics._rnea_threads(9) == 1
+    r = Robot.load(name)
+    rng = np.random.default_rng(4)
+    Q, QD, QDD = (rng.uniform(-lim, lim, (45, r.dof)) for lim in (2.0, 1.5, 5.0))
+    one = np.array([r.inverse_dynamics(*x) for x in zip(Q, QD, QDD, strict=True)])
+    np.testing.assert_allclose(r.inverse_dynamics_batch(Q, QD, QDD), one, rtol=0, atol=1e-9)
+
+
 def test_cli_jerk_bad_scaling_is_bad_input(tmp_path: Path) -> None:
     r = subprocess.run([sys.executable, "-m", "manipplan.cli", "plan", str(REPO / "scenes" / "panda_table.yaml"),
                         "--jerk", "1.5"], capture_output=True, text=True, cwd=tmp_path)
