@@ -73,24 +73,29 @@ bool table_free(Model& m, int64_t i, const double* q) {
 // Self pair i's motion bound per joint (SegBounds' pair terms: [m per rad], or [m per m] for a
 // prismatic joint, the terms of one joint added): up to two (joint, bound) entries; false when
 // more than two joints move the pair or a bound is infinite.
-bool pair_joint_bounds(Model& m, int64_t i, int64_t* qs, double* L, int& nq) {
-  if (!m.seg) build_seg_bounds(m);
-  const SegBounds& S = *m.seg;
+// The motion-bound terms [first, last) summed per joint: up to two (joint, bound) entries; false
+// when they name more than two joints or a bound is infinite.
+bool joint_sums(const Lin* first, const Lin* last, int64_t* qs, double* L, int& nq) {
   nq = 0;
-  for (int64_t t = S.p0[i]; t < S.p0[i + 1]; ++t) {
-    const Lin& l = S.p[t];
-    const double b = l.c + l.w;
+  for (const Lin* l = first; l != last; ++l) {
+    const double b = l->c + l->w;
     if (!(b < std::numeric_limits<double>::infinity())) return false;
     int k = 0;
-    while (k < nq && qs[k] != l.q) ++k;
+    while (k < nq && qs[k] != l->q) ++k;
     if (k == nq) {
       if (nq == 2) return false;
-      qs[nq] = l.q;
+      qs[nq] = l->q;
       L[nq++] = 0.0;
     }
     L[k] += b;
   }
   return true;
+}
+
+bool pair_joint_bounds(Model& m, int64_t i, int64_t* qs, double* L, int& nq) {
+  if (!m.seg) build_seg_bounds(m);
+  const SegBounds& S = *m.seg;
+  return joint_sums(S.p.data() + S.p0[i], S.p.data() + S.p0[i + 1], qs, L, nq);
 }
 
 }  // namespace
@@ -135,20 +140,7 @@ bool swept_joint_bounds(Model& m, int64_t i, int side, int64_t sg, int64_t* qs, 
   std::vector<Lin> terms;
   pair_terms(m, fa, la, wa, fo, lo, wo, above_o, terms);
   pair_terms(m, fo, lo, wo, fa, la, wa, above_a, terms);
-  nq = 0;
-  for (const Lin& l : terms) {
-    const double b = l.c + l.w;
-    if (!(b < std::numeric_limits<double>::infinity())) return false;
-    int k = 0;
-    while (k < nq && qs[k] != l.q) ++k;
-    if (k == nq) {
-      if (nq == 2) return false;
-      qs[nq] = l.q;
-      L[nq++] = 0.0;
-    }
-    L[k] += b;
-  }
-  return true;
+  return joint_sums(terms.data(), terms.data() + terms.size(), qs, L, nq);
 }
 
 // The joints that move self pair i when side `side` (1 or 2) stands as swept geometry sg (see
