@@ -2,7 +2,8 @@
 grids, and the tables themselves, kept per process and on disk.
 
 A robot–robot pair of two meshes whose relative pose one or two group joints set (the library
-reports them, with the pair's motion bound per joint: ``mpn_pair_joints``), and that the spheres
+reports them, with the pair's motion bound per joint: ``mpn_pair_joints``; or three, when one
+side swept about its own revolute joint leaves two: ``_swept``, ``mpn_swept_joints``), and that the spheres
 leave to coal at ``MIN_RATE`` of random states or more (``mpn_pair_flag_rates``), gets a grid over those
 joints' values, cells small enough that the two bodies move relative to each other by at most
 ``HALF_CELL`` from a cell's centre. The library fills the table once (a hull distance per cell:
@@ -39,6 +40,7 @@ MAX_KEPT_BYTES = 64 << 20  # the process's tables together; beyond, the cache st
 _TABLES: dict[str, np.ndarray] = {}  # key -> filled cells (read-only)
 _kept_bytes = [0]
 _HULL_DIGESTS: dict[int, tuple[Any, bytes]] = {}  # id(hull) -> (hull, digest of its vertices)
+_SWEPT: dict[str, tuple[Any, np.ndarray, bytes]] = {}  # swept hulls (see _swept_hull)
 
 
 def _grid(robot: Any, q: list[int], L: list[float]) -> tuple[list[float], list[float], list[int], list[int]] | None:  # noqa: ANN401
@@ -65,30 +67,82 @@ def _grid(robot: Any, q: list[int], L: list[float]) -> tuple[list[float], list[f
     return lo, w, n, per
 
 
+def _moving_joints(sm: Any, fa: int, fo: int) -> int:  # noqa: ANN401
+    """How many configuration coordinates move two bodies on joints ``fa`` and ``fo`` relative to
+    each other: the moving joints above one and not the other (as the library's pair terms)."""
+
+    def above(k: int) -> set[int]:
+        out = set()
+        while k > 0:
+            out.add(k)
+            k = int(sm.parents[k])
+        return out
+
+    return len({int(sm.jq[k]) for k in above(fa) ^ above(fo) if int(sm.jtype[k]) != 0})
+
+
 def _swept(model: NativeModel, sm: Any, go: Any, hull: Any) -> tuple[int, float, bytes] | None:  # noqa: ANN401
     """Side ``go`` (a mesh with ``hull``) swept about the group joint that turns it (its own
     joint, revolute): the hull of ``SWEEP_STEPS`` turned copies of its hull's vertices, in the
     joint's frame, placed on the joint's parent (the swept volume does not turn with the joint), so
     the pair no longer depends on that joint. Every turned copy lies within ``sag`` (the chord's
     sagitta at the largest radius) of that hull. Returns (its geometry index in the library, sag,
-    digest of its vertices), or None (not a revolute group joint, or no hull)."""
-    import coal
-
+    digest of what it is made from), or None (not a revolute group joint, or no hull)."""
     j = int(go.parentJoint)
     if j <= 0 or int(sm.jtype[j]) != 1 or int(sm.jq[j]) < 0:
         return None
     V = np.asarray(hull.points(), dtype=np.float64).reshape(-1, 3)
     M = go.placement.homogeneous
-    P = V @ M[:3, :3].T + M[:3, 3]  # in the joint's frame
+    P = np.ascontiguousarray(V @ M[:3, :3].T + M[:3, 3])  # in the joint's frame
     a = np.asarray(sm.jaxis[j], dtype=np.float64)
-    a = a / np.linalg.norm(a)
+    a = np.ascontiguousarray(a / np.linalg.norm(a))
     r = float(np.linalg.norm(P - np.outer(P @ a, a), axis=1).max())
-    A = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])  # A v = a x v
-    copies = []
-    for th in np.linspace(0.0, 2 * math.pi, SWEEP_STEPS, endpoint=False):
-        R = np.eye(3) + math.sin(th) * A + (1 - math.cos(th)) * (A @ A)  # Rodrigues: about a by th
-        copies.append(P @ R.T)
-    S = np.ascontiguousarray(np.vstack(copies))
+    sag = r * (1.0 - math.cos(math.pi / SWEEP_STEPS)) * (1.0 + 1e-9) + 1e-9
+    place = np.ascontiguousarray(sm.jplace[j], dtype=np.float64)
+    made = _swept_hull(P, a)
+    if made is None:
+        return None
+    mesh, pts, digest = made
+    addr = int(mesh.id())
+    probe = np.zeros(5)
+    if model._lib.mpn_probe_hull(addr, probe.ctypes.data) != 0 or int(probe[1]) != len(pts) \
+            or not np.array_equal(probe[2:], pts[0]):
+        return None
+    g = model._lib.mpn_model_add_hull(model._h, addr, int(sm.parents[j]), place.ctypes.data)
+    model._ok(g)
+    model._keep.append((mesh, mesh.convex))
+    return int(g), sag, hashlib.sha256(digest + place.tobytes()).digest()
+
+
+def _swept_hull(P: np.ndarray, a: np.ndarray) -> tuple[Any, np.ndarray, bytes] | None:
+    """(coal mesh holding the hull, its vertices, digest of P, a and the steps) of the
+    ``SWEEP_STEPS`` copies of points ``P`` turned about the unit axis ``a`` through the origin.
+    qhull on all the copies costs ~40 ms (the MBM UR5's 14 swept sides: 1.3 s), so each is built
+    once: kept in this process, its vertices in the cache folder (``tables/``; the hull of those
+    is the same hull, a few ms)."""
+    import coal
+
+    from ... import _cache
+
+    digest = hashlib.sha256(P.tobytes() + a.tobytes() + repr(SWEEP_STEPS).encode()).digest()
+    k = "swept-" + digest.hex()[:40]
+    hit = _SWEPT.get(k)
+    if hit is not None:
+        return hit
+    S = None
+    saved = _cache.load_arrays("tables", k)
+    if saved is not None and "pts" in saved and "digest" in saved:
+        pts = np.ascontiguousarray(saved["pts"], dtype=np.float64)
+        if pts.ndim == 2 and pts.shape[1] == 3 and hashlib.sha256(pts.tobytes()).hexdigest() == str(saved["digest"]):
+            S = pts
+    fresh = S is None
+    if S is None:
+        A = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])  # A v = a x v
+        copies = []
+        for th in np.linspace(0.0, 2 * math.pi, SWEEP_STEPS, endpoint=False):
+            R = np.eye(3) + math.sin(th) * A + (1 - math.cos(th)) * (A @ A)  # Rodrigues: about a by th
+            copies.append(P @ R.T)
+        S = np.ascontiguousarray(np.vstack(copies))
     mesh = coal.BVHModelOBBRSS()
     mesh.beginModel(1, len(S))
     mesh.addVertices(S)
@@ -97,18 +151,13 @@ def _swept(model: NativeModel, sm: Any, go: Any, hull: Any) -> tuple[int, float,
     mesh.buildConvexHull(False, "Qt")
     if mesh.convex is None:
         return None
-    pts = np.asarray(mesh.convex.points())
-    addr = int(mesh.id())
-    probe = np.zeros(5)
-    if model._lib.mpn_probe_hull(addr, probe.ctypes.data) != 0 or int(probe[1]) != len(pts) \
-            or not np.array_equal(probe[2:], pts[0]):
-        return None
-    place = np.ascontiguousarray(sm.jplace[j], dtype=np.float64)
-    g = model._lib.mpn_model_add_hull(model._h, addr, int(sm.parents[j]), place.ctypes.data)
-    model._ok(g)
-    model._keep.append((mesh, mesh.convex))
-    sag = r * (1.0 - math.cos(math.pi / SWEEP_STEPS)) * (1.0 + 1e-9) + 1e-9
-    return int(g), sag, hashlib.sha256(pts.tobytes() + place.tobytes()).digest()
+    pts = np.ascontiguousarray(mesh.convex.points(), dtype=np.float64)
+    if fresh:
+        _cache.save_arrays("tables", k, pts=pts, digest=np.array(hashlib.sha256(pts.tobytes()).hexdigest()))
+    if len(_SWEPT) >= 256:
+        _SWEPT.clear()
+    _SWEPT[k] = (mesh, pts, digest)
+    return _SWEPT[k]
 
 
 def _hull_digest(hull: Any) -> bytes:  # noqa: ANN401
@@ -179,6 +228,9 @@ def set_pair_tables(model: NativeModel, checker: Any, g1: np.ndarray, g2: np.nda
         qi, Li, sw = q[i], L[i], (0, -1, 0.0, b"")
         if qi[0] == -2:  # more than two joints: one side swept about its own joint, if that leaves two
             for side, g in ((2, b), (1, a)):
+                other = gos[a if side == 2 else b]
+                if _moving_joints(sm, int(other.parentJoint), int(sm.parents[int(gos[g].parentJoint)])) > 2:
+                    continue  # (the library's answer below; this only spares building the hull)
                 found = _swept(model, sm, gos[g], hulls[side - 1])
                 if found is None:
                     continue
