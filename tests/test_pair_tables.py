@@ -172,3 +172,37 @@ def test_tables_are_cached_on_disk_and_a_damaged_entry_is_refused(lib, tmp_path,
     third = make_checker(robot, None, "coal").native
     assert third.table_cleared()[1] > 0
     np.testing.assert_array_equal(np.asarray(third._keep[-1]), cells)
+
+
+def test_swept_hulls_are_built_once_and_cached_on_disk(lib, request, tmp_path, monkeypatch):
+    """The MBM UR5's swept hulls: built (qhull on every turned copy) by the first checker only;
+    the next checker in the process reuses them, a new process (the in-process caches emptied)
+    rebuilds them from the vertices saved in the cache folder; every time the same tables, with
+    the same proofs at seeded states."""
+    robot = _ur5(request, "mbm_ur5")
+    monkeypatch.setenv("MANIPPLAN_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setattr(tables, "_TABLES", {})
+    monkeypatch.setattr(tables, "_SWEPT", {})
+    built = []
+    real = tables._turned_copies
+
+    def counting(P, a):  # noqa: ANN001, ANN202 - one call per hull built from the turned copies
+        built.append(len(P))
+        return real(P, a)
+
+    monkeypatch.setattr(tables, "_turned_copies", counting)
+    Q = np.random.default_rng(2).uniform(robot.lower, robot.upper, (300, robot.dof))
+    first = make_checker(robot, None, "coal").native
+    n_swept = sum(s > 0 for s in first.table_swept)
+    assert n_swept >= 2 and len(built) == n_swept
+    assert len(list((tmp_path / "cache" / "tables").glob("swept-*.npz"))) == n_swept
+    want = [tables.proofs(first, q) for q in Q]
+    second = make_checker(robot, None, "coal").native  # same process: nothing built
+    tables._TABLES.clear()
+    tables._SWEPT.clear()
+    third = make_checker(robot, None, "coal").native  # "new process": from the saved vertices
+    assert len(built) == n_swept
+    for nat in (second, third):
+        assert nat.table_swept == first.table_swept
+        for q, w in zip(Q, want, strict=True):
+            np.testing.assert_array_equal(tables.proofs(nat, q), w)

@@ -137,12 +137,7 @@ def _swept_hull(P: np.ndarray, a: np.ndarray) -> tuple[Any, np.ndarray, bytes] |
             S = pts
     fresh = S is None
     if S is None:
-        A = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])  # A v = a x v
-        copies = []
-        for th in np.linspace(0.0, 2 * math.pi, SWEEP_STEPS, endpoint=False):
-            R = np.eye(3) + math.sin(th) * A + (1 - math.cos(th)) * (A @ A)  # Rodrigues: about a by th
-            copies.append(P @ R.T)
-        S = np.ascontiguousarray(np.vstack(copies))
+        S = _turned_copies(P, a)
     mesh = coal.BVHModelOBBRSS()
     mesh.beginModel(1, len(S))
     mesh.addVertices(S)
@@ -158,6 +153,17 @@ def _swept_hull(P: np.ndarray, a: np.ndarray) -> tuple[Any, np.ndarray, bytes] |
         _SWEPT.clear()
     _SWEPT[k] = (mesh, pts, digest)
     return _SWEPT[k]
+
+
+def _turned_copies(P: np.ndarray, a: np.ndarray) -> np.ndarray:
+    """The ``SWEEP_STEPS`` copies of points ``P`` (n, 3) turned about the unit axis ``a`` through
+    the origin by equal steps of a full turn, stacked (SWEEP_STEPS n, 3)."""
+    A = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])  # A v = a x v
+    copies = []
+    for th in np.linspace(0.0, 2 * math.pi, SWEEP_STEPS, endpoint=False):
+        R = np.eye(3) + math.sin(th) * A + (1 - math.cos(th)) * (A @ A)  # Rodrigues: about a by th
+        copies.append(P @ R.T)
+    return np.ascontiguousarray(np.vstack(copies))
 
 
 def _hull_digest(hull: Any) -> bytes:  # noqa: ANN401
