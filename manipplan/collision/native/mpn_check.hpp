@@ -19,7 +19,6 @@ struct SegBounds {
   std::vector<double> Br, Bg, Bgb, Bp, Bpb;  // per segment: centre and ball bounds at s = 1
   std::vector<std::pair<int64_t, double>> near;  // state_slack's scratch
   std::vector<std::pair<int64_t, int64_t>> todo;  // mpn_segment_pruned's open intervals (reused)
-  std::vector<double> reach;  // per sphere-model geometry: how far it and its balls reach from its centre
 };
 
 // Self pair i's sphere test at the placed state (its geometries' bounding spheres, then their
@@ -283,7 +282,6 @@ void build_seg_bounds(Model& m) {
     pair_terms(m, m.g_joint[c], lc, reach[c], m.g_joint[a], la, reach[a], above_a, S->p);
   }
   S->p0.push_back(int64_t(S->p.size()));
-  S->reach = reach;
   S->Br.assign(m.nr, 0.0);
   S->Bg.assign(m.ng, 0.0);
   S->Bgb.assign(m.ng, 0.0);
