@@ -100,6 +100,15 @@ bool pair_joint_bounds(Model& m, int64_t i, int64_t* qs, double* L, int& nq) {
 
 }  // namespace
 
+// A pair's joints and bounds (qs, b from pair_joint_bounds / swept_joint_bounds) as the C API
+// answers them in q[2], L[2]: both q -2 when `ok` is false (more than two joints, or unbounded).
+inline void put_joints(bool ok, const int64_t* qs, const double* b, int64_t* q, double* L) {
+  for (int k = 0; k < 2; ++k) {
+    q[k] = ok ? qs[k] : int64_t(-2);
+    L[k] = b[k];
+  }
+}
+
 // A convex geometry's frame (its joint), the distance of its vertices' centre from the joint's
 // origin and how far its vertices reach from that centre; false if g is not a convex with points.
 bool hull_frame(const Model& m, int64_t g, int64_t& frame, double& len, double& reach) {
@@ -155,11 +164,7 @@ MPN_API int64_t mpn_swept_joints(void* h, int64_t i, int64_t side, int64_t sg, i
     int64_t qs[2] = {-1, -1};
     double b[2] = {0.0, 0.0};
     int nq = 0;
-    if (!swept_joint_bounds(m, i, int(side), sg, qs, b, nq)) qs[0] = qs[1] = -2;
-    for (int k = 0; k < 2; ++k) {
-      q[k] = qs[k];
-      L[k] = b[k];
-    }
+    put_joints(swept_joint_bounds(m, i, int(side), sg, qs, b, nq), qs, b, q, L);
     return int64_t(0);
   });
 }
@@ -179,11 +184,7 @@ MPN_API int64_t mpn_pair_joints(void* h, int64_t* q, double* L) {
       int64_t qs[2] = {-1, -1};
       double b[2] = {0.0, 0.0};
       int nq = 0;
-      if (!pair_joint_bounds(m, i, qs, b, nq)) qs[0] = qs[1] = -2;
-      for (int k = 0; k < 2; ++k) {
-        q[2 * i + k] = qs[k];
-        L[2 * i + k] = b[k];
-      }
+      put_joints(pair_joint_bounds(m, i, qs, b, nq), qs, b, q + 2 * i, L + 2 * i);
     }
     return int64_t(0);
   });
@@ -195,8 +196,10 @@ MPN_API int64_t mpn_pair_joints(void* h, int64_t* q, double* L) {
 // cells[2 t + j] cells of width w from lo (periodic[2 t + j]: modulo 2 pi, cells w = 2 pi), with
 // values at address buf[t] (prod(cells) bytes, kept by the caller for the model's life, filled by
 // mpn_pair_table_fill unless they were before). The joints must be all that move the pair
-// (mpn_pair_joints); the bounds are the pair's terms. dof: the configuration's size. Replaces any
-// tables set before. Returns 0, or -1 on error (no tables then).
+// (mpn_pair_joints, or mpn_swept_joints for a swept side); the bounds are the pair's terms.
+// sw (n, 2): the side swept about its own joint (0: none, 1 or 2) and its swept hull's geometry
+// index (mpn_model_add_hull); sag (n): that hull's sagitta, taken off every cell's bound. dof: the
+// configuration's size. Replaces any tables set before. Returns 0, or -1 on error (no tables then).
 MPN_API int64_t mpn_model_set_pair_tables(void* h, int64_t n, int64_t dof, const int64_t* sp, const int64_t* qi,
                                           const double* lo, const double* w, const int64_t* cells,
                                           const uint8_t* periodic, const int64_t* buf, const int64_t* sw,
