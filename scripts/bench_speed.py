@@ -5,9 +5,10 @@ Part 1 — states/s: every configuration the planner asked about while solving M
 through Python, the straightforward baseline), by the numba sphere broadphase + coal per pair
 from Python (the fallback), and by the compiled checker (sphere broadphase + coal narrowphase
 in C++, :mod:`manipplan.collision.native`; built now if missing), and the compiled checker
-without its self-pair cell tables (``pair_tables=False``, the baseline of the tables), single-state
-calls (``is_valid``) for all, interleaved per problem; each one's disagreements with plain coal
-must be 0.
+without its self-pair cell tables (``pair_tables=False``, the baseline of the tables), and the
+compiled checker called through ctypes instead of the library's CPython module (the baseline of
+the module: mpn_python.hpp), single-state calls (``is_valid``) for all, interleaved per problem;
+each one's disagreements with plain coal must be 0.
 
 Part 2 — per MBM set: success on valid problems, median and p95 of plan, simplify and retime
 times, with our default settings.
@@ -89,7 +90,7 @@ def main() -> None:
         print(f"compiled checker: {native.status().path or '-'} ({native.status().reason})")
         # wall (perf_counter) and CPU time of this thread (thread_time: what one core spends,
         # unaffected by other processes sharing the machine)
-        wall = {"plain": 0.0, "numba": 0.0, "native": 0.0, "notables": 0.0}
+        wall = {"plain": 0.0, "numba": 0.0, "native": 0.0, "notables": 0.0, "ctypes": 0.0}
         cpu = dict(wall)
         disagree = dis_nat = n_free = 0
 
@@ -117,6 +118,11 @@ def main() -> None:
                 e = timed("notables", fast.is_valid, Q)
                 fast.native = nat
                 c = timed("native", fast.is_valid, Q)
+                if nat._fast_check is not None:  # the same model called through ctypes (the baseline of the module)
+                    keep, nat._fast_check = nat._fast_check, None
+                    g = timed("ctypes", fast.is_valid, Q)
+                    nat._fast_check = keep
+                    dis_nat += sum(x != y for x, y in zip(a, g, strict=True))
                 dis_nat += sum(x != y for x, y in zip(a, c, strict=True)) + sum(x != y for x, y in zip(a, e, strict=True))
         print(f"states compared: {n} ({100 * n_free / max(n, 1):.1f}% free) from {len(rows)} problems; "
               f"load average {os.getloadavg()[0]:.1f}")
@@ -133,7 +139,10 @@ def main() -> None:
                   + f"  {cpu['plain'] / cpu['notables']:.1f}x plain")
             print(line("compiled (C++ spheres + coal):", "native")
                   + f"  {cpu['plain'] / cpu['native']:.1f}x plain, {cpu['numba'] / cpu['native']:.1f}x numba, "
-                  f"{cpu['notables'] / cpu['native']:.2f}x no tables, disagreements (either): {dis_nat}")
+                  f"{cpu['notables'] / cpu['native']:.2f}x no tables, disagreements (any): {dis_nat}")
+            if cpu["ctypes"]:
+                print(line("compiled, called through ctypes:", "ctypes")
+                      + f"  the module's calls {cpu['ctypes'] / cpu['native']:.2f}x faster")
         else:
             print(f"compiled checker unavailable: {native.status().reason}")
 

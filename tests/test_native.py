@@ -124,6 +124,37 @@ def test_failed_build_is_reported_not_retried(tmp_path, monkeypatch):
     assert not list((tmp_path / "native").glob("*.so"))
 
 
+def test_build_without_the_module_when_python_headers_fail(lib, tmp_path, monkeypatch):
+    """The CPython module is optional: when the compile with Python's headers fails, build()
+    compiles the library again without them (the ctypes calls serve) instead of failing."""
+    import dataclasses
+    import stat
+
+    monkeypatch.setenv("MANIPPLAN_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(native, "_STATE", {})
+    tc = native._toolchain()
+    if tc.python is None:
+        pytest.skip("no Python headers here: the library is built without the module anyway")
+    good = lib._name  # the library this session built (ctypes keeps its path)
+    log = tmp_path / "calls.txt"
+    cxx = tmp_path / "fake-c++"  # fails with the module's flags, else "compiles" (copies a good build)
+    cxx.write_text(f"""#!/bin/sh
+echo "$@" >> {log}
+for a in "$@"; do [ "$a" = "-DMPN_PYTHON" ] && {{ echo "Python.h:1: error: broken" >&2; exit 1; }}; done
+while [ $# -gt 0 ]; do [ "$1" = "-o" ] && {{ cp {good} "$2"; exit 0; }}; shift; done
+exit 1
+""")
+    cxx.chmod(cxx.stat().st_mode | stat.S_IXUSR)
+    monkeypatch.setenv("CXX", str(cxx))
+    monkeypatch.setattr(native, "_toolchain", lambda: dataclasses.replace(tc))
+    st = native.build()
+    assert st.available and st.path and (tmp_path / "native").is_dir()
+    calls = log.read_text().splitlines()
+    assert len(calls) == 2 and "-DMPN_PYTHON" in calls[0] and "-DMPN_PYTHON" not in calls[1]
+    assert f"-I{tc.python}" not in calls[1].split()
+    assert not list((tmp_path / "native").glob("*.failed"))
+
+
 def test_pair_distances_match_pin_compute_distance(lib, mbm_dir, panda):
     """The certified validator's per-pair distances (meshes and convex hulls), compiled, against
     pin.computeDistance on the same geometry models."""
@@ -292,3 +323,57 @@ def test_build_key_covers_every_source(tmp_path, monkeypatch):
         assert native._key(tc) != base, f"editing {f.name} does not change the build key"
         p.write_bytes(old)
     assert native._key(tc) == base
+
+
+def test_module_calls_answer_as_the_ctypes_calls(lib, mbm_dir, panda):
+    """The library's CPython module (mpn_python.hpp: ``check`` and ``segment_between`` without
+    ctypes) is loaded from the same file as the ctypes library (one set of models) and answers
+    exactly as the ctypes calls on the same model, for every way a state comes (a planner's list,
+    a tuple, float64 rows, other dtypes, strided views); a wrong length or a non-number is a
+    clear error, never a read past the values."""
+    from manipplan.resolve import mbm_pairs, problem_from_moveit
+    from manipplan.scene import load_moveit
+
+    fm = native.fast()
+    if fm is None:
+        pytest.skip("the library was built without Python's headers (the ctypes calls serve)")
+    assert fm.abi() == native.ABI
+    sc, rq = mbm_pairs(mbm_dir / "panda" / "box")[0]
+    prob = problem_from_moveit(load_moveit(sc, rq), panda, time_limit=1.0)
+    chk = make_checker(prob.robot, prob.scene, "coal")
+    nat = chk.native
+    assert nat is not None and nat._fast_check is fm.check, chk.native_reason
+    rng = np.random.default_rng(3)
+    Q = _states(panda, rng, 300)
+    slow = type(nat)(nat._lib, chk)  # the same model through ctypes only
+    slow._fast_check = slow._fast_between = None
+    want = np.array([slow.check(q) for q in Q])
+    assert 30 < want.sum() < len(Q) - 30  # both answers occur
+    for conv in (list, tuple, np.asarray, lambda q: np.asarray(q, dtype=np.float32).astype(np.float64),
+                 lambda q: np.repeat(q, 2)[::2]):
+        np.testing.assert_array_equal([nat.check(conv(q)) for q in Q], want)
+    np.testing.assert_array_equal([chk.is_valid(q.tolist()) for q in Q], want)
+    # np.float32 values: numbers, converted as float() converts them (the state rounded to float32)
+    q32 = Q[0].astype(np.float32)
+    assert nat.check(q32) == slow.check(q32.astype(np.float64))
+    for a, b in zip(Q[:60], Q[60:120], strict=True):
+        b = a + 0.4 * (b - a)
+        for start_valid in (False, True):
+            assert nat.segment_between(a.tolist(), list(b), 0.03, start_valid) == \
+                slow.segment_between(a, b, 0.03, start_valid)
+            assert nat.steps == slow.steps
+    h, d = nat._h, nat.dof
+    with pytest.raises(ValueError, match=f"expected {d} joint values, got {d - 1}"):
+        fm.check(h, d, Q[0][:-1].tolist())
+    with pytest.raises(ValueError, match=f"expected {d} joint values, got {d + 1}"):
+        fm.check(h, d, np.r_[Q[0], 0.0])
+    with pytest.raises(TypeError):
+        fm.check(h, d, ["a"] * d)
+    with pytest.raises(TypeError):
+        fm.check(h, d, None)
+    with pytest.raises(ValueError, match="dof must be"):
+        fm.check(h, 0, [])
+    with pytest.raises(TypeError):
+        fm.check(h, d)
+    with pytest.raises(native.NativeUnavailable, match="resolution must be > 0"):
+        fm.segment_between(h, d, Q[0], Q[1], 0.0, False)

@@ -187,7 +187,7 @@ def test_segment_between_is_the_walk_of_the_robots_own_direction(lib, name):
         d = np.ascontiguousarray(robot.distance(a, b), dtype=float)
         n = max(1, math.ceil(float(np.linalg.norm(d)) / 0.03))
         got = nat.segment_between(a, b, 0.03)
-        assert int(nat._checked[1]) == n
+        assert nat.steps == n
         assert got[0] == nat.segment_free(a, d, n)[0]
         verdicts.add(got[0])
     assert verdicts == {True, False}

@@ -187,10 +187,12 @@ class SphereBroadphaseChecker(CoalChecker):
             self.n_checks += 1
             if self._held_version != getattr(self.robot, "held_version", 0):
                 self._sync()
-            if self.native is not None:
+            nat = self.native
+            if nat is not None:
                 if self.record is not None:
                     self.record.append(np.array(q, dtype=float)[None])
-                return self.native.check(q)
+                f = nat._fast_check  # the library's module call, without NativeModel.check's frame
+                return f(nat._h, nat.dof, q) if f is not None else nat.check(q)
             q = np.ascontiguousarray(q, dtype=float)
             if self.record is not None:
                 self.record.append(q[None].copy())

@@ -1,11 +1,16 @@
 """The compiled exact checker: the sphere broadphase and coal's narrowphase in one C++ call per
 state, batch or segment walk (``mpnative.cpp`` beside this file and the ``mpn_*.hpp`` parts it
-includes, a C-ABI library loaded with ctypes; no Python headers, no OMPL ABI).
+includes, a C-ABI library loaded with ctypes; no OMPL ABI). Where this Python's headers are
+installed, the same file is also a CPython extension module (``FAST_MODULE``, mpn_python.hpp):
+the planner's per-state and per-motion calls (``check``, ``segment_between``) go through it,
+without ctypes' argument conversion and copies (:func:`fast`; ``MANIPPLAN_NATIVE_FAST=0`` turns
+it off, for A/B runs); without the headers the ctypes calls serve, with the same answers.
 
 It is compiled against the coal that ``pin`` ships (headers, ``libcoal.so`` and CMake configs under
 ``site-packages/cmeel.prefix``; Eigen's headers from ``cmeel-eigen``) with the machine's C++
 compiler, into ``<cache>/native/mpnative-<key>.so`` (the cache folder of :mod:`manipplan._cache`),
-``<key>`` hashing the sources, coal's version and its library file. The narrowphase runs on pin's
+``<key>`` hashing the sources, coal's version and its library file (and this Python's ABI, when
+the module is built in). The narrowphase runs on pin's
 own coal geometry objects (addresses from ``geometry.id()``, checked at load), with each pair's
 collision request copied field by field, so its answers are ``pin.computeCollision``'s.
 
@@ -34,6 +39,7 @@ import re
 import shutil
 import subprocess
 import sys
+import sysconfig
 import tempfile
 import time
 from dataclasses import dataclass
@@ -41,10 +47,12 @@ from pathlib import Path
 
 import numpy as np
 
-ABI = 10
+ABI = 11
 SOURCE = Path(__file__).with_name("mpnative.cpp")  # the one translation unit the build compiles
 # ... and the parts it includes (mpn_*.hpp beside it): the build key hashes them all
-HEADERS = ("mpn_model.hpp", "mpn_setup.hpp", "mpn_check.hpp", "mpn_tables.hpp", "mpn_certify.hpp", "mpn_distance.hpp")
+HEADERS = ("mpn_model.hpp", "mpn_setup.hpp", "mpn_check.hpp", "mpn_tables.hpp", "mpn_certify.hpp", "mpn_distance.hpp",
+           "mpn_python.hpp")
+FAST_MODULE = "manipplan_mpnative"  # the per-state calls' module in the same file (mpn_python.hpp)
 # -O3: ~25 % faster than -O2 on the MBM states (vectorized sphere loops); no -ffast-math (coal's
 # answers must not change) and no -march=native (the cache folder may be shared by other machines);
 # -ffp-contract=off: no fused multiply-adds (aarch64's default), so the certified search's
@@ -71,6 +79,7 @@ class _Toolchain:
     coal_version: str
     eigen: Path | None
     defs: tuple[str, ...]
+    python: Path | None = None  # the folder of this Python's Python.h (None: the library has no module)
 
 
 def _mode() -> str:
@@ -102,7 +111,9 @@ def _toolchain() -> _Toolchain:
         md = re.search(r'INTERFACE_COMPILE_DEFINITIONS\s+"([^"]*)"', targets.read_text(errors="replace"))
         if md:
             defs = tuple(x for x in md.group(1).split(";") if x and "$<" not in x)
-    return _Toolchain(prefix, mv.group(1) if mv else "unknown", eigen, defs)
+    inc = sysconfig.get_paths().get("include")
+    python = Path(inc) if inc and (Path(inc) / "Python.h").is_file() else None
+    return _Toolchain(prefix, mv.group(1) if mv else "unknown", eigen, defs, python)
 
 
 def sources() -> list[Path]:
@@ -116,7 +127,9 @@ def _key(tc: _Toolchain) -> str:
     h = hashlib.sha256()
     for f in sources():
         h.update(f.name.encode() + b"\0" + f.read_bytes() + b"\0")
-    for part in (ABI, FLAGS, tc.coal_version, str(tc.prefix), st.st_size, st.st_mtime_ns, tc.defs, sys.platform):
+    # with the module, the file is built for this Python's ABI (its SOABI: version, build flags)
+    py = (str(tc.python), sysconfig.get_config_var("SOABI") or sys.version) if tc.python else None
+    for part in (ABI, FLAGS, tc.coal_version, str(tc.prefix), st.st_size, st.st_mtime_ns, tc.defs, sys.platform, py):
         h.update(repr(part).encode() + b"\0")
     return h.hexdigest()[:24]
 
@@ -142,7 +155,8 @@ def compile_command(tc: _Toolchain, out: Path) -> list[str]:
     if tc.eigen is None:
         raise NativeUnavailable("Eigen's headers not found (pip install cmeel-eigen)")
     lib = tc.prefix / "lib"
-    return [cxx, *FLAGS, *(f"-D{d}" for d in tc.defs),
+    py = ["-DMPN_PYTHON", f"-I{tc.python}"] if tc.python else []
+    return [cxx, *FLAGS, *(f"-D{d}" for d in tc.defs), *py,
             f"-I{tc.prefix / 'include'}", f"-I{tc.eigen}", str(SOURCE), "-o", str(out),
             f"-L{lib}", "-lcoal", f"-Wl,-rpath,{lib}"]
 
@@ -178,6 +192,15 @@ def build(force: bool = False) -> Status:
             r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
         except (OSError, subprocess.TimeoutExpired) as exc:
             r = subprocess.CompletedProcess(cmd, 1, "", str(exc))
+        if r.returncode != 0 and "-DMPN_PYTHON" in cmd:
+            # the CPython module is an optional speed-up: without it, the ctypes calls serve
+            plain = [c for c in cmd if c != "-DMPN_PYTHON" and c != f"-I{tc.python}"]
+            try:
+                r2 = subprocess.run(plain, capture_output=True, text=True, timeout=900)
+            except (OSError, subprocess.TimeoutExpired) as exc:
+                r2 = subprocess.CompletedProcess(plain, 1, "", str(exc))
+            if r2.returncode == 0:
+                r = r2
         if r.returncode != 0:
             Path(tmp).unlink(missing_ok=True)
             failed.write_text(" ".join(cmd) + "\n" + (r.stderr or r.stdout)[-20000:])
@@ -270,6 +293,39 @@ def _load(path: str) -> ctypes.CDLL:
             or abs(out[1] - b.aabb_radius) > 1e-12:
         raise NativeUnavailable("coal's Python objects do not report their C++ address (geometry.id())")
     return lib
+
+
+def _load_fast(path: str) -> object | None:
+    """The library file's CPython module (``FAST_MODULE``, the per-state calls of mpn_python.hpp),
+    imported from the file ctypes loaded (the same loaded object: one set of models), or None when
+    the file was built without it (no Python headers) or for another ABI."""
+    from importlib.machinery import ExtensionFileLoader
+    from importlib.util import module_from_spec, spec_from_file_location
+
+    try:
+        loader = ExtensionFileLoader(FAST_MODULE, path)
+        spec = spec_from_file_location(FAST_MODULE, path, loader=loader)
+        if spec is None:
+            return None
+        mod = module_from_spec(spec)
+        loader.exec_module(mod)
+        if mod.abi() != ABI:
+            return None
+        mod.set_error(NativeUnavailable)
+        return mod
+    except (ImportError, AttributeError, OSError):
+        return None
+
+
+def fast() -> object | None:
+    """The per-state calls' module (``check``, ``segment_between``) of the loaded library, or None
+    (no library, or built without Python's headers: the ctypes calls serve)."""
+    if library() is None:
+        return None
+    if "fast" not in _STATE:
+        _STATE["fast"] = None if os.environ.get("MANIPPLAN_NATIVE_FAST", "1") == "0" else _load_fast(
+            str(_STATE["status"].path))  # type: ignore[attr-defined]
+    return _STATE["fast"]
 
 
 def library() -> ctypes.CDLL | None:

@@ -202,10 +202,17 @@ class NativeModel(_LibModel):
         self._orders: dict[int, tuple[np.ndarray, int]] = {}
         self._cnt = np.zeros(9, dtype=np.int64)  # mpn_counters writes 9 (since ABI 9)
         self._check = lib.mpn_check
+        from . import fast
+
+        # the per-state calls without ctypes (same verdicts: the same library functions), if built
+        fm = fast()
+        self._fast_check = getattr(fm, "check", None)
+        self._fast_between = getattr(fm, "segment_between", None)
         self._seg = lib.mpn_segment
         self._pruned = lib.mpn_segment_pruned
         self._between = lib.mpn_segment_between
         self._checked = np.zeros(2, dtype=np.int64)  # states checked, states of the segment (between)
+        self.steps = 0  # the last segment_between's step count
         self._checked_a = _p(self._checked)
         self._n_a = self._checked_a + self._checked.itemsize
         self._b = np.zeros(self.dof)
@@ -313,6 +320,9 @@ class NativeModel(_LibModel):
         return len(pids)
 
     def check(self, q: np.ndarray) -> bool:
+        """q (a sequence of ``dof`` values) is collision-free."""
+        if self._fast_check is not None:
+            return self._fast_check(self._h, self.dof, q)
         self._q[:] = q
         r = self._check(self._h, self._qa)
         if r < 0:
@@ -359,13 +369,18 @@ class NativeModel(_LibModel):
     def segment_between(self, a, b, resolution: float, start_valid: bool = False) -> tuple[bool, int]:  # noqa: ANN001
         """:meth:`segment_free` of the segment a -> b (sequences of ``dof`` values) at ``resolution``:
         the direction (the short way round continuous joints) and the number of steps,
-        ``max(1, ceil(|d| / resolution))``, computed in the library (``mpn_segment_between``)."""
+        ``max(1, ceil(|d| / resolution))``, computed in the library (``mpn_segment_between``);
+        that number is left in ``steps``."""
+        if self._fast_between is not None:
+            free, checked, self.steps = self._fast_between(self._h, self.dof, a, b, resolution, start_valid)
+            return free, checked
         self._a[:] = a
         self._b[:] = b
         r = self._between(self._h, self._aa, self._ba, self.dof, float(resolution), int(start_valid), self._sa,
                           self._checked_a, self._n_a)
         if r < 0:
             self._ok(r)
+        self.steps = int(self._checked[1])
         return r == 1, int(self._checked[0])
 
     def counters(self) -> tuple[int, int, int]:

@@ -6,14 +6,21 @@
 // spheres clear is free under coal (the balls contain every triangle, obstacles are solids,
 // padding and EPS are added), so the answers are coal's.
 //
-// C ABI only (loaded with ctypes; no Python headers, no OMPL): see manipplan/collision/native/
-// __init__.py for the build (at first use, into the user's cache folder) and the Python side.
+// A C ABI (loaded with ctypes; no OMPL), and, built with MPN_PYTHON (Python's headers found), the
+// per-state calls as a CPython extension module in the same file (mpn_python.hpp): see
+// manipplan/collision/native/__init__.py for the build (at first use, into the user's cache folder)
+// and the Python side.
 //
 // The narrowphase of a pair is what pinocchio's computeCollision(geom_model, geom_data, pair) does:
 // coal::ComputeCollision(o1, o2)(oM1, oM2, request, result) with the pair's collision request (the
 // caller passes the fields of pin's requests), distance_upper_bound = security_margin + 1e-6 as
 // pinocchio sets it, placements oMg = oMi[parent joint] * geometry placement, on pin's own coal
 // geometry objects (their addresses come from Python: ``geometry.id()``), not copies.
+
+#ifdef MPN_PYTHON
+#define PY_SSIZE_T_CLEAN
+#include <Python.h>  // first, as Python asks
+#endif
 
 #include <coal/collision.h>
 #include <coal/config.hh>
@@ -43,6 +50,10 @@
 #include "mpn_tables.hpp"    // C ABI: self pairs' cell tables (proofs per cell of one or two joints)
 #include "mpn_certify.hpp"   // C ABI: the certified search and its tables
 #include "mpn_distance.hpp"  // C ABI: pair distances, the clearance profile
+
+#ifdef MPN_PYTHON
+#include "mpn_python.hpp"    // the per-state calls as a CPython extension module
+#endif
 
 namespace {
 

@@ -1,0 +1,156 @@
+// The per-state calls as a CPython extension module (part of mpnative.cpp's one translation unit,
+// compiled only with MPN_PYTHON, i.e. when the build found Python's headers): the same library
+// file, imported a second time as module ``manipplan_mpnative``, beside the C ABI that ctypes
+// loads. A planner asks about one state or one motion at a time; through ctypes each call pays
+// argument conversion, a copy of the state into a numpy buffer and a GIL release (~3-4 us on a
+// 2.7 us check); here it reads the planner's list or a float64 array directly (~0.1 us).
+//
+// The calls hold the GIL while they run: Python threads cannot enter them at the same time. The
+// ctypes entry points release it, so a caller that also uses those from several threads serializes
+// both under its own lock (SphereBroadphaseChecker does).
+
+namespace {
+
+PyObject* g_py_error = nullptr;  // raised on a C++ error (set_error: NativeUnavailable)
+
+// The dof joint values of `o` into out: a list or tuple of numbers, a C-contiguous float64 buffer
+// (a numpy array), or any other sequence of numbers. False with a Python error set otherwise.
+bool read_q(PyObject* o, Py_ssize_t dof, double* out) {
+  if (PyList_CheckExact(o) || PyTuple_CheckExact(o)) {
+    const Py_ssize_t n = PySequence_Fast_GET_SIZE(o);
+    if (n != dof) {
+      PyErr_Format(PyExc_ValueError, "expected %zd joint values, got %zd", dof, n);
+      return false;
+    }
+    PyObject** items = PySequence_Fast_ITEMS(o);
+    for (Py_ssize_t i = 0; i < n; ++i) {
+      PyObject* x = items[i];
+      if (PyFloat_CheckExact(x)) {
+        out[i] = PyFloat_AS_DOUBLE(x);
+      } else {
+        const double v = PyFloat_AsDouble(x);
+        if (v == -1.0 && PyErr_Occurred()) return false;
+        out[i] = v;
+      }
+    }
+    return true;
+  }
+  if (PyObject_CheckBuffer(o)) {
+    Py_buffer view;
+    if (PyObject_GetBuffer(o, &view, PyBUF_C_CONTIGUOUS | PyBUF_FORMAT) == 0) {
+      const char* f = view.format ? view.format : "B";
+      if (*f == '<' || *f == '@' || *f == '=') ++f;
+      const bool ok = f[0] == 'd' && f[1] == '\0' && view.itemsize == 8 && view.len == 8 * dof;
+      if (ok) std::memcpy(out, view.buf, static_cast<size_t>(8 * dof));
+      PyBuffer_Release(&view);
+      if (ok) return true;
+    } else {
+      PyErr_Clear();
+    }
+  }
+  PyObject* seq = PySequence_Fast(o, "joint values: expected a sequence of numbers");
+  if (!seq) return false;
+  const bool ok = read_q(seq, dof, out);  // a list or tuple now
+  Py_DECREF(seq);
+  return ok;
+}
+
+constexpr Py_ssize_t MAX_DOF = 512;  // the calls' state buffers are on the stack
+
+// The model of handle `h` (an int), ready, with dof in [1, MAX_DOF].
+Model* model_of(PyObject* h, Py_ssize_t dof) {
+  void* p = PyLong_AsVoidPtr(h);
+  if (!p) {
+    if (!PyErr_Occurred()) PyErr_SetString(PyExc_ValueError, "null model handle");
+    return nullptr;
+  }
+  Model* m = static_cast<Model*>(p);
+  if (!m->ready) {
+    PyErr_SetString(g_py_error ? g_py_error : PyExc_RuntimeError, "model not finished (mpn_model_set_pairs not called)");
+    return nullptr;
+  }
+  if (dof < 1 || dof > MAX_DOF) {
+    PyErr_Format(PyExc_ValueError, "dof must be in [1, %zd], got %zd", MAX_DOF, dof);
+    return nullptr;
+  }
+  return m;
+}
+
+PyObject* raise_last() {
+  PyErr_SetString(g_py_error ? g_py_error : PyExc_RuntimeError, g_error.c_str());
+  return nullptr;
+}
+
+// check(handle, dof, q) -> bool: mpn_check on q (the planes off, as there).
+PyObject* py_check(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
+  if (nargs != 3) {
+    PyErr_SetString(PyExc_TypeError, "check(handle, dof, q)");
+    return nullptr;
+  }
+  const Py_ssize_t dof = PyLong_AsSsize_t(args[1]);
+  if (dof == -1 && PyErr_Occurred()) return nullptr;
+  Model* m = model_of(args[0], dof);
+  if (!m) return nullptr;
+  double q[MAX_DOF];
+  if (!read_q(args[2], dof, q)) return nullptr;
+  m->planes = false;
+  const int64_t r = guarded([&] { return int64_t(check_state(*m, q)); });
+  m->planes = true;
+  if (r < 0) return raise_last();
+  return PyBool_FromLong(r);
+}
+
+// segment_between(handle, dof, a, b, resolution, start_valid) -> (free, states checked, steps n):
+// mpn_segment_between.
+PyObject* py_segment_between(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
+  if (nargs != 6) {
+    PyErr_SetString(PyExc_TypeError, "segment_between(handle, dof, a, b, resolution, start_valid)");
+    return nullptr;
+  }
+  const Py_ssize_t dof = PyLong_AsSsize_t(args[1]);
+  if (dof == -1 && PyErr_Occurred()) return nullptr;
+  Model* m = model_of(args[0], dof);
+  if (!m) return nullptr;
+  double a[MAX_DOF], b[MAX_DOF], q[MAX_DOF];
+  if (!read_q(args[2], dof, a) || !read_q(args[3], dof, b)) return nullptr;
+  const double res = PyFloat_AsDouble(args[4]);
+  if (res == -1.0 && PyErr_Occurred()) return nullptr;
+  const int start_valid = PyObject_IsTrue(args[5]);
+  if (start_valid < 0) return nullptr;
+  int64_t checked = 0, n = 0;
+  const int64_t r = mpn_segment_between(m, a, b, dof, res, start_valid, q, &checked, &n);
+  if (r < 0) return raise_last();
+  return Py_BuildValue("(OLL)", r == 1 ? Py_True : Py_False, static_cast<long long>(checked),
+                       static_cast<long long>(n));
+}
+
+PyObject* py_set_error(PyObject*, PyObject* cls) {
+  Py_XINCREF(cls);
+  PyObject* old = g_py_error;
+  g_py_error = cls;
+  Py_XDECREF(old);
+  Py_RETURN_NONE;
+}
+
+PyObject* py_abi(PyObject*, PyObject*) { return PyLong_FromLongLong(mpn_abi_version()); }
+
+PyMethodDef py_methods[] = {
+    {"check", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(py_check)), METH_FASTCALL,
+     "check(handle, dof, q) -> bool: q collision-free (mpn_check)"},
+    {"segment_between", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(py_segment_between)),
+     METH_FASTCALL,
+     "segment_between(handle, dof, a, b, resolution, start_valid) -> (free, states checked, steps) "
+     "(mpn_segment_between)"},
+    {"set_error", py_set_error, METH_O, "set_error(cls): the exception class raised on a C++ error"},
+    {"abi", py_abi, METH_NOARGS, "abi() -> the library's ABI version"},
+    {nullptr, nullptr, 0, nullptr}};
+
+PyModuleDef py_module = {PyModuleDef_HEAD_INIT, "manipplan_mpnative",
+                         "manipplan's compiled checker: the per-state calls (see mpn_python.hpp)", -1, py_methods,
+                         nullptr, nullptr, nullptr, nullptr};
+
+}  // namespace
+
+extern "C" __attribute__((visibility("default"))) PyObject* PyInit_manipplan_mpnative() {
+  return PyModule_Create(&py_module);
+}
