@@ -377,3 +377,44 @@ def test_module_calls_answer_as_the_ctypes_calls(lib, mbm_dir, panda):
         fm.check(h, d)
     with pytest.raises(native.NativeUnavailable, match="resolution must be > 0"):
         fm.segment_between(h, d, Q[0], Q[1], 0.0, False)
+
+
+@pytest.mark.parametrize("name", ["panda", "kinova", "ur5", "torso"])
+def test_compiled_fk_matches_pinocchio(lib, name, tmp_path):
+    """Both compiled FKs (fk_into, which the certified search shares with the Python search, and
+    check_state's fk_fast, fewer operations) give pinocchio's joint placements oMi to round-off,
+    for revolute, continuous (kinova, torso's last joint) and prismatic (torso_lift) joints, at
+    random states past the limits too."""
+    import ctypes
+
+    import pinocchio as pin
+
+    from manipplan.robot import Robot
+    from manipplan.scene.model import Scene
+
+    if name == "torso":
+        from test_any_robot import torso_arm
+
+        robot = Robot.load(torso_arm(tmp_path))  # group arm_torso: the prismatic torso lift and the arm
+    else:
+        robot = Robot.load(name)
+    nat = make_checker(robot, Scene(), "coal").native
+    assert nat is not None
+    m = robot.model
+    data = m.createData()
+    nj = m.njoints
+    out = np.zeros((nj, 4, 4))
+    kinds = {j.kind for j in robot.joints}
+    assert name != "torso" or {"prismatic", "continuous"} <= kinds, kinds
+    rng = np.random.default_rng(11)
+    worst = 0.0
+    for _ in range(50):
+        q = robot.random_q(rng) + rng.normal(scale=0.5, size=robot.dof) * (rng.random() < 0.3)
+        pin.forwardKinematics(m, data, robot.to_pin(q))
+        want = np.array([data.oMi[j].homogeneous for j in range(nj)])
+        qa = np.ascontiguousarray(q, dtype=float)
+        for fast in (0, 1):
+            assert lib.mpn_fk(nat._h, qa.ctypes.data_as(ctypes.c_void_p), fast,
+                              out.ctypes.data_as(ctypes.c_void_p)) == nj
+            worst = max(worst, float(np.abs(out - want).max()))
+    assert worst < 1e-12, worst

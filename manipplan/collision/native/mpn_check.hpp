@@ -55,7 +55,7 @@ inline bool self_balls_touch(Model& m, int64_t i, const double* q, bool tables) 
 bool check_state(Model& m, const double* q) {
   ++m.n_states;
   ++m.epoch;
-  fk(m, q);
+  fk_fast(m, q);
   place(m, m.g_joint, m.g_local, m.gc);
   place(m, m.r_joint, m.r_local, m.rc);
   const double* gc = m.gc.data();

@@ -115,6 +115,7 @@ struct Model {
   int64_t nj = 0;
   std::vector<int64_t> parents, jtype, jq;
   std::vector<double> jplace, jaxis;  // (nj,4,4), (nj,3)
+  std::vector<double> jfast;          // (nj, FK_ROW): fk_fast's per-joint terms (set_fast_fk)
   // spheres (see broadphase.SphereModel)
   int64_t ng = 0, nb = 0, nr = 0, no = 0, nw = 0, ns = 0;
   std::vector<int64_t> g_joint, b_joint, g_b0, g_b1, g_grp, r_joint, otype, wp_g, wp_k, sp_a, sp_b;
@@ -223,6 +224,71 @@ inline void fk_into(const Model& m, const double* q, double* o) {
 }
 
 inline void fk(Model& m, const double* q) { fk_into(m, q, m.oMi.data()); }
+
+// fk_fast's terms per joint j (placement P = [Rp tp], unit axis a): revolute, P * Rot(a, th) =
+// [A0 + cos(th) A1 + sin(th) A2, tp] with A0 = Rp a a^T, A1 = Rp - A0, A2 = Rp [a]x (Rodrigues);
+// prismatic, P * Trans(a d) = [Rp, tp + d Rp a]; fixed, P. Row layout: A0, A1, A2 (3x3 row-major
+// each; fixed and prismatic: Rp in A1), tp, Rp a.
+constexpr int FK_ROW = 33;
+
+inline void set_fast_fk(Model& m) {
+  m.jfast.assign(static_cast<size_t>(FK_ROW * std::max<int64_t>(m.nj, 1)), 0.0);
+  for (int64_t j = 0; j < m.nj; ++j) {
+    const double* P = m.jplace.data() + 16 * j;
+    const double* ax = m.jaxis.data() + 3 * j;
+    double* f = m.jfast.data() + FK_ROW * j;
+    const double K[9] = {0.0, -ax[2], ax[1], ax[2], 0.0, -ax[0], -ax[1], ax[0], 0.0};  // [a]x
+    for (int r = 0; r < 3; ++r) {
+      const double* R = P + 4 * r;  // row r of Rp
+      const double ra = R[0] * ax[0] + R[1] * ax[1] + R[2] * ax[2];
+      for (int c = 0; c < 3; ++c) {
+        const bool rev = m.jtype[j] == JT_REVOLUTE;
+        const double a0 = rev ? ra * ax[c] : 0.0;
+        f[3 * r + c] = a0;
+        f[9 + 3 * r + c] = R[c] - a0;
+        f[18 + 3 * r + c] = rev ? R[0] * K[c] + R[1] * K[3 + c] + R[2] * K[6 + c] : 0.0;
+      }
+      f[27 + r] = R[3];
+      f[30 + r] = ra;
+    }
+  }
+}
+
+// The FK of fk_into with fewer operations (the terms of set_fast_fk; the same placements up to
+// round-off): for the collision checks (check_state), where coal decides at the placements. The
+// certified search, the clearance and the tables keep fk_into, whose operations the Python
+// search repeats to the bit.
+inline void fk_fast(Model& m, const double* q) {
+  double* o = m.oMi.data();
+  for (int a = 0; a < 16; ++a) o[a] = (a % 5 == 0) ? 1.0 : 0.0;
+  const double* F = m.jfast.data();
+  for (int64_t j = 1; j < m.nj; ++j) {
+    const double* op = o + 16 * m.parents[j];
+    const double* f = F + FK_ROW * j;
+    double* oj = o + 16 * j;
+    const int64_t t = m.jtype[j];
+    double L[9], tl[3];
+    if (t == JT_REVOLUTE) {
+      const double th = q[m.jq[j]];
+      const double c = std::cos(th), s = std::sin(th);
+      for (int k = 0; k < 9; ++k) L[k] = f[k] + c * f[9 + k] + s * f[18 + k];
+      tl[0] = f[27], tl[1] = f[28], tl[2] = f[29];
+    } else {
+      for (int k = 0; k < 9; ++k) L[k] = f[9 + k];
+      const double d = t == JT_PRISMATIC ? q[m.jq[j]] : 0.0;
+      for (int k = 0; k < 3; ++k) tl[k] = f[27 + k] + d * f[30 + k];
+    }
+    for (int a = 0; a < 3; ++a) {
+      const double p0 = op[4 * a], p1 = op[4 * a + 1], p2 = op[4 * a + 2];
+      oj[4 * a] = p0 * L[0] + p1 * L[3] + p2 * L[6];
+      oj[4 * a + 1] = p0 * L[1] + p1 * L[4] + p2 * L[7];
+      oj[4 * a + 2] = p0 * L[2] + p1 * L[5] + p2 * L[8];
+      oj[4 * a + 3] = p0 * tl[0] + p1 * tl[1] + p2 * tl[2] + op[4 * a + 3];
+    }
+    oj[12] = oj[13] = oj[14] = 0.0;
+    oj[15] = 1.0;
+  }
+}
 
 inline void place(const Model& m, const std::vector<int64_t>& joint, const std::vector<double>& local,
                   std::vector<double>& out) {

@@ -59,6 +59,25 @@ MPN_API void* mpn_model_new() { return new Model(); }
 
 MPN_API void mpn_model_free(void* h) { delete static_cast<Model*>(h); }
 
+// The joints' world placements at q (nj row-major 4x4 into out), by fk_into (fast = 0: the
+// certified search's) or fk_fast (1: check_state's): for tests against pinocchio's FK.
+MPN_API int64_t mpn_fk(void* h, const double* q, int64_t fast, double* out) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    if (m.nj < 1 || m.jfast.empty()) {
+      g_error = "mpn_fk: no kinematics set";
+      return int64_t(-1);
+    }
+    if (fast) {
+      fk_fast(m, q);
+    } else {
+      fk(m, q);
+    }
+    std::copy(m.oMi.begin(), m.oMi.begin() + 16 * m.nj, out);
+    return m.nj;
+  });
+}
+
 MPN_API int64_t mpn_model_set_kinematics(void* h, int64_t nj, const int64_t* parents, const double* jplace,
                                          const int64_t* jtype, const double* jaxis, const int64_t* jq) {
   return guarded([&] {
@@ -71,6 +90,7 @@ MPN_API int64_t mpn_model_set_kinematics(void* h, int64_t nj, const int64_t* par
     m.jaxis = copy(jaxis, 3 * nj);
     m.jq = copy(jq, nj);
     m.oMi.assign(16 * std::max<int64_t>(nj, 1), 0.0);
+    set_fast_fk(m);
     return int64_t(0);
   });
 }
