@@ -434,11 +434,19 @@ def filter_trajectory(
 def robot_jacobians(robot: Any, frame: str | None = None) -> Callable[[np.ndarray], np.ndarray]:  # noqa: ANN401
     """``q (M, dof) -> (M, 6, dof)``: ``robot.jacobian(q, frame)`` of every row (world-aligned, at
     ``frame``, default the tip), with the per-call set-up (frame lookup, configuration maps) done
-    once for the batch."""
+    once for the batch: by the compiled library's FK in one call when it is available and takes
+    the robot (:func:`manipplan.collision.native.kinematics_for`), else pin per sample."""
     import pinocchio as pin
 
     fid = robot.frame_id(frame or robot.tip_frame)
     model, data = robot.model, robot.data
+    from .collision import native
+
+    km = native.kinematics_for(robot) if native.library() is not None else None
+    if km is not None:  # the compiled FK's Jacobians, all samples in one call (the same, to round-off)
+        fr = model.frames[fid]
+        joint, local = int(fr.parentJoint), np.array(fr.placement.translation, dtype=float)
+        return lambda Q: km.jacobians(np.atleast_2d(np.asarray(Q, dtype=float)), joint, local)
 
     def jacobians(Q: np.ndarray) -> np.ndarray:
         P = robot.to_pin_batch(np.asarray(Q, dtype=float))

@@ -187,5 +187,47 @@ def test_batched_jacobians_are_the_robots(panda):
         np.testing.assert_allclose(Js[k], panda.jacobian(q[k]), atol=1e-12)
     a = manipulability_profile(q, panda.jacobian, joint_names=panda.joint_names)
     b = manipulability_profile(q, panda.jacobian, joint_names=panda.joint_names, jacobians_fn=robot_jacobians(panda))
-    np.testing.assert_allclose(a.manipulability, b.manipulability, rtol=1e-12)
-    np.testing.assert_allclose(a.null_direction, b.null_direction, atol=1e-12)
+    # the batch may come from the compiled FK (Jacobians equal to ~1e-16): round-off grows with
+    # the conditioning of each sample's J J^T
+    np.testing.assert_allclose(a.manipulability, b.manipulability, rtol=1e-9)
+    np.testing.assert_allclose(a.null_direction, b.null_direction, atol=1e-8)
+
+
+@pytest.mark.parametrize("name", ["panda", "ur5", "kinova", "torso", "gripper"])
+def test_compiled_jacobians_are_pins(name, tmp_path, lib):
+    """The compiled library's batched Jacobians (robot_jacobians with the library, one call for
+    all samples) are pin's computeFrameJacobian (LOCAL_WORLD_ALIGNED, group columns) to round-off:
+    revolute, continuous (kinova; torso's last joint) and prismatic (torso_lift) joints, the tip
+    and a frame placed off its joint (the panda's hand TCP), states past the limits; a group with
+    a mimic joint (gripper) is not taken by the compiled FK and keeps pin's."""
+    import sys
+    from pathlib import Path
+
+    from manipplan.collision import native
+    from manipplan.robot import Robot
+    from manipplan.singularity import robot_jacobians
+
+    sys.path.insert(0, str(Path(__file__).parent))
+    from test_any_robot import gripper_arm, torso_arm
+
+    robot = {"torso": lambda: Robot.load(torso_arm(tmp_path)), "gripper": lambda: Robot.load(gripper_arm(tmp_path))}.get(
+        name, lambda: Robot.load(name))()
+    km = native.kinematics_for(robot)
+    assert (km is None) == (name == "gripper")
+    frames = [None] + (["panda_hand_tcp"] if name == "panda" else [])
+    rng = np.random.default_rng(5)
+    Q = np.array([robot.random_q(rng) for _ in range(40)])
+    Q[::4] += rng.normal(scale=0.7, size=Q[::4].shape)
+    for frame in frames:
+        if frame is not None:
+            fr = robot.model.frames[robot.frame_id(frame)]
+            assert np.linalg.norm(fr.placement.translation) > 0.05  # off its joint
+        Js = robot_jacobians(robot, frame)(Q)
+        want = np.array([robot.jacobian(q, frame) for q in Q])
+        assert Js.shape == want.shape == (len(Q), 6, robot.dof)
+        np.testing.assert_allclose(Js, want, atol=1e-12)
+        assert np.abs(want).max() > 0.1
+    if km is not None:
+        with pytest.raises(ValueError, match="shape"):
+            km.jacobians(Q[:, :-1], 1, np.zeros(3))
+        assert km.jacobians(Q[:0], 1, np.zeros(3)).shape == (0, 6, robot.dof)

@@ -256,6 +256,7 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_model_set_pairs": ([vp, i64, p, p, p, i64, p, p, p, p, p, p], i64),
         "mpn_check": ([vp, p], i64),
         "mpn_fk": ([vp, p, i64, p], i64),
+        "mpn_jacobians": ([vp, p, i64, i64, i64, p, p], i64),
         "mpn_check_batch": ([vp, p, i64, i64, p], i64),
         "mpn_segment": ([vp, p, p, i64, ctypes.c_double, p, i64, i64, p], i64),
         "mpn_segment_pruned": ([vp, p, p, i64, i64, i64, p, p], i64),
@@ -407,7 +408,36 @@ def certifier_for(robot, gm, pin_idx: np.ndarray, pair_geoms: tuple, hull_of: li
     return NativeCertifier(lib, robot, gm, pin_idx, pair_geoms, hull_of, requests, kinematics, geoms)
 
 
+def kinematics_for(robot) -> NativeKinematics | None:  # noqa: ANN001
+    """The library's kinematics-only model of ``robot`` (batched Jacobians), kept per kinematic
+    tables (rebuilt when held joint values change), or None: no library, or a robot the compiled
+    FK does not take (mimic joints following planned ones, helical joints)."""
+    from ...errors import BackendNotFound
+    from ..kinematic_tables import kinematic_arrays
+
+    lib = library()
+    if lib is None:
+        return None
+    try:
+        arrs = _kinematics(robot, kinematic_arrays)
+    except BackendNotFound:
+        return None
+    cache = _STATE.setdefault("kin", {})
+    hit = cache.get(id(arrs))  # type: ignore[union-attr]
+    if hit is not None and hit[0] is arrs:
+        return hit[1]  # type: ignore[no-any-return]
+    try:
+        km = NativeKinematics(lib, arrs, robot.dof)
+    except NativeUnavailable:
+        return None
+    if len(cache) > 16:  # type: ignore[arg-type]
+        cache.clear()  # type: ignore[union-attr]
+    cache[id(arrs)] = (arrs, km)  # type: ignore[index]
+    return km
+
+
 from .models import (  # noqa: E402 - they need NativeUnavailable above
+    NativeKinematics,
     NativeModel,
     _kinematics,
     _LibModel,
@@ -418,6 +448,6 @@ from .models import (  # noqa: E402 - they need NativeUnavailable above
     request_fields_uniform,
 )
 
-__all__ = ["NativeModel", "NativeUnavailable", "Status", "_LibModel", "_kinematics", "_p", "build",
+__all__ = ["NativeKinematics", "NativeModel", "NativeUnavailable", "Status", "_LibModel", "_kinematics", "_p", "build",
            "certifier_for", "collision_request_table", "describe", "distance_request_table", "for_checker",
-           "library", "pair_geometries", "request_fields_uniform", "status"]
+           "fast", "kinematics_for", "library", "pair_geometries", "request_fields_uniform", "status"]

@@ -6,6 +6,7 @@ built from (coal requests field by field, pin's pairs, the kinematic tables once
 from __future__ import annotations
 
 import ctypes
+import threading
 from typing import Any
 
 import numpy as np
@@ -482,6 +483,32 @@ def request_fields_uniform(reqs, idx: np.ndarray, distance: bool = False) -> lis
     names = (_DIST_D + _DIST_I) if distance else (_COLL_D[1:] + _COLL_I)
     rows = [_read(reqs[int(k)], names) for k in idx]
     return [n for j, n in enumerate(names) if any(r[j] != rows[0][j] for r in rows)]
+
+
+class NativeKinematics(_LibModel):
+    """A model of the library holding only a robot's kinematic tables: batched frame Jacobians
+    (``mpn_jacobians``) for the manipulability profile, one call for all samples instead of one
+    ``pin.computeFrameJacobian`` call per sample. Calls are serialized by a lock (its FK scratch)."""
+
+    def __init__(self, lib: ctypes.CDLL, kinematics: tuple[np.ndarray, ...], dof: int) -> None:
+        super().__init__(lib, kinematics, None)
+        self.dof = int(dof)
+        self.lock = threading.Lock()
+        self._arrs.clear()  # the library copied them
+
+    def jacobians(self, Q: np.ndarray, frame_joint: int, local: np.ndarray) -> np.ndarray:
+        """(M, 6, dof) world-aligned Jacobians (pin's LOCAL_WORLD_ALIGNED: linear rows, then
+        angular; the planned joints' columns) of the point ``local`` (3,) of joint ``frame_joint``'s
+        frame at each row of Q (M, dof)."""
+        Q = np.ascontiguousarray(Q, dtype=np.float64)
+        if Q.ndim != 2 or Q.shape[1] != self.dof:
+            raise ValueError(f"jacobians: expected configurations of shape (M, {self.dof}), got {Q.shape}")
+        loc = np.ascontiguousarray(local, dtype=np.float64).reshape(3)
+        out = np.empty((len(Q), 6, self.dof))
+        if len(Q):
+            with self.lock:
+                self._ok(self._lib.mpn_jacobians(self._h, _p(Q), len(Q), self.dof, int(frame_joint), _p(loc), _p(out)))
+        return out
 
 
 _KIN: dict[int, tuple] = {}

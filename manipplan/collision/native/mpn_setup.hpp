@@ -78,6 +78,60 @@ MPN_API int64_t mpn_fk(void* h, const double* q, int64_t fast, double* out) {
   });
 }
 
+// The world-aligned Jacobians (pin's LOCAL_WORLD_ALIGNED: rows linear then angular, columns the
+// planned joints) of a point fixed to joint `frame_joint` at `local` (x, y, z in its frame) for
+// each of the M rows of Q (M, dof), into out (M, 6, dof): column jq[k] of a revolute joint k
+// above the frame is [z x (p - o); z] (its world axis z through its origin o), of a prismatic
+// one [z; 0]. Returns M, or -1 on error.
+MPN_API int64_t mpn_jacobians(void* h, const double* Q, int64_t M, int64_t dof, int64_t frame_joint,
+                              const double* local, double* out) {
+  return guarded([&] {
+    Model& m = *static_cast<Model*>(h);
+    if (m.nj < 1 || m.jfast.empty() || frame_joint < 0 || frame_joint >= m.nj || dof < 1) {
+      g_error = "mpn_jacobians: no kinematics set, or the frame's joint or dof out of range";
+      return int64_t(-1);
+    }
+    for (int64_t k = frame_joint; k > 0; k = m.parents[k])
+      if (m.jtype[k] != JT_FIXED && (m.jq[k] < 0 || m.jq[k] >= dof)) {
+        g_error = "mpn_jacobians: a joint's coordinate index is out of range";
+        return int64_t(-1);
+      }
+    const double* o = m.oMi.data();
+    for (int64_t s = 0; s < M; ++s) {
+      fk_fast(m, Q + dof * s);
+      double* J = out + 6 * dof * s;
+      std::fill(J, J + 6 * dof, 0.0);
+      const double* F = o + 16 * frame_joint;
+      double p[3];
+      for (int a = 0; a < 3; ++a)
+        p[a] = F[4 * a] * local[0] + F[4 * a + 1] * local[1] + F[4 * a + 2] * local[2] + F[4 * a + 3];
+      for (int64_t k = frame_joint; k > 0; k = m.parents[k]) {
+        const int64_t t = m.jtype[k];
+        if (t == JT_FIXED) continue;
+        const double* T = o + 16 * k;
+        const double* ax = m.jaxis.data() + 3 * k;
+        double z[3];
+        for (int a = 0; a < 3; ++a) z[a] = T[4 * a] * ax[0] + T[4 * a + 1] * ax[1] + T[4 * a + 2] * ax[2];
+        const int64_t c = m.jq[k];
+        if (t == JT_REVOLUTE) {
+          const double r[3] = {p[0] - T[3], p[1] - T[7], p[2] - T[11]};
+          J[c] = z[1] * r[2] - z[2] * r[1];
+          J[dof + c] = z[2] * r[0] - z[0] * r[2];
+          J[2 * dof + c] = z[0] * r[1] - z[1] * r[0];
+          J[3 * dof + c] = z[0];
+          J[4 * dof + c] = z[1];
+          J[5 * dof + c] = z[2];
+        } else {
+          J[c] = z[0];
+          J[dof + c] = z[1];
+          J[2 * dof + c] = z[2];
+        }
+      }
+    }
+    return M;
+  });
+}
+
 MPN_API int64_t mpn_model_set_kinematics(void* h, int64_t nj, const int64_t* parents, const double* jplace,
                                          const int64_t* jtype, const double* jaxis, const int64_t* jq) {
   return guarded([&] {
