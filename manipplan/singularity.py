@@ -40,7 +40,7 @@ from __future__ import annotations
 import enum
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -136,9 +136,13 @@ class SingularityOptions:
             )
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class ManipulabilityProfile:
-    """Per-sample manipulability measures, (M,) or (M, n) arrays."""
+    """Per-sample manipulability measures, (M,) or (M, n) arrays.
+
+    ``null_direction`` (M, n), the unit right singular vector of ``sigma_min`` at each sample, is
+    given, or computed from the samples' ``jacobians`` (M, m, n) on first use: a report needs it
+    at one sample (:meth:`null_direction_at`), and the eigenvectors cost twice the values."""
 
     joint_names: tuple[str, ...]
     t: np.ndarray | None  # [s] sample times (None for bare configuration samples)
@@ -146,7 +150,33 @@ class ManipulabilityProfile:
     manipulability: np.ndarray  # (M,) Yoshikawa w
     sigma_min: np.ndarray  # (M,)
     sigma_max: np.ndarray  # (M,)
-    null_direction: np.ndarray  # (M, n) unit right singular vector of sigma_min
+    _null: np.ndarray | None = field(default=None, init=False, repr=False)  # null_direction, once computed
+    _jacobians: np.ndarray | None = field(default=None, init=False, repr=False)  # (M, m, n)
+
+    def __init__(self, joint_names: tuple[str, ...], t: np.ndarray | None, q: np.ndarray,
+                 manipulability: np.ndarray, sigma_min: np.ndarray, sigma_max: np.ndarray,
+                 null_direction: np.ndarray | None = None, *, jacobians: np.ndarray | None = None) -> None:
+        if null_direction is None and jacobians is None:
+            raise ValueError("ManipulabilityProfile needs null_direction or the samples' jacobians")
+        for k, v in (("joint_names", joint_names), ("t", t), ("q", q), ("manipulability", manipulability),
+                     ("sigma_min", sigma_min), ("sigma_max", sigma_max), ("_null", null_direction),
+                     ("_jacobians", jacobians)):
+            object.__setattr__(self, k, v)
+
+    @property
+    def null_direction(self) -> np.ndarray:
+        """(M, n) unit right singular vector of sigma_min at each sample (sign: its largest entry
+        positive)."""
+        if self._null is None:
+            object.__setattr__(self, "_null", _null_directions(self._jacobians))
+        return self._null  # type: ignore[return-value]
+
+    def null_direction_at(self, i: int) -> np.ndarray:
+        """(n,) :attr:`null_direction` of sample ``i`` (only that sample's, if not computed yet)."""
+        if self._null is not None:
+            return self._null[i]  # type: ignore[no-any-return]
+        i = range(len(self.manipulability))[i]  # a negative index, as numpy's; IndexError past the end
+        return _null_directions(self._jacobians[i:i + 1])[0]  # type: ignore[index]
 
     @property
     def condition(self) -> np.ndarray:
@@ -231,10 +261,7 @@ def manipulability_profile(
         Js = Js[:, rows, :]
     if not np.all(np.isfinite(Js)):
         raise SingularityError("jacobian_fn returned non-finite values")
-    s, v = _singular_values_and_null(Js)
-    big = np.argmax(np.abs(v), axis=1)
-    sign = np.sign(v[np.arange(len(v)), big])
-    v = v * np.where(sign == 0, 1.0, sign)[:, None]
+    s = _singular_values(Js)
     return ManipulabilityProfile(
         joint_names=names,
         t=t,
@@ -242,8 +269,38 @@ def manipulability_profile(
         manipulability=np.prod(s, axis=1),
         sigma_min=s[:, -1].copy(),
         sigma_max=s[:, 0].copy(),
-        null_direction=v,
+        jacobians=Js,
     )
+
+
+def _weak(s: np.ndarray) -> np.ndarray:
+    """Samples whose smallest singular value is below 1e-6 of the largest (see
+    :func:`_singular_values_and_null`)."""
+    return s[:, -1] < 1e-6 * np.maximum(s[:, 0], 1e-300)  # type: ignore[no-any-return]
+
+
+def _singular_values(Js: np.ndarray) -> np.ndarray:
+    """The singular values of :func:`_singular_values_and_null`, (M, k) descending, without the
+    null directions: the eigenvalues of ``J J^T`` alone (``eigvalsh``, about half of ``eigh``'s
+    time), the SVD where m > n or for the weak samples."""
+    M, m, n = Js.shape
+    if m > n or M == 0:
+        return _singular_values_and_null(Js)[0]
+    lam = np.linalg.eigvalsh(Js @ Js.transpose(0, 2, 1))  # ascending
+    s = np.sqrt(np.maximum(lam[:, ::-1], 0.0))
+    weak = _weak(s)
+    if weak.any():
+        s[weak] = np.linalg.svd(Js[weak], compute_uv=False)[:, : min(m, n)]
+    return s  # type: ignore[no-any-return]
+
+
+def _null_directions(Js: np.ndarray) -> np.ndarray:
+    """(M, n) unit right singular vector of the k-th singular value of each Jacobian (see
+    :func:`_singular_values_and_null`), its largest entry made positive."""
+    _s, v = _singular_values_and_null(Js)
+    big = np.argmax(np.abs(v), axis=1)
+    sign = np.sign(v[np.arange(len(v)), big])
+    return v * np.where(sign == 0, 1.0, sign)[:, None]  # type: ignore[no-any-return]
 
 
 def _singular_values_and_null(Js: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -266,7 +323,7 @@ def _singular_values_and_null(Js: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return by_svd(Js)
     lam, U = np.linalg.eigh(Js @ Js.transpose(0, 2, 1))  # ascending
     s = np.sqrt(np.maximum(lam[:, ::-1], 0.0))
-    weak = s[:, -1] < 1e-6 * np.maximum(s[:, 0], 1e-300)
+    weak = _weak(s)
     with np.errstate(divide="ignore", invalid="ignore"):
         v = np.einsum("mij,mi->mj", Js, U[:, :, 0]) / s[:, -1:]
     if weak.any():
@@ -341,7 +398,7 @@ def singularity_report(
     w = profile.manipulability
     i = int(np.argmin(w))
     j = int(np.argmin(profile.sigma_min))
-    v = profile.null_direction[i]
+    v = profile.null_direction_at(i)
     share = v**2 / max(float(np.sum(v**2)), 1e-300)
     shares = {names[k]: float(share[k]) for k in range(n)}
     order = np.argsort(-share)

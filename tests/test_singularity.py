@@ -231,3 +231,39 @@ def test_compiled_jacobians_are_pins(name, tmp_path, lib):
         with pytest.raises(ValueError, match="shape"):
             km.jacobians(Q[:, :-1], 1, np.zeros(3))
         assert km.jacobians(Q[:0], 1, np.zeros(3)).shape == (0, 6, robot.dof)
+
+
+def test_null_directions_on_demand_are_the_eager_ones(ur5):
+    """The profile's singular values come from the eigenvalues alone and its null directions on
+    first use: both are what the eigen-decomposition of every sample gives (the SVD at weak
+    samples: a wrist singularity on the way), and null_direction_at(i) is row i of them."""
+    from manipplan.singularity import (
+        ManipulabilityProfile,
+        _singular_values_and_null,
+        manipulability_profile,
+    )
+
+    jacobian, names = ur5
+    q0 = np.array([0.3, -1.2, 1.0, -1.4, 1.2, 0.4])
+    q = np.repeat(q0[None], 61, axis=0)
+    q[:, 4] = np.linspace(-0.3, 0.3, 61)  # through q5 = 0: the wrist singularity (weak samples)
+    q[:, 1] += np.linspace(0.0, 0.5, 61)
+    prof = manipulability_profile(q, jacobian, joint_names=names)
+    Js = np.array([jacobian(x) for x in q])
+    s, v = _singular_values_and_null(Js)
+    assert (s[:, -1] < 1e-6 * s[:, 0]).any()  # the weak (SVD) path is exercised
+    np.testing.assert_allclose(prof.sigma_max, s[:, 0], rtol=1e-12)
+    np.testing.assert_allclose(prof.sigma_min, s[:, -1], rtol=1e-9, atol=1e-14)
+    sign = np.sign(v[np.arange(len(v)), np.argmax(np.abs(v), axis=1)])
+    want = v * sign[:, None]
+    first = prof.null_direction_at(40)  # before the whole array is computed
+    np.testing.assert_array_equal(first, prof.null_direction[40])
+    np.testing.assert_allclose(prof.null_direction, want, atol=1e-12)
+    np.testing.assert_array_equal(prof.null_direction_at(-1), prof.null_direction[-1])
+    with pytest.raises(IndexError):
+        prof.null_direction_at(len(q))
+    given = ManipulabilityProfile(prof.joint_names, None, q, prof.manipulability, prof.sigma_min, prof.sigma_max,
+                                  want)
+    np.testing.assert_array_equal(given.null_direction_at(3), want[3])
+    with pytest.raises(ValueError, match="null_direction or"):
+        ManipulabilityProfile(prof.joint_names, None, q, prof.manipulability, prof.sigma_min, prof.sigma_max)
