@@ -5,9 +5,9 @@
 // argument conversion, a copy of the state into a numpy buffer and a GIL release (~3-4 us on a
 // 2.7 us check); here it reads the planner's list or a float64 array directly (~0.1 us).
 //
-// The calls hold the GIL while they run: Python threads cannot enter them at the same time. The
-// ctypes entry points release it, so a caller that also uses those from several threads serializes
-// both under its own lock (SphereBroadphaseChecker does).
+// check holds the GIL while it runs (a few microseconds); segment_between releases it around the
+// walk, as the ctypes entry points do: callers that use a model from several threads serialize
+// the calls under their own lock (SphereBroadphaseChecker does), as before.
 
 namespace {
 
@@ -117,8 +117,10 @@ PyObject* py_segment_between(PyObject*, PyObject* const* args, Py_ssize_t nargs)
   if (res == -1.0 && PyErr_Occurred()) return nullptr;
   const int start_valid = PyObject_IsTrue(args[5]);
   if (start_valid < 0) return nullptr;
-  int64_t checked = 0, n = 0;
-  const int64_t r = mpn_segment_between(m, a, b, dof, res, start_valid, q, &checked, &n);
+  int64_t checked = 0, n = 0, r = 0;
+  Py_BEGIN_ALLOW_THREADS  // a walk may take a millisecond: other Python threads run meanwhile
+  r = mpn_segment_between(m, a, b, dof, res, start_valid, q, &checked, &n);
+  Py_END_ALLOW_THREADS
   if (r < 0) return raise_last();
   return Py_BuildValue("(OLL)", r == 1 ? Py_True : Py_False, static_cast<long long>(checked),
                        static_cast<long long>(n));
