@@ -285,7 +285,9 @@ def test_mesh_scene_reads_its_meshes_from_the_cache_without_trimesh(tmp_path):
 
 def test_plan_command_with_the_compiled_checker_loads_no_numba_scipy_or_trimesh(tmp_path):
     """The start-up guard: a ``manipplan plan`` of the demo scene, with the compiled library there,
-    imports neither numba, scipy, trimesh nor matplotlib (a second run: the caches are warm)."""
+    imports neither numba, scipy, trimesh nor matplotlib, nor numpy.ma (which numpy 2's np.unique
+    and np.median import on first use: manipplan._arrays stands in), a second run: the caches
+    are warm."""
     import pytest
 
     from manipplan.collision import native
@@ -298,7 +300,8 @@ def test_plan_command_with_the_compiled_checker_loads_no_numba_scipy_or_trimesh(
     code = (
         "import sys; from manipplan import _lazy; _lazy.one_shot_process(); from manipplan.cli import main; "
         f"rc = main(['plan', {str(scene)!r}, '--quiet', '--json', {str(tmp_path / 'o.json')!r}]); "
-        "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'numba', 'scipy', 'trimesh', 'matplotlib', 'llvmlite'}); "
+        "heavy = sorted({m.split('.')[0] for m in sys.modules} & {'numba', 'scipy', 'trimesh', 'matplotlib', 'llvmlite'}"
+        " | ({'numpy.ma'} & set(sys.modules))); "
         "print(rc, heavy)"
     )
     for _ in range(2):

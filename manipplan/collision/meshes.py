@@ -8,6 +8,7 @@ from functools import cache
 
 import numpy as np
 
+from .._arrays import unique_sorted
 from ..errors import SceneError
 
 
@@ -166,7 +167,7 @@ def piece_points(V: np.ndarray, F: np.ndarray, depth: int = PIECE_DEPTH) -> list
     """The vertex sets of a mesh's pieces (see :class:`ConvexPieces`): every triangle's three
     vertices are in one of them."""
     C = V[F].mean(axis=1)
-    return [V[np.unique(F[grp].ravel())] for grp in _split_halves(C, np.arange(len(F)), depth)]
+    return [V[unique_sorted(F[grp])] for grp in _split_halves(C, np.arange(len(F)), depth)]
 
 
 def _loader_versions() -> tuple[str, str]:

@@ -16,6 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._arrays import unique_sorted
 from ..errors import PlanningError
 
 if TYPE_CHECKING:
@@ -84,7 +85,7 @@ class ControlPoints:
         pb = np.concatenate([idx for _k, idx in self.pairs]) if self.pairs else np.zeros(0, dtype=int)
         pk = np.concatenate([np.full(len(idx), k) for k, idx in self.pairs]) if self.pairs else pb.copy()
         self._by_kind = []
-        for kind in np.unique(self.kind[pk]) if len(pk) else []:
+        for kind in unique_sorted(self.kind[pk]) if len(pk) else []:
             sel = self.kind[pk] == kind
             b_, k_ = pb[sel], pk[sel]
             self._by_kind.append((int(kind), b_, k_, self.T[k_, :3, :3].copy(), self.T[k_, :3, 3].copy(),

@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._arrays import unique_sorted
 from ..errors import PlanningError
 from .grid_search import (  # the search over a built grid (also importable from here, as before)
     GridSearchResult,  # noqa: F401
@@ -206,7 +207,7 @@ class CSpaceGrid:
             if np.any(c < 0) or np.any(c >= shape):
                 continue
             cand.append(c)
-        cells = np.unique(np.ravel_multi_index(np.array(cand).T, self.shape))
+        cells = unique_sorted(np.ravel_multi_index(np.array(cand).T, self.shape))
         d = np.linalg.norm(self.sub_distance(self.centres(cells), q_sub[None, :]), axis=1)
         order = np.argsort(d, kind="stable")
         return cells[order][: k or None]

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from .._arrays import unique_sorted
 from ..planning.problem import Status
 
 if TYPE_CHECKING:
@@ -169,4 +170,4 @@ class TaskResult:
         n = max(2, int(math.ceil(self.duration * rate_hz)) + 1)
         ts = np.linspace(0.0, self.duration, n)
         bounds = [s.t_start for s in self.stages] + [self.duration]
-        return np.unique(np.concatenate([ts, bounds]))
+        return unique_sorted(np.concatenate([ts, bounds]))

@@ -36,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from manipplan._arrays import unique_sorted
 from manipplan.errors import TimingError
 from manipplan.timing.limits import LimitReport, _torques, _vector
 from manipplan.timing.options import TorqueFn
@@ -72,7 +73,7 @@ class JerkLimitedTrajectory(_SampledMixin):
             raise TimingError(f"time_scale must be finite and > 0, got {self.time_scale!r}")
         b = self.base
         stops = b.waypoint_times[b.waypoint_stops] if len(b.gridpoints) >= 2 else np.zeros(1)
-        stops = np.unique(np.concatenate([[0.0], stops, [b.duration]]))
+        stops = unique_sorted(np.concatenate([[0.0], stops, [b.duration]]))
         object.__setattr__(self, "_piece_t", stops)
         t, s, v, u = b._t, b.gridpoints, b.sd, b._u
         if len(t) >= 2:

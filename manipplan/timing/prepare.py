@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from manipplan._arrays import unique_sorted
 from manipplan.errors import TimingError
 from manipplan.timing.limits import _vector
 from manipplan.timing.options import TimingOptions, TorqueFn
@@ -123,7 +124,7 @@ def _make_grid(s_knots: np.ndarray, opts: TimingOptions, total: int | None) -> n
         frac = 0.5 ** np.arange(1, opts.end_refinement + 1)
         head = grid[0] + (grid[1] - grid[0]) * frac
         tail = grid[-1] - (grid[-1] - grid[-2]) * frac
-        grid = np.unique(np.concatenate([grid, head, tail]))
+        grid = unique_sorted(np.concatenate([grid, head, tail]))
     return grid
 
 

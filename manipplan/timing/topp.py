@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from manipplan._arrays import median
 from manipplan.errors import TimingError
 from manipplan.timing.limits import LimitReport, _torques, check_limits
 from manipplan.timing.options import TimingOptions, TorqueFn
@@ -179,7 +180,7 @@ def _stall(sd: np.ndarray) -> int | None:
     inner = sd[1:-1]
     if len(inner) == 0:
         return None
-    bad = np.flatnonzero(inner < 1e-2 * float(np.median(inner)))
+    bad = np.flatnonzero(inner < 1e-2 * median(inner))
     return int(bad[0]) + 1 if len(bad) else None
 
 

@@ -8,6 +8,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from manipplan._arrays import unique_sorted
 from manipplan.errors import TimingError
 from manipplan.timing.limits import _vector
 from manipplan.timing.options import CollisionFreeFn, TimingOptions, TorqueFn
@@ -317,7 +318,7 @@ class _Geometry:
 
 def _marked(prob: _Problem, segs: np.ndarray) -> np.ndarray:
     """The knot segments to bisect for the refused ones: they and their neighbours."""
-    marked = np.unique(np.concatenate([segs - 1, segs, segs + 1]))
+    marked = unique_sorted(np.concatenate([segs - 1, segs, segs + 1]))
     return marked[(marked >= 0) & (marked < len(prob.knots) - 1)]
 
 

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 
+from ..._arrays import unique_sorted
 from . import NativeUnavailable, tables
 
 # coal objects whose address (id()) was checked, kept alive so that the address stays theirs:
@@ -260,7 +261,7 @@ class NativeModel(_LibModel):
         none = (h1 == g1) & (h2 == g2)
         h1[none] = h2[none] = -1
         self._ok(self._lib.mpn_model_set_pair_hulls(self._h, len(g1), self._c(h1, i), self._c(h2, i), 1e-5))
-        used = np.unique(np.concatenate([g1[~none], g2[~none]])) if len(g1) else np.zeros(0, dtype=i)
+        used = unique_sorted(np.concatenate([g1[~none], g2[~none]])) if len(g1) else np.zeros(0, dtype=i)
         self._piece_candidates = [int(k) for k in used if hulls[int(k)] is not None]
         return int((~none).sum())
 

@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..._arrays import unique_rows, unique_sorted
+
 
 def scene_mesh_arrays(checker, k: int) -> tuple[np.ndarray, np.ndarray] | None:  # noqa: ANN001
     """(V, F) a scene body's mesh (world obstacle or attached object) geometry k was built from
@@ -68,7 +70,7 @@ def _witness_points(go, convex_hull, convex_pieces, arrays) -> np.ndarray:  # no
         return np.zeros((0, 3))
     pieces = convex_pieces(go, arrays)
     if pieces is not None:
-        P = np.unique(np.concatenate(pieces.hull_points()), axis=0)
+        P = unique_rows(np.concatenate(pieces.hull_points()))
     else:
         try:
             hull = np.asarray(convex_hull(g).points(), dtype=float).reshape(-1, 3)
@@ -80,8 +82,8 @@ def _witness_points(go, convex_hull, convex_pieces, arrays) -> np.ndarray:  # no
         else:
             F = np.array([tuple(g.tri_indices(i)[j] for j in range(3)) for i in range(g.num_tris)],
                          dtype=np.int64).reshape(-1, 3)
-        used = {tuple(v) for v in V[np.unique(F)]}
-        P = np.unique(np.array([p for p in hull if tuple(p) in used], dtype=float).reshape(-1, 3), axis=0)
+        used = {tuple(v) for v in V[unique_sorted(F)]}
+        P = unique_rows(np.array([p for p in hull if tuple(p) in used], dtype=float).reshape(-1, 3))
     if len(P) > WITNESS_MAX:
         P = P[np.linspace(0, len(P) - 1, WITNESS_MAX).round().astype(int)]
     return np.ascontiguousarray(P)

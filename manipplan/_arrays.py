@@ -1,0 +1,43 @@
+"""Small array helpers that keep heavy numpy submodules out of a one-shot process."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def unique_sorted(a: np.ndarray) -> np.ndarray:
+    """``np.unique(a)`` of an array of numbers without NaN (flattened): its distinct values in
+    increasing order. numpy 2's ``np.unique`` asks ``np.ma.is_masked``, which imports
+    ``numpy.ma`` (40-60 ms of a ``manipplan plan`` process's start-up) on first use."""
+    s = np.sort(np.asarray(a).ravel())
+    if s.size < 2:
+        return s
+    keep = np.empty(s.size, dtype=bool)
+    keep[0] = True
+    np.not_equal(s[1:], s[:-1], out=keep[1:])
+    return s[keep]
+
+
+def unique_rows(a: np.ndarray) -> np.ndarray:
+    """``np.unique(a, axis=0)`` of a 2-D array of numbers without NaN: its distinct rows in
+    lexicographic order (first column first), without ``numpy.ma`` (see :func:`unique_sorted`)."""
+    a = np.asarray(a)
+    if a.ndim != 2:
+        raise ValueError(f"unique_rows: expected a 2-D array, got shape {a.shape}")
+    if len(a) < 2:
+        return a.copy()
+    s = a[np.lexsort(a.T[::-1])]
+    keep = np.empty(len(s), dtype=bool)
+    keep[0] = True
+    np.any(s[1:] != s[:-1], axis=1, out=keep[1:])
+    return s[keep]
+
+
+def median(a: np.ndarray) -> float:
+    """``float(np.median(a))`` of a non-empty array of numbers without NaN (the mean of the two
+    middle values for an even count), without ``numpy.ma`` (see :func:`unique_sorted`)."""
+    s = np.sort(np.asarray(a, dtype=float).ravel())
+    n = len(s)
+    if n == 0:
+        raise ValueError("median of an empty array")
+    return float(s[n // 2]) if n % 2 else float((s[n // 2 - 1] + s[n // 2]) / 2.0)
