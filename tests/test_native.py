@@ -153,6 +153,9 @@ exit 1
     assert len(calls) == 2 and "-DMPN_PYTHON" in calls[0] and "-DMPN_PYTHON" not in calls[1]
     assert f"-I{tc.python}" not in calls[1].split()
     assert not list((tmp_path / "native").glob("*.failed"))
+    assert "without the CPython module" in st.reason
+    (log_file,) = (tmp_path / "native").glob("*.nomodule")
+    assert "Python.h:1: error: broken" in log_file.read_text()
 
 
 def test_pair_distances_match_pin_compute_distance(lib, mbm_dir, panda):

@@ -192,6 +192,7 @@ def build(force: bool = False) -> Status:
             r = subprocess.run(cmd, capture_output=True, text=True, timeout=900)
         except (OSError, subprocess.TimeoutExpired) as exc:
             r = subprocess.CompletedProcess(cmd, 1, "", str(exc))
+        without = ""
         if r.returncode != 0 and "-DMPN_PYTHON" in cmd:
             # the CPython module is an optional speed-up: without it, the ctypes calls serve
             plain = [c for c in cmd if c != "-DMPN_PYTHON" and c != f"-I{tc.python}"]
@@ -200,6 +201,9 @@ def build(force: bool = False) -> Status:
             except (OSError, subprocess.TimeoutExpired) as exc:
                 r2 = subprocess.CompletedProcess(plain, 1, "", str(exc))
             if r2.returncode == 0:
+                log = target.with_suffix(".nomodule")  # why the module could not be built
+                log.write_text(" ".join(cmd) + "\n" + (r.stderr or r.stdout)[-20000:])
+                without = f" (without the CPython module; log: {log})"
                 r = r2
         if r.returncode != 0:
             Path(tmp).unlink(missing_ok=True)
@@ -208,7 +212,7 @@ def build(force: bool = False) -> Status:
             raise NativeUnavailable(f"building the compiled checker failed (log: {failed}): {first}")
         os.replace(tmp, target)
         failed.unlink(missing_ok=True)
-        return Status(True, str(target), f"built in {time.perf_counter() - t0:.1f} s")
+        return Status(True, str(target), f"built in {time.perf_counter() - t0:.1f} s{without}")
 
 
 def _remove_stale_tmp(folder: Path, age_s: float = 1800.0) -> None:
