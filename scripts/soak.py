@@ -201,6 +201,7 @@ def run_task(task: Task) -> dict[str, Any]:
         problem, vs, acc, out["label"] = _mbm_problem(task) if task.kind == "mbm" else _random_problem(task)
         res = run(problem, PipelineOptions(independent_check=False, velocity_scaling=vs, acceleration_scaling=acc))
         out["status"] = res.status.value
+        out["message"] = res.message
         if res.trajectory is not None:
             out["checked"] = True
             out["invalid"], out["fcl_false_positives"] = _recheck(problem, res.trajectory, vs, acc)
@@ -343,6 +344,9 @@ def main(argv: list[str] | None = None) -> int:
     for k, c in by_kind.items():
         if c:
             print(f"  {k}: " + ", ".join(f"{s} {v}" for s, v in c.most_common()))
+    refused = [r for r in results if r["status"] in ("timing_failed", "approximate", "invalid_path")]
+    for r in refused[:20]:  # what the library said when it returned no trajectory (not errors)
+        print(f"  refused {r['label']}: {r['status']}: {str(r.get('message', ''))[:160]}")
     print(f"trajectories re-checked (python-fcl collisions at <= 0.01 rad steps, limits at 1 kHz, ends): {checked}")
     fp = [r for r in results if r.get("fcl_false_positives")]
     print(f"python-fcl sphere-vs-mesh false positives overruled (settled in FclChecker): {sum(r['fcl_false_positives'] for r in fp)} "

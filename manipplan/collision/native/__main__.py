@@ -35,7 +35,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"manipplan native checker: unavailable: {exc}", file=sys.stderr)
         return 1
     if not args.background:
-        print(f"manipplan native checker: {st.path} ({st.reason})")
+        from . import fast
+
+        off = os.environ.get("MANIPPLAN_NATIVE_FAST", "1") == "0"
+        calls = "its CPython module" if fast() is not None else \
+            f"ctypes ({'MANIPPLAN_NATIVE_FAST=0' if off else 'the library has no CPython module'})"
+        print(f"manipplan native checker: {st.path} ({st.reason}); per-state calls through {calls}")
     return 0
 
 
