@@ -76,6 +76,18 @@ Model* model_of(PyObject* h, Py_ssize_t dof) {
   return m;
 }
 
+// The model and dof of a call whose first two arguments are (handle, dof), given `want`
+// arguments in all: nullptr with a Python error set otherwise (`usage` for a wrong count).
+Model* model_args(PyObject* const* args, Py_ssize_t nargs, Py_ssize_t want, const char* usage, Py_ssize_t& dof) {
+  if (nargs != want) {
+    PyErr_SetString(PyExc_TypeError, usage);
+    return nullptr;
+  }
+  dof = PyLong_AsSsize_t(args[1]);
+  if (dof == -1 && PyErr_Occurred()) return nullptr;
+  return model_of(args[0], dof);
+}
+
 PyObject* raise_last() {
   PyErr_SetString(g_py_error ? g_py_error : PyExc_RuntimeError, g_error.c_str());
   return nullptr;
@@ -83,13 +95,8 @@ PyObject* raise_last() {
 
 // check(handle, dof, q) -> bool: mpn_check on q (the planes off, as there).
 PyObject* py_check(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
-  if (nargs != 3) {
-    PyErr_SetString(PyExc_TypeError, "check(handle, dof, q)");
-    return nullptr;
-  }
-  const Py_ssize_t dof = PyLong_AsSsize_t(args[1]);
-  if (dof == -1 && PyErr_Occurred()) return nullptr;
-  Model* m = model_of(args[0], dof);
+  Py_ssize_t dof = 0;
+  Model* m = model_args(args, nargs, 3, "check(handle, dof, q)", dof);
   if (!m) return nullptr;
   double q[MAX_DOF];
   if (!read_q(args[2], dof, q)) return nullptr;
@@ -103,13 +110,8 @@ PyObject* py_check(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
 // segment_between(handle, dof, a, b, resolution, start_valid) -> (free, states checked, steps n):
 // mpn_segment_between.
 PyObject* py_segment_between(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
-  if (nargs != 6) {
-    PyErr_SetString(PyExc_TypeError, "segment_between(handle, dof, a, b, resolution, start_valid)");
-    return nullptr;
-  }
-  const Py_ssize_t dof = PyLong_AsSsize_t(args[1]);
-  if (dof == -1 && PyErr_Occurred()) return nullptr;
-  Model* m = model_of(args[0], dof);
+  Py_ssize_t dof = 0;
+  Model* m = model_args(args, nargs, 6, "segment_between(handle, dof, a, b, resolution, start_valid)", dof);
   if (!m) return nullptr;
   double a[MAX_DOF], b[MAX_DOF], q[MAX_DOF];
   if (!read_q(args[2], dof, a) || !read_q(args[3], dof, b)) return nullptr;
