@@ -141,8 +141,10 @@ class ManipulabilityProfile:
     """Per-sample manipulability measures, (M,) or (M, n) arrays.
 
     ``null_direction`` (M, n), the unit right singular vector of ``sigma_min`` at each sample, is
-    given, or computed from the samples' ``jacobians`` (M, m, n) on first use: a report needs it
-    at one sample (:meth:`null_direction_at`), and the eigenvectors cost twice the values."""
+    given, or computed on first use from ``jacobians(Q (k, n)) -> (k, m, n)``, the Jacobians the
+    values came from (evaluated again then, rather than kept: six times the samples' size): a
+    report needs it at one sample (:meth:`null_direction_at`), and the eigenvectors cost twice the
+    values."""
 
     joint_names: tuple[str, ...]
     t: np.ndarray | None  # [s] sample times (None for bare configuration samples)
@@ -151,11 +153,12 @@ class ManipulabilityProfile:
     sigma_min: np.ndarray  # (M,)
     sigma_max: np.ndarray  # (M,)
     _null: np.ndarray | None = field(default=None, init=False, repr=False)  # null_direction, once computed
-    _jacobians: np.ndarray | None = field(default=None, init=False, repr=False)  # (M, m, n)
+    _jacobians: Callable[[np.ndarray], np.ndarray] | None = field(default=None, init=False, repr=False)
 
     def __init__(self, joint_names: tuple[str, ...], t: np.ndarray | None, q: np.ndarray,
                  manipulability: np.ndarray, sigma_min: np.ndarray, sigma_max: np.ndarray,
-                 null_direction: np.ndarray | None = None, *, jacobians: np.ndarray | None = None) -> None:
+                 null_direction: np.ndarray | None = None, *,
+                 jacobians: Callable[[np.ndarray], np.ndarray] | None = None) -> None:
         if null_direction is None and jacobians is None:
             raise ValueError("ManipulabilityProfile needs null_direction or the samples' jacobians")
         for k, v in (("joint_names", joint_names), ("t", t), ("q", q), ("manipulability", manipulability),
@@ -168,7 +171,7 @@ class ManipulabilityProfile:
         """(M, n) unit right singular vector of sigma_min at each sample (sign: its largest entry
         positive)."""
         if self._null is None:
-            object.__setattr__(self, "_null", _null_directions(self._jacobians))
+            object.__setattr__(self, "_null", _null_directions(self._jacobians(self.q)))  # type: ignore[misc]
         return self._null  # type: ignore[return-value]
 
     def null_direction_at(self, i: int) -> np.ndarray:
@@ -176,7 +179,7 @@ class ManipulabilityProfile:
         if self._null is not None:
             return self._null[i]  # type: ignore[no-any-return]
         i = range(len(self.manipulability))[i]  # a negative index, as numpy's; IndexError past the end
-        return _null_directions(self._jacobians[i:i + 1])[0]  # type: ignore[index]
+        return _null_directions(self._jacobians(self.q[i:i + 1]))[0]  # type: ignore[misc]
 
     @property
     def condition(self) -> np.ndarray:
@@ -233,35 +236,40 @@ def manipulability_profile(
     """
     t, q, names = _samples(traj_or_q, rate_hz, joint_names)
     n = q.shape[1]
-    jac = []
-    if jacobians_fn is not None:  # all samples in one call
-        try:
-            jac = list(np.asarray(jacobians_fn(q), dtype=float))
-        except Exception as exc:
-            raise SingularityError(f"jacobians_fn(q (M, n)) failed: {exc}") from exc
-        if len(jac) != len(q) or any(J.ndim != 2 or J.shape[1] != n for J in jac[:1]):
-            raise SingularityError(f"jacobians_fn must return {len(q)} (m, {n}) Jacobians")
-    for k in range(len(q) if jacobians_fn is None else 0):
-        try:
-            J = np.asarray(jacobian_fn(q[k]), dtype=float)
-        except Exception as exc:
-            raise SingularityError(f"jacobian_fn(q) failed at sample {k}: {exc}") from exc
-        if J.ndim != 2 or J.shape[1] != n:
-            raise SingularityError(
-                f"jacobian_fn(q) must return an (m, {n}) array, got shape {J.shape}"
-            )
-        jac.append(J)
-    Js = np.stack(jac)
-    if task_rows is not None:
-        rows = list(task_rows)
-        if not rows or any(not 0 <= r < Js.shape[1] for r in rows):
-            raise SingularityError(
-                f"task_rows {rows} out of range for a Jacobian with {Js.shape[1]} rows"
-            )
-        Js = Js[:, rows, :]
-    if not np.all(np.isfinite(Js)):
-        raise SingularityError("jacobian_fn returned non-finite values")
-    s = _singular_values(Js)
+
+    def jacobians_of(Q: np.ndarray) -> np.ndarray:
+        """(M, m, n) Jacobians (the task rows) of the rows of Q, checked."""
+        jac = []
+        if jacobians_fn is not None:  # all samples in one call
+            try:
+                jac = list(np.asarray(jacobians_fn(Q), dtype=float))
+            except Exception as exc:
+                raise SingularityError(f"jacobians_fn(q (M, n)) failed: {exc}") from exc
+            if len(jac) != len(Q) or any(J.ndim != 2 or J.shape[1] != n for J in jac[:1]):
+                raise SingularityError(f"jacobians_fn must return {len(Q)} (m, {n}) Jacobians")
+        for k in range(len(Q) if jacobians_fn is None else 0):
+            try:
+                J = np.asarray(jacobian_fn(Q[k]), dtype=float)
+            except Exception as exc:
+                raise SingularityError(f"jacobian_fn(q) failed at sample {k}: {exc}") from exc
+            if J.ndim != 2 or J.shape[1] != n:
+                raise SingularityError(
+                    f"jacobian_fn(q) must return an (m, {n}) array, got shape {J.shape}"
+                )
+            jac.append(J)
+        Js = np.stack(jac)
+        if task_rows is not None:
+            rows = list(task_rows)
+            if not rows or any(not 0 <= r < Js.shape[1] for r in rows):
+                raise SingularityError(
+                    f"task_rows {rows} out of range for a Jacobian with {Js.shape[1]} rows"
+                )
+            Js = Js[:, rows, :]
+        if not np.all(np.isfinite(Js)):
+            raise SingularityError("jacobian_fn returned non-finite values")
+        return Js  # type: ignore[no-any-return]
+
+    s = _singular_values(jacobians_of(q))
     return ManipulabilityProfile(
         joint_names=names,
         t=t,
@@ -269,7 +277,7 @@ def manipulability_profile(
         manipulability=np.prod(s, axis=1),
         sigma_min=s[:, -1].copy(),
         sigma_max=s[:, 0].copy(),
-        jacobians=Js,
+        jacobians=jacobians_of,
     )
 
 
@@ -499,7 +507,7 @@ def robot_jacobians(robot: Any, frame: str | None = None) -> Callable[[np.ndarra
     model, data = robot.model, robot.data
     from .collision import native
 
-    km = native.kinematics_for(robot) if native.library() is not None else None
+    km = native.kinematics_for(robot)
     if km is not None:  # the compiled FK's Jacobians, all samples in one call (the same, to round-off)
         fr = model.frames[fid]
         joint, local = int(fr.parentJoint), np.array(fr.placement.translation, dtype=float)

@@ -256,6 +256,8 @@ def test_null_directions_on_demand_are_the_eager_ones(ur5):
     np.testing.assert_allclose(prof.sigma_min, s[:, -1], rtol=1e-9, atol=1e-14)
     sign = np.sign(v[np.arange(len(v)), np.argmax(np.abs(v), axis=1)])
     want = v * sign[:, None]
+    # the profile keeps no (M, m, n) Jacobians (six times the samples' size): it evaluates them again
+    assert not any(isinstance(v, np.ndarray) and v.ndim == 3 for v in vars(prof).values())
     first = prof.null_direction_at(40)  # before the whole array is computed
     np.testing.assert_array_equal(first, prof.null_direction[40])
     np.testing.assert_allclose(prof.null_direction, want, atol=1e-12)
