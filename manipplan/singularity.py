@@ -242,10 +242,10 @@ def manipulability_profile(
         jac = []
         if jacobians_fn is not None:  # all samples in one call
             try:
-                jac = list(np.asarray(jacobians_fn(Q), dtype=float))
+                batch = np.asarray(jacobians_fn(Q), dtype=float)
             except Exception as exc:
                 raise SingularityError(f"jacobians_fn(q (M, n)) failed: {exc}") from exc
-            if len(jac) != len(Q) or any(J.ndim != 2 or J.shape[1] != n for J in jac[:1]):
+            if batch.ndim != 3 or len(batch) != len(Q) or batch.shape[2] != n:
                 raise SingularityError(f"jacobians_fn must return {len(Q)} (m, {n}) Jacobians")
         for k in range(len(Q) if jacobians_fn is None else 0):
             try:
@@ -257,7 +257,7 @@ def manipulability_profile(
                     f"jacobian_fn(q) must return an (m, {n}) array, got shape {J.shape}"
                 )
             jac.append(J)
-        Js = np.stack(jac)
+        Js = batch if jacobians_fn is not None else np.stack(jac)
         if task_rows is not None:
             rows = list(task_rows)
             if not rows or any(not 0 <= r < Js.shape[1] for r in rows):

@@ -269,3 +269,20 @@ def test_null_directions_on_demand_are_the_eager_ones(ur5):
     np.testing.assert_array_equal(given.null_direction_at(3), want[3])
     with pytest.raises(ValueError, match="null_direction or"):
         ManipulabilityProfile(prof.joint_names, None, q, prof.manipulability, prof.sigma_min, prof.sigma_max)
+
+
+def test_a_bad_jacobians_fn_is_a_clear_error(panda):
+    """jacobians_fn returning the wrong shape, or raising, is a SingularityError naming it."""
+    from manipplan.singularity import SingularityError, manipulability_profile, robot_jacobians
+
+    q = np.random.default_rng(2).uniform(panda.lower, panda.upper, (5, panda.dof))
+    good = robot_jacobians(panda)
+    for bad in (lambda Q: good(Q)[:-1], lambda Q: good(Q)[:, :, :-1], lambda Q: good(Q)[0]):
+        with pytest.raises(SingularityError, match=r"jacobians_fn must return 5 \(m, 7\) Jacobians"):
+            manipulability_profile(q, panda.jacobian, joint_names=panda.joint_names, jacobians_fn=bad)
+
+    def boom(Q):
+        raise RuntimeError("no kinematics")
+
+    with pytest.raises(SingularityError, match="jacobians_fn.*failed: no kinematics"):
+        manipulability_profile(q, panda.jacobian, joint_names=panda.joint_names, jacobians_fn=boom)
