@@ -382,6 +382,61 @@ def test_module_calls_answer_as_the_ctypes_calls(lib, mbm_dir, panda):
         fm.segment_between(h, d, Q[0], Q[1], 0.0, False)
 
 
+def test_indexed_calls_read_ompl_states(lib, mbm_dir, panda):
+    """``indexed`` (mpn_python.hpp) reads a state as q[0] .. q[dof-1]: OMPL's RealVectorStates
+    (the planner bridge's callbacks, ``SphereBroadphaseChecker.indexed_calls``) get the same
+    verdicts as their values as a list, are counted in ``n_checks``, an item that is no number
+    is a TypeError; after a held joint changes, the calls go through the rebuilt model."""
+    from ompl import base as ob
+
+    from manipplan.resolve import mbm_pairs, problem_from_moveit
+    from manipplan.scene import load_moveit
+
+    fm = native.fast()
+    if fm is None:
+        pytest.skip("the library was built without Python's headers (the ctypes calls serve)")
+    sc, rq = mbm_pairs(mbm_dir / "panda" / "box")[0]
+    prob = problem_from_moveit(load_moveit(sc, rq), panda, time_limit=1.0)
+    chk = make_checker(prob.robot, prob.scene, "coal")
+    calls = chk.indexed_calls()
+    assert calls is not None, chk.native_reason
+    state_valid, motion_valid = calls
+    d = prob.robot.dof
+    space = ob.RealVectorStateSpace(d)
+    si = ob.SpaceInformation(space)
+
+    def state(q):  # noqa: ANN001, ANN202
+        s = si.allocState()
+        for i, v in enumerate(q):
+            s[i] = float(v)
+        return s
+
+    rng = np.random.default_rng(5)
+    Q = _states(prob.robot, rng, 200)
+    want = [chk.is_valid(q.tolist()) for q in Q]
+    assert 20 < sum(want) < len(Q) - 20
+    n0 = chk.n_checks
+    assert [state_valid(state(q)) for q in Q] == want
+    assert chk.n_checks == n0 + len(Q)
+    free = [i for i, w in enumerate(want) if w]
+    for i, j in zip(free[:30], free[30:60], strict=True):
+        a, b = Q[i], Q[i] + 0.3 * (Q[j] - Q[i])
+        assert motion_valid(state(a), state(b), 0.03) == chk.segment_valid(a, b, 0.03, start_valid=True)
+    h = chk.native._h
+    assert fm.check(h, d, Q[0].tolist(), True) == want[0]  # a list read by index: the same
+    with pytest.raises(TypeError):
+        fm.check(h, d, ["a"] * d, True)
+    # a held joint changed (set_fixed_joints): the calls answer with the rebuilt model
+    robot = prob.robot
+    held = [n for n in robot.fixed_joint_names if n not in robot.mimic]
+    assert held, "the Panda holds its finger joints"
+    v0 = chk._held_version
+    robot.set_fixed_joints({held[0]: 0.01})
+    got = [state_valid(state(q)) for q in Q[:40]]
+    assert chk._held_version == robot.held_version != v0  # the checker rebuilt its model
+    assert got == [chk.is_valid(q.tolist()) for q in Q[:40]]
+
+
 @pytest.mark.parametrize("name", ["panda", "kinova", "ur5", "torso"])
 def test_compiled_fk_matches_pinocchio(lib, name, tmp_path):
     """Both compiled FKs (fk_into, which the certified search shares with the Python search, and

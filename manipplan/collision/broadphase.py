@@ -27,7 +27,9 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from types import ModuleType
+from typing import Any
 
 import numpy as np
 
@@ -202,6 +204,46 @@ class SphereBroadphaseChecker(CoalChecker):
                 self._n_free += 1
                 return True
             return self._exact(q, buf[:c].copy())
+
+    def indexed_calls(self) -> tuple[Callable[[Any], bool], Callable[[Any, Any, float], bool]] | None:
+        """``(is_valid(state), segment_valid(a, b, resolution))`` for a planner whose states hold
+        exactly ``robot.dof`` values read as ``state[0]`` .. ``state[dof - 1]`` (the OMPL wheel's
+        RealVectorState: a slice of it, a new list, costs ~2 us a state): the compiled library's
+        module reads them itself (``indexed``, mpn_python.hpp). ``segment_valid`` assumes ``a``
+        valid (a motion's start, as OMPL's motion validators do). Counted in ``n_checks`` and under
+        the checker's lock, as :meth:`is_valid` / :meth:`segment_valid`; after a held joint changed
+        (``Robot.set_fixed_joints``) both go through those methods, which rebuild the model. None
+        without the library's module, or while states are recorded (``record``)."""
+        with self._lock:
+            self._sync()
+            nat = self.native
+            if nat is None or nat._fast_check is None or nat._fast_between is None or self.record is not None:
+                return None
+            check, between, h, dof, lock = nat._fast_check, nat._fast_between, nat._h, nat.dof, self._lock
+            robot, version = self.robot, self._held_version
+            held = hasattr(robot, "held_version")
+
+        def values(state: Any) -> list[float]:  # noqa: ANN401
+            return [float(state[i]) for i in range(dof)]
+
+        def is_valid(state: Any) -> bool:  # noqa: ANN401
+            if held and robot.held_version != version:
+                return self.is_valid(values(state))
+            with lock:
+                self.n_checks += 1
+                return check(h, dof, state, True)
+
+        def segment_valid(a: Any, b: Any, resolution: float) -> bool:  # noqa: ANN401
+            if held and robot.held_version != version:
+                return self.segment_valid(values(a), values(b), resolution, start_valid=True)
+            with lock:
+                free, checked, _ = between(h, dof, a, b, resolution, True, True)
+                self.n_checks += checked
+                return free
+
+        # the closures hold `nat`'s handle: keep the model alive as long as they are
+        is_valid.model = segment_valid.model = nat  # type: ignore[attr-defined]
+        return is_valid, segment_valid
 
     def is_valid_batch(self, Q: np.ndarray) -> np.ndarray:
         Q = np.atleast_2d(np.asarray(Q, dtype=float))

@@ -198,31 +198,45 @@ class OmplBridge:
             bridge.n_valid += 1
             return bool(checker.is_valid(q))
 
-        # the callbacks run for every state and motion the planner checks: for the plain joint box
-        # (no continuous joint) the state's values are read in one slice, without to_np's dispatch
-        to_np = bridge.to_np if self.compound else (lambda s: np.array(s[0:n]))
-
-        def is_valid(state: Any) -> bool:
-            bridge.n_valid += 1
-            return bool(checker.is_valid(to_np(state)))
-
-        seg = getattr(checker, "segment_valid", None)
         from ..collision.broadphase import SphereBroadphaseChecker
 
-        if isinstance(checker, SphereBroadphaseChecker):
-            # OMPL's motion validators may assume the motion's start valid (it is a tree vertex
-            # or a checked state): the compiled walk skips it
-            seg = functools.partial(checker.segment_valid, start_valid=True)
-            if not self.compound:
-                # it takes the states' values as they come (lists): no arrays built per call
-                to_np = lambda s: s[0:n]  # noqa: E731
+        # the callbacks run for every state and motion the planner checks: the compiled checker
+        # reads the values out of OMPL's states itself (states of this n-dimensional joint box)
+        fast = checker.indexed_calls() if isinstance(checker, SphereBroadphaseChecker) and not self.compound else None
+        if fast is not None:
+            state_valid, motion_valid = fast
 
-        class _Motion(ob.MotionValidator):  # type: ignore[misc, name-defined]
-            def checkMotion(self, s1: Any, s2: Any, *args: Any) -> bool:  # noqa: N802
-                bridge.n_motion += 1
-                if seg is not None:  # compiled: the whole segment in one call
-                    return bool(seg(to_np(s1), to_np(s2), res))
-                return walk_segment(robot, is_valid_np, to_np(s1), to_np(s2), res)
+            def is_valid(state: Any) -> bool:
+                bridge.n_valid += 1
+                return state_valid(state)
+
+            class _Motion(ob.MotionValidator):  # type: ignore[misc, name-defined]
+                def checkMotion(self, s1: Any, s2: Any, *args: Any) -> bool:  # noqa: N802
+                    # OMPL's motion validators may assume the motion's start valid (a tree vertex
+                    # or a checked state): the compiled walk skips it
+                    bridge.n_motion += 1
+                    return motion_valid(s1, s2, res)
+        else:
+            # for the plain joint box (no continuous joint) the state's values are read in one
+            # slice, without to_np's dispatch
+            to_np = bridge.to_np if self.compound else (lambda s: np.array(s[0:n]))
+
+            def is_valid(state: Any) -> bool:
+                bridge.n_valid += 1
+                return bool(checker.is_valid(to_np(state)))
+
+            seg = getattr(checker, "segment_valid", None)
+            if isinstance(checker, SphereBroadphaseChecker):
+                seg = functools.partial(checker.segment_valid, start_valid=True)  # (as above)
+                if not self.compound:  # it takes the states' values as they come: no arrays per call
+                    to_np = lambda s: s[0:n]  # noqa: E731
+
+            class _Motion(ob.MotionValidator):  # type: ignore[misc, name-defined, no-redef]
+                def checkMotion(self, s1: Any, s2: Any, *args: Any) -> bool:  # noqa: N802
+                    bridge.n_motion += 1
+                    if seg is not None:  # compiled: the whole segment in one call
+                        return bool(seg(to_np(s1), to_np(s2), res))
+                    return walk_segment(robot, is_valid_np, to_np(s1), to_np(s2), res)
 
         si.setStateValidityChecker(is_valid)
         self._mv = _Motion(si)

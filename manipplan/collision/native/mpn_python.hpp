@@ -8,6 +8,12 @@
 // check holds the GIL while it runs (a few microseconds); segment_between releases it around the
 // walk, as the ctypes entry points do: callers that use a model from several threads serialize
 // the calls under their own lock (SphereBroadphaseChecker does), as before.
+//
+// Both take an optional last argument `indexed`: true reads q as q[0] .. q[dof-1] (one
+// __getitem__ each, ~0.07 us) instead of as a sequence: the OMPL wheel's RealVectorState has only
+// __getitem__ (a slice of it, a new list, costs ~2 us) and does not bound its index, so the
+// caller guarantees that q holds dof values (the planner bridge: a state of its dof-dimensional
+// space).
 
 namespace {
 
@@ -55,6 +61,22 @@ bool read_q(PyObject* o, Py_ssize_t dof, double* out) {
   return ok;
 }
 
+// q[0] .. q[dof-1] of `o` into out (see `indexed` above: o must hold dof values).
+bool read_q_indexed(PyObject* o, Py_ssize_t dof, double* out) {
+  for (Py_ssize_t i = 0; i < dof; ++i) {
+    PyObject* k = PyLong_FromSsize_t(i);  // a cached small int
+    if (!k) return false;
+    PyObject* x = PyObject_GetItem(o, k);
+    Py_DECREF(k);
+    if (!x) return false;
+    const double v = PyFloat_CheckExact(x) ? PyFloat_AS_DOUBLE(x) : PyFloat_AsDouble(x);
+    Py_DECREF(x);
+    if (v == -1.0 && PyErr_Occurred()) return false;
+    out[i] = v;
+  }
+  return true;
+}
+
 constexpr Py_ssize_t MAX_DOF = 512;  // the calls' state buffers are on the stack
 
 // The model of handle `h` (an int), ready, with dof in [1, MAX_DOF].
@@ -77,15 +99,27 @@ Model* model_of(PyObject* h, Py_ssize_t dof) {
 }
 
 // The model and dof of a call whose first two arguments are (handle, dof), given `want`
-// arguments in all: nullptr with a Python error set otherwise (`usage` for a wrong count).
-Model* model_args(PyObject* const* args, Py_ssize_t nargs, Py_ssize_t want, const char* usage, Py_ssize_t& dof) {
-  if (nargs != want) {
+// arguments and optionally `indexed` after them: nullptr with a Python error set otherwise
+// (`usage` for a wrong count).
+Model* model_args(PyObject* const* args, Py_ssize_t nargs, Py_ssize_t want, const char* usage, Py_ssize_t& dof,
+                  bool& indexed) {
+  if (nargs != want && nargs != want + 1) {
     PyErr_SetString(PyExc_TypeError, usage);
     return nullptr;
+  }
+  indexed = false;
+  if (nargs == want + 1) {
+    const int t = PyObject_IsTrue(args[want]);
+    if (t < 0) return nullptr;
+    indexed = t == 1;
   }
   dof = PyLong_AsSsize_t(args[1]);
   if (dof == -1 && PyErr_Occurred()) return nullptr;
   return model_of(args[0], dof);
+}
+
+bool read_arg(PyObject* o, Py_ssize_t dof, double* out, bool indexed) {
+  return indexed ? read_q_indexed(o, dof, out) : read_q(o, dof, out);
 }
 
 PyObject* raise_last() {
@@ -93,13 +127,14 @@ PyObject* raise_last() {
   return nullptr;
 }
 
-// check(handle, dof, q) -> bool: mpn_check on q (the planes off, as there).
+// check(handle, dof, q[, indexed]) -> bool: mpn_check on q (the planes off, as there).
 PyObject* py_check(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
   Py_ssize_t dof = 0;
-  Model* m = model_args(args, nargs, 3, "check(handle, dof, q)", dof);
+  bool indexed = false;
+  Model* m = model_args(args, nargs, 3, "check(handle, dof, q[, indexed])", dof, indexed);
   if (!m) return nullptr;
   double q[MAX_DOF];
-  if (!read_q(args[2], dof, q)) return nullptr;
+  if (!read_arg(args[2], dof, q, indexed)) return nullptr;
   m->planes = false;
   const int64_t r = guarded([&] { return int64_t(check_state(*m, q)); });
   m->planes = true;
@@ -107,14 +142,16 @@ PyObject* py_check(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
   return PyBool_FromLong(r);
 }
 
-// segment_between(handle, dof, a, b, resolution, start_valid) -> (free, states checked, steps n):
-// mpn_segment_between.
+// segment_between(handle, dof, a, b, resolution, start_valid[, indexed]) -> (free, states checked,
+// steps n): mpn_segment_between.
 PyObject* py_segment_between(PyObject*, PyObject* const* args, Py_ssize_t nargs) {
   Py_ssize_t dof = 0;
-  Model* m = model_args(args, nargs, 6, "segment_between(handle, dof, a, b, resolution, start_valid)", dof);
+  bool indexed = false;
+  Model* m = model_args(args, nargs, 6, "segment_between(handle, dof, a, b, resolution, start_valid[, indexed])", dof,
+                        indexed);
   if (!m) return nullptr;
   double a[MAX_DOF], b[MAX_DOF], q[MAX_DOF];
-  if (!read_q(args[2], dof, a) || !read_q(args[3], dof, b)) return nullptr;
+  if (!read_arg(args[2], dof, a, indexed) || !read_arg(args[3], dof, b, indexed)) return nullptr;
   const double res = PyFloat_AsDouble(args[4]);
   if (res == -1.0 && PyErr_Occurred()) return nullptr;
   const int start_valid = PyObject_IsTrue(args[5]);
@@ -140,10 +177,10 @@ PyObject* py_abi(PyObject*, PyObject*) { return PyLong_FromLongLong(mpn_abi_vers
 
 PyMethodDef py_methods[] = {
     {"check", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(py_check)), METH_FASTCALL,
-     "check(handle, dof, q) -> bool: q collision-free (mpn_check)"},
+     "check(handle, dof, q[, indexed]) -> bool: q collision-free (mpn_check)"},
     {"segment_between", reinterpret_cast<PyCFunction>(reinterpret_cast<void (*)(void)>(py_segment_between)),
      METH_FASTCALL,
-     "segment_between(handle, dof, a, b, resolution, start_valid) -> (free, states checked, steps) "
+     "segment_between(handle, dof, a, b, resolution, start_valid[, indexed]) -> (free, states checked, steps) "
      "(mpn_segment_between)"},
     {"set_error", py_set_error, METH_O, "set_error(cls): the exception class raised on a C++ error"},
     {"abi", py_abi, METH_NOARGS, "abi() -> the library's ABI version"},
