@@ -167,6 +167,9 @@ def one_shot_process() -> None:
       thread pool numpy's import starts (its threads spin after each call) cost a ``manipplan
       plan`` process ~60 ms of its ~0.45 s on 2 cores while giving nothing; benchmark workers
       inherit it (several workers share the cores anyway).
+    * pydantic's plugins are off (``PYDANTIC_DISABLE_PLUGINS=__all__`` unless set): the models it
+      validates here are manipplan's own file schemas, and looking for plugins scans the entry
+      points of every installed distribution (~10 ms) when the first schema is built.
     """
     import gc
     import threading
@@ -174,6 +177,7 @@ def one_shot_process() -> None:
     _ONE_SHOT["on"] = True
     if "numpy" not in sys.modules:
         os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+    os.environ.setdefault("PYDANTIC_DISABLE_PLUGINS", "__all__")
     if gc.isenabled() and _GC_PAUSED["on"] is None:
         _GC_PAUSED["on"] = True
         gc.disable()

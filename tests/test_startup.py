@@ -252,6 +252,26 @@ def test_one_shot_process_runs_openblas_on_one_thread_unless_told_otherwise():
     assert out.returncode == 0 and out.stdout.strip() == "2", out.stderr
 
 
+def test_one_shot_process_turns_pydantic_plugins_off_unless_told_otherwise():
+    """The ``manipplan`` command's pydantic looks for no plugins (no scan of every installed
+    distribution's entry points), unless the user set PYDANTIC_DISABLE_PLUGINS; a scene file is
+    still validated (a bad key is an error naming it)."""
+    import os
+
+    code = ("import os; from manipplan import _lazy; _lazy.one_shot_process(); "
+            "from pydantic.plugin import _loader; from manipplan.scene import parse_scene; "
+            "print(os.environ.get('PYDANTIC_DISABLE_PLUGINS'), list(_loader.get_plugins()))\n"
+            "try:\n    parse_scene({'robot': 'panda', 'start': 'home', 'goal': 'home', 'planr': {}})\n"
+            "except Exception as e:\n    print(type(e).__name__, 'planr' in str(e))")
+    env = {k: v for k, v in os.environ.items() if k != "PYDANTIC_DISABLE_PLUGINS"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60, env=env)
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.split("\n")[:2] == ["__all__ []", "SceneError True"], out.stdout
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60,
+                         env={**env, "PYDANTIC_DISABLE_PLUGINS": "some_plugin"})
+    assert out.returncode == 0 and out.stdout.startswith("some_plugin "), out.stderr
+
+
 def test_mesh_scene_reads_its_meshes_from_the_cache_without_trimesh(tmp_path):
     """A scene with a mesh obstacle and an attached mesh: the second process finds the mesh arrays
     and the attached mesh's balls in the cache (keyed by content), imports no trimesh, and builds
