@@ -8,7 +8,8 @@ in C++, :mod:`manipplan.collision.native`; built now if missing), and the compil
 without its self-pair cell tables (``pair_tables=False``, the baseline of the tables), and the
 compiled checker called through ctypes instead of the library's CPython module (the baseline of
 the module: mpn_python.hpp), single-state calls (``is_valid``) for all, interleaved per problem;
-each one's disagreements with plain coal must be 0.
+and the compiled checker as the planner calls it (``indexed_calls``: OMPL states, read by the
+library); each one's disagreements with plain coal must be 0.
 
 Part 2 — per MBM set: success on valid problems, median and p95 of plan, simplify and retime
 times, with our default settings.
@@ -90,7 +91,7 @@ def main() -> None:
         print(f"compiled checker: {native.status().path or '-'} ({native.status().reason})")
         # wall (perf_counter) and CPU time of this thread (thread_time: what one core spends,
         # unaffected by other processes sharing the machine)
-        wall = {"plain": 0.0, "numba": 0.0, "native": 0.0, "notables": 0.0, "ctypes": 0.0}
+        wall = {"plain": 0.0, "numba": 0.0, "native": 0.0, "notables": 0.0, "ctypes": 0.0, "planner": 0.0}
         cpu = dict(wall)
         disagree = dis_nat = n_free = 0
 
@@ -123,6 +124,17 @@ def main() -> None:
                     g = timed("ctypes", fast.is_valid, Q)
                     nat._fast_check = keep
                     dis_nat += sum(x != y for x, y in zip(a, g, strict=True))
+                calls = fast.indexed_calls()
+                if calls is not None:  # as the planner asks: OMPL's states through its callback
+                    si = _ompl_space(base.dof)
+                    states = []
+                    for q in Q:
+                        st = si.allocState()
+                        for i, v in enumerate(q.tolist()):
+                            st[i] = v
+                        states.append(st)
+                    p = timed("planner", calls[0], states)
+                    dis_nat += sum(x != y for x, y in zip(a, p, strict=True))
                 dis_nat += sum(x != y for x, y in zip(a, c, strict=True)) + sum(x != y for x, y in zip(a, e, strict=True))
         print(f"states compared: {n} ({100 * n_free / max(n, 1):.1f}% free) from {len(rows)} problems; "
               f"load average {os.getloadavg()[0]:.1f}")
@@ -143,6 +155,9 @@ def main() -> None:
             if cpu["ctypes"]:
                 print(line("compiled, called through ctypes:", "ctypes")
                       + f"  the module's calls {cpu['ctypes'] / cpu['native']:.2f}x faster")
+            if cpu["planner"]:
+                print(line("compiled, the planner's callback:", "planner")
+                      + f"  (OMPL states read by the library: {cpu['native'] / cpu['planner']:.2f}x is_valid on rows)")
         else:
             print(f"compiled checker unavailable: {native.status().reason}")
 
@@ -199,6 +214,20 @@ def main() -> None:
 
 
 
+
+
+def _ompl_space(dof: int):  # noqa: ANN202 - ompl.base.SpaceInformation
+    """A SpaceInformation over a dof-dimensional joint box, to allocate OMPL states in."""
+    from ompl import base as ob
+
+    space = ob.RealVectorStateSpace(dof)
+    b = ob.RealVectorBounds(dof)
+    b.setLow(-1e3)
+    b.setHigh(1e3)
+    space.setBounds(b)
+    si = ob.SpaceInformation(space)
+    _ompl_space.keep = (space, si)  # type: ignore[attr-defined]  # states live as long as their space
+    return si
 
 
 def simplifier_comparison(root: Path, per_set: int, time_limit: float, robot: str = "panda") -> None:
