@@ -225,14 +225,23 @@ class RobotKinematics:
         return self._v_map.T @ np.asarray(tau)  # generalized forces of the group coordinates
 
     def inverse_dynamics_batch(self, Q: np.ndarray, QD: np.ndarray, QDD: np.ndarray) -> np.ndarray:
-        """(M, dof) torques [N m] of the group joints for (M, dof) q, qd, qdd: one call of
-        Pinocchio's ``rneaInParallel`` (~2 us per sample on a Panda against ~12 us per Python call),
-        on up to ``_rnea_threads(M)`` threads (each sample on its own: the same torques)."""
+        """(M, dof) torques [N m] of the group joints for (M, dof) q, qd, qdd: one call of the
+        compiled library's RNEA (``mpn_rnea``, on the kinematic tables of the compiled checker and
+        this model's inertias and gravity: pinocchio's torques to round-off), else of Pinocchio's
+        ``rneaInParallel`` (~2 us per sample on a Panda against ~12 us per Python call): without
+        the library, with mimic joints following group joints, or with ``MANIPPLAN_NATIVE_RNEA=0``.
+        Either on up to ``_rnea_threads(M)`` threads (each sample on its own: the same torques)."""
         pin = self._pin
         Q = np.atleast_2d(np.asarray(Q, dtype=float))
         M, nv = len(Q), self.model.nv
         if M == 0:
             return np.zeros((0, self.dof))
+        km = self._native_dynamics()
+        if km is not None:
+            shape = (M, self.dof)
+            return km.inverse_dynamics(Q.reshape(shape), np.asarray(QD, dtype=float).reshape(shape),
+                                       np.asarray(QDD, dtype=float).reshape(shape), self._inertia_table(),
+                                       np.asarray(self.model.gravity.linear, dtype=float), _rnea_threads(M))
         if M < 2 or nv < 2 or self.model.nq < 2:
             # eigenpy reads a (1, M) or (n, 1) array as a vector: rneaInParallel would then write
             # out of bounds (it segfaulted on a 1-DOF arm, pin 4.1.0). Per sample instead.
@@ -258,6 +267,27 @@ class RobotKinematics:
         tau = np.zeros((nv, M))
         pin.rneaInParallel(th, pool, np.ascontiguousarray(self.to_pin_batch(Q).T), V, A, tau)
         return (self._v_map.T @ tau).T  # generalized forces of the group coordinates
+
+    def _native_dynamics(self) -> Any:  # noqa: ANN401 - native.NativeKinematics | None
+        """The compiled library's kinematics-only model of this robot (``kinematics_for``), or None:
+        mimic followers of group joints (their velocities follow the leader's, which the tables do
+        not model), no library, or ``MANIPPLAN_NATIVE_RNEA=0``."""
+        if self._mimic_group or os.environ.get("MANIPPLAN_NATIVE_RNEA", "").strip() == "0":
+            return None
+        from .collision import native
+
+        return native.kinematics_for(self)
+
+    def _inertia_table(self) -> np.ndarray:
+        """(njoints, 13): per joint of the model, the mass, centre of mass (3) and rotational
+        inertia about it (3 x 3) of the bodies it carries, in its frame (``model.inertias``, read
+        at every call: payloads change them)."""
+        out = np.empty((self.model.njoints, 13))
+        for j, Y in enumerate(self.model.inertias):
+            out[j, 0] = Y.mass
+            out[j, 1:4] = Y.lever
+            out[j, 4:] = np.asarray(Y.inertia).reshape(9)
+        return out
 
     def _reduced_dynamics(self) -> tuple[Any, np.ndarray, np.ndarray] | None:
         """``(model, iq, iv)``: the dynamics model with every joint outside the group locked at its

@@ -476,3 +476,62 @@ def test_compiled_fk_matches_pinocchio(lib, name, tmp_path):
                               out.ctypes.data_as(ctypes.c_void_p)) == nj
             worst = max(worst, float(np.abs(out - want).max()))
     assert worst < 1e-12, worst
+
+
+@pytest.mark.parametrize("name", ["panda", "kinova", "mbm_ur5", "torso"])
+def test_compiled_rnea_matches_pinocchio(lib, name, tmp_path, monkeypatch):
+    """The library's RNEA (``mpn_rnea``, what ``inverse_dynamics_batch`` uses when the library is
+    there) gives pinocchio's ``rnea`` torques (the full model, held joints at rest) to round-off:
+    revolute, continuous (kinova) and prismatic (torso_lift) joints, held finger joints (panda),
+    the MBM UR5 from its own URDF, gravity changed, a payload added; split over threads or not,
+    every row the same; ``MANIPPLAN_NATIVE_RNEA=0`` gives Pinocchio's batch (the same torques)."""
+    import pinocchio as pin
+
+    from manipplan.robot import Robot
+
+    if name == "torso":
+        from test_any_robot import torso_arm
+
+        robot = Robot.load(torso_arm(tmp_path))
+    elif name == "mbm_ur5":
+        path = Path(__file__).resolve().parents[2] / "shared" / "mbm" / "ur5" / "robot" / "ur5.urdf"
+        if not path.is_file():
+            pytest.skip(f"no {path}")
+        robot = Robot.load(path)
+    else:
+        robot = Robot.load(name)
+    robot = robot.with_fixed_joints({})  # a private model: the gravity and payload below stay here
+    km = robot._native_dynamics()
+    assert km is not None, "the compiled RNEA is not used"
+    rng = np.random.default_rng(8)
+    M = 60
+    Q = np.array([robot.random_q(rng) for _ in range(M)])
+    QD, QDD = rng.uniform(-2.0, 2.0, (M, robot.dof)), rng.uniform(-8.0, 8.0, (M, robot.dof))
+
+    def reference() -> np.ndarray:
+        data = robot.model.createData()
+        return np.array([robot._v_map.T @ np.asarray(pin.rnea(robot.model, data, robot.to_pin(q), robot._v_map @ v,
+                                                              robot._v_map @ a))
+                         for q, v, a in zip(Q, QD, QDD, strict=True)])
+
+    def check() -> np.ndarray:
+        got = robot.inverse_dynamics_batch(Q, QD, QDD)
+        want = reference()
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-10 * max(1.0, np.abs(want).max()))
+        return got
+
+    base = check()
+    inert, g = robot._inertia_table(), np.asarray(robot.model.gravity.linear)
+    np.testing.assert_array_equal(km.inverse_dynamics(Q, QD, QDD, inert, g, 1),
+                                  km.inverse_dynamics(Q, QD, QDD, inert, g, 3))
+    robot.model.gravity.linear = np.array([0.5, -0.2, -9.0])
+    assert np.abs(check() - base).max() > 1e-3
+    jid = robot.model.getJointId(robot.joint_names[-1])
+    robot.model.appendBodyToJoint(jid, pin.Inertia(2.0, np.array([0.0, 0.05, 0.1]), np.eye(3) * 1e-2),
+                                  pin.SE3.Identity())
+    check()
+    monkeypatch.setenv("MANIPPLAN_NATIVE_RNEA", "0")
+    assert robot._native_dynamics() is None
+    np.testing.assert_allclose(robot.inverse_dynamics_batch(Q, QD, QDD), reference(), rtol=0, atol=1e-9)
+    with pytest.raises(ValueError, match="expected q, qd, qdd of one shape"):
+        km.inverse_dynamics(Q, QD[:-1], QDD, inert, g)

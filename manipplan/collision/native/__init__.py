@@ -261,6 +261,7 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_check": ([vp, p], i64),
         "mpn_fk": ([vp, p, i64, p], i64),
         "mpn_jacobians": ([vp, p, i64, i64, i64, p, p], i64),
+        "mpn_rnea": ([vp, p, p, p, i64, i64, p, p, i64, p], i64),
         "mpn_check_batch": ([vp, p, i64, i64, p], i64),
         "mpn_segment": ([vp, p, p, i64, ctypes.c_double, p, i64, i64, p], i64),
         "mpn_segment_pruned": ([vp, p, p, i64, i64, i64, p, p], i64),

@@ -489,11 +489,13 @@ def request_fields_uniform(reqs, idx: np.ndarray, distance: bool = False) -> lis
 class NativeKinematics(_LibModel):
     """A model of the library holding only a robot's kinematic tables: batched frame Jacobians
     (``mpn_jacobians``) for the manipulability profile, one call for all samples instead of one
-    ``pin.computeFrameJacobian`` call per sample. Calls are serialized by a lock (its FK scratch)."""
+    ``pin.computeFrameJacobian`` call per sample, and batched inverse dynamics (``mpn_rnea``) for
+    the torque checks. Calls are serialized by a lock (its FK scratch)."""
 
     def __init__(self, lib: ctypes.CDLL, kinematics: tuple[np.ndarray, ...], dof: int) -> None:
         super().__init__(lib, kinematics, None)
         self.dof = int(dof)
+        self.nj = len(kinematics[0])
         self.lock = threading.Lock()
         self._arrs.clear()  # the library copied them
 
@@ -509,6 +511,28 @@ class NativeKinematics(_LibModel):
         if len(Q):
             with self.lock:
                 self._ok(self._lib.mpn_jacobians(self._h, _p(Q), len(Q), self.dof, int(frame_joint), _p(loc), _p(out)))
+        return out
+
+    def inverse_dynamics(self, Q: np.ndarray, QD: np.ndarray, QDD: np.ndarray, inertia: np.ndarray,
+                         gravity: np.ndarray, threads: int = 1) -> np.ndarray:
+        """(M, dof) generalized forces of the planned joints (RNEA, ``mpn_rnea``: pinocchio's
+        ``rnea`` torques to round-off) for the rows of Q, QD, QDD (M, dof), the held joints at rest
+        at the values in the tables, the rows split between ``threads`` threads. ``inertia``
+        (nj, 13): per joint, mass, centre of mass (3) and rotational inertia about it (3 x 3,
+        row-major) in its frame; ``gravity`` (3,) [m/s^2]."""
+        A = [np.ascontiguousarray(X, dtype=np.float64) for X in (Q, QD, QDD)]
+        if any(X.ndim != 2 or X.shape != A[0].shape or X.shape[1] != self.dof for X in A):
+            raise ValueError(f"inverse_dynamics: expected q, qd, qdd of one shape (M, {self.dof}), got "
+                             f"{[X.shape for X in A]}")
+        inert = np.ascontiguousarray(inertia, dtype=np.float64)
+        g = np.ascontiguousarray(gravity, dtype=np.float64).reshape(3)
+        if inert.shape != (self.nj, 13):
+            raise ValueError(f"inverse_dynamics: expected inertias of shape ({self.nj}, 13), got {inert.shape}")
+        out = np.empty((len(A[0]), self.dof))
+        if len(out):
+            with self.lock:
+                self._ok(self._lib.mpn_rnea(self._h, _p(A[0]), _p(A[1]), _p(A[2]), len(out), self.dof, _p(inert),
+                                            _p(g), max(1, int(threads)), _p(out)))
         return out
 
 

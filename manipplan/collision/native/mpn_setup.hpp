@@ -132,6 +132,198 @@ MPN_API int64_t mpn_jacobians(void* h, const double* Q, int64_t M, int64_t dof, 
   });
 }
 
+// Inverse dynamics by the recursive Newton-Euler algorithm (Featherstone's, as pinocchio's rnea:
+// the same torques to round-off, tested against it) for each of the M rows of Q, QD, QDD (M, dof:
+// the planned joints' positions, velocities and accelerations; the held joints at rest at the
+// values baked into the kinematic tables) into out (M, dof): each planned joint's generalized
+// force. inertia (nj, 13): per joint, the mass, centre of mass (3) and rotational inertia about
+// it (3x3 row-major) of the bodies it carries, in its frame (pin's model.inertias); gravity (3):
+// the world's gravity acceleration (pin's model.gravity.linear). Returns M, or -1 on error.
+//
+// In each joint's frame: w, v its angular and linear velocity (at its origin), dw, dv its spatial
+// acceleration (the world's is (0, -gravity)); a joint with rotation R and origin p in its
+// parent's frame maps a motion (w', v') of the parent to (R^T w', R^T (v' + w' x p)), and a force
+// (n, f) back to (R n + p x R f, R f).
+namespace {
+
+inline void cross3(const double* a, const double* b, double* o) {
+  o[0] = a[1] * b[2] - a[2] * b[1];
+  o[1] = a[2] * b[0] - a[0] * b[2];
+  o[2] = a[0] * b[1] - a[1] * b[0];
+}
+
+constexpr int RNEA_ROW = 30;  // per joint: R (9), p (3), w, v, dw, dv, then the force n, f (3 each)
+
+// mpn_rnea for rows [s0, s1) (W: RNEA_ROW * nj scratch of this call)
+void rnea_rows(const Model& m, const double* Q, const double* QD, const double* QDD, int64_t s0, int64_t s1,
+               int64_t dof, const double* inertia, const double* gravity, double* out, double* W) {
+  const int64_t nj = m.nj;
+  const double* jfast = m.jfast.data();
+  const double* jaxis = m.jaxis.data();
+  const int64_t* parents = m.parents.data();
+  const int64_t* jtype = m.jtype.data();
+  const int64_t* jq = m.jq.data();
+  for (int64_t s = s0; s < s1; ++s) {
+    const double* q = Q + dof * s;
+    const double* qd = QD + dof * s;
+    const double* qdd = QDD + dof * s;
+    double* tau = out + dof * s;
+    for (int64_t k = 0; k < dof; ++k) tau[k] = 0.0;
+    double* w0 = W;  // the world: at rest, accelerating against gravity
+    for (int a = 0; a < RNEA_ROW; ++a) w0[a] = 0.0;
+    for (int a = 0; a < 3; ++a) w0[21 + a] = -gravity[a];
+    for (int64_t j = 1; j < nj; ++j) {
+      double* J = W + RNEA_ROW * j;
+      const double* P = W + RNEA_ROW * parents[j];
+      const double* F = jfast + FK_ROW * j;
+      const int64_t t = jtype[j];
+      double R[9], p[3];
+      if (t == JT_REVOLUTE) {
+        const double th = q[jq[j]];
+        const double c = std::cos(th), sn = std::sin(th);
+        for (int a = 0; a < 9; ++a) R[a] = F[a] + c * F[9 + a] + sn * F[18 + a];
+        for (int a = 0; a < 3; ++a) p[a] = F[27 + a];
+      } else {
+        for (int a = 0; a < 9; ++a) R[a] = F[9 + a];
+        const double d = t == JT_PRISMATIC ? q[jq[j]] : 0.0;
+        for (int a = 0; a < 3; ++a) p[a] = F[27 + a] + d * F[30 + a];
+      }
+      const double pw[3] = {P[12], P[13], P[14]}, pv[3] = {P[15], P[16], P[17]};
+      const double pdw[3] = {P[18], P[19], P[20]}, pdv[3] = {P[21], P[22], P[23]};
+      // the parent's motion at this joint's origin, in this joint's frame: R^T (x' + w' x p)
+      double tv[3], tdv[3], x[3];
+      cross3(pw, p, x);
+      for (int a = 0; a < 3; ++a) tv[a] = pv[a] + x[a];
+      cross3(pdw, p, x);
+      for (int a = 0; a < 3; ++a) tdv[a] = pdv[a] + x[a];
+      double w[3], v[3], dw[3], dv[3];
+      for (int a = 0; a < 3; ++a) {
+        w[a] = R[a] * pw[0] + R[3 + a] * pw[1] + R[6 + a] * pw[2];
+        v[a] = R[a] * tv[0] + R[3 + a] * tv[1] + R[6 + a] * tv[2];
+        dw[a] = R[a] * pdw[0] + R[3 + a] * pdw[1] + R[6 + a] * pdw[2];
+        dv[a] = R[a] * tdv[0] + R[3 + a] * tdv[1] + R[6 + a] * tdv[2];
+      }
+      if (t != JT_FIXED) {  // S qd: (axis qd, 0) revolute, (0, axis qd) prismatic; + S qdd + v x S qd
+        const double* ax = jaxis + 3 * j;
+        const int64_t c = jq[j];
+        const double sd[3] = {ax[0] * qd[c], ax[1] * qd[c], ax[2] * qd[c]};
+        if (t == JT_REVOLUTE) {
+          for (int a = 0; a < 3; ++a) w[a] += sd[a];
+          cross3(w, sd, x);
+          for (int a = 0; a < 3; ++a) dw[a] += ax[a] * qdd[c] + x[a];
+          cross3(v, sd, x);
+          for (int a = 0; a < 3; ++a) dv[a] += x[a];
+        } else {
+          for (int a = 0; a < 3; ++a) v[a] += sd[a];
+          cross3(w, sd, x);
+          for (int a = 0; a < 3; ++a) dv[a] += ax[a] * qdd[c] + x[a];
+        }
+      }
+      // the bodies' force: I a + v x* I v, I the spatial inertia (mass mm, centre cm, Ic about it)
+      const double* I = inertia + 13 * j;
+      const double mm = I[0];
+      const double cm[3] = {I[1], I[2], I[3]};
+      const double* Ic = I + 4;
+      double hl[3], al[3], ch[3], ca[3];
+      cross3(w, cm, x);
+      for (int a = 0; a < 3; ++a) hl[a] = mm * (v[a] + x[a]);  // momentum m (v + w x c)
+      cross3(dw, cm, x);
+      for (int a = 0; a < 3; ++a) al[a] = mm * (dv[a] + x[a]);
+      cross3(cm, hl, ch);
+      cross3(cm, al, ca);
+      double ha[3], aa[3];
+      for (int a = 0; a < 3; ++a) {
+        ha[a] = Ic[3 * a] * w[0] + Ic[3 * a + 1] * w[1] + Ic[3 * a + 2] * w[2] + ch[a];  // Ic w + c x h
+        aa[a] = Ic[3 * a] * dw[0] + Ic[3 * a + 1] * dw[1] + Ic[3 * a + 2] * dw[2] + ca[a];
+      }
+      double x1[3], x2[3], x3[3];
+      cross3(w, ha, x1);
+      cross3(v, hl, x2);
+      cross3(w, hl, x3);
+      for (int a = 0; a < 9; ++a) J[a] = R[a];
+      for (int a = 0; a < 3; ++a) {
+        J[9 + a] = p[a];
+        J[12 + a] = w[a];
+        J[15 + a] = v[a];
+        J[18 + a] = dw[a];
+        J[21 + a] = dv[a];
+        J[24 + a] = aa[a] + x1[a] + x2[a];  // the force: moment n (at the origin), linear f
+        J[27 + a] = al[a] + x3[a];
+      }
+    }
+    for (int64_t j = nj - 1; j >= 1; --j) {
+      const double* J = W + RNEA_ROW * j;
+      const double* R = J;
+      const double* p = J + 9;
+      const double n[3] = {J[24], J[25], J[26]}, f[3] = {J[27], J[28], J[29]};
+      const int64_t t = jtype[j];
+      if (t != JT_FIXED) {
+        const double* ax = jaxis + 3 * j;
+        const double* g = t == JT_REVOLUTE ? n : f;
+        tau[jq[j]] = ax[0] * g[0] + ax[1] * g[1] + ax[2] * g[2];
+      }
+      const int64_t par = parents[j];
+      if (par <= 0) continue;
+      double* PJ = W + RNEA_ROW * par;
+      double Rf[3], Rn[3], pRf[3];
+      for (int a = 0; a < 3; ++a) {
+        Rf[a] = R[3 * a] * f[0] + R[3 * a + 1] * f[1] + R[3 * a + 2] * f[2];
+        Rn[a] = R[3 * a] * n[0] + R[3 * a + 1] * n[1] + R[3 * a + 2] * n[2];
+      }
+      cross3(p, Rf, pRf);
+      for (int a = 0; a < 3; ++a) {
+        PJ[24 + a] += Rn[a] + pRf[a];
+        PJ[27 + a] += Rf[a];
+      }
+    }
+  }
+}
+
+}  // namespace
+
+// Inverse dynamics by the recursive Newton-Euler algorithm (Featherstone's, as pinocchio's rnea:
+// the same torques to round-off, tested against it) for each of the M rows of Q, QD, QDD (M, dof:
+// the planned joints' positions, velocities and accelerations; the held joints at rest at the
+// values baked into the kinematic tables) into out (M, dof): each planned joint's generalized
+// force. inertia (nj, 13): per joint, the mass, centre of mass (3) and rotational inertia about
+// it (3x3 row-major) of the bodies it carries, in its frame (pin's model.inertias); gravity (3):
+// the world's gravity acceleration (pin's model.gravity.linear). The rows are split between
+// `threads` threads (each row on its own: the same torques). Returns M, or -1 on error.
+//
+// In each joint's frame: w, v its angular and linear velocity (at its origin), dw, dv its spatial
+// acceleration (the world's is (0, -gravity)); a joint with rotation R and origin p in its
+// parent's frame maps a motion (w', v') of the parent to (R^T w', R^T (v' + w' x p)), and a force
+// (n, f) back to (R n + p x R f, R f).
+MPN_API int64_t mpn_rnea(void* h, const double* Q, const double* QD, const double* QDD, int64_t M, int64_t dof,
+                         const double* inertia, const double* gravity, int64_t threads, double* out) {
+  return guarded([&] {
+    const Model& m = *static_cast<const Model*>(h);
+    if (m.nj < 1 || m.jfast.empty() || dof < 1 || M < 0) {
+      g_error = "mpn_rnea: no kinematics set, or dof or M out of range";
+      return int64_t(-1);
+    }
+    const int64_t nj = m.nj;
+    for (int64_t k = 1; k < nj; ++k)
+      if (m.jtype[k] != JT_FIXED && (m.jq[k] < 0 || m.jq[k] >= dof)) {
+        g_error = "mpn_rnea: a joint's coordinate index is out of range";
+        return int64_t(-1);
+      }
+    const int64_t nt = std::max<int64_t>(1, std::min<int64_t>(threads, std::max<int64_t>(M, 1)));
+    std::vector<double> W(static_cast<size_t>(RNEA_ROW * nj * nt), 0.0);
+    std::vector<std::thread> pool;
+    const int64_t per = (M + nt - 1) / nt;
+    for (int64_t k = 1; k < nt; ++k) {
+      const int64_t s0 = k * per, s1 = std::min(M, s0 + per);
+      if (s0 < s1)
+        pool.emplace_back(rnea_rows, std::cref(m), Q, QD, QDD, s0, s1, dof, inertia, gravity, out,
+                          W.data() + RNEA_ROW * nj * k);
+    }
+    rnea_rows(m, Q, QD, QDD, 0, std::min(M, per), dof, inertia, gravity, out, W.data());
+    for (auto& t : pool) t.join();
+    return M;
+  });
+}
+
 MPN_API int64_t mpn_model_set_kinematics(void* h, int64_t nj, const int64_t* parents, const double* jplace,
                                          const int64_t* jtype, const double* jaxis, const int64_t* jq) {
   return guarded([&] {
