@@ -9,7 +9,9 @@ without its self-pair cell tables (``pair_tables=False``, the baseline of the ta
 compiled checker called through ctypes instead of the library's CPython module (the baseline of
 the module: mpn_python.hpp), single-state calls (``is_valid``) for all, interleaved per problem;
 and the compiled checker as the planner calls it (``indexed_calls``: OMPL states, read by the
-library); each one's disagreements with plain coal must be 0.
+library); each one's disagreements with plain coal must be 0. Then the planner's motion checks
+replayed through its motion callback (the pruned segment walk): states checked per CPU second, and
+their verdicts against plain coal on every state of a motion at the planning resolution.
 
 Part 2 — per MBM set: success on valid problems, median and p95 of plan, simplify and retime
 times, with our default settings.
@@ -71,7 +73,16 @@ def main() -> None:
                     continue
                 pc = prob.planner_checker
                 pc.record = []
+                motions: list[tuple[np.ndarray, np.ndarray, float]] = []
+                seg = pc.segment_valid
+
+                def recorded(a, b, resolution, *, start_valid=False, _seg=seg, _m=motions):  # noqa: ANN001, ANN202
+                    _m.append((np.array(a, dtype=float), np.array(b, dtype=float), float(resolution)))
+                    return _seg(a, b, resolution, start_valid=start_valid)
+
+                pc.segment_valid = recorded  # the planner's motions (the bridge binds this attribute)
                 solve(prob)
+                del pc.segment_valid
                 Q = np.vstack(pc.record) if pc.record else np.zeros((0, base.dof))
                 pc.record = None
                 if len(Q) == 0:
@@ -79,8 +90,8 @@ def main() -> None:
                 rng = np.random.default_rng(0)
                 if len(Q) > per_problem:
                     Q = Q[rng.choice(len(Q), per_problem, replace=False)]
-                rows.append((prob, Q))
-        n = sum(len(Q) for _, Q in rows)
+                rows.append((prob, Q, motions))
+        n = sum(len(Q) for _, Q, _ in rows)
         from manipplan.collision import native
 
         lib = native.library()
@@ -102,7 +113,8 @@ def main() -> None:
             wall[kind] += time.perf_counter() - w
             return out
 
-        for prob, Q in rows:
+        mot = {"motions": 0, "checked": 0, "grid": 0, "cpu": 0.0, "audited": 0, "audit_states": 0, "disagree": 0}
+        for prob, Q, motions in rows:
             plain = make_checker(prob.robot, prob.scene, "coal", broadphase=False)
             fast = make_checker(prob.robot, prob.scene, "coal")
             nat = fast.native
@@ -135,6 +147,7 @@ def main() -> None:
                         states.append(st)
                     p = timed("planner", calls[0], states)
                     dis_nat += sum(x != y for x, y in zip(a, p, strict=True))
+                    _motions(prob, fast, calls[1], plain, motions, si, mot)
                 dis_nat += sum(x != y for x, y in zip(a, c, strict=True)) + sum(x != y for x, y in zip(a, e, strict=True))
         print(f"states compared: {n} ({100 * n_free / max(n, 1):.1f}% free) from {len(rows)} problems; "
               f"load average {os.getloadavg()[0]:.1f}")
@@ -158,6 +171,11 @@ def main() -> None:
             if cpu["planner"]:
                 print(line("compiled, the planner's callback:", "planner")
                       + f"  (OMPL states read by the library: {cpu['native'] / cpu['planner']:.2f}x is_valid on rows)")
+            if mot["cpu"]:
+                print(f"{'compiled, the planner motion checks:':<36}{mot['checked'] / mot['cpu']:10.0f} states checked/s CPU "
+                      f"({mot['motions']} motions, {mot['checked']} states checked of {mot['grid']} at the planning "
+                      f"resolution: {mot['grid'] / mot['cpu']:.0f} states/s proved); against plain coal on every "
+                      f"state of {mot['audited']} motions ({mot['audit_states']} states): {mot['disagree']} verdicts differ")
         else:
             print(f"compiled checker unavailable: {native.status().reason}")
 
@@ -214,6 +232,42 @@ def main() -> None:
 
 
 
+
+
+MOTIONS_PER_PROBLEM = 120  # replayed motion checks per problem (the planner's, in its order)
+AUDITED_PER_PROBLEM = 12  # of those, checked state by state by plain coal
+
+
+def _motions(prob, fast, motion_valid, plain, motions, si, mot: dict) -> None:  # noqa: ANN001
+    """The planner's recorded motions replayed through its motion callback (OMPL states, the
+    compiled pruned walk, the start assumed valid as OMPL does): states checked per CPU second;
+    the first ``AUDITED_PER_PROBLEM`` also by plain coal at every state a + d t / n, t = 1..n
+    (the walk's verdict must be theirs)."""
+    import math
+
+    robot = prob.robot
+    todo = motions[:MOTIONS_PER_PROBLEM]
+    pairs = []
+    for a, b, _res in todo:
+        sa, sb = si.allocState(), si.allocState()
+        for i in range(robot.dof):
+            sa[i], sb[i] = float(a[i]), float(b[i])
+        pairs.append((sa, sb))
+    n0 = fast.n_checks
+    c = time.thread_time()
+    verdicts = [motion_valid(sa, sb, res) for (sa, sb), (_, _, res) in zip(pairs, todo, strict=True)]
+    mot["cpu"] += time.thread_time() - c
+    mot["checked"] += fast.n_checks - n0
+    mot["motions"] += len(todo)
+    for k, (a, b, res) in enumerate(todo):
+        d = np.asarray(robot.distance(a, b), dtype=float)
+        steps = max(1, math.ceil(float(np.linalg.norm(d)) / res))
+        mot["grid"] += steps
+        if k < AUDITED_PER_PROBLEM:
+            free = all(plain.is_valid(a + d * (t / steps)) for t in range(1, steps + 1))
+            mot["audited"] += 1
+            mot["audit_states"] += steps
+            mot["disagree"] += int(free != verdicts[k])
 
 
 def _ompl_space(dof: int):  # noqa: ANN202 - ompl.base.SpaceInformation
