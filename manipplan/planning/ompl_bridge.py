@@ -203,6 +203,8 @@ class OmplBridge:
         # the callbacks run for every state and motion the planner checks: the compiled checker
         # reads the values out of OMPL's states itself (states of this n-dimensional joint box)
         fast = checker.indexed_calls() if isinstance(checker, SphereBroadphaseChecker) and not self.compound else None
+        # OMPL's motion validators may assume the motion's start valid (a tree vertex or a checked
+        # state): the compiled walks skip it
         if fast is not None:
             state_valid, motion_valid = fast
 
@@ -210,12 +212,8 @@ class OmplBridge:
                 bridge.n_valid += 1
                 return state_valid(state)
 
-            class _Motion(ob.MotionValidator):  # type: ignore[misc, name-defined]
-                def checkMotion(self, s1: Any, s2: Any, *args: Any) -> bool:  # noqa: N802
-                    # OMPL's motion validators may assume the motion's start valid (a tree vertex
-                    # or a checked state): the compiled walk skips it
-                    bridge.n_motion += 1
-                    return motion_valid(s1, s2, res)
+            def motion(s1: Any, s2: Any) -> bool:
+                return motion_valid(s1, s2, res)
         else:
             # for the plain joint box (no continuous joint) the state's values are read in one
             # slice, without to_np's dispatch
@@ -227,16 +225,19 @@ class OmplBridge:
 
             seg = getattr(checker, "segment_valid", None)
             if isinstance(checker, SphereBroadphaseChecker):
-                seg = functools.partial(checker.segment_valid, start_valid=True)  # (as above)
+                seg = functools.partial(checker.segment_valid, start_valid=True)
                 if not self.compound:  # it takes the states' values as they come: no arrays per call
                     to_np = lambda s: s[0:n]  # noqa: E731
 
-            class _Motion(ob.MotionValidator):  # type: ignore[misc, name-defined, no-redef]
-                def checkMotion(self, s1: Any, s2: Any, *args: Any) -> bool:  # noqa: N802
-                    bridge.n_motion += 1
-                    if seg is not None:  # compiled: the whole segment in one call
-                        return bool(seg(to_np(s1), to_np(s2), res))
-                    return walk_segment(robot, is_valid_np, to_np(s1), to_np(s2), res)
+            def motion(s1: Any, s2: Any) -> bool:
+                if seg is not None:  # compiled: the whole segment in one call
+                    return bool(seg(to_np(s1), to_np(s2), res))
+                return walk_segment(robot, is_valid_np, to_np(s1), to_np(s2), res)
+
+        class _Motion(ob.MotionValidator):  # type: ignore[misc, name-defined]
+            def checkMotion(self, s1: Any, s2: Any, *args: Any) -> bool:  # noqa: N802
+                bridge.n_motion += 1
+                return motion(s1, s2)
 
         si.setStateValidityChecker(is_valid)
         self._mv = _Motion(si)

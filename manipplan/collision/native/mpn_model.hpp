@@ -258,6 +258,22 @@ inline void set_fast_fk(Model& m) {
 // round-off): for the collision checks (check_state), where coal decides at the placements. The
 // certified search, the clearance and the tables keep fk_into, whose operations the Python
 // search repeats to the bit.
+// Joint j's placement in its parent's frame at q from its set_fast_fk terms f: rotation L
+// (row-major) and translation tl.
+inline void joint_local(const Model& m, int64_t j, const double* f, const double* q, double* L, double* tl) {
+  const int64_t t = m.jtype[j];
+  if (t == JT_REVOLUTE) {
+    const double th = q[m.jq[j]];
+    const double c = std::cos(th), s = std::sin(th);
+    for (int k = 0; k < 9; ++k) L[k] = f[k] + c * f[9 + k] + s * f[18 + k];
+    tl[0] = f[27], tl[1] = f[28], tl[2] = f[29];
+  } else {
+    for (int k = 0; k < 9; ++k) L[k] = f[9 + k];
+    const double d = t == JT_PRISMATIC ? q[m.jq[j]] : 0.0;
+    for (int k = 0; k < 3; ++k) tl[k] = f[27 + k] + d * f[30 + k];
+  }
+}
+
 inline void fk_fast(Model& m, const double* q) {
   double* o = m.oMi.data();
   for (int a = 0; a < 16; ++a) o[a] = (a % 5 == 0) ? 1.0 : 0.0;
@@ -266,18 +282,8 @@ inline void fk_fast(Model& m, const double* q) {
     const double* op = o + 16 * m.parents[j];
     const double* f = F + FK_ROW * j;
     double* oj = o + 16 * j;
-    const int64_t t = m.jtype[j];
     double L[9], tl[3];
-    if (t == JT_REVOLUTE) {
-      const double th = q[m.jq[j]];
-      const double c = std::cos(th), s = std::sin(th);
-      for (int k = 0; k < 9; ++k) L[k] = f[k] + c * f[9 + k] + s * f[18 + k];
-      tl[0] = f[27], tl[1] = f[28], tl[2] = f[29];
-    } else {
-      for (int k = 0; k < 9; ++k) L[k] = f[9 + k];
-      const double d = t == JT_PRISMATIC ? q[m.jq[j]] : 0.0;
-      for (int k = 0; k < 3; ++k) tl[k] = f[27 + k] + d * f[30 + k];
-    }
+    joint_local(m, j, f, q, L, tl);
     for (int a = 0; a < 3; ++a) {
       const double p0 = op[4 * a], p1 = op[4 * a + 1], p2 = op[4 * a + 2];
       oj[4 * a] = p0 * L[0] + p1 * L[3] + p2 * L[6];

@@ -175,19 +175,9 @@ void rnea_rows(const Model& m, const double* Q, const double* QD, const double* 
     for (int64_t j = 1; j < nj; ++j) {
       double* J = W + RNEA_ROW * j;
       const double* P = W + RNEA_ROW * parents[j];
-      const double* F = jfast + FK_ROW * j;
       const int64_t t = jtype[j];
       double R[9], p[3];
-      if (t == JT_REVOLUTE) {
-        const double th = q[jq[j]];
-        const double c = std::cos(th), sn = std::sin(th);
-        for (int a = 0; a < 9; ++a) R[a] = F[a] + c * F[9 + a] + sn * F[18 + a];
-        for (int a = 0; a < 3; ++a) p[a] = F[27 + a];
-      } else {
-        for (int a = 0; a < 9; ++a) R[a] = F[9 + a];
-        const double d = t == JT_PRISMATIC ? q[jq[j]] : 0.0;
-        for (int a = 0; a < 3; ++a) p[a] = F[27 + a] + d * F[30 + a];
-      }
+      joint_local(m, j, jfast + FK_ROW * j, q, R, p);
       const double pw[3] = {P[12], P[13], P[14]}, pv[3] = {P[15], P[16], P[17]};
       const double pdw[3] = {P[18], P[19], P[20]}, pdv[3] = {P[21], P[22], P[23]};
       // the parent's motion at this joint's origin, in this joint's frame: R^T (x' + w' x p)
