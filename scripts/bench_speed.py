@@ -139,12 +139,7 @@ def main() -> None:
                 calls = fast.indexed_calls()
                 if calls is not None:  # as the planner asks: OMPL's states through its callback
                     si = _ompl_space(base.dof)
-                    states = []
-                    for q in Q:
-                        st = si.allocState()
-                        for i, v in enumerate(q.tolist()):
-                            st[i] = v
-                        states.append(st)
+                    states = [_state(si, q) for q in Q]
                     p = timed("planner", calls[0], states)
                     dis_nat += sum(x != y for x, y in zip(a, p, strict=True))
                     _motions(prob, fast, calls[1], plain, motions, si, mot)
@@ -247,12 +242,7 @@ def _motions(prob, fast, motion_valid, plain, motions, si, mot: dict) -> None:  
 
     robot = prob.robot
     todo = motions[:MOTIONS_PER_PROBLEM]
-    pairs = []
-    for a, b, _res in todo:
-        sa, sb = si.allocState(), si.allocState()
-        for i in range(robot.dof):
-            sa[i], sb[i] = float(a[i]), float(b[i])
-        pairs.append((sa, sb))
+    pairs = [(_state(si, a), _state(si, b)) for a, b, _res in todo]
     n0 = fast.n_checks
     c = time.thread_time()
     verdicts = [motion_valid(sa, sb, res) for (sa, sb), (_, _, res) in zip(pairs, todo, strict=True)]
@@ -268,6 +258,13 @@ def _motions(prob, fast, motion_valid, plain, motions, si, mot: dict) -> None:  
             mot["audited"] += 1
             mot["audit_states"] += steps
             mot["disagree"] += int(free != verdicts[k])
+
+
+def _state(si, q: np.ndarray):  # noqa: ANN001, ANN202 - an OMPL state holding q
+    st = si.allocState()
+    for i, v in enumerate(np.asarray(q, dtype=float).tolist()):
+        st[i] = v
+    return st
 
 
 def _ompl_space(dof: int):  # noqa: ANN202 - ompl.base.SpaceInformation

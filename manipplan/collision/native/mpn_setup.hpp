@@ -132,18 +132,7 @@ MPN_API int64_t mpn_jacobians(void* h, const double* Q, int64_t M, int64_t dof, 
   });
 }
 
-// Inverse dynamics by the recursive Newton-Euler algorithm (Featherstone's, as pinocchio's rnea:
-// the same torques to round-off, tested against it) for each of the M rows of Q, QD, QDD (M, dof:
-// the planned joints' positions, velocities and accelerations; the held joints at rest at the
-// values baked into the kinematic tables) into out (M, dof): each planned joint's generalized
-// force. inertia (nj, 13): per joint, the mass, centre of mass (3) and rotational inertia about
-// it (3x3 row-major) of the bodies it carries, in its frame (pin's model.inertias); gravity (3):
-// the world's gravity acceleration (pin's model.gravity.linear). Returns M, or -1 on error.
-//
-// In each joint's frame: w, v its angular and linear velocity (at its origin), dw, dv its spatial
-// acceleration (the world's is (0, -gravity)); a joint with rotation R and origin p in its
-// parent's frame maps a motion (w', v') of the parent to (R^T w', R^T (v' + w' x p)), and a force
-// (n, f) back to (R n + p x R f, R f).
+// The helpers of mpn_rnea (below).
 namespace {
 
 inline void cross3(const double* a, const double* b, double* o) {
