@@ -185,7 +185,7 @@ def _retime(out: Outcome, path: np.ndarray, lower: np.ndarray, upper: np.ndarray
 
     problem, opts = out.problem, out.options
     t0 = time.perf_counter()
-    certify = certified.uncertified_pieces if certified is not None and not problem.constraints else None
+    certify = certified.piece_certifier if certified is not None and not problem.constraints else None
     try:
         timed = time_path(
             problem.robot, path, velocity_scaling=opts.velocity_scaling,

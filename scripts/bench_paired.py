@@ -11,7 +11,9 @@ Switches (the baseline is "off"):
 * ``indexed``: the planner callbacks reading OMPL's states in the library
   (``SphereBroadphaseChecker.indexed_calls``; off: the states' values sliced into lists);
 * ``pair-tables``: the compiled checker's self-pair cell tables (``MANIPPLAN_PAIR_TABLES``; used
-  when a checker is built, so each problem is loaded again for each side).
+  when a checker is built, so each problem is loaded again for each side);
+* ``overlap``: the path's geometry certified on the library's thread while TOPP-RA times it
+  (``PieceCertifier.begin``; off: certified first, then timed).
 
     python scripts/bench_paired.py rnea [--mbm ../shared/mbm/panda] [--robot panda] [--per-set 10]
     python scripts/bench_paired.py indexed --mbm ../shared/mbm/ur5 --robot ../shared/mbm/ur5/robot/ur5.urdf --per-set 8
@@ -49,7 +51,19 @@ def _switch(name: str) -> tuple[Callable[[bool], None], bool]:
             SphereBroadphaseChecker.indexed_calls = orig if on else (lambda self: None)  # type: ignore[method-assign]
 
         return set_indexed, False
-    raise SystemExit(f"unknown switch {name!r}: rnea, indexed or pair-tables")
+    if name == "overlap":
+        from manipplan.collision.certified.validator import PieceCertifier
+
+        orig_begin = PieceCertifier.begin
+
+        def set_overlap(on: bool) -> None:
+            if on:
+                PieceCertifier.begin = orig_begin  # type: ignore[method-assign]
+            elif "begin" in PieceCertifier.__dict__:
+                del PieceCertifier.begin  # retime_validated then certifies before timing
+
+        return set_overlap, False
+    raise SystemExit(f"unknown switch {name!r}: rnea, indexed, pair-tables or overlap")
 
 
 def main() -> int:
@@ -59,7 +73,7 @@ def main() -> int:
     from manipplan.scene import load_moveit
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("switch", help="rnea, indexed or pair-tables")
+    ap.add_argument("switch", help="rnea, indexed, pair-tables or overlap")
     ap.add_argument("--mbm", default=str(Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"))
     ap.add_argument("--robot", default="panda", help="registry name or URDF path")
     ap.add_argument("--per-set", type=int, default=10, help="problems per set (0 = all)")

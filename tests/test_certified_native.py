@@ -267,3 +267,42 @@ def test_piece_bounds_lie_between_hull_and_mesh_distances(lib, mbm_ur5_problem):
         np.testing.assert_array_equal(ps[above], pb[has][above])
         assert (ps[~above] <= 0.05).all()
     assert tighter > 20  # the pieces bound some pairs better than their hulls
+
+
+def test_certificate_begun_on_the_library_thread_answers_as_the_call(lib):
+    """``uncertified_pieces_begin`` (the spline certified on the library's thread while the caller
+    goes on) gives what ``uncertified_pieces`` gives: the same refused pieces, the same
+    configurations evaluated and exact queries, the spline remembered for ``validate_trajectory``;
+    with the Python search it answers when read. Another call on the validator while a certificate
+    runs waits for it (the model is not shared mid-search)."""
+    from manipplan.resolve import robot_for_spec
+    from manipplan.scene import load_scene
+    from manipplan.timing import retime
+
+    spec = load_scene(SCENES / "panda_thin_wall.yaml")
+    robot = robot_for_spec(spec)
+    checker = make_checker(robot, spec.scene)
+    qa, qb = robot.q_from_dict(dict(spec.start)), robot.q_from_dict(dict(spec.goal.values))
+    qc = qa.copy()
+    qc[0] = -0.1
+
+    def timed(path):  # noqa: ANN001, ANN202
+        return retime(np.asarray(path, dtype=float), robot.velocity_limits, robot.acceleration_limits,
+                      joint_names=robot.joint_names)
+
+    through, free = timed([qa, qb]), timed([qa, qc, robot.home])
+    for search in ("native", "python"):
+        now, later = CertifiedValidator(checker, search=search), CertifiedValidator(checker, search=search)
+        for traj in (through, free):
+            want = now.uncertified_pieces(traj)
+            finish = later.uncertified_pieces_begin(traj)
+            got = finish()
+            np.testing.assert_array_equal(got, want)
+            assert (later.n_queries, later.n_exact) == (now.n_queries, now.n_exact)
+            n = later.n_queries
+            assert later.validate_trajectory(traj).ok == (len(want) == 0) and later.n_queries == n  # remembered
+        assert len(now.uncertified_pieces(through)) >= 1 and len(now.uncertified_pieces(free)) == 0
+    v = CertifiedValidator(checker, search="native")
+    finish = v.uncertified_pieces_begin(through)
+    assert v.validate_path(robot, np.array([qa, qc])).ok  # waits for the certificate running
+    assert len(finish()) >= 1

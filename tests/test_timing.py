@@ -588,6 +588,46 @@ def test_only_a_geometric_certify_is_asked_before_timing():
     assert seen["geometric"][0][1] > 0  # refused before any timing
 
 
+def test_a_certificate_begun_beside_timing_gives_the_same_trajectory():
+    """A geometric ``certify`` with ``begin`` (its certificate run while TOPP-RA times the path,
+    as ``CertifiedValidator.piece_certifier``): the same repairs, waypoints and timing as without
+    ``begin``; a timing of a refused geometry is discarded (asked about the same geometries)."""
+    path, vmax, amax = random_problem(12, 7, k=6)
+    limit = 0.02
+
+    def refuse(traj):
+        x = traj._spline.x
+        return np.array([k for k in range(len(x) - 1)
+                         if np.any(distance_to_polyline(traj._spline(np.linspace(x[k], x[k + 1], 40)), path) > limit)],
+                        dtype=int)
+
+    asked: dict[str, list] = {"sync": [], "begun": []}
+
+    class Sync:
+        geometric = True
+
+        def __call__(self, traj):
+            asked["sync"].append(type(traj).__name__)
+            return refuse(traj)
+
+    class Begun(Sync):
+        def __call__(self, traj):
+            asked["begun"].append(type(traj).__name__)
+            return refuse(traj)
+
+        def begin(self, traj):
+            return lambda: self(traj)
+
+    a = retime_validated(path, vmax, amax, joint_names=names(7), certify=Sync(),
+                         is_collision_free=lambda q: np.ones(len(q), dtype=bool))
+    b = retime_validated(path, vmax, amax, joint_names=names(7), certify=Begun(),
+                         is_collision_free=lambda q: np.ones(len(q), dtype=bool))
+    assert a.path_repairs >= 1 and (a.path_repairs, a.inserted_waypoints) == (b.path_repairs, b.inserted_waypoints)
+    np.testing.assert_array_equal(a.waypoints, b.waypoints)
+    assert a.duration == b.duration
+    assert asked["sync"] == asked["begun"]
+
+
 def test_collision_repair_gives_up_with_time_and_waypoint():
     path, vmax, amax = random_problem(12, 7, k=6)
     blocked = 0.5 * (

@@ -166,25 +166,47 @@ def _certified_bad_segments(
     refuses and those whose exact joint range leaves the position limits; no sampling (the spline's
     pieces are the knot segments). None when the spline's pieces are not the knot segments (then
     the caller samples)."""
+    return _begin_certified_bad_segments(traj, prob, lambda t: lambda: certify(t), lower, upper, tol)()
+
+
+def _begin_certified_bad_segments(
+    traj: Trajectory,
+    prob: _Problem,
+    begin: Callable[[Trajectory], Callable[[], np.ndarray]],
+    lower: np.ndarray | None,
+    upper: np.ndarray | None,
+    tol: float,
+) -> Callable[[], np.ndarray | None]:
+    """:func:`_certified_bad_segments` with the certificate begun now (``begin(traj)``, e.g.
+    ``PieceCertifier.begin``: on the library's thread) and its answer read by calling what this
+    returns."""
     sp = traj._spline
     x = None if sp is None else np.asarray(sp.x, dtype=float)
     if x is None or len(x) != len(prob.s_knots) or not np.allclose(x, prob.s_knots, rtol=0.0, atol=1e-12):
-        return None
+        return lambda: None
     try:
-        pieces = np.asarray(certify(traj), dtype=np.int64).reshape(-1)
+        finish = begin(traj)
     except Exception as exc:
         raise TimingError(f"certify(trajectory) raised: {exc}") from exc
-    if (pieces < 0).any() or (pieces >= len(x) - 1).any():
-        return None
-    bad = np.zeros(len(x) - 1, dtype=bool)
-    bad[pieces] = True
-    if lower is not None or upper is not None:
-        qmin, qmax = _piece_position_range(sp)
-        if lower is not None:
-            bad |= np.any(qmin < lower[None, :] - tol, axis=1)
-        if upper is not None:
-            bad |= np.any(qmax > upper[None, :] + tol, axis=1)
-    return np.flatnonzero(bad)
+
+    def done() -> np.ndarray | None:
+        try:
+            pieces = np.asarray(finish(), dtype=np.int64).reshape(-1)
+        except Exception as exc:
+            raise TimingError(f"certify(trajectory) raised: {exc}") from exc
+        if (pieces < 0).any() or (pieces >= len(x) - 1).any():
+            return None
+        bad = np.zeros(len(x) - 1, dtype=bool)
+        bad[pieces] = True
+        if lower is not None or upper is not None:
+            qmin, qmax = _piece_position_range(sp)
+            if lower is not None:
+                bad |= np.any(qmin < lower[None, :] - tol, axis=1)
+            if upper is not None:
+                bad |= np.any(qmax > upper[None, :] + tol, axis=1)
+        return np.flatnonzero(bad)
+
+    return done
 
 
 def _densify(prob: _Problem, bad_segments: np.ndarray) -> tuple[_Problem, int]:
@@ -258,7 +280,10 @@ def retime_validated(
     segments with invalid samples (``is_collision_free`` still checks the input waypoints, and the
     samples are still checked against the position limits). A ``certify`` with the attribute
     ``geometric = True`` (it reads only ``traj._spline`` and remembers what it certified, as
-    ``uncertified_pieces`` does) is also asked about the path's geometry before TOPP-RA times it.
+    ``uncertified_pieces`` does) is also asked about the path's geometry before TOPP-RA times it;
+    if it also has ``begin(traj)`` (returning a call that gives the same answer, e.g.
+    ``CertifiedValidator.piece_certifier``), that certificate runs while TOPP-RA times the path,
+    and the timing of a geometry it refuses is discarded (the same result, sooner).
     """
     opts = TimingOptions() if options is None else options
     prob = _prepare(path, vmax, amax, joint_names, opts, torque_fn, effort_max)
@@ -268,18 +293,37 @@ def retime_validated(
     _check_waypoints(prob, is_collision_free, lo, hi, opts.position_tolerance)
     inserted = 0
     passes = 0
+    begin = getattr(certify, "begin", None)
     while True:
         if getattr(certify, "geometric", False) and passes < opts.max_path_repairs and len(prob.knots) >= 2:
             # the spline TOPP-RA will time is the knots' geometry alone: certify it first, and
             # densify without timing a path that would be refused (the certificate of the timed
-            # spline below is then answered from the validator's cache)
-            early = _certified_bad_segments(_Geometry(prob), prob, certify, lo, hi, opts.position_tolerance)
+            # spline below is then answered from the validator's cache). With ``begin`` the
+            # certificate runs beside TOPP-RA (on the library's thread), and a timing of a
+            # refused geometry is thrown away.
+            geometry = _Geometry(prob)
+            failed: TimingError | None = None
+            if begin is not None:
+                pending = _begin_certified_bad_segments(geometry, prob, begin, lo, hi, opts.position_tolerance)
+                try:
+                    traj = _retime_problem(prob)
+                except TimingError as exc:  # raised below unless the geometry is densified anyway
+                    failed = exc
+                finally:
+                    early = pending()  # joined whatever TOPP-RA did
+            else:
+                early = _certified_bad_segments(geometry, prob, certify, lo, hi, opts.position_tolerance)
             if early is not None and len(early):
                 prob, k = _densify(prob, _marked(prob, early))
                 inserted += k
                 passes += 1
                 continue
-        traj = _retime_problem(prob)
+            if failed is not None:
+                raise failed
+            if begin is None:
+                traj = _retime_problem(prob)
+        else:
+            traj = _retime_problem(prob)
         if traj.duration == 0.0:
             return traj
         segs = None

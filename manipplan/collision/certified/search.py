@@ -311,12 +311,37 @@ def certify_segments(v: CertifiedValidator, A: np.ndarray, D: np.ndarray) -> Res
 
 
 
+def certify_spline_begin(v: CertifiedValidator, c: np.ndarray, x: np.ndarray, absd: np.ndarray) -> Callable[[], Result]:
+    """:func:`certify_spline` begun now, its answer read by calling what this returns: with the
+    compiled search it runs on the library's own thread meanwhile (``certify_start``: the
+    caller's Python goes on, e.g. TOPP-RA timing the same path); otherwise it is computed when
+    read."""
+    v._sync()
+    search = v.native_search
+    if search is None:
+        return lambda: certify_spline(v, c, x, absd)
+    n_live = int((np.diff(x) > 0).sum())
+    finish = search.certify_start(1, c, x, absd, v.touch_tolerance, v.max_configs)
+
+    def done() -> Result:
+        out, n_hull, n_mesh = finish()
+        return _native_rows(v, out, n_hull, n_mesh, n_live)
+
+    return done
+
+
 def _native(v: CertifiedValidator, kind: int, A: np.ndarray, D: np.ndarray, absd: np.ndarray, n_live: int) -> Result:
     """The same search, compiled (``mpnative.cpp``: ``mpn_certify``, one call for every curve):
     its rows turned into :class:`_Search`'s answer, the validator's counters updated."""
     search = v.native_search
     assert search is not None
     out, n_hull, n_mesh = search.certify(kind, A, D, absd, v.touch_tolerance, v.max_configs)
+    return _native_rows(v, out, n_hull, n_mesh, n_live)
+
+
+def _native_rows(v: CertifiedValidator, out: np.ndarray, n_hull: int, n_mesh: int, n_live: int) -> Result:
+    """The compiled search's rows (``NativeCertifier.certify``) as :class:`_Search`'s answer;
+    the validator's counters updated."""
     d = v.distances
     d.n_hull += n_hull
     d.n_exact += n_mesh

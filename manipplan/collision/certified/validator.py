@@ -5,6 +5,7 @@ segments. The bounds and the search are in the sibling modules (see the package 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -13,7 +14,7 @@ import numpy as np
 from ...paths import PathCheck
 from .distances import CLEARANCE_EXACT_WITHIN, PairDistances
 from .kernel import kernel
-from .search import _max_abs_quadratic, certify_segments, certify_spline
+from .search import _max_abs_quadratic, certify_segments, certify_spline, certify_spline_begin
 from .tables import PairTables, build_tables
 
 _PRUNE_SLACK = 1e-5  # [m] clearance profile: a mesh distance not asked when its hull bound exceeds the best by more (GJK's error at its default tolerance: ~1e-6)
@@ -289,23 +290,64 @@ class CertifiedValidator:
     # certify the geometry before timing it (timing.validated._Geometry)
     uncertified_pieces.geometric = True  # type: ignore[attr-defined]
 
-    def _certify_pieces(self, traj: Any, first_only: bool) -> tuple[CertifiedPathCheck, list[int]]:  # noqa: ANN401
+    def uncertified_pieces_begin(self, traj: Any) -> Callable[[], np.ndarray]:  # noqa: ANN401
+        """:meth:`uncertified_pieces` of ``traj``, begun now and read by calling what this returns:
+        with the compiled search the spline is certified on the library's own thread meanwhile
+        (the caller's Python goes on); otherwise (or when answered from what was certified
+        before) it is computed when read. Make no other call on this validator in between (the
+        counters of the search are read at the end)."""
+        if self._certified(traj) is None and self.native_search is not None:
+            inputs = self._spline_inputs(traj)
+            if inputs is not None:
+                sp, c, x, absd = inputs
+                n0, x0 = self.n_queries, self.n_exact
+                finish = certify_spline_begin(self, c, x, absd)
+
+                def done() -> np.ndarray:
+                    failed, worst, _n = finish()
+                    res, bad = self._pieces_result(sp, failed, worst, n0, x0)
+                    return np.asarray(bad if not res.ok else [], dtype=np.int64)
+
+                return done
+        return lambda: self.uncertified_pieces(traj)
+
+    @property
+    def piece_certifier(self) -> PieceCertifier:
+        """:meth:`uncertified_pieces` as ``retime_validated``'s ``certify`` (geometric, with ``begin``)."""
+        return PieceCertifier(self)
+
+    def _spline_inputs(self, traj: Any) -> tuple[Any, np.ndarray, np.ndarray, np.ndarray] | None:  # noqa: ANN401
+        """(spline, coefficients (4, K, dof), breakpoints, each joint's motion bound per piece)
+        of ``traj``'s spline; None when it has none (a single configuration)."""
         sp = getattr(traj, "_spline", None)
-        n0, x0 = self.n_queries, self.n_exact
         if sp is None or getattr(traj, "duration", 0.0) == 0.0:
+            return None
+        x = np.asarray(sp.x, dtype=float)
+        c = np.asarray(sp.c, dtype=float)  # (4, pieces, dof): c0 u^3 + c1 u^2 + c2 u + c3
+        h_all = np.diff(x)
+        # each joint's largest |q'| over each piece, all pieces at once (exact: ends and vertex)
+        absd_all = _max_abs_quadratic(3.0 * c[0], 2.0 * c[1], c[2], h_all[:, None]) * h_all[:, None]
+        return sp, c, x, absd_all * (1.0 + 1e-9) + 1e-12
+
+    def _certify_pieces(self, traj: Any, first_only: bool) -> tuple[CertifiedPathCheck, list[int]]:  # noqa: ANN401
+        n0, x0 = self.n_queries, self.n_exact
+        inputs = self._spline_inputs(traj)
+        if inputs is None:
             q = np.asarray(traj.waypoints[0], dtype=float)
             ok, q_bad, _n, info = self._check(q, q)
             return CertifiedPathCheck(ok, self.n_queries - n0, 0.0, None, q_bad, 0 if not ok else None,
                                       evidence="" if ok else self._evidence(info),
                                       n_exact=self.n_exact - x0,
                                       min_clearance=info.get("min_clearance", math.inf)), ([] if ok else [-1])
-        x = np.asarray(sp.x, dtype=float)
-        c = np.asarray(sp.c, dtype=float)  # (4, pieces, dof): c0 u^3 + c1 u^2 + c2 u + c3
-        h_all = np.diff(x)
-        # each joint's largest |q'| over each piece, all pieces at once (exact: ends and vertex)
-        absd_all = _max_abs_quadratic(3.0 * c[0], 2.0 * c[1], c[2], h_all[:, None]) * h_all[:, None]
-        absd_all = absd_all * (1.0 + 1e-9) + 1e-12
+        sp, c, x, absd_all = inputs
         failed, worst, _n = certify_spline(self, c, x, absd_all)
+        res, bad = self._pieces_result(sp, failed, worst, n0, x0)
+        return res, (bad[:1] if first_only else bad)
+
+    def _pieces_result(self, sp: Any, failed: dict[int, tuple], worst: float, n0: int,  # noqa: ANN401
+                       x0: int) -> tuple[CertifiedPathCheck, list[int]]:
+        """The check of a spline from its search's answer (``certify_spline``: it tries every
+        piece, so the list is all of the spline's refusals), remembered for the same spline."""
         bad = sorted(failed)
         if bad:
             k = bad[0]
@@ -314,10 +356,8 @@ class CertifiedValidator:
             res = CertifiedPathCheck(False, self.n_queries - n0, 0.0, None, q_bad, k,
                                      evidence=self._evidence(info), n_exact=self.n_exact - x0,
                                      min_clearance=worst)
-            # certify_spline tries every piece: ``bad`` is all of the spline's refusals
-            self._certified_splines = [*self._certified_splines[-3:], (sp, res, bad)]
-            return res, (bad[:1] if first_only else bad)
-        res = CertifiedPathCheck(True, self.n_queries - n0, 0.0, n_exact=self.n_exact - x0, min_clearance=worst)
+        else:
+            res = CertifiedPathCheck(True, self.n_queries - n0, 0.0, n_exact=self.n_exact - x0, min_clearance=worst)
         self._certified_splines = [*self._certified_splines[-3:], (sp, res, bad)]
         return res, bad
 
@@ -450,5 +490,24 @@ def certified_validator(problem: Any) -> CertifiedValidator:  # noqa: ANN401
     return CertifiedValidator(problem.checker)
 
 
-__all__ = ["CertifiedChecker", "CertifiedPathCheck", "CertifiedValidator", "MAX_CONFIGS", "TOUCH_TOLERANCE",
+class PieceCertifier:
+    """A validator's :meth:`CertifiedValidator.uncertified_pieces` as ``retime_validated``'s
+    ``certify``: ``geometric`` (it reads only the spline and remembers it), and ``begin(traj)``
+    (:meth:`CertifiedValidator.uncertified_pieces_begin`: the geometry certified while TOPP-RA
+    times the same path)."""
+
+    geometric = True
+
+    def __init__(self, validator: CertifiedValidator) -> None:
+        self.validator = validator
+
+    def __call__(self, traj: Any) -> np.ndarray:  # noqa: ANN401
+        return self.validator.uncertified_pieces(traj)
+
+    def begin(self, traj: Any) -> Callable[[], np.ndarray]:  # noqa: ANN401
+        return self.validator.uncertified_pieces_begin(traj)
+
+
+__all__ = ["CertifiedChecker", "CertifiedPathCheck", "CertifiedValidator", "MAX_CONFIGS", "PieceCertifier", "TOUCH_TOLERANCE",
            "certified_validator", "make_certified_checker"]
+

@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-ABI = 11
+ABI = 12
 SOURCE = Path(__file__).with_name("mpnative.cpp")  # the one translation unit the build compiles
 # ... and the parts it includes (mpn_*.hpp beside it): the build key hashes them all
 HEADERS = ("mpn_model.hpp", "mpn_setup.hpp", "mpn_check.hpp", "mpn_tables.hpp", "mpn_certify.hpp", "mpn_distance.hpp",
@@ -282,6 +282,7 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_certify": ([vp, i64, i64, p, p, p, ctypes.c_double, i64, p, p], i64),
         "mpn_clearance": ([vp, p, i64, p, p, p], i64),
         "mpn_clearance_start": ([vp, p, i64, p, p, p], i64),
+        "mpn_certify_start": ([vp, i64, i64, p, p, p, ctypes.c_double, i64, p, p], i64),
         "mpn_join": ([vp], i64),
         "mpn_pair_joints": ([vp, p, p], i64),
         "mpn_model_set_pair_tables": ([vp, i64, i64, p, p, p, p, p, p, p, p, p], i64),

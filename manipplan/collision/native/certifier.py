@@ -160,6 +160,34 @@ class NativeCertifier(_LibModel):
         hull distances, mesh distances): per curve status (0 certified, 1 contact, 2 budget,
         -1 skipped), pair, clearance, s, the refusal's min_clearance, the smallest bound met while
         alive, configurations evaluated, then the configuration refused."""
+        A, D, absd, out = self._certify_arrays(kind, A, D, absd)
+        with self._locked():
+            self._cnt[:] = 0
+            self._ok(self._lib.mpn_certify(self._h, int(kind), len(absd), _p(A) if A.size else 0,
+                                           _p(D) if D.size else 0, _p(absd) if absd.size else 0, float(tol),
+                                           int(budget), _p(out), _p(self._cnt)))
+            return out, int(self._cnt[0]), int(self._cnt[1])
+
+    def certify_start(self, kind: int, A: np.ndarray, D: np.ndarray, absd: np.ndarray, tol: float,
+                      budget: int) -> Callable[[], tuple[np.ndarray, int, int]]:
+        """:meth:`certify` on the library's own thread (``mpn_certify_start``): returns at once a
+        call that waits for the search and returns what :meth:`certify` would. Meanwhile the
+        caller's Python runs; any other call on this model waits for the search first."""
+        A, D, absd, out = self._certify_arrays(kind, np.array(A, dtype=np.float64, copy=True),
+                                               np.array(D, dtype=np.float64, copy=True),
+                                               np.array(absd, dtype=np.float64, copy=True))  # its own copies
+        cnt = np.zeros(2, dtype=np.int64)
+        job = _Job(self, (A, D, absd, out, cnt), lambda: (out, int(cnt[0]), int(cnt[1])))
+        with self._locked():
+            self._ok(self._lib.mpn_certify_start(self._h, int(kind), len(absd), _p(A) if A.size else 0,
+                                                 _p(D) if D.size else 0, _p(absd) if absd.size else 0, float(tol),
+                                                 int(budget), _p(out), _p(cnt)))
+            self._job = job
+        return job.result
+
+    def _certify_arrays(self, kind: int, A: np.ndarray, D: np.ndarray,
+                        absd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The search's inputs as the library reads them, and its output array."""
         if not self.searches:
             raise NativeUnavailable("the certified search's tables are not set")
         f = np.float64
@@ -172,13 +200,7 @@ class NativeCertifier(_LibModel):
                 or (kind == 1 and (A.shape != (4, K, dof) or D.shape != (K + 1,))):
             # the library reads these sizes: any other shape would be read out of bounds
             raise ValueError(f"certify: inconsistent shapes {A.shape}, {D.shape}, {absd.shape} (dof {dof})")
-        out = np.zeros((K, HEAD + dof))
-        with self._locked():
-            self._cnt[:] = 0
-            self._ok(self._lib.mpn_certify(self._h, int(kind), K, _p(A) if A.size else 0, _p(D) if D.size else 0,
-                                           _p(absd) if absd.size else 0, float(tol), int(budget), _p(out),
-                                           _p(self._cnt)))
-            return out, int(self._cnt[0]), int(self._cnt[1])
+        return A, D, absd, np.zeros((K, HEAD + dof))
 
     def clearance_start(self, Q: np.ndarray) -> Callable[[], tuple[np.ndarray, np.ndarray, int, int]]:
         """:meth:`clearance` of Q on the library's own thread (``mpn_clearance_start``): returns
@@ -186,10 +208,11 @@ class NativeCertifier(_LibModel):
         the caller's Python runs (the thread does not need the interpreter); any other call on
         this model waits for the profile first."""
         Q, out, arg = self._clearance_arrays(np.array(Q, dtype=np.float64, order="C", copy=True))  # its own copy
-        job = _Job(self, Q, out, arg)
+        cnt = np.zeros(2, dtype=np.int64)
+        job = _Job(self, (Q, out, arg, cnt), lambda: (out, arg, int(cnt[0]), int(cnt[1])))
         with self._locked():
             self._ok(self._lib.mpn_clearance_start(self._h, _p(Q) if Q.size else 0, len(Q), _p(out) if len(Q) else 0,
-                                                   _p(arg) if len(Q) else 0, _p(job.cnt)))
+                                                   _p(arg) if len(Q) else 0, _p(cnt)))
             self._job = job
         return job.result
 
@@ -213,12 +236,13 @@ class NativeCertifier(_LibModel):
 
 
 class _Job:
-    """A clearance profile running on the library's thread (:meth:`NativeCertifier.clearance_start`):
-    its arrays stay alive with it; :meth:`wait` joins it once (under the model's lock)."""
+    """A call running on the library's thread (:meth:`NativeCertifier.clearance_start`,
+    :meth:`NativeCertifier.certify_start`): the arrays it reads and writes (``arrays``) stay alive
+    with it; :meth:`wait` joins it once (under the model's lock); :meth:`result` then returns
+    ``answer()`` (what the synchronous call would return)."""
 
-    def __init__(self, owner: NativeCertifier, Q: np.ndarray, out: np.ndarray, arg: np.ndarray) -> None:
-        self.owner, self.Q, self.out, self.arg = owner, Q, out, arg
-        self.cnt = np.zeros(2, dtype=np.int64)
+    def __init__(self, owner: NativeCertifier, arrays: tuple, answer: Callable[[], Any]) -> None:
+        self.owner, self.arrays, self.answer = owner, arrays, answer
         self._rc: int | None = None
         self._err = ""
 
@@ -236,9 +260,8 @@ class _Job:
         if o._job is self:
             o._job = None
 
-    def result(self) -> tuple[np.ndarray, np.ndarray, int, int]:
+    def result(self) -> Any:  # noqa: ANN401 - the answer of the call it runs
         self.wait()
         if self._rc is not None and self._rc < 0:
             raise NativeUnavailable(self._err)
-        return self.out, self.arg, int(self.cnt[0]), int(self.cnt[1])
-
+        return self.answer()

@@ -157,23 +157,20 @@ struct Background {
   std::string err;
 };
 
-}  // namespace
-
-// mpn_clearance on a thread of its own, returning at once (0, or -1 if it could not start): the
-// caller keeps Q, out, arg and cnt alive and makes no other call on this model until mpn_join,
-// which waits for it and returns what it returned. Lets the profile run beside the caller's
-// other work (the caller's interpreter lock is not held by the thread).
-MPN_API int64_t mpn_clearance_start(void* h, const double* Q, int64_t M, double* out, int64_t* arg, int64_t* cnt) {
+// Run `call` (returning the library call's value) on a thread of its own for model h, returning at
+// once (0, or -1 if a call is already running there): see mpn_clearance_start.
+template <class F>
+int64_t start_background(void* h, const char* who, F call) {
   return guarded([&] {
     Model& m = *static_cast<Model*>(h);
     if (m.bg) {
-      g_error = "mpn_clearance_start: a call is already running on this model (mpn_join first)";
+      g_error = std::string(who) + ": a call is already running on this model (mpn_join first)";
       return int64_t(-1);
     }
     auto b = std::make_unique<Background>();
     Background* bp = b.get();
-    bp->th = std::thread([h, Q, M, out, arg, cnt, bp] {
-      bp->rc = mpn_clearance(h, Q, M, out, arg, cnt);
+    bp->th = std::thread([call, bp] {
+      bp->rc = call();
       if (bp->rc < 0) bp->err = g_error;
     });
     m.bg = std::move(b);
@@ -181,7 +178,27 @@ MPN_API int64_t mpn_clearance_start(void* h, const double* Q, int64_t M, double*
   });
 }
 
-// Wait for the call mpn_clearance_start began (0 if none): its return value, its error in
+}  // namespace
+
+// mpn_clearance on a thread of its own, returning at once (0, or -1 if it could not start): the
+// caller keeps Q, out, arg and cnt alive and makes no other call on this model until mpn_join,
+// which waits for it and returns what it returned. Lets the profile run beside the caller's
+// other work (the caller's interpreter lock is not held by the thread).
+MPN_API int64_t mpn_clearance_start(void* h, const double* Q, int64_t M, double* out, int64_t* arg, int64_t* cnt) {
+  return start_background(h, "mpn_clearance_start", [h, Q, M, out, arg, cnt] { return mpn_clearance(h, Q, M, out, arg, cnt); });
+}
+
+// mpn_certify on a thread of its own, as mpn_clearance_start runs mpn_clearance (A, D, absd, out
+// and cnt kept alive by the caller until mpn_join): a certification runs beside the caller's
+// other work (retime_validated times the path while its geometry is certified).
+MPN_API int64_t mpn_certify_start(void* h, int64_t kind, int64_t K, const double* A, const double* D,
+                                  const double* absd, double tol, int64_t budget, double* out, int64_t* cnt) {
+  return start_background(h, "mpn_certify_start", [h, kind, K, A, D, absd, tol, budget, out, cnt] {
+    return mpn_certify(h, kind, K, A, D, absd, tol, budget, out, cnt);
+  });
+}
+
+// Wait for the call mpn_clearance_start or mpn_certify_start began (0 if none): its return value, its error in
 // mpn_last_error.
 MPN_API int64_t mpn_join(void* h) {
   return guarded([&] {

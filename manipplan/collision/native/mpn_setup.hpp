@@ -3,7 +3,7 @@
 
 // ------------------------------------------------------------------------------------------ C ABI
 
-MPN_API int64_t mpn_abi_version() { return 11; }
+MPN_API int64_t mpn_abi_version() { return 12; }
 
 MPN_API const char* mpn_coal_version() { return COAL_VERSION; }
 
