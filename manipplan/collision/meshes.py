@@ -146,6 +146,7 @@ class ConvexPieces:
             self.holders.append(holder)
             self.convexes.append(convex)
         self.addrs = [int(h.id()) for h in self.holders]  # the compiled checker's handles on them
+        self.verified = False  # the library reached every hull through its holder (NativeModel._add_pieces)
         self.centres = np.array(C, dtype=float).reshape(-1, 3)
         self.radii = np.array(R, dtype=float)
 

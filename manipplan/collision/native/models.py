@@ -104,9 +104,11 @@ class _LibModel:
             if pieces is None:
                 continue
             go = gos[k]
-            for holder, convex in zip(pieces.holders, pieces.convexes, strict=True):
-                self._verified_hull(go, holder, convex)
-            self._keep.append(pieces)
+            if not getattr(pieces, "verified", False):  # once per pieces: their holders are never rebuilt
+                for holder, convex in zip(pieces.holders, pieces.convexes, strict=True):
+                    self._verified_hull(go, holder, convex)
+                pieces.verified = True
+            self._keep.append(pieces)  # its holders, and the hulls they hold, live as long as this model
             n = len(pieces.holders)
             owners += [k] * n
             addrs += pieces.addrs
