@@ -187,6 +187,100 @@ def test_pieces_hold_every_triangle():
         assert np.linalg.norm(P - c, axis=1).max() <= r
 
 
+def test_library_hulls_rebuilt_from_their_triangles(lib):
+    """The library's hulls (``mpn_hulls_new``): qhull's hull holds every point; rebuilt from the
+    points and triangles it gave (what the cache stores), the same hull without qhull; points qhull
+    cannot hull and triangles out of range are refused (ValueError), not built."""
+    from scipy.spatial import ConvexHull
+
+    from manipplan.collision.meshes import LibraryHulls
+
+    rng = np.random.default_rng(5)
+    clouds = [rng.normal(size=(n, 3)) * s for n, s in ((40, 0.1), (300, np.array([0.3, 0.05, 0.02])), (4, 1.0))]
+    made = LibraryHulls(clouds)
+    assert len(made.addrs) == 3 and len(set(made.addrs)) == 3 and all(made.addrs)
+    for P, V, F in zip(clouds, made.points, made.triangles, strict=True):
+        eq = ConvexHull(V).equations
+        assert (P @ eq[:, :3].T + eq[:, 3]).max() < 1e-9  # every point in the hull
+        assert len(V) <= len(P) and F.min() >= 0 and F.max() < len(V) and len(F) == 2 * len(V) - 4
+        assert {tuple(v) for v in V} <= {tuple(p) for p in P}
+    again = LibraryHulls(made.points, made.triangles)
+    for a, b in zip(made.points + made.triangles, again.points + again.triangles, strict=True):
+        np.testing.assert_array_equal(a, b)
+    with pytest.raises(ValueError):
+        LibraryHulls([np.c_[rng.normal(size=(20, 2)), np.zeros(20)]])  # flat
+    with pytest.raises(ValueError):
+        LibraryHulls([made.points[0]], [made.triangles[0] + len(made.points[0])])  # indices out of range
+
+
+def test_pieces_from_the_cache_rebuild_the_same_checker(lib, tmp_path, monkeypatch):
+    """A robot's pieces stored on disk with their triangles are rebuilt from them (no qhull); an
+    entry of the old kind (hull points only) is hulled again and stored with triangles; either way
+    the compiled checker's verdicts are coal's."""
+    from manipplan.collision import meshes
+    from manipplan.robot import Robot
+
+    monkeypatch.setenv("MANIPPLAN_CACHE_DIR", str(tmp_path))
+    built: list[bool] = []
+    init = meshes.ConvexPieces.__init__
+
+    def record(self, hull_points, triangles=None):  # noqa: ANN001, ANN202
+        built.append(triangles is not None)
+        init(self, hull_points, triangles)
+
+    monkeypatch.setattr(meshes.ConvexPieces, "__init__", record)
+    robot = Robot.load("panda")
+    rng = np.random.default_rng(11)
+    Q = _states(robot, rng, 300)
+    plain = make_checker(robot, None, "coal", broadphase=False)
+    want = np.array([plain.is_valid(q) for q in Q])
+    for step in ("fresh", "from triangles", "old entries"):
+        meshes._PIECES.clear()
+        built.clear()
+        if step == "old entries":
+            from manipplan import _cache
+
+            for f in (tmp_path / "pieces").glob("*.npz"):
+                with np.load(f) as z:
+                    P, n = z["P"], z["n"]
+                _cache.save_arrays("pieces", f.stem, P=P, n=n)
+        chk = make_checker(robot, None, "coal")
+        assert chk.native is not None and chk.native.piece_meshes > 0
+        assert built and all(built) == (step == "from triangles") and any(built) == (step == "from triangles")
+        np.testing.assert_array_equal(chk.native.check_batch(Q), want)
+    stored = list((tmp_path / "pieces").glob("*.npz"))
+    assert stored and all("T" in np.load(f).files for f in stored)  # the old entries were stored again
+
+
+def test_a_flat_mesh_obstacle_is_checked_without_hulls(lib, panda):
+    """A mesh obstacle whose vertices are all in one plane (a plate of 450 triangles) has no convex
+    hull: qhull, reached through coal, crashed the process on it (found in session 13). No hull and
+    no pieces are asked of it now; the compiled checker's verdicts are coal's, near the plate too."""
+    from manipplan.collision.meshes import LibraryHulls, spans_space
+    from manipplan.scene.model import Obstacle, Pose, Scene, Shape
+
+    n = 16
+    xs = np.linspace(-0.2, 0.2, n)
+    V = np.array([(x, y, 0.0) for y in xs for x in xs])
+    F = [t for j in range(n - 1) for i in range(n - 1) for a in (j * n + i,) for t in ((a, a + 1, a + n + 1), (a, a + n + 1, a + n))]
+    bumpy = V + np.c_[np.zeros((len(V), 2)), np.random.default_rng(1).uniform(0.0, 1e-3, len(V))]
+    assert not spans_space(V) and not spans_space(V @ np.diag([1.0, 0.0, 1.0])) and spans_space(bumpy)
+    assert not spans_space(V + np.c_[np.zeros((len(V), 2)), 0.3 * V[:, 0] - 0.1 * V[:, 1]])  # tilted, still flat
+    with pytest.raises(ValueError):
+        LibraryHulls([V])
+    plate = Shape("mesh", mesh_vertices=tuple(map(tuple, V.tolist())), mesh_triangles=tuple(map(tuple, F)))
+    hand = panda.fk(panda.home, "panda_hand")[:3, 3]
+    scene = Scene(obstacles=(Obstacle("plate", plate, Pose(tuple(hand + np.array([0.0, 0.0, -0.12])))),))
+    chk = make_checker(panda, scene, "coal")
+    assert chk.native is not None, chk.native_reason
+    plain = make_checker(panda, scene, "coal", broadphase=False)
+    rng = np.random.default_rng(2)
+    Q = _states(panda, rng, 400, around=panda.home, scale=0.3)
+    want = np.array([plain.is_valid(q) for q in Q])
+    assert 0 < want.sum() < len(Q)  # some states reach through the plate
+    np.testing.assert_array_equal(chk.native.check_batch(Q), want)
+
+
 def test_pieces_of_a_scene_mesh_from_its_arrays_or_its_triangles():
     """A scene mesh's pieces from the (V, F) it was built from are the pieces of its own triangles;
     arrays that are not its vertices are not used."""
@@ -213,7 +307,7 @@ def test_pieces_of_a_scene_mesh_from_its_arrays_or_its_triangles():
     for arrays in (None, (V, F), (V + 1.0, F)):
         meshes._PIECES.clear()
         p = meshes.convex_pieces(Go(), arrays)
-        assert p is not None and len(p.holders) == 2 ** meshes.PIECE_DEPTH
+        assert p is not None and len(p.addrs) == 2 ** meshes.PIECE_DEPTH
         got.append(p.hull_points())
     for other in got[1:]:
         for a, b in zip(got[0], other, strict=True):

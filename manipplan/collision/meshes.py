@@ -4,6 +4,7 @@ once its meshes were read."""
 
 from __future__ import annotations
 
+import math
 from functools import cache
 
 import numpy as np
@@ -61,12 +62,28 @@ _HULLS: dict[bytes, object] = {}  # digest of a mesh's vertices -> its convex hu
 _HULLS_MAX = 512  # meshes kept (robot links and scene meshes); the oldest is dropped beyond
 
 
-def _mesh_digest(geometry) -> bytes:  # noqa: ANN001 - coal BVHModelBase
-    """A digest of the mesh's vertices (its convex hull depends on nothing else)."""
+def _mesh_digest(V: np.ndarray) -> bytes:
+    """A digest of a mesh's vertices ``V`` (its convex hull depends on nothing else)."""
     import hashlib
 
-    return hashlib.blake2b(np.ascontiguousarray(geometry.vertices(), dtype=float).tobytes(),
-                           digest_size=20).digest()
+    return hashlib.blake2b(np.ascontiguousarray(V, dtype=float).tobytes(), digest_size=20).digest()
+
+
+def spans_space(P: np.ndarray) -> bool:
+    """True when the points (n, 3) are not (nearly) flat: their RMS spread across their thinnest
+    direction exceeds ``FLAT_RATIO`` of the larger of their spread along the widest and their
+    largest coordinate. qhull (through coal's ``convexHull``) crashes the process on points flatter
+    than ~3e-8 of that instead of raising (measured: a 2 m plate 5e-8 m thick), so nothing
+    flatter reaches it: such a mesh keeps no hull and is tested on its triangles (exact)."""
+    P = np.asarray(P, dtype=float).reshape(-1, 3)
+    if len(P) < 4 or not np.all(np.isfinite(P)):
+        return False
+    s = np.linalg.svd(P - P.mean(axis=0), compute_uv=False) / math.sqrt(len(P))
+    scale = max(float(s[0]), float(np.abs(P).max()))
+    return bool(scale > 0.0 and s[-1] > FLAT_RATIO * scale)
+
+
+FLAT_RATIO = 1e-6  # spans_space: ~30 times the flatness at which qhull crashed
 
 
 def convex_hull(geometry):  # noqa: ANN001, ANN201 - coal geometry in, coal geometry out
@@ -84,10 +101,13 @@ def convex_hull(geometry):  # noqa: ANN001, ANN201 - coal geometry in, coal geom
 
     if not isinstance(geometry, coal.BVHModelBase):
         return geometry
-    key = _mesh_digest(geometry)
+    V = np.asarray(geometry.vertices(), dtype=float)
+    key = _mesh_digest(V)
     hull = _HULLS.get(key)
     if hull is not None:
         return hull
+    if not spans_space(V):
+        raise ValueError("no convex hull for this mesh: its vertices are flat")
     try:
         geometry.buildConvexHull(False, "Qt")  # returns whether every vertex is on the hull
     except Exception as exc:  # noqa: BLE001 - qhull's errors for flat or degenerate meshes
@@ -106,7 +126,60 @@ PIECE_MIN_TRIS = 200  # meshes with fewer triangles get none (their BVH test is 
 _PIECES: dict[tuple, ConvexPieces | None] = {}  # (file digest, scale, sizes) or (mesh digest,) -> pieces
 
 
-class ConvexPieces:
+class LibraryHulls:
+    """Convex hulls made and owned by the compiled library (``mpn_hulls_new``), freed with this
+    object: hull k of the points ``hull_points[k]``, qhull's hull ("Qt"), or, with
+    ``triangles[k]`` (indices into those points: a hull the library made before, e.g. read back
+    from the cache), rebuilt without qhull (~25 us against ~0.2 ms for a point-cloud BVH and a
+    qhull run through coal's Python API). ``addrs[k]``: hull k's address (a coal geometry for the
+    library's models, ``mpn_model_add_geoms`` with ``from_mesh`` 0); ``points[k]`` /
+    ``triangles[k]``: its vertices and triangles (what the cache stores). Raises
+    ``NativeUnavailable`` without the library, ``ValueError`` for points qhull cannot hull (flat or
+    degenerate) or malformed triangles."""
+
+    def __init__(self, hull_points: list[np.ndarray], triangles: list[np.ndarray] | None = None) -> None:
+        import weakref
+
+        from .native import NativeUnavailable, library, status
+
+        lib = library()
+        if lib is None:
+            raise NativeUnavailable(status().reason)
+        pts = [np.ascontiguousarray(p, dtype=np.float64).reshape(-1, 3) for p in hull_points]
+        if any(len(p) < 4 or not np.all(np.isfinite(p)) for p in pts):
+            raise ValueError("a hull of fewer than 4 points")  # (qhull would crash on none)
+        if triangles is None and not all(spans_space(p) for p in pts):
+            raise ValueError("no convex hull of flat points")
+        tris = [np.ascontiguousarray(t, dtype=np.int64).reshape(-1, 3) for t in triangles] if triangles is not None \
+            else [np.zeros((0, 3), dtype=np.int64)] * len(pts)
+        if len(tris) != len(pts):
+            raise ValueError(f"{len(pts)} hulls, {len(tris)} triangle lists")
+        k = len(pts)
+        p0 = np.r_[0, np.cumsum([len(p) for p in pts])].astype(np.int64)
+        t0 = np.r_[0, np.cumsum([len(t) for t in tris])].astype(np.int64)
+        P = np.ascontiguousarray(np.concatenate(pts)) if k else np.zeros((1, 3))
+        T = np.ascontiguousarray(np.concatenate(tris)) if k and t0[-1] else np.zeros((1, 3), dtype=np.int64)
+        addrs = np.zeros(max(k, 1), dtype=np.int64)
+        h = lib.mpn_hulls_new(k, p0.ctypes.data, P.ctypes.data, t0.ctypes.data, T.ctypes.data, addrs.ctypes.data)
+        if not h:
+            raise ValueError(f"no convex hull: {lib.mpn_last_error().decode(errors='replace')}")
+        weakref.finalize(self, lib.mpn_hulls_free, h)
+        self.addrs = [int(a) for a in addrs[:k]]
+        if triangles is not None:
+            self.points, self.triangles = pts, tris
+        else:  # qhull's hulls: read them back
+            self.points, self.triangles = [], []
+            n = np.zeros(2, dtype=np.int64)
+            for i in range(k):
+                if lib.mpn_hull_arrays(h, i, n.ctypes.data, None, None) != 0:
+                    raise ValueError(f"no convex hull: {lib.mpn_last_error().decode(errors='replace')}")
+                V, F = np.zeros((int(n[0]), 3)), np.zeros((int(n[1]), 3), dtype=np.int64)
+                lib.mpn_hull_arrays(h, i, n.ctypes.data, V.ctypes.data, F.ctypes.data)
+                self.points.append(V)
+                self.triangles.append(F)
+
+
+class ConvexPieces(LibraryHulls):
     """Convex pieces of a triangle mesh that hold all its triangles between them: the triangles
     split in halves by their centroids' median along the longest extent, ``PIECE_DEPTH`` times,
     and each part's convex hull (of its triangles' vertices). Tighter than the mesh's one hull
@@ -114,44 +187,24 @@ class ConvexPieces:
     but the meshes do not, 94 % have every pair of pieces apart; forearm/wrist_2: 98 %), so a
     hull pre-test that fails can still prove the meshes apart without their BVH traversal.
 
-    ``holders[k]``: a coal point-cloud ``BVHModelOBBRSS`` whose ``convex`` is piece k (the compiled
-    checker reaches a hull through the object holding it); ``centres`` (k, 3), ``radii`` (k,):
-    each piece's bounding sphere, in the mesh's frame."""
+    The hulls are :class:`LibraryHulls` (the compiled library's); ``centres`` (k, 3), ``radii``
+    (k,): each piece's bounding sphere, in the mesh's frame."""
 
-    def __init__(self, hull_points: list[np.ndarray]) -> None:
-        import coal
-
-        self.holders = []
-        self.convexes = []  # holders[k].convex, one Python wrapper each (coal hands out a new one per access)
-        C, R = [], []
-        for pts in hull_points:
-            pts = np.ascontiguousarray(pts, dtype=float).reshape(-1, 3)
-            if len(pts) < 4 or not np.all(np.isfinite(pts)):
-                raise ValueError("a piece with fewer than 4 points")  # (qhull would crash on none)
-            holder = coal.BVHModelOBBRSS()
-            holder.beginModel(0, len(pts))
-            holder.addVertices(pts)
-            holder.endModel()
-            try:
-                holder.buildConvexHull(False, "Qt")
-            except Exception as exc:  # noqa: BLE001 - qhull's errors for flat or degenerate points
-                raise ValueError(f"no convex hull for a piece: {exc}") from exc
-            convex = holder.convex
-            if convex is None:
-                raise ValueError("no convex hull for a piece")
-            P = np.asarray(convex.points(), dtype=float).reshape(-1, 3)
-            c = 0.5 * (P.min(axis=0) + P.max(axis=0))
-            C.append(c)
-            R.append(float(np.linalg.norm(P - c, axis=1).max()) * (1.0 + 1e-9) + 1e-9)
-            self.holders.append(holder)
-            self.convexes.append(convex)
-        self.addrs = [int(h.id()) for h in self.holders]  # the compiled checker's handles on them
-        self.verified = False  # the library reached every hull through its holder (NativeModel._add_pieces)
-        self.centres = np.array(C, dtype=float).reshape(-1, 3)
-        self.radii = np.array(R, dtype=float)
+    def __init__(self, hull_points: list[np.ndarray], triangles: list[np.ndarray] | None = None) -> None:
+        super().__init__(hull_points, triangles)
+        counts = np.array([len(V) for V in self.points])
+        if not len(counts):
+            self.centres, self.radii = np.zeros((0, 3)), np.zeros(0)
+            return
+        P = np.concatenate(self.points)
+        starts = np.r_[0, np.cumsum(counts)[:-1]]
+        C = 0.5 * (np.minimum.reduceat(P, starts, axis=0) + np.maximum.reduceat(P, starts, axis=0))
+        d = np.linalg.norm(P - np.repeat(C, counts, axis=0), axis=1)
+        self.centres = C
+        self.radii = np.maximum.reduceat(d, starts) * (1.0 + 1e-9) + 1e-9
 
     def hull_points(self) -> list[np.ndarray]:
-        return [np.asarray(c.points(), dtype=float).reshape(-1, 3) for c in self.convexes]
+        return list(self.points)
 
 
 def _split_halves(C: np.ndarray, idx: np.ndarray, depth: int) -> list[np.ndarray]:
@@ -178,28 +231,39 @@ def _loader_versions() -> tuple[str, str]:
     return str(getattr(pin, "__version__", "?")), str(getattr(coal, "__version__", "?"))
 
 
-def _pieces_from_entry(P: np.ndarray, n: np.ndarray, g) -> ConvexPieces | None:  # noqa: ANN001
-    """The pieces of a disk entry, or None for an entry that is not this mesh's (corrupt, or
-    their points' bounding box is not the mesh's: computed again)."""
-    P = np.asarray(P, dtype=float).reshape(-1, 3)
-    n = np.asarray(n, dtype=np.int64)
+def _pieces_from_entry(hit: dict[str, np.ndarray], g) -> ConvexPieces | None:  # noqa: ANN001
+    """The pieces of a disk entry (their hulls' points ``P`` split by the counts ``n``, with their
+    triangles ``T`` split by ``m`` when the entry has them), or None for an entry that is not this
+    mesh's (corrupt, or their points' bounding box is not the mesh's: computed again)."""
+    P = np.asarray(hit["P"], dtype=float).reshape(-1, 3)
+    n = np.asarray(hit["n"], dtype=np.int64)
     if n.min() < 4 or int(n.sum()) != len(P) or not np.all(np.isfinite(P)):
         return None
-    V = np.asarray(g.vertices(), dtype=float)
-    if not (np.allclose(P.min(axis=0), V.min(axis=0), rtol=0.0, atol=1e-12)
-            and np.allclose(P.max(axis=0), V.max(axis=0), rtol=0.0, atol=1e-12)):
+    box = g.aabb_local
+    if not np.all(np.asarray(box.min_) <= np.asarray(box.max_)):  # not computed for pin's meshes
+        g.computeLocalAABB()  # coal's, over the mesh's vertices (no array of them in Python)
+        box = g.aabb_local
+    lo, hi = np.asarray(box.min_, dtype=float), np.asarray(box.max_, dtype=float)
+    if not (np.allclose(P.min(axis=0), lo, rtol=0.0, atol=1e-12) and np.allclose(P.max(axis=0), hi, rtol=0.0, atol=1e-12)):
         return None
+    tris = None
+    if "T" in hit and "m" in hit:
+        T = np.asarray(hit["T"], dtype=np.int64).reshape(-1, 3)
+        m = np.asarray(hit["m"], dtype=np.int64)
+        if len(m) == len(n) and int(m.sum()) == len(T) and m.min() >= 4:
+            tris = np.split(T, np.cumsum(m)[:-1])
     try:
-        return ConvexPieces(np.split(P, np.cumsum(n)[:-1]))
+        return ConvexPieces(np.split(P, np.cumsum(n)[:-1]), tris)
     except ValueError:
         return None
 
 
 def convex_pieces(go, arrays: tuple[np.ndarray, np.ndarray] | None = None) -> ConvexPieces | None:  # noqa: ANN001
     """The convex pieces of ``go``'s triangle mesh (:class:`ConvexPieces`), or None (not a mesh,
-    fewer than ``PIECE_MIN_TRIS`` triangles, or a piece qhull cannot hull). Cached per process and
-    on disk (the pieces' hull vertices, keyed by the mesh file's content, scale, size and pin's and
-    coal's versions; an entry whose points do not span the mesh's bounding box is recomputed). A mesh
+    fewer than ``PIECE_MIN_TRIS`` triangles, a piece qhull cannot hull, or no compiled library).
+    Cached per process and on disk (the pieces' hull vertices and triangles, keyed by the mesh
+    file's content, scale, size and pin's and coal's versions; an entry whose points do not span
+    the mesh's bounding box is recomputed; an entry without triangles is hulled again). A mesh
     without a file (a scene's) is keyed by its vertices and triangles: ``arrays``, the (V, F) it
     was built from (``mesh_arrays`` of its shape; used when V is the mesh's vertices and F has
     as many triangles), else read from the mesh (~2 us a triangle)."""
@@ -224,8 +288,10 @@ def convex_pieces(go, arrays: tuple[np.ndarray, np.ndarray] | None = None) -> Co
             if not len(hit["n"]):  # stored: this mesh has no pieces
                 _PIECES[mem] = None
                 return None
-            pieces = _pieces_from_entry(hit["P"], hit["n"], g)
+            pieces = _pieces_from_entry(hit, g)
             if pieces is not None:
+                if "T" not in hit:  # an entry of hull points only: stored again with the triangles
+                    _save_pieces(disk, pieces)
                 _PIECES[mem] = pieces
                 return pieces
     V = np.asarray(g.vertices(), dtype=float)
@@ -244,15 +310,29 @@ def convex_pieces(go, arrays: tuple[np.ndarray, np.ndarray] | None = None) -> Co
         mem = (h.hexdigest(),)
         if mem in _PIECES:
             return _PIECES[mem]
+    from .native import NativeUnavailable
+
     try:
         pieces: ConvexPieces | None = ConvexPieces(piece_points(V, F))
+    except NativeUnavailable:  # no library: nothing would use the pieces
+        return None
     except ValueError:  # a flat or degenerate piece: the mesh is tested with its one hull
         pieces = None
     if len(_PIECES) >= _HULLS_MAX:
         del _PIECES[next(iter(_PIECES))]
     _PIECES[mem] = pieces
     if disk is not None:
-        pts = pieces.hull_points() if pieces is not None else []
-        _cache.save_arrays("pieces", disk, P=np.concatenate(pts) if pts else np.zeros((0, 3)),
-                           n=np.array([len(p) for p in pts], dtype=np.int64))
+        _save_pieces(disk, pieces)
     return pieces
+
+
+def _save_pieces(k: str, pieces: ConvexPieces | None) -> None:
+    """The disk entry ``k`` of a mesh's pieces (none: an entry saying so)."""
+    from .. import _cache
+
+    pts = pieces.points if pieces is not None else []
+    tris = pieces.triangles if pieces is not None else []
+    _cache.save_arrays("pieces", k, P=np.concatenate(pts) if pts else np.zeros((0, 3)),
+                       n=np.array([len(p) for p in pts], dtype=np.int64),
+                       T=np.concatenate(tris) if tris else np.zeros((0, 3), dtype=np.int64),
+                       m=np.array([len(t) for t in tris], dtype=np.int64))

@@ -96,20 +96,17 @@ class _LibModel:
 
     def _add_pieces(self, gos: list, pieces_of: list[tuple[int, Any]]) -> int:
         """Hand the library the convex pieces ``pieces_of`` ((geometry index, ``ConvexPieces`` or
-        None) per mesh; ``mpn_model_set_pieces``): their hulls added as geometries placed as their
-        meshes (each checked once, as the hulls are). Returns the meshes given pieces."""
+        None) per mesh; ``mpn_model_set_pieces``): their hulls (the library's own,
+        ``mpn_hulls_new``) added as geometries placed as their meshes. Returns the meshes given
+        pieces."""
         f, i = np.float64, np.int64
         owners, addrs, joints, Ms, centres, radii = [], [], [], [], [], []
         for k, pieces in pieces_of:
             if pieces is None:
                 continue
             go = gos[k]
-            if not getattr(pieces, "verified", False):  # once per pieces: their holders are never rebuilt
-                for holder, convex in zip(pieces.holders, pieces.convexes, strict=True):
-                    self._verified_hull(go, holder, convex)
-                pieces.verified = True
-            self._keep.append(pieces)  # its holders, and the hulls they hold, live as long as this model
-            n = len(pieces.holders)
+            self._keep.append(pieces)  # the library's hulls live as long as this model
+            n = len(pieces.addrs)
             owners += [k] * n
             addrs += pieces.addrs
             joints += [int(go.parentJoint)] * n
@@ -119,7 +116,7 @@ class _LibModel:
         if not owners:
             return 0
         first = self._lib.mpn_model_add_geoms(self._h, len(addrs), self._c(np.array(addrs), i),
-                                              self._c(np.ones(len(addrs)), i), self._c(np.array(joints), i),
+                                              self._c(np.zeros(len(addrs)), i), self._c(np.array(joints), i),
                                               self._c(np.array(Ms, dtype=f).reshape(len(addrs), 16), f))
         self._ok(first)
         self._ok(self._lib.mpn_model_set_pieces(self._h, len(owners), self._c(np.array(owners), i),

@@ -3,7 +3,7 @@
 
 // ------------------------------------------------------------------------------------------ C ABI
 
-MPN_API int64_t mpn_abi_version() { return 12; }
+MPN_API int64_t mpn_abi_version() { return 13; }
 
 MPN_API const char* mpn_coal_version() { return COAL_VERSION; }
 
@@ -52,6 +52,93 @@ MPN_API int64_t mpn_model_add_hull(void* h, const void* bvh, int64_t joint, cons
     p.g = b->convex.get();
     m.geoms.push_back(std::move(p));
     return static_cast<int64_t>(m.geoms.size() - 1);
+  });
+}
+
+// Convex hulls owned by the library (the convex pieces of meshes, mpn_model_set_pieces): hull i of
+// the points P[3 p0[i] .. 3 p0[i + 1]) (x, y, z each) with, where given (t0[i] < t0[i + 1]), the
+// triangles T[3 t0[i] .. 3 t0[i + 1]) as indices into those points (a hull this library built
+// before: mpn_hull_arrays), else qhull's hull of the points (coal's convexHull, "Qt", triangles
+// kept). addrs[i]: hull i's address, a coal CollisionGeometry for mpn_model_add_geoms (from_mesh
+// 0). Returns the set's handle (mpn_hulls_free), or null on error (mpn_last_error; qhull refuses
+// flat or degenerate points). Built here because through coal's Python API each hull costs a
+// point-cloud BVH and a qhull run (~0.2 ms; the Panda's 72 pieces ~15 ms at every start-up).
+namespace {
+struct HullSet {
+  std::vector<std::shared_ptr<coal::ConvexBase>> hulls;
+};
+}  // namespace
+
+MPN_API void* mpn_hulls_new(int64_t k, const int64_t* p0, const double* P, const int64_t* t0, const int64_t* T,
+                            int64_t* addrs) {
+  auto set = std::make_unique<HullSet>();
+  const int64_t rc = guarded([&] {
+    for (int64_t i = 0; i < k; ++i) {
+      const int64_t n = p0[i + 1] - p0[i], nt = t0[i + 1] - t0[i];
+      if (n < 4 || nt < 0) {
+        g_error = "hull " + std::to_string(i) + ": fewer than 4 points";
+        return int64_t(-1);
+      }
+      auto pts = std::make_shared<std::vector<coal::Vec3s>>(static_cast<size_t>(n));
+      const double* src = P + 3 * p0[i];
+      for (int64_t v = 0; v < n; ++v) (*pts)[v] = coal::Vec3s(src[3 * v], src[3 * v + 1], src[3 * v + 2]);
+      std::shared_ptr<coal::ConvexBase> hull;
+      if (nt > 0) {
+        auto tris = std::make_shared<std::vector<coal::Triangle>>(static_cast<size_t>(nt));
+        const int64_t* tt = T + 3 * t0[i];
+        for (int64_t f = 0; f < nt; ++f) {
+          for (int a = 0; a < 3; ++a)
+            if (tt[3 * f + a] < 0 || tt[3 * f + a] >= n) {
+              g_error = "hull " + std::to_string(i) + ": a triangle's vertex index is out of range";
+              return int64_t(-1);
+            }
+          (*tris)[f] = coal::Triangle(static_cast<coal::Triangle::index_type>(tt[3 * f]),
+                                      static_cast<coal::Triangle::index_type>(tt[3 * f + 1]),
+                                      static_cast<coal::Triangle::index_type>(tt[3 * f + 2]));
+        }
+        hull = std::make_shared<coal::Convex<coal::Triangle>>(pts, static_cast<unsigned int>(n), tris,
+                                                              static_cast<unsigned int>(nt));
+      } else {
+        hull.reset(coal::ConvexBase::convexHull(pts, static_cast<unsigned int>(n), true, "Qt"));
+        if (!hull || hull->num_points < 4) {
+          g_error = "hull " + std::to_string(i) + ": qhull gave no convex hull";
+          return int64_t(-1);
+        }
+      }
+      hull->computeLocalAABB();
+      addrs[i] = static_cast<int64_t>(reinterpret_cast<intptr_t>(static_cast<coal::CollisionGeometry*>(hull.get())));
+      set->hulls.push_back(std::move(hull));
+    }
+    return int64_t(0);
+  });
+  return rc < 0 ? nullptr : set.release();
+}
+
+MPN_API void mpn_hulls_free(void* hs) { delete static_cast<HullSet*>(hs); }
+
+// Hull i of a set: its number of points and of triangles into n[0], n[1]; with P and T non-null,
+// its points (n[0], 3) into P and its triangles (n[1], 3) into T. Returns 0, -1 on error.
+MPN_API int64_t mpn_hull_arrays(void* hs, int64_t i, int64_t* n, double* P, int64_t* T) {
+  return guarded([&] {
+    const HullSet& set = *static_cast<const HullSet*>(hs);
+    if (i < 0 || i >= static_cast<int64_t>(set.hulls.size())) {
+      g_error = "mpn_hull_arrays: no such hull";
+      return int64_t(-1);
+    }
+    const auto* c = dynamic_cast<const coal::Convex<coal::Triangle>*>(set.hulls[i].get());
+    if (c == nullptr || !c->polygons) {
+      g_error = "mpn_hull_arrays: the hull has no triangles";
+      return int64_t(-1);
+    }
+    n[0] = c->num_points;
+    n[1] = c->num_polygons;
+    if (P != nullptr)
+      for (unsigned int v = 0; v < c->num_points; ++v)
+        for (int a = 0; a < 3; ++a) P[3 * v + a] = (*c->points)[v][a];
+    if (T != nullptr)
+      for (unsigned int f = 0; f < c->num_polygons; ++f)
+        for (int a = 0; a < 3; ++a) T[3 * f + a] = static_cast<int64_t>((*c->polygons)[f][a]);
+    return int64_t(0);
   });
 }
 

@@ -40,7 +40,7 @@ MAX_KEPT_BYTES = 64 << 20  # the process's tables together; beyond, the cache st
 _TABLES: dict[str, np.ndarray] = {}  # key -> filled cells (read-only)
 _kept_bytes = [0]
 _HULL_DIGESTS: dict[int, tuple[Any, bytes]] = {}  # id(hull) -> (hull, digest of its vertices)
-_SWEPT: dict[str, tuple[Any, np.ndarray, bytes]] = {}  # swept hulls (see _swept_hull)
+_SWEPT: dict[str, tuple[Any, bytes]] = {}  # swept hulls (see _swept_hull)
 
 
 def _grid(robot: Any, q: list[int], L: list[float]) -> tuple[list[float], list[float], list[int], list[int]] | None:  # noqa: ANN401
@@ -102,56 +102,50 @@ def _swept(model: NativeModel, sm: Any, go: Any, hull: Any) -> tuple[int, float,
     made = _swept_hull(P, a)
     if made is None:
         return None
-    mesh, pts, digest = made
-    addr = int(mesh.id())
-    probe = np.zeros(5)
-    if model._lib.mpn_probe_hull(addr, probe.ctypes.data) != 0 or int(probe[1]) != len(pts) \
-            or not np.array_equal(probe[2:], pts[0]):
-        return None
-    g = model._lib.mpn_model_add_hull(model._h, addr, int(sm.parents[j]), place.ctypes.data)
+    swept, digest = made
+    g = model._lib.mpn_model_add_geom(model._h, swept.addrs[0], int(sm.parents[j]), place.ctypes.data)
     model._ok(g)
-    model._keep.append((mesh, mesh.convex))
+    model._keep.append(swept)  # the library's hull lives as long as this model
     return int(g), sag, hashlib.sha256(digest + place.tobytes()).digest()
 
 
-def _swept_hull(P: np.ndarray, a: np.ndarray) -> tuple[Any, np.ndarray, bytes] | None:
-    """(coal mesh holding the hull, its vertices, digest of P, a and the steps) of the
-    ``SWEEP_STEPS`` copies of points ``P`` turned about the unit axis ``a`` through the origin.
-    qhull on all the copies costs ~40 ms (the MBM UR5's 14 swept sides: 1.3 s), so each is built
-    once: kept in this process, its vertices in the cache folder (``tables/``; the hull of those
-    is the same hull, a few ms)."""
-    import coal
-
+def _swept_hull(P: np.ndarray, a: np.ndarray) -> tuple[Any, bytes] | None:
+    """(the hull as :class:`~manipplan.collision.meshes.LibraryHulls` of one, digest of P, a and
+    the steps) of the ``SWEEP_STEPS`` copies of points ``P`` turned about the unit axis ``a``
+    through the origin. qhull on all the copies costs ~40 ms (the MBM UR5's 14 swept sides:
+    1.3 s), so each is built once: kept in this process, its vertices and triangles in the cache
+    folder (``tables/``; the hull is rebuilt from them without qhull). None when qhull cannot
+    hull the copies."""
     from ... import _cache
+    from ..meshes import LibraryHulls
 
     digest = hashlib.sha256(P.tobytes() + a.tobytes() + repr(SWEEP_STEPS).encode()).digest()
     k = "swept-" + digest.hex()[:40]
     hit = _SWEPT.get(k)
     if hit is not None:
         return hit
-    S = None
+    hull = None
     saved = _cache.load_arrays("tables", k)
-    if saved is not None and "pts" in saved and "digest" in saved:
+    if saved is not None and all(n in saved for n in ("pts", "tris", "digest")):
         pts = np.ascontiguousarray(saved["pts"], dtype=np.float64)
-        if pts.ndim == 2 and pts.shape[1] == 3 and hashlib.sha256(pts.tobytes()).hexdigest() == str(saved["digest"]):
-            S = pts
-    fresh = S is None
-    if S is None:
-        S = _turned_copies(P, a)
-    mesh = coal.BVHModelOBBRSS()
-    mesh.beginModel(1, len(S))
-    mesh.addVertices(S)
-    mesh.addTriangles(np.array([[0, 1, 2]]))
-    mesh.endModel()
-    mesh.buildConvexHull(False, "Qt")
-    if mesh.convex is None:
-        return None
-    pts = np.ascontiguousarray(mesh.convex.points(), dtype=np.float64)
-    if fresh:
-        _cache.save_arrays("tables", k, pts=pts, digest=np.array(hashlib.sha256(pts.tobytes()).hexdigest()))
+        tris = np.ascontiguousarray(saved["tris"], dtype=np.int64)
+        if pts.ndim == 2 and pts.shape[1] == 3 and tris.ndim == 2 and tris.shape[1] == 3 \
+                and hashlib.sha256(pts.tobytes() + tris.tobytes()).hexdigest() == str(saved["digest"]):
+            try:
+                hull = LibraryHulls([pts], [tris])
+            except ValueError:
+                hull = None
+    if hull is None:
+        try:
+            hull = LibraryHulls([_turned_copies(P, a)])
+        except ValueError:
+            return None
+        pts, tris = hull.points[0], hull.triangles[0]
+        _cache.save_arrays("tables", k, pts=pts, tris=tris,
+                           digest=np.array(hashlib.sha256(pts.tobytes() + tris.tobytes()).hexdigest()))
     if len(_SWEPT) >= 256:
         _SWEPT.clear()
-    _SWEPT[k] = (mesh, pts, digest)
+    _SWEPT[k] = (hull, digest)
     return _SWEPT[k]
 
 
