@@ -116,6 +116,10 @@ CASES: dict[str, Case] = {
     "mesh_not_a_mesh": Case({"s.yaml": OK + "obstacles:\n  - {name: bowl, type: mesh, path: notes.txt}\n",
                              "notes.txt": "not a mesh\n"}, ["plan", "$D/s.yaml"], 2,
                             ["obstacles[0].path: obstacle 'bowl': cannot load mesh", "notes.txt"]),
+    "mesh_nan_vertex": Case({"s.yaml": OK + "obstacles:\n  - {name: bowl, type: mesh, path: bowl.obj}\n",
+                             "bowl.obj": "v 0 0 0\nv 0.1 0 0\nv 0 0.1 0\nv 0 0 nan\nf 1 2 3\nf 1 2 4\nf 2 3 4\nf 1 3 4\n"},
+                            ["plan", "$D/s.yaml"], 2,
+                            ["obstacles[0].path: obstacle 'bowl'", "bowl.obj has vertices that are not finite numbers"]),
     "mesh_path_nul_byte": Case({"s.yaml": OK + 'obstacles:\n  - {name: m, type: mesh, path: "a\\0b.stl"}\n'},
                                ["plan", "$D/s.yaml"], 2, ["obstacles[0].path", "not a usable file path"]),
     # ---- planning outcomes: exit 1 with the evidence

@@ -32,11 +32,18 @@ def _load_file(path: str) -> tuple[np.ndarray, np.ndarray]:
     import trimesh
 
     try:
-        mesh = trimesh.load(path, force="mesh")
+        # unprocessed first: trimesh's processing drops non-finite vertices and the triangles
+        # using them without a word, which would plan around a mesh with holes
+        mesh = trimesh.load(path, force="mesh", process=False)
     except Exception as exc:  # trimesh raises many types for bad files
         raise SceneError(f"cannot load mesh {path}: {exc}") from exc
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise SceneError(f"mesh {path} has no triangles")
+    bad = int((~np.isfinite(np.asarray(mesh.vertices, dtype=float))).any(axis=1).sum())
+    if bad:
+        raise SceneError(f"mesh {path}: {bad} of its {len(mesh.vertices)} vertices are not finite numbers "
+                         "(NaN or infinite); fix or re-export the file")
+    mesh.process()  # merged duplicate vertices, as trimesh.load does by default
     V, F = np.asarray(mesh.vertices, dtype=float), np.asarray(mesh.faces, dtype=np.int64)
     if np.all(np.isfinite(V)):
         from .. import _cache

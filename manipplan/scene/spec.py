@@ -308,7 +308,8 @@ def _load_mesh_check(path: Path, name: str, source: Path | None, key: str) -> No
     try:
         import trimesh  # lazy: heavy
 
-        mesh = trimesh.load(str(path), force="mesh")
+        # unprocessed: trimesh's processing drops non-finite vertices (and their triangles) silently
+        mesh = trimesh.load(str(path), force="mesh", process=False)
     except Exception as exc:
         raise key_path_error(
             source, key, f"obstacle {name!r}: cannot load mesh {path}: {exc}"
