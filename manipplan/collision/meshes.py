@@ -4,7 +4,6 @@ once its meshes were read."""
 
 from __future__ import annotations
 
-import math
 from functools import cache
 
 import numpy as np
@@ -85,9 +84,13 @@ def spans_space(P: np.ndarray) -> bool:
     P = np.asarray(P, dtype=float).reshape(-1, 3)
     if len(P) < 4 or not np.all(np.isfinite(P)):
         return False
-    s = np.linalg.svd(P - P.mean(axis=0), compute_uv=False) / math.sqrt(len(P))
-    scale = max(float(s[0]), float(np.abs(P).max()))
-    return bool(scale > 0.0 and s[-1] > FLAT_RATIO * scale)
+    X = P - P.mean(axis=0)
+    # RMS spreads from the covariance's eigenvalues (ascending): at FLAT_RATIO (1e-6, eigenvalue
+    # ratio 1e-12) their round-off (~1e-16 of the largest) is far below what is decided
+    lam = np.linalg.eigvalsh(X.T @ X / len(P))
+    s = np.sqrt(np.maximum(lam, 0.0))
+    scale = max(float(s[-1]), float(np.abs(P).max()))
+    return bool(scale > 0.0 and s[0] > FLAT_RATIO * scale)
 
 
 FLAT_RATIO = 1e-6  # spans_space: ~30 times the flatness at which qhull crashed
