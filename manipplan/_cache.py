@@ -4,8 +4,10 @@ robot's collision meshes), keyed by content hashes, in the user's cache folder.
 Folder: ``$MANIPPLAN_CACHE_DIR``, else ``$XDG_CACHE_HOME/manipplan``, else ``~/.cache/manipplan``.
 It holds ``balls/`` (covering balls of meshes), ``geometry/`` (URDF collision models),
 ``mesh/`` (scene mesh files' arrays), ``numba/`` (compiled kernels, :mod:`manipplan._numba`),
-``native/`` (the compiled checker's library, :mod:`manipplan.collision.native`) and ``tables/``
-(the compiled checker's self-pair cell tables, :mod:`manipplan.collision.native.tables`).
+``native/`` (the compiled checker's library, :mod:`manipplan.collision.native`), ``tables/``
+(the compiled checker's self-pair cell tables and swept hulls, :mod:`manipplan.collision.native.tables`),
+``pieces/`` (the convex pieces of meshes) and ``hulls/`` (the convex hulls of big meshes), both
+as their hulls' points and triangles (:mod:`manipplan.collision.meshes`).
 The cache is an optimization only: unreadable, unwritable or corrupt entries are ignored (and
 recomputed). ``MANIPPLAN_CACHE_DIR=off`` turns it off.
 """

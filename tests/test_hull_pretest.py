@@ -281,6 +281,53 @@ def test_a_flat_mesh_obstacle_is_checked_without_hulls(lib, panda):
     np.testing.assert_array_equal(chk.native.check_batch(Q), want)
 
 
+def test_a_big_mesh_hull_is_made_once_and_read_back(lib, panda, tmp_path, monkeypatch):
+    """A mesh of at least HULL_CACHE_MIN_VERTICES vertices gets its hull from the library (qhull's,
+    held by the mesh as coal's buildConvexHull would hold it), stored on disk and rebuilt from the
+    entry in a new process without qhull: the same points; every vertex lies in the hull; another
+    mesh object with those vertices gets the hull too; the compiled checker's verdicts with the
+    mesh as an obstacle are coal's."""
+    import trimesh
+    from scipy.spatial import ConvexHull
+
+    from manipplan.collision import meshes
+    from manipplan.collision.coal_backend import coal_geometry
+    from manipplan.scene.model import Obstacle, Pose, Scene, Shape
+
+    monkeypatch.setenv("MANIPPLAN_CACHE_DIR", str(tmp_path))
+    m = trimesh.creation.icosphere(subdivisions=5, radius=0.08)  # 10,242 vertices
+    m.vertices[:, 0] *= 2.0
+    assert len(m.vertices) >= meshes.HULL_CACHE_MIN_VERTICES
+    shape = Shape("mesh", mesh_vertices=tuple(map(tuple, m.vertices.tolist())),
+                  mesh_triangles=tuple(map(tuple, m.faces.tolist())))
+    got = []
+    for _ in range(2):  # made, then (a new process: nothing in memory) read from the cache
+        meshes._HULLS.clear()
+        g = coal_geometry(shape)
+        assert g.convex is None
+        hull = meshes.convex_hull(g)
+        assert g.convex is not None and hull is not None
+        got.append(np.asarray(g.convex.points(), dtype=float).reshape(-1, 3))
+    assert len(list((tmp_path / "hulls").glob("*.npz"))) == 1
+    np.testing.assert_array_equal(got[0], got[1])
+    V = np.asarray(m.vertices, dtype=float)
+    eq = ConvexHull(got[0]).equations
+    assert (V @ eq[:, :3].T + eq[:, 3]).max() < 1e-9
+    assert {tuple(p) for p in got[0]} <= {tuple(v) for v in V}
+    other = coal_geometry(shape)  # the same vertices, another mesh object
+    meshes.convex_hull(other)
+    np.testing.assert_array_equal(np.asarray(other.convex.points(), dtype=float).reshape(-1, 3), got[0])
+    hand = panda.fk(panda.home, "panda_hand")[:3, 3]
+    scene = Scene(obstacles=(Obstacle("egg", shape, Pose(tuple(hand + np.array([0.0, 0.1, -0.1])))),))
+    chk = make_checker(panda, scene, "coal")
+    assert chk.native is not None and chk.native.hull_pairs > 0
+    plain = make_checker(panda, scene, "coal", broadphase=False)
+    Q = _states(panda, np.random.default_rng(4), 300, around=panda.home, scale=0.3)
+    want = np.array([plain.is_valid(q) for q in Q])
+    assert 0 < want.sum() < len(Q)
+    np.testing.assert_array_equal(chk.native.check_batch(Q), want)
+
+
 def test_pieces_of_a_scene_mesh_from_its_arrays_or_its_triangles():
     """A scene mesh's pieces from the (V, F) it was built from are the pieces of its own triangles;
     arrays that are not its vertices are not used."""

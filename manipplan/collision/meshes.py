@@ -64,7 +64,7 @@ def mesh_arrays(shape) -> tuple[np.ndarray, np.ndarray]:  # noqa: ANN001 - scene
     return V * np.asarray(shape.scale, dtype=float), F
 
 
-_HULLS: dict[bytes, object] = {}  # digest of a mesh's vertices -> its convex hull
+_HULLS: dict[bytes, tuple[object, np.ndarray | None, np.ndarray | None]] = {}  # vertex digest -> (hull, points, triangles)
 _HULLS_MAX = 512  # meshes kept (robot links and scene meshes); the oldest is dropped beyond
 
 
@@ -97,11 +97,15 @@ FLAT_RATIO = 1e-6  # spans_space: ~30 times the flatness at which qhull crashed
 
 
 def convex_hull(geometry):  # noqa: ANN001, ANN201 - coal geometry in, coal geometry out
-    """The convex hull of a coal triangle mesh (``BVHModelBase``) as a ``coal.Convex`` holding only
-    the hull's vertices, built once per mesh (cached by a digest of its vertices:
-    Pinocchio hands out a new Python wrapper of the same coal mesh on every access, and every
-    problem's geometry model copies the robot's, so neither object identity would find it); any
-    other geometry is returned as it is.
+    """The convex hull of a coal triangle mesh (``BVHModelBase``): the ``coal.Convex`` the mesh
+    holds (its ``convex``, which the compiled checker reaches through the mesh), built once per
+    mesh (cached by a digest of its vertices: Pinocchio hands out a new Python wrapper of the same
+    coal mesh on every access, and every problem's geometry model copies the robot's, so neither
+    object identity would find it); any other geometry is returned as it is. A mesh of at least
+    ``HULL_CACHE_MIN_VERTICES`` vertices gets its hull from the compiled library
+    (``mpn_mesh_set_hull``: qhull's, its points and triangles stored in the cache folder,
+    ``hulls/``, and later rebuilt from them without qhull); a smaller one (or any without the
+    library) from coal's ``buildConvexHull``.
 
     Not ``buildConvexRepresentation``: that wraps *every* mesh vertex in a Convex, and coal's
     hill-climbing support function then stops at interior vertices, so GJK over-estimates the
@@ -113,22 +117,79 @@ def convex_hull(geometry):  # noqa: ANN001, ANN201 - coal geometry in, coal geom
         return geometry
     V = np.asarray(geometry.vertices(), dtype=float)
     key = _mesh_digest(V)
-    hull = _HULLS.get(key)
-    if hull is not None:
-        return hull
+    hit = _HULLS.get(key)
+    if hit is not None:
+        hull, P, T = hit
+        if geometry.convex is None and P is not None:  # another mesh object with these vertices
+            _set_mesh_hull(geometry, P, T)
+        return hull if geometry.convex is None else geometry.convex
     if not spans_space(V):
         raise ValueError("no convex hull for this mesh: its vertices are flat")
-    try:
-        geometry.buildConvexHull(False, "Qt")  # returns whether every vertex is on the hull
-    except Exception as exc:  # noqa: BLE001 - qhull's errors for flat or degenerate meshes
-        raise ValueError(f"no convex hull for this mesh: {exc}") from exc
+    P = T = None
+    made = _library_mesh_hull(geometry, V, key) if len(V) >= HULL_CACHE_MIN_VERTICES else None
+    if made is not None:
+        P, T = made
+    else:
+        try:
+            geometry.buildConvexHull(False, "Qt")  # returns whether every vertex is on the hull
+        except Exception as exc:  # noqa: BLE001 - qhull's errors for flat or degenerate meshes
+            raise ValueError(f"no convex hull for this mesh: {exc}") from exc
     hull = geometry.convex
     if hull is None:
         raise ValueError("no convex hull for this mesh")
     if len(_HULLS) >= _HULLS_MAX:
         del _HULLS[next(iter(_HULLS))]
-    _HULLS[key] = hull
+    _HULLS[key] = (hull, P, T)
     return hull
+
+
+def _library_mesh_hull(geometry, V: np.ndarray, key: bytes) -> tuple[np.ndarray, np.ndarray] | None:  # noqa: ANN001
+    """The mesh's hull made by the compiled library and set as its ``convex``: from the cache
+    entry of its vertices (checked: the hull's points span the vertices' bounding box), else by
+    qhull there (then stored). Its (points, triangles), or None without the library (or when it
+    refuses: coal's Python API is tried then)."""
+    from .. import _cache
+    from .native import library
+
+    lib = library()
+    if lib is None:
+        return None
+    k = _cache.key("hulls", key)
+    hit = _cache.load_arrays("hulls", k)
+    if hit is not None and "P" in hit and "T" in hit:
+        P = np.ascontiguousarray(hit["P"], dtype=np.float64).reshape(-1, 3)
+        T = np.ascontiguousarray(hit["T"], dtype=np.int64).reshape(-1, 3)
+        if len(P) >= 4 and len(T) >= 4 and np.array_equal(P.min(axis=0), V.min(axis=0)) \
+                and np.array_equal(P.max(axis=0), V.max(axis=0)) and _set_mesh_hull(geometry, P, T):
+            return P, T
+    if lib.mpn_mesh_set_hull(int(geometry.id()), 0, None, 0, None) != 0:
+        return None
+    n = np.zeros(2, dtype=np.int64)
+    if lib.mpn_mesh_hull_arrays(int(geometry.id()), n.ctypes.data, None, None) != 0:
+        return None
+    P, T = np.zeros((int(n[0]), 3)), np.zeros((int(n[1]), 3), dtype=np.int64)
+    lib.mpn_mesh_hull_arrays(int(geometry.id()), n.ctypes.data, P.ctypes.data, T.ctypes.data)
+    _cache.save_arrays("hulls", k, P=P, T=T)
+    return P, T
+
+
+# a mesh with fewer vertices is hulled by coal's buildConvexHull at every start-up: measured, qhull
+# takes 0.4-1.7 ms up to 1,200 vertices (reading a cache entry ~0.7-1 ms), 10-32 ms at 20,000
+# (the MBM UR5's Robotiq meshes)
+HULL_CACHE_MIN_VERTICES = 2000
+
+
+def _set_mesh_hull(geometry, P: np.ndarray, T: np.ndarray | None) -> bool:  # noqa: ANN001
+    """Give the mesh the hull of points P and triangles T (made by the library before); False
+    when the library refuses (or is absent)."""
+    from .native import library
+
+    lib = library()
+    if lib is None or T is None:
+        return False
+    P = np.ascontiguousarray(P, dtype=np.float64)
+    T = np.ascontiguousarray(T, dtype=np.int64)
+    return bool(lib.mpn_mesh_set_hull(int(geometry.id()), len(P), P.ctypes.data, len(T), T.ctypes.data) == 0)
 
 
 PIECE_DEPTH = 3  # a mesh's convex pieces: 2**PIECE_DEPTH of them

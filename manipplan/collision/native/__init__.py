@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-ABI = 13
+ABI = 14
 SOURCE = Path(__file__).with_name("mpnative.cpp")  # the one translation unit the build compiles
 # ... and the parts it includes (mpn_*.hpp beside it): the build key hashes them all
 HEADERS = ("mpn_model.hpp", "mpn_setup.hpp", "mpn_check.hpp", "mpn_tables.hpp", "mpn_certify.hpp", "mpn_distance.hpp",
@@ -265,6 +265,8 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_hulls_new": ([i64, p, p, p, p, p], vp),
         "mpn_hulls_free": ([vp], None),
         "mpn_hull_arrays": ([vp, i64, p, p, p], i64),
+        "mpn_mesh_set_hull": ([vp, i64, p, i64, p], i64),
+        "mpn_mesh_hull_arrays": ([vp, p, p, p], i64),
         "mpn_check_batch": ([vp, p, i64, i64, p], i64),
         "mpn_segment": ([vp, p, p, i64, ctypes.c_double, p, i64, i64, p], i64),
         "mpn_segment_pruned": ([vp, p, p, i64, i64, i64, p, p], i64),

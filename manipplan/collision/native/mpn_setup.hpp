@@ -3,7 +3,7 @@
 
 // ------------------------------------------------------------------------------------------ C ABI
 
-MPN_API int64_t mpn_abi_version() { return 13; }
+MPN_API int64_t mpn_abi_version() { return 14; }
 
 MPN_API const char* mpn_coal_version() { return COAL_VERSION; }
 
@@ -67,6 +67,67 @@ namespace {
 struct HullSet {
   std::vector<std::shared_ptr<coal::ConvexBase>> hulls;
 };
+
+// The hull of the n points P with the nt triangles T (indices into P), or qhull's hull of the
+// points (nt == 0); null with g_error set (`what` names it) when they do not make one.
+std::shared_ptr<coal::ConvexBase> make_hull(int64_t n, const double* P, int64_t nt, const int64_t* T,
+                                            const std::string& what) {
+  if (n < 4 || nt < 0) {
+    g_error = what + ": fewer than 4 points";
+    return nullptr;
+  }
+  auto pts = std::make_shared<std::vector<coal::Vec3s>>(static_cast<size_t>(n));
+  for (int64_t v = 0; v < n; ++v) (*pts)[v] = coal::Vec3s(P[3 * v], P[3 * v + 1], P[3 * v + 2]);
+  std::shared_ptr<coal::ConvexBase> hull;
+  if (nt > 0) {
+    auto tris = std::make_shared<std::vector<coal::Triangle>>(static_cast<size_t>(nt));
+    for (int64_t f = 0; f < nt; ++f) {
+      for (int a = 0; a < 3; ++a)
+        if (T[3 * f + a] < 0 || T[3 * f + a] >= n) {
+          g_error = what + ": a triangle's vertex index is out of range";
+          return nullptr;
+        }
+      (*tris)[f] = coal::Triangle(static_cast<coal::Triangle::index_type>(T[3 * f]),
+                                  static_cast<coal::Triangle::index_type>(T[3 * f + 1]),
+                                  static_cast<coal::Triangle::index_type>(T[3 * f + 2]));
+    }
+    hull = std::make_shared<coal::Convex<coal::Triangle>>(pts, static_cast<unsigned int>(n), tris,
+                                                          static_cast<unsigned int>(nt));
+  } else {
+    hull.reset(coal::ConvexBase::convexHull(pts, static_cast<unsigned int>(n), true, "Qt"));
+    if (!hull || hull->num_points < 4) {
+      g_error = what + ": qhull gave no convex hull";
+      return nullptr;
+    }
+  }
+  hull->computeLocalAABB();
+  return hull;
+}
+
+// A hull's number of points and triangles into n[0], n[1]; with P and T non-null, its points
+// (n[0], 3) into P and its triangles (n[1], 3) into T. -1 (g_error set) when it has no triangles.
+int64_t hull_arrays(const coal::ConvexBase* hull, int64_t* n, double* P, int64_t* T) {
+  const auto* c = dynamic_cast<const coal::Convex<coal::Triangle>*>(hull);
+  if (c == nullptr || !c->polygons || !c->points) {
+    g_error = "the hull has no triangles";
+    return -1;
+  }
+  n[0] = c->num_points;
+  n[1] = c->num_polygons;
+  if (P != nullptr)
+    for (unsigned int v = 0; v < c->num_points; ++v)
+      for (int a = 0; a < 3; ++a) P[3 * v + a] = (*c->points)[v][a];
+  if (T != nullptr)
+    for (unsigned int f = 0; f < c->num_polygons; ++f)
+      for (int a = 0; a < 3; ++a) T[3 * f + a] = static_cast<int64_t>((*c->polygons)[f][a]);
+  return 0;
+}
+
+coal::BVHModelBase* mesh_at(void* mesh) {
+  auto* b = dynamic_cast<coal::BVHModelBase*>(static_cast<coal::CollisionGeometry*>(mesh));
+  if (b == nullptr) g_error = "not a coal mesh (BVHModelBase)";
+  return b;
+}
 }  // namespace
 
 MPN_API void* mpn_hulls_new(int64_t k, const int64_t* p0, const double* P, const int64_t* t0, const int64_t* T,
@@ -74,38 +135,9 @@ MPN_API void* mpn_hulls_new(int64_t k, const int64_t* p0, const double* P, const
   auto set = std::make_unique<HullSet>();
   const int64_t rc = guarded([&] {
     for (int64_t i = 0; i < k; ++i) {
-      const int64_t n = p0[i + 1] - p0[i], nt = t0[i + 1] - t0[i];
-      if (n < 4 || nt < 0) {
-        g_error = "hull " + std::to_string(i) + ": fewer than 4 points";
-        return int64_t(-1);
-      }
-      auto pts = std::make_shared<std::vector<coal::Vec3s>>(static_cast<size_t>(n));
-      const double* src = P + 3 * p0[i];
-      for (int64_t v = 0; v < n; ++v) (*pts)[v] = coal::Vec3s(src[3 * v], src[3 * v + 1], src[3 * v + 2]);
-      std::shared_ptr<coal::ConvexBase> hull;
-      if (nt > 0) {
-        auto tris = std::make_shared<std::vector<coal::Triangle>>(static_cast<size_t>(nt));
-        const int64_t* tt = T + 3 * t0[i];
-        for (int64_t f = 0; f < nt; ++f) {
-          for (int a = 0; a < 3; ++a)
-            if (tt[3 * f + a] < 0 || tt[3 * f + a] >= n) {
-              g_error = "hull " + std::to_string(i) + ": a triangle's vertex index is out of range";
-              return int64_t(-1);
-            }
-          (*tris)[f] = coal::Triangle(static_cast<coal::Triangle::index_type>(tt[3 * f]),
-                                      static_cast<coal::Triangle::index_type>(tt[3 * f + 1]),
-                                      static_cast<coal::Triangle::index_type>(tt[3 * f + 2]));
-        }
-        hull = std::make_shared<coal::Convex<coal::Triangle>>(pts, static_cast<unsigned int>(n), tris,
-                                                              static_cast<unsigned int>(nt));
-      } else {
-        hull.reset(coal::ConvexBase::convexHull(pts, static_cast<unsigned int>(n), true, "Qt"));
-        if (!hull || hull->num_points < 4) {
-          g_error = "hull " + std::to_string(i) + ": qhull gave no convex hull";
-          return int64_t(-1);
-        }
-      }
-      hull->computeLocalAABB();
+      auto hull = make_hull(p0[i + 1] - p0[i], P + 3 * p0[i], t0[i + 1] - t0[i], T + 3 * t0[i],
+                            "hull " + std::to_string(i));
+      if (!hull) return int64_t(-1);
       addrs[i] = static_cast<int64_t>(reinterpret_cast<intptr_t>(static_cast<coal::CollisionGeometry*>(hull.get())));
       set->hulls.push_back(std::move(hull));
     }
@@ -125,20 +157,47 @@ MPN_API int64_t mpn_hull_arrays(void* hs, int64_t i, int64_t* n, double* P, int6
       g_error = "mpn_hull_arrays: no such hull";
       return int64_t(-1);
     }
-    const auto* c = dynamic_cast<const coal::Convex<coal::Triangle>*>(set.hulls[i].get());
-    if (c == nullptr || !c->polygons) {
-      g_error = "mpn_hull_arrays: the hull has no triangles";
-      return int64_t(-1);
+    return hull_arrays(set.hulls[i].get(), n, P, T);
+  });
+}
+
+// The convex hull of the coal mesh at `mesh` (pin's object; its `convex`, which coal's Python API
+// reads and the library's hull pre-tests reach through the mesh), made here: from the n points P
+// and nt triangles T of a hull made before (mpn_mesh_hull_arrays), or, with nt == 0, qhull's hull
+// of the mesh's vertices ("Qt", triangles kept; what coal's buildConvexHull runs). Through coal's
+// Python API the hull of a 40k-triangle mesh is a qhull run over all its vertices at every
+// start-up (the MBM UR5's 22 meshes: ~90 ms). Returns 0, -1 on error (nothing changed).
+MPN_API int64_t mpn_mesh_set_hull(void* mesh, int64_t n, const double* P, int64_t nt, const int64_t* T) {
+  return guarded([&] {
+    coal::BVHModelBase* b = mesh_at(mesh);
+    if (b == nullptr) return int64_t(-1);
+    std::shared_ptr<coal::ConvexBase> hull;
+    if (nt > 0) {
+      hull = make_hull(n, P, nt, T, "mesh hull");
+    } else {
+      if (!b->vertices || b->num_vertices < 4) {
+        g_error = "mesh hull: the mesh has fewer than 4 vertices";
+        return int64_t(-1);
+      }
+      std::vector<double> V(3 * static_cast<size_t>(b->num_vertices));
+      for (unsigned int v = 0; v < b->num_vertices; ++v)
+        for (int a = 0; a < 3; ++a) V[3 * v + a] = (*b->vertices)[v][a];
+      hull = make_hull(b->num_vertices, V.data(), 0, nullptr, "mesh hull");
     }
-    n[0] = c->num_points;
-    n[1] = c->num_polygons;
-    if (P != nullptr)
-      for (unsigned int v = 0; v < c->num_points; ++v)
-        for (int a = 0; a < 3; ++a) P[3 * v + a] = (*c->points)[v][a];
-    if (T != nullptr)
-      for (unsigned int f = 0; f < c->num_polygons; ++f)
-        for (int a = 0; a < 3; ++a) T[3 * f + a] = static_cast<int64_t>((*c->polygons)[f][a]);
+    if (!hull) return int64_t(-1);
+    b->convex = std::move(hull);
     return int64_t(0);
+  });
+}
+
+// The sizes (points, triangles) of the convex hull the mesh at `mesh` holds into n and, with P
+// and T non-null, its points and triangles (as mpn_hull_arrays). -1 when it holds none with
+// triangles.
+MPN_API int64_t mpn_mesh_hull_arrays(void* mesh, int64_t* n, double* P, int64_t* T) {
+  return guarded([&] {
+    coal::BVHModelBase* b = mesh_at(mesh);
+    if (b == nullptr) return int64_t(-1);
+    return hull_arrays(b->convex.get(), n, P, T);
   });
 }
 
