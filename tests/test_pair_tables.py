@@ -177,8 +177,9 @@ def test_tables_are_cached_on_disk_and_a_damaged_entry_is_refused(lib, tmp_path,
 def test_swept_hulls_are_built_once_and_cached_on_disk(lib, request, tmp_path, monkeypatch):
     """The MBM UR5's swept hulls: built (qhull on every turned copy) by the first checker only;
     the next checker in the process reuses them, a new process (the in-process caches emptied)
-    rebuilds them from the vertices saved in the cache folder; every time the same tables, with
-    the same proofs at seeded states."""
+    rebuilds them from the vertices and triangles saved in the cache folder (without qhull), and
+    from an older entry's vertices alone; every time the same tables, with the same proofs at
+    seeded states."""
     robot = _ur5(request, "mbm_ur5")
     monkeypatch.setenv("MANIPPLAN_CACHE_DIR", str(tmp_path / "cache"))
     monkeypatch.setattr(tables, "_TABLES", {})
@@ -202,7 +203,22 @@ def test_swept_hulls_are_built_once_and_cached_on_disk(lib, request, tmp_path, m
     tables._SWEPT.clear()
     third = make_checker(robot, None, "coal").native  # "new process": from the saved vertices
     assert len(built) == n_swept
-    for nat in (second, third):
+    # entries of an older kind (the hull's vertices only, no triangles): hulled again from those
+    # vertices (not from the turned copies) and stored with their triangles
+    import hashlib
+
+    from manipplan import _cache
+
+    for f in (tmp_path / "cache" / "tables").glob("swept-*.npz"):
+        with np.load(f) as z:
+            pts = np.ascontiguousarray(z["pts"])
+        _cache.save_arrays("tables", f.stem, pts=pts, digest=np.array(hashlib.sha256(pts.tobytes()).hexdigest()))
+    tables._TABLES.clear()
+    tables._SWEPT.clear()
+    fourth = make_checker(robot, None, "coal").native
+    assert len(built) == n_swept
+    assert all("tris" in np.load(f).files for f in (tmp_path / "cache" / "tables").glob("swept-*.npz"))
+    for nat in (second, third, fourth):
         assert nat.table_swept == first.table_swept
         for q, w in zip(Q, want, strict=True):
             np.testing.assert_array_equal(tables.proofs(nat, q), w)

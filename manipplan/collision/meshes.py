@@ -162,14 +162,24 @@ def _library_mesh_hull(geometry, V: np.ndarray, key: bytes) -> tuple[np.ndarray,
         if len(P) >= 4 and len(T) >= 4 and np.array_equal(P.min(axis=0), V.min(axis=0)) \
                 and np.array_equal(P.max(axis=0), V.max(axis=0)) and _set_mesh_hull(geometry, P, T):
             return P, T
-    if lib.mpn_mesh_set_hull(int(geometry.id()), 0, None, 0, None) != 0:
+    addr = int(geometry.id())
+    if lib.mpn_mesh_set_hull(addr, 0, None, 0, None) != 0:
         return None
+    made = _read_hull(lambda n, P, T: lib.mpn_mesh_hull_arrays(addr, n, P, T))
+    if made is not None:
+        _cache.save_arrays("hulls", k, P=made[0], T=made[1])
+    return made
+
+
+def _read_hull(arrays) -> tuple[np.ndarray, np.ndarray] | None:  # noqa: ANN001
+    """(points (n, 3), triangles (m, 3)) of a hull the library holds: ``arrays(n, P, T)`` is its
+    ``mpn_hull_arrays``-like call (sizes into n; with P and T, the arrays); None if it fails."""
     n = np.zeros(2, dtype=np.int64)
-    if lib.mpn_mesh_hull_arrays(int(geometry.id()), n.ctypes.data, None, None) != 0:
+    if arrays(n.ctypes.data, None, None) != 0:
         return None
     P, T = np.zeros((int(n[0]), 3)), np.zeros((int(n[1]), 3), dtype=np.int64)
-    lib.mpn_mesh_hull_arrays(int(geometry.id()), n.ctypes.data, P.ctypes.data, T.ctypes.data)
-    _cache.save_arrays("hulls", k, P=P, T=T)
+    if arrays(n.ctypes.data, P.ctypes.data, T.ctypes.data) != 0:
+        return None
     return P, T
 
 
@@ -240,14 +250,12 @@ class LibraryHulls:
             self.points, self.triangles = pts, tris
         else:  # qhull's hulls: read them back
             self.points, self.triangles = [], []
-            n = np.zeros(2, dtype=np.int64)
             for i in range(k):
-                if lib.mpn_hull_arrays(h, i, n.ctypes.data, None, None) != 0:
+                made = _read_hull(lambda n, P, T, i=i: lib.mpn_hull_arrays(h, i, n, P, T))
+                if made is None:
                     raise ValueError(f"no convex hull: {lib.mpn_last_error().decode(errors='replace')}")
-                V, F = np.zeros((int(n[0]), 3)), np.zeros((int(n[1]), 3), dtype=np.int64)
-                lib.mpn_hull_arrays(h, i, n.ctypes.data, V.ctypes.data, F.ctypes.data)
-                self.points.append(V)
-                self.triangles.append(F)
+                self.points.append(made[0])
+                self.triangles.append(made[1])
 
 
 class ConvexPieces(LibraryHulls):

@@ -276,7 +276,6 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_model_set_distance_pairs": ([vp, i64, p, p, p, p], i64),
         "mpn_distances": ([vp, p, p, i64, p], i64),
         "mpn_probe_hull": ([vp, p], i64),
-        "mpn_model_add_hull": ([vp, vp, i64, p], i64),
         "mpn_model_add_geoms": ([vp, i64, p, p, p, p], i64),
         "mpn_model_set_pair_hulls": ([vp, i64, p, p, ctypes.c_double], i64),
         "mpn_model_set_pieces": ([vp, i64, p, p, p, p], i64),

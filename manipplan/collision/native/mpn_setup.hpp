@@ -37,24 +37,6 @@ MPN_API int64_t mpn_probe_hull(const void* bvh, double* out) {
   });
 }
 
-// Geometry g: the convex hull held by the coal mesh at address `bvh` (see mpn_probe_hull).
-MPN_API int64_t mpn_model_add_hull(void* h, const void* bvh, int64_t joint, const double* M) {
-  return guarded([&] {
-    const auto* b = dynamic_cast<const coal::BVHModelBase*>(static_cast<const coal::CollisionGeometry*>(bvh));
-    if (b == nullptr || !b->convex) {
-      g_error = "mesh holds no convex hull";
-      return int64_t(-1);
-    }
-    Model& m = *static_cast<Model*>(h);
-    Placed p;
-    p.joint = joint;
-    std::memcpy(p.M, M, sizeof(p.M));
-    p.g = b->convex.get();
-    m.geoms.push_back(std::move(p));
-    return static_cast<int64_t>(m.geoms.size() - 1);
-  });
-}
-
 // Convex hulls owned by the library (the convex pieces of meshes, mpn_model_set_pieces): hull i of
 // the points P[3 p0[i] .. 3 p0[i + 1]) (x, y, z each) with, where given (t0[i] < t0[i + 1]), the
 // triangles T[3 t0[i] .. 3 t0[i + 1]) as indices into those points (a hull this library built

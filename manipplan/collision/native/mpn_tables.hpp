@@ -198,8 +198,9 @@ MPN_API int64_t mpn_pair_joints(void* h, int64_t* q, double* L) {
 // mpn_pair_table_fill unless they were before). The joints must be all that move the pair
 // (mpn_pair_joints, or mpn_swept_joints for a swept side); the bounds are the pair's terms.
 // sw (n, 2): the side swept about its own joint (0: none, 1 or 2) and its swept hull's geometry
-// index (mpn_model_add_hull); sag (n): that hull's sagitta, taken off every cell's bound. dof: the
-// configuration's size. Replaces any tables set before. Returns 0, or -1 on error (no tables then).
+// index (a library hull, mpn_hulls_new, added by mpn_model_add_geom); sag (n): that hull's
+// sagitta, taken off every cell's bound. dof: the configuration's size. Replaces any tables set
+// before. Returns 0, or -1 on error (no tables then).
 MPN_API int64_t mpn_model_set_pair_tables(void* h, int64_t n, int64_t dof, const int64_t* sp, const int64_t* qi,
                                           const double* lo, const double* w, const int64_t* cells,
                                           const uint8_t* periodic, const int64_t* buf, const int64_t* sw,

@@ -125,19 +125,23 @@ def _swept_hull(P: np.ndarray, a: np.ndarray) -> tuple[Any, bytes] | None:
     if hit is not None:
         return hit
     hull = None
+    source = None  # points whose hull is the swept hull: its own vertices from an older entry
     saved = _cache.load_arrays("tables", k)
-    if saved is not None and all(n in saved for n in ("pts", "tris", "digest")):
+    if saved is not None and "pts" in saved and "digest" in saved:
         pts = np.ascontiguousarray(saved["pts"], dtype=np.float64)
-        tris = np.ascontiguousarray(saved["tris"], dtype=np.int64)
-        if pts.ndim == 2 and pts.shape[1] == 3 and tris.ndim == 2 and tris.shape[1] == 3 \
-                and hashlib.sha256(pts.tobytes() + tris.tobytes()).hexdigest() == str(saved["digest"]):
-            try:
-                hull = LibraryHulls([pts], [tris])
-            except ValueError:
-                hull = None
+        tris = np.ascontiguousarray(saved["tris"], dtype=np.int64) if "tris" in saved else None
+        made_of = pts.tobytes() + (tris.tobytes() if tris is not None else b"")
+        if pts.ndim == 2 and pts.shape[1] == 3 and hashlib.sha256(made_of).hexdigest() == str(saved["digest"]):
+            if tris is None:
+                source = pts  # an entry of the hull's vertices only (hulled again: a few ms)
+            elif tris.ndim == 2 and tris.shape[1] == 3:
+                try:
+                    hull = LibraryHulls([pts], [tris])
+                except ValueError:
+                    hull = None
     if hull is None:
         try:
-            hull = LibraryHulls([_turned_copies(P, a)])
+            hull = LibraryHulls([source if source is not None else _turned_copies(P, a)])
         except ValueError:
             return None
         pts, tris = hull.points[0], hull.triangles[0]
