@@ -163,9 +163,7 @@ class NativeCertifier(_LibModel):
         A, D, absd, out = self._certify_arrays(kind, A, D, absd)
         with self._locked():
             self._cnt[:] = 0
-            self._ok(self._lib.mpn_certify(self._h, int(kind), len(absd), _p(A) if A.size else 0,
-                                           _p(D) if D.size else 0, _p(absd) if absd.size else 0, float(tol),
-                                           int(budget), _p(out), _p(self._cnt)))
+            self._ok(self._lib.mpn_certify(*self._certify_args(kind, A, D, absd, tol, budget, out, self._cnt)))
             return out, int(self._cnt[0]), int(self._cnt[1])
 
     def certify_start(self, kind: int, A: np.ndarray, D: np.ndarray, absd: np.ndarray, tol: float,
@@ -179,11 +177,15 @@ class NativeCertifier(_LibModel):
         cnt = np.zeros(2, dtype=np.int64)
         job = _Job(self, (A, D, absd, out, cnt), lambda: (out, int(cnt[0]), int(cnt[1])))
         with self._locked():
-            self._ok(self._lib.mpn_certify_start(self._h, int(kind), len(absd), _p(A) if A.size else 0,
-                                                 _p(D) if D.size else 0, _p(absd) if absd.size else 0, float(tol),
-                                                 int(budget), _p(out), _p(cnt)))
+            self._ok(self._lib.mpn_certify_start(*self._certify_args(kind, A, D, absd, tol, budget, out, cnt)))
             self._job = job
         return job.result
+
+    def _certify_args(self, kind: int, A: np.ndarray, D: np.ndarray, absd: np.ndarray, tol: float, budget: int,
+                      out: np.ndarray, cnt: np.ndarray) -> tuple:
+        """The arguments of ``mpn_certify`` / ``mpn_certify_start`` (the arrays as the library reads them)."""
+        return (self._h, int(kind), len(absd), _p(A) if A.size else 0, _p(D) if D.size else 0,
+                _p(absd) if absd.size else 0, float(tol), int(budget), _p(out), _p(cnt))
 
     def _certify_arrays(self, kind: int, A: np.ndarray, D: np.ndarray,
                         absd: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
