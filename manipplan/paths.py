@@ -8,6 +8,7 @@ step [rad, Euclidean norm over the group] between two checked configurations of 
 from __future__ import annotations
 
 import math
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -223,12 +224,24 @@ def shortcut(
        less than ``min_gain`` of the length, or at ``time_limit`` [s].
     3. Greedy vertex reduction again.
     Every new segment is checked before it is accepted, so the result is valid whenever the
-    input was.
+    input was. Attempt k reads the draws ``k`` of ``rng.random((attempts, 2))`` (drawn up front).
+    When ``is_valid`` belongs to a checker with a compiled shortcut (``shortcut_path``: the sphere
+    broadphase checker with its library), all three steps run there in one call: the same
+    arithmetic and draws, so the same path (``MANIPPLAN_NATIVE_SHORTCUT=0``: this loop).
     """
-    t_end = time.perf_counter() + time_limit
     path = np.atleast_2d(np.asarray(path, dtype=float)).copy()
     if len(path) <= 2:
         return path
+    # the reduced path has at most len(path) waypoints: enough draws for its default attempts
+    draws = rng.random(2 * (max_attempts if max_attempts is not None else max(60, 10 * len(path))))
+    owner = getattr(is_valid, "__self__", None)
+    compiled = getattr(owner, "shortcut_path", None)
+    if compiled is not None and os.environ.get("MANIPPLAN_NATIVE_SHORTCUT", "").strip() != "0":
+        out = compiled(path, resolution, draws, -1 if max_attempts is None else max_attempts, patience, min_gain,
+                       time_limit)
+        if out is not None:
+            return out  # type: ignore[no-any-return]
+    t_end = time.perf_counter() + time_limit
     seg_ok = _segment_check(robot, is_valid)
     path = _reduce_vertices(robot, is_valid, path, resolution, t_end, seg_ok)
     attempts = max_attempts if max_attempts is not None else max(60, 10 * len(path))
@@ -236,7 +249,7 @@ def shortcut(
     d = robot.distance if cyclic else _diff
     stale = 0
     cum = seg_len = None  # the path's segment lengths and their running sum, per path
-    for _ in range(attempts):
+    for k in range(attempts):
         if stale >= patience or time.perf_counter() >= t_end or len(path) <= 2:
             break
         if cum is None:
@@ -246,7 +259,7 @@ def shortcut(
         total = float(cum[-1])
         if total <= 0:
             break
-        u, v = np.sort(rng.uniform(0.0, total, size=2))
+        u, v = sorted((total * float(draws[2 * k]), total * float(draws[2 * k + 1])))
         ia = min(int(np.searchsorted(cum, u, side="right") - 1), len(seg_len) - 1)
         ib = min(int(np.searchsorted(cum, v, side="right") - 1), len(seg_len) - 1)
         if ib - ia < 1:

@@ -13,7 +13,9 @@ Switches (the baseline is "off"):
 * ``pair-tables``: the compiled checker's self-pair cell tables (``MANIPPLAN_PAIR_TABLES``; used
   when a checker is built, so each problem is loaded again for each side);
 * ``overlap``: the path's geometry certified on the library's thread while TOPP-RA times it
-  (``PieceCertifier.begin``; off: certified first, then timed).
+  (``PieceCertifier.begin``; off: certified first, then timed);
+* ``shortcut``: the path shortcut in one call of the library (``MANIPPLAN_NATIVE_SHORTCUT``; off:
+  ``paths.shortcut``'s Python loop; the same paths).
 
     python scripts/bench_paired.py rnea [--mbm ../shared/mbm/panda] [--robot panda] [--per-set 10]
     python scripts/bench_paired.py indexed --mbm ../shared/mbm/ur5 --robot ../shared/mbm/ur5/robot/ur5.urdf --per-set 8
@@ -35,6 +37,8 @@ def _switch(name: str) -> tuple[Callable[[bool], None], bool]:
     be loaded again after switching (the switch is read when a checker is built)."""
     if name == "rnea":
         return (lambda on: os.environ.__setitem__("MANIPPLAN_NATIVE_RNEA", "1" if on else "0")), False
+    if name == "shortcut":
+        return (lambda on: os.environ.__setitem__("MANIPPLAN_NATIVE_SHORTCUT", "1" if on else "0")), False
     if name == "pair-tables":
         from manipplan.collision.native import tables
 
@@ -63,7 +67,7 @@ def _switch(name: str) -> tuple[Callable[[bool], None], bool]:
                 del PieceCertifier.begin  # retime_validated then certifies before timing
 
         return set_overlap, False
-    raise SystemExit(f"unknown switch {name!r}: rnea, indexed, pair-tables or overlap")
+    raise SystemExit(f"unknown switch {name!r}: rnea, indexed, pair-tables, overlap or shortcut")
 
 
 def main() -> int:
@@ -73,7 +77,7 @@ def main() -> int:
     from manipplan.scene import load_moveit
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("switch", help="rnea, indexed, pair-tables or overlap")
+    ap.add_argument("switch", help="rnea, indexed, pair-tables, overlap or shortcut")
     ap.add_argument("--mbm", default=str(Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"))
     ap.add_argument("--robot", default="panda", help="registry name or URDF path")
     ap.add_argument("--per-set", type=int, default=10, help="problems per set (0 = all)")

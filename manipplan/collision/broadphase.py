@@ -272,6 +272,19 @@ class SphereBroadphaseChecker(CoalChecker):
         with self._lock:
             return self._segment_valid(a, b, resolution, start_valid)
 
+    def shortcut_path(self, path: np.ndarray, resolution: float, uniforms: np.ndarray, attempts: int,
+                      patience: int, min_gain: float, time_limit: float) -> np.ndarray | None:
+        """:func:`manipplan.paths.shortcut` of ``path`` in one call of the compiled library
+        (``NativeModel.shortcut``: the same path, each new segment checked as :meth:`segment_valid`
+        checks it), or None without the library or while states are recorded (``record``)."""
+        with self._lock:
+            self._sync()
+            if self.native is None or self.record is not None:
+                return None
+            out, checked = self.native.shortcut(path, resolution, uniforms, attempts, patience, min_gain, time_limit)
+            self.n_checks += checked
+            return out
+
     def _segment_valid(self, a: np.ndarray, b: np.ndarray, resolution: float, start_valid: bool = False) -> bool:
         self._sync()
         if self.native is not None and self.record is None:

@@ -47,11 +47,11 @@ from pathlib import Path
 
 import numpy as np
 
-ABI = 14
+ABI = 15
 SOURCE = Path(__file__).with_name("mpnative.cpp")  # the one translation unit the build compiles
 # ... and the parts it includes (mpn_*.hpp beside it): the build key hashes them all
-HEADERS = ("mpn_model.hpp", "mpn_setup.hpp", "mpn_check.hpp", "mpn_tables.hpp", "mpn_certify.hpp", "mpn_distance.hpp",
-           "mpn_python.hpp")
+HEADERS = ("mpn_model.hpp", "mpn_setup.hpp", "mpn_check.hpp", "mpn_paths.hpp", "mpn_tables.hpp", "mpn_certify.hpp",
+           "mpn_distance.hpp", "mpn_python.hpp")
 FAST_MODULE = "manipplan_mpnative"  # the per-state calls' module in the same file (mpn_python.hpp)
 # -O3: ~25 % faster than -O2 on the MBM states (vectorized sphere loops); no -ffast-math (coal's
 # answers must not change) and no -march=native (the cache folder may be shared by other machines);
@@ -272,6 +272,8 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_segment_pruned": ([vp, p, p, i64, i64, i64, p, p], i64),
         "mpn_segment_between": ([vp, p, p, i64, ctypes.c_double, i64, p, p, p], i64),
         "mpn_model_set_continuous": ([vp, i64, p], i64),
+        "mpn_shortcut": ([vp, p, i64, i64, ctypes.c_double, p, i64, i64, i64, ctypes.c_double, ctypes.c_double, p,
+                          i64, p], i64),
         "mpn_counters": ([vp, p], None),
         "mpn_model_set_distance_pairs": ([vp, i64, p, p, p, p], i64),
         "mpn_distances": ([vp, p, p, i64, p], i64),

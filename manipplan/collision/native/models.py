@@ -384,6 +384,24 @@ class NativeModel(_LibModel):
         self.steps = int(self._checked[1])
         return r == 1, int(self._checked[0])
 
+    def shortcut(self, path: np.ndarray, resolution: float, uniforms: np.ndarray, attempts: int, patience: int,
+                 min_gain: float, time_limit: float) -> tuple[np.ndarray, int]:
+        """(path shortened, states checked): ``manipplan.paths.shortcut``'s steps in one call of the
+        library (``mpn_shortcut``), every new segment checked as :meth:`segment_between` checks it
+        (start not assumed free); ``uniforms``: the draws in [0, 1), two per attempt (``attempts``
+        < 0: as many as ``max(60, 10 x the reduced path's length)`` needs)."""
+        P = np.ascontiguousarray(path, dtype=np.float64)
+        if P.ndim != 2 or P.shape[1] != self.dof:
+            raise ValueError(f"shortcut: expected a path of shape (n, {self.dof}), got {P.shape}")
+        U = np.ascontiguousarray(uniforms, dtype=np.float64)
+        cap = len(P) + len(U) // 2 + 1  # the reduced path grows by at most one row an attempt
+        out = np.empty((cap, self.dof))
+        cnt = np.zeros(3, dtype=np.int64)
+        self._ok(self._lib.mpn_shortcut(self._h, _p(P), len(P), self.dof, float(resolution), _p(U), len(U),
+                                        int(attempts), int(patience), float(min_gain), float(time_limit), _p(out),
+                                        cap, _p(cnt)))
+        return out[: int(cnt[0])].copy(), int(cnt[1])
+
     def counters(self) -> tuple[int, int, int]:
         """(states checked, exact pair calls, states the spheres cleared)."""
         self._lib.mpn_counters(self._h, _p(self._cnt))

@@ -30,6 +30,7 @@
 #include <coal/narrowphase/support_functions.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <cstdint>
@@ -48,6 +49,7 @@
 #include "mpn_model.hpp"     // the model, FK, placements, obstacle SDFs, the exact pair query
 #include "mpn_setup.hpp"     // C ABI: version, probes, the model from Python's tables
 #include "mpn_check.hpp"     // C ABI: state, batch and segment checks, the pruned segment walk
+#include "mpn_paths.hpp"     // C ABI: path shortcutting with the pruned segment walk
 #include "mpn_tables.hpp"    // C ABI: self pairs' cell tables (proofs per cell of one or two joints)
 #include "mpn_certify.hpp"   // C ABI: the certified search and its tables
 #include "mpn_distance.hpp"  // C ABI: pair distances, the clearance profile
