@@ -2,7 +2,7 @@
 the switch off and on (the order alternating problem by problem), so a machine whose speed wanders
 between runs minutes apart still compares like with like. Prints, per stage of
 ``Outcome.timings``, the median with the switch off and on and the median of the per-problem
-differences (on - off), and the ratio of the medians.
+differences (on - off) with their mean, and the ratio of the medians.
 
 Switches (the baseline is "off"):
 
@@ -14,6 +14,8 @@ Switches (the baseline is "off"):
   when a checker is built, so each problem is loaded again for each side);
 * ``overlap``: the path's geometry certified on the library's thread while TOPP-RA times it
   (``PieceCertifier.begin``; off: certified first, then timed);
+* ``gate``: TOPP-RA stopped after setting up its constraints when the geometry's certificate, run
+  beside it, refused the path (``_Verdict.gate``; off: the solve finishes and is thrown away);
 * ``shortcut``: the path shortcut in one call of the library (``MANIPPLAN_NATIVE_SHORTCUT``; off:
   ``paths.shortcut``'s Python loop; the same paths).
 
@@ -37,6 +39,15 @@ def _switch(name: str) -> tuple[Callable[[bool], None], bool]:
     be loaded again after switching (the switch is read when a checker is built)."""
     if name == "rnea":
         return (lambda on: os.environ.__setitem__("MANIPPLAN_NATIVE_RNEA", "1" if on else "0")), False
+    if name == "gate":
+        from manipplan.timing import validated
+
+        orig_gate = validated._Verdict.gate
+
+        def set_gate(on: bool) -> None:
+            validated._Verdict.gate = orig_gate if on else (lambda self: True)  # type: ignore[method-assign]
+
+        return set_gate, False
     if name == "shortcut":
         return (lambda on: os.environ.__setitem__("MANIPPLAN_NATIVE_SHORTCUT", "1" if on else "0")), False
     if name == "pair-tables":
@@ -67,7 +78,7 @@ def _switch(name: str) -> tuple[Callable[[bool], None], bool]:
                 del PieceCertifier.begin  # retime_validated then certifies before timing
 
         return set_overlap, False
-    raise SystemExit(f"unknown switch {name!r}: rnea, indexed, pair-tables, overlap or shortcut")
+    raise SystemExit(f"unknown switch {name!r}: rnea, indexed, pair-tables, overlap, gate or shortcut")
 
 
 def main() -> int:
@@ -77,7 +88,7 @@ def main() -> int:
     from manipplan.scene import load_moveit
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("switch", help="rnea, indexed, pair-tables, overlap or shortcut")
+    ap.add_argument("switch", help="rnea, indexed, pair-tables, overlap, gate or shortcut")
     ap.add_argument("--mbm", default=str(Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"))
     ap.add_argument("--robot", default="panda", help="registry name or URDF path")
     ap.add_argument("--per-set", type=int, default=10, help="problems per set (0 = all)")
@@ -110,12 +121,13 @@ def main() -> int:
                 times[on].setdefault(key, []).append(1e3 * out.timings.get(key, 0.0))
     print(f"switch {a.switch}: {len(probs)} problems of {root} ({a.robot}), each answered off and on "
           f"(alternating order); answers ok: off {statuses[False]}, on {statuses[True]}")
-    print(f"{'stage':<9} {'off med':>9} {'on med':>9} {'paired diff med':>16} {'ratio':>6}   (ms)")
+    print(f"{'stage':<9} {'off med':>9} {'on med':>9} {'paired diff med':>16} {'mean':>7} {'ratio':>6}   (ms)")
     for key in STAGES:
         off, on = times[False][key], times[True][key]
         d = [y - x for x, y in zip(off, on, strict=True)]
         mo, mn = statistics.median(off), statistics.median(on)
-        print(f"{key:<9} {mo:9.1f} {mn:9.1f} {statistics.median(d):+16.2f} {mn / mo if mo > 0 else float('nan'):6.2f}")
+        print(f"{key:<9} {mo:9.1f} {mn:9.1f} {statistics.median(d):+16.2f} {statistics.mean(d):+7.2f} "
+              f"{mn / mo if mo > 0 else float('nan'):6.2f}")
     return 0
 
 

@@ -6,6 +6,7 @@ Python search answers."""
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -296,6 +297,10 @@ def test_certificate_begun_on_the_library_thread_answers_as_the_call(lib):
         for traj in (through, free):
             want = now.uncertified_pieces(traj)
             finish = later.uncertified_pieces_begin(traj)
+            t_end = time.perf_counter() + 10.0
+            while not finish.ready() and time.perf_counter() < t_end:  # a poll: never waits
+                time.sleep(1e-4)
+            assert finish.ready()
             got = finish()
             np.testing.assert_array_equal(got, want)
             assert (later.n_queries, later.n_exact) == (now.n_queries, now.n_exact)

@@ -628,6 +628,63 @@ def test_a_certificate_begun_beside_timing_gives_the_same_trajectory():
     assert asked["sync"] == asked["begun"]
 
 
+@pytest.mark.parametrize("ready_after", [0, 3, None])
+def test_timing_of_a_refused_geometry_stops_when_its_certificate_answers(monkeypatch, ready_after):
+    """With ``begin``, TOPP-RA asks the begun certificate (``Pending.ready``, a poll that never
+    waits) once its constraints are set up and every few stage solves: a geometry refused by then
+    is not timed to the end (GeometryRefused inside, densified at once); the trajectory is the
+    one timed without ``begin``. ``ready_after``: polls answered "not yet" before "ready" (0: ready
+    at the first; None: never ready while timing, so every timing runs to its end)."""
+    from manipplan._pending import Pending
+    from manipplan.timing import validated
+    from manipplan.timing.prepare import GeometryRefused
+
+    path, vmax, amax = random_problem(12, 7, k=6)
+    limit = 0.02
+
+    def refuse(traj):
+        x = traj._spline.x
+        return np.array([k for k in range(len(x) - 1)
+                         if np.any(distance_to_polyline(traj._spline(np.linspace(x[k], x[k + 1], 40)), path) > limit)],
+                        dtype=int)
+
+    class Sync:
+        geometric = True
+
+        def __call__(self, traj):
+            return refuse(traj)
+
+    class Begun(Sync):
+        def begin(self, traj):
+            polls = [0]
+
+            def ready():
+                polls[0] += 1
+                return ready_after is not None and polls[0] > ready_after
+
+            return Pending(lambda: self(traj), ready)
+
+    stopped = []
+    retime_problem = validated._retime_problem
+
+    def counted(prob):
+        try:
+            return retime_problem(prob)
+        except GeometryRefused:
+            stopped.append(len(prob.knots))
+            raise
+
+    monkeypatch.setattr(validated, "_retime_problem", counted)
+    ok = lambda q: np.ones(len(q), dtype=bool)  # noqa: E731
+    a = retime_validated(path, vmax, amax, joint_names=names(7), certify=Sync(), is_collision_free=ok)
+    b = retime_validated(path, vmax, amax, joint_names=names(7), certify=Begun(), is_collision_free=ok)
+    assert a.path_repairs >= 1 and (a.path_repairs, a.inserted_waypoints) == (b.path_repairs, b.inserted_waypoints)
+    np.testing.assert_array_equal(a.waypoints, b.waypoints)
+    np.testing.assert_array_equal(a.sd, b.sd)
+    assert a.duration == b.duration
+    assert len(stopped) == (0 if ready_after is None else a.path_repairs)
+
+
 def test_collision_repair_gives_up_with_time_and_waypoint():
     path, vmax, amax = random_problem(12, 7, k=6)
     blocked = 0.5 * (

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -154,6 +154,13 @@ class _Problem:
     torque_fn: TorqueFn | None
     effort: np.ndarray | None
     opts: TimingOptions
+    # called by each TOPP-RA solve once its constraints are set up: False stops the timing there
+    # (GeometryRefused; retime_validated: the geometry's certificate, begun beside it, refused it)
+    gate: Callable[[], bool] | None = None
+
+
+class GeometryRefused(Exception):
+    """A TOPP-RA solve stopped by its problem's ``gate`` (not an error: nothing is returned)."""
 
 
 def _prepare(

@@ -7,12 +7,13 @@ from __future__ import annotations
 
 import functools
 import time
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from manipplan.errors import TimingError
-from manipplan.timing.prepare import _Problem, _source_location
+from manipplan.timing.prepare import GeometryRefused, _Problem, _source_location
 from manipplan.timing.spline import not_a_knot
 
 
@@ -133,6 +134,33 @@ def _cached_kinematic_constraints(vbytes: bytes, abytes: bytes, n: int) -> tuple
     )
 
 
+class _GatedSolver:
+    """toppra's stage solver, asking ``gate()`` every ``EVERY`` stage solves (TOPP-RA solves two
+    per grid point backwards, then one forwards): GeometryRefused when it says no. The rest of
+    a solve whose path was refused meanwhile is not spent."""
+
+    EVERY = 8
+
+    def __init__(self, solver: Any, gate: Callable[[], bool]) -> None:  # noqa: ANN401
+        self._solver, self._gate, self._n = solver, gate, 0
+
+    def solve_stagewise_optim(self, *args: Any) -> Any:  # noqa: ANN401
+        self._n += 1
+        if self._n % self.EVERY == 0 and not self._gate():
+            raise GeometryRefused
+        return self._solver.solve_stagewise_optim(*args)
+
+    def __getattr__(self, name: str) -> Any:  # noqa: ANN401 - everything else is the solver's
+        return getattr(self._solver, name)
+
+
+def _failed(prob: _Problem, a: int, b: int, exc: Exception) -> TimingError:
+    return TimingError(
+        f"TOPP-RA failed on the path {_source_location(prob, float(prob.s_knots[a]))} .. "
+        f"{_source_location(prob, float(prob.s_knots[b]))}: {exc}"
+    )
+
+
 def _solve_piece(
     prob: _Problem,
     a: int,
@@ -141,7 +169,9 @@ def _solve_piece(
     effort_scale: float,
     kinematic: list[Any],
 ) -> tuple[np.ndarray, Any, float]:
-    """TOPP-RA from rest to rest over knots a..b on ``grid``: (sd at grid, spline, wall time)."""
+    """TOPP-RA from rest to rest over knots a..b on ``grid``: (sd at grid, spline, wall time).
+    Raises GeometryRefused when ``prob.gate`` says no: asked once the constraints are set up on
+    the grid, then every few stage solves (:class:`_GatedSolver`)."""
     _toppra()
     import toppra.algorithm as talgo
     import toppra.constraint as tcon
@@ -161,21 +191,29 @@ def _solve_piece(
                     discretization_scheme=tcon.DiscretizationType.Interpolation,
                 )
             )
-        inst = talgo.TOPPRA(
+        inst = talgo.TOPPRA(  # the constraints' parameters on the grid are computed here
             constraints,
             path,
             gridpoints=grid,
             solver_wrapper="seidel",
             parametrizer="ParametrizeConstAccel",
         )
-        _, sd, _, K = inst.compute_parameterization(0.0, 0.0, return_data=True)
     except TimingError:
         raise
     except Exception as exc:
-        raise TimingError(
-            f"TOPP-RA failed on the path {_source_location(prob, float(prob.s_knots[a]))} .. "
-            f"{_source_location(prob, float(prob.s_knots[b]))}: {exc}"
-        ) from exc
+        raise _failed(prob, a, b, exc) from exc
+    if prob.gate is not None:
+        if not prob.gate():
+            raise GeometryRefused
+        sw = getattr(inst, "solver_wrapper", None)  # toppra's stage solver (seidel)
+        if sw is not None and hasattr(sw, "solve_stagewise_optim"):
+            inst.solver_wrapper = _GatedSolver(sw, prob.gate)
+    try:
+        _, sd, _, K = inst.compute_parameterization(0.0, 0.0, return_data=True)
+    except (TimingError, GeometryRefused):
+        raise
+    except Exception as exc:
+        raise _failed(prob, a, b, exc) from exc
     elapsed = time.perf_counter() - t0
     code = inst.problem_data.return_code
     if sd is None or not np.all(np.isfinite(sd)) or code.name != "Ok":

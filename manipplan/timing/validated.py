@@ -9,10 +9,18 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from manipplan._arrays import unique_sorted
+from manipplan._pending import Pending
 from manipplan.errors import TimingError
 from manipplan.timing.limits import _vector
 from manipplan.timing.options import CollisionFreeFn, TimingOptions, TorqueFn
-from manipplan.timing.prepare import _arc_length, _pieces, _prepare, _Problem, _source_location
+from manipplan.timing.prepare import (
+    GeometryRefused,
+    _arc_length,
+    _pieces,
+    _prepare,
+    _Problem,
+    _source_location,
+)
 from manipplan.timing.spline import PiecewiseCubic, not_a_knot
 from manipplan.timing.topp import _retime_problem
 from manipplan.timing.trajectory import TimedPath, Trajectory, _uniform_times
@@ -176,14 +184,14 @@ def _begin_certified_bad_segments(
     lower: np.ndarray | None,
     upper: np.ndarray | None,
     tol: float,
-) -> Callable[[], np.ndarray | None]:
+) -> Pending[np.ndarray | None]:
     """:func:`_certified_bad_segments` with the certificate begun now (``begin(traj)``, e.g.
     ``PieceCertifier.begin``: on the library's thread) and its answer read by calling what this
-    returns."""
+    returns (whose ``ready()`` is the begun certificate's, when it has one)."""
     sp = traj._spline
     x = None if sp is None else np.asarray(sp.x, dtype=float)
     if x is None or len(x) != len(prob.s_knots) or not np.allclose(x, prob.s_knots, rtol=0.0, atol=1e-12):
-        return lambda: None
+        return Pending(lambda: None)
     try:
         finish = begin(traj)
     except Exception as exc:
@@ -206,7 +214,8 @@ def _begin_certified_bad_segments(
                 bad |= np.any(qmax > upper[None, :] + tol, axis=1)
         return np.flatnonzero(bad)
 
-    return done
+    ready = getattr(finish, "ready", None)
+    return Pending(done, ready if callable(ready) else None)
 
 
 def _densify(prob: _Problem, bad_segments: np.ndarray) -> tuple[_Problem, int]:
@@ -282,8 +291,9 @@ def retime_validated(
     ``geometric = True`` (it reads only ``traj._spline`` and remembers what it certified, as
     ``uncertified_pieces`` does) is also asked about the path's geometry before TOPP-RA times it;
     if it also has ``begin(traj)`` (returning a call that gives the same answer, e.g.
-    ``CertifiedValidator.piece_certifier``), that certificate runs while TOPP-RA times the path,
-    and the timing of a geometry it refuses is discarded (the same result, sooner).
+    ``CertifiedValidator.piece_certifier``), that certificate runs while TOPP-RA sets up its
+    constraints on the path, and TOPP-RA goes on to solve only if the geometry was not refused
+    (the same result, sooner).
     """
     opts = TimingOptions() if options is None else options
     prob = _prepare(path, vmax, amax, joint_names, opts, torque_fn, effort_max)
@@ -299,18 +309,21 @@ def retime_validated(
             # the spline TOPP-RA will time is the knots' geometry alone: certify it first, and
             # densify without timing a path that would be refused (the certificate of the timed
             # spline below is then answered from the validator's cache). With ``begin`` the
-            # certificate runs beside TOPP-RA (on the library's thread), and a timing of a
-            # refused geometry is thrown away.
+            # certificate runs (on the library's thread) while TOPP-RA sets up its constraints,
+            # and TOPP-RA goes on to solve only a geometry it did not refuse.
             geometry = _Geometry(prob)
             failed: TimingError | None = None
             if begin is not None:
                 pending = _begin_certified_bad_segments(geometry, prob, begin, lo, hi, opts.position_tolerance)
+                verdict = _Verdict(pending)
                 try:
-                    traj = _retime_problem(prob)
+                    traj = _retime_problem(dataclasses.replace(prob, gate=verdict.gate))
+                except GeometryRefused:  # densified below: the rest of that TOPP-RA is not spent
+                    pass
                 except TimingError as exc:  # raised below unless the geometry is densified anyway
                     failed = exc
                 finally:
-                    early = pending()  # joined whatever TOPP-RA did
+                    early = verdict()  # joined whatever TOPP-RA did
             else:
                 early = _certified_bad_segments(geometry, prob, certify, lo, hi, opts.position_tolerance)
             if early is not None and len(early):
@@ -338,6 +351,29 @@ def retime_validated(
         prob, k = _densify(prob, _marked(prob, segs))
         inserted += k
         passes += 1
+
+
+class _Verdict:
+    """The answer of a certificate begun beside TOPP-RA (``pending()``, read once), and the
+    ``gate`` TOPP-RA asks once its constraints are set up on its grid."""
+
+    def __init__(self, pending: Pending[np.ndarray | None]) -> None:
+        self._pending = pending
+        self._answer: list[np.ndarray | None] = []
+
+    def __call__(self) -> np.ndarray | None:
+        if not self._answer:
+            self._answer.append(self._pending())
+        return self._answer[0]
+
+    def gate(self) -> bool:
+        """False (stop: the timing would be thrown away) when the certificate has answered and
+        refused the geometry; True when it accepted it or is still running (never waited for
+        here: the timing of a geometry refused later is discarded by the caller)."""
+        if not self._answer and not self._pending.ready():
+            return True
+        bad = self()
+        return bad is None or not len(bad)
 
 
 class _Geometry:

@@ -18,6 +18,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from ..._pending import Pending
+
 if TYPE_CHECKING:
     from .validator import CertifiedValidator
 
@@ -311,15 +313,15 @@ def certify_segments(v: CertifiedValidator, A: np.ndarray, D: np.ndarray) -> Res
 
 
 
-def certify_spline_begin(v: CertifiedValidator, c: np.ndarray, x: np.ndarray, absd: np.ndarray) -> Callable[[], Result]:
+def certify_spline_begin(v: CertifiedValidator, c: np.ndarray, x: np.ndarray, absd: np.ndarray) -> Pending[Result]:
     """:func:`certify_spline` begun now, its answer read by calling what this returns: with the
     compiled search it runs on the library's own thread meanwhile (``certify_start``: the
-    caller's Python goes on, e.g. TOPP-RA timing the same path); otherwise it is computed when
-    read."""
+    caller's Python goes on, e.g. TOPP-RA timing the same path; ``ready()`` says when it is
+    done); otherwise it is computed when read."""
     v._sync()
     search = v.native_search
     if search is None:
-        return lambda: certify_spline(v, c, x, absd)
+        return Pending(lambda: certify_spline(v, c, x, absd))
     n_live = int((np.diff(x) > 0).sum())
     finish = search.certify_start(1, c, x, absd, v.touch_tolerance, v.max_configs)
 
@@ -327,7 +329,7 @@ def certify_spline_begin(v: CertifiedValidator, c: np.ndarray, x: np.ndarray, ab
         out, n_hull, n_mesh = finish()
         return _native_rows(v, out, n_hull, n_mesh, n_live)
 
-    return done
+    return Pending(done, finish.ready)
 
 
 def _native(v: CertifiedValidator, kind: int, A: np.ndarray, D: np.ndarray, absd: np.ndarray, n_live: int) -> Result:

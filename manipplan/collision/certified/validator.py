@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from ..._pending import Pending
 from ...paths import PathCheck
 from .distances import CLEARANCE_EXACT_WITHIN, PairDistances
 from .kernel import kernel
@@ -290,12 +291,12 @@ class CertifiedValidator:
     # certify the geometry before timing it (timing.validated._Geometry)
     uncertified_pieces.geometric = True  # type: ignore[attr-defined]
 
-    def uncertified_pieces_begin(self, traj: Any) -> Callable[[], np.ndarray]:  # noqa: ANN401
+    def uncertified_pieces_begin(self, traj: Any) -> Pending[np.ndarray]:  # noqa: ANN401
         """:meth:`uncertified_pieces` of ``traj``, begun now and read by calling what this returns:
         with the compiled search the spline is certified on the library's own thread meanwhile
-        (the caller's Python goes on); otherwise (or when answered from what was certified
-        before) it is computed when read. Make no other call on this validator in between (the
-        counters of the search are read at the end)."""
+        (the caller's Python goes on; ``ready()`` says when it is done); otherwise (or when
+        answered from what was certified before) it is computed when read. Make no other call on
+        this validator in between (the counters of the search are read at the end)."""
         if self._certified(traj) is None and self.native_search is not None:
             inputs = self._spline_inputs(traj)
             if inputs is not None:
@@ -308,8 +309,8 @@ class CertifiedValidator:
                     res, bad = self._pieces_result(sp, failed, worst, n0, x0)
                     return np.asarray(bad if not res.ok else [], dtype=np.int64)
 
-                return done
-        return lambda: self.uncertified_pieces(traj)
+                return Pending(done, finish.ready)
+        return Pending(lambda: self.uncertified_pieces(traj))
 
     @property
     def piece_certifier(self) -> PieceCertifier:
@@ -504,7 +505,7 @@ class PieceCertifier:
     def __call__(self, traj: Any) -> np.ndarray:  # noqa: ANN401
         return self.validator.uncertified_pieces(traj)
 
-    def begin(self, traj: Any) -> Callable[[], np.ndarray]:  # noqa: ANN401
+    def begin(self, traj: Any) -> Pending[np.ndarray]:  # noqa: ANN401
         return self.validator.uncertified_pieces_begin(traj)
 
 

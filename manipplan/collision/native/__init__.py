@@ -290,6 +290,7 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_clearance_start": ([vp, p, i64, p, p, p], i64),
         "mpn_certify_start": ([vp, i64, i64, p, p, p, ctypes.c_double, i64, p, p], i64),
         "mpn_join": ([vp], i64),
+        "mpn_finished": ([vp], i64),
         "mpn_pair_joints": ([vp, p, p], i64),
         "mpn_model_set_pair_tables": ([vp, i64, i64, p, p, p, p, p, p, p, p, p], i64),
         "mpn_swept_joints": ([vp, i64, i64, i64, p, p], i64),

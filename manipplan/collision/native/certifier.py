@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from ..._pending import Pending
 from . import NativeUnavailable
 from .models import _LibModel, _p, distance_request_table
 
@@ -167,10 +168,11 @@ class NativeCertifier(_LibModel):
             return out, int(self._cnt[0]), int(self._cnt[1])
 
     def certify_start(self, kind: int, A: np.ndarray, D: np.ndarray, absd: np.ndarray, tol: float,
-                      budget: int) -> Callable[[], tuple[np.ndarray, int, int]]:
+                      budget: int) -> Pending[tuple[np.ndarray, int, int]]:
         """:meth:`certify` on the library's own thread (``mpn_certify_start``): returns at once a
-        call that waits for the search and returns what :meth:`certify` would. Meanwhile the
-        caller's Python runs; any other call on this model waits for the search first."""
+        call that waits for the search and returns what :meth:`certify` would (its ``ready()``:
+        the search has finished). Meanwhile the caller's Python runs; any other call on this model
+        waits for the search first."""
         A, D, absd, out = self._certify_arrays(kind, np.array(A, dtype=np.float64, copy=True),
                                                np.array(D, dtype=np.float64, copy=True),
                                                np.array(absd, dtype=np.float64, copy=True))  # its own copies
@@ -179,7 +181,7 @@ class NativeCertifier(_LibModel):
         with self._locked():
             self._ok(self._lib.mpn_certify_start(*self._certify_args(kind, A, D, absd, tol, budget, out, cnt)))
             self._job = job
-        return job.result
+        return Pending(job.result, job.ready)
 
     def _certify_args(self, kind: int, A: np.ndarray, D: np.ndarray, absd: np.ndarray, tol: float, budget: int,
                       out: np.ndarray, cnt: np.ndarray) -> tuple:
@@ -216,7 +218,7 @@ class NativeCertifier(_LibModel):
             self._ok(self._lib.mpn_clearance_start(self._h, _p(Q) if Q.size else 0, len(Q), _p(out) if len(Q) else 0,
                                                    _p(arg) if len(Q) else 0, _p(cnt)))
             self._job = job
-        return job.result
+        return Pending(job.result, job.ready)
 
     def _clearance_arrays(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         if not self.searches:
@@ -261,6 +263,10 @@ class _Job:
                 self._err = o._lib.mpn_last_error().decode(errors="replace")
         if o._job is self:
             o._job = None
+
+    def ready(self) -> bool:
+        """The call returned (:meth:`result` would not wait; ``mpn_finished``, a poll)."""
+        return self._rc is not None or bool(self.owner._lib.mpn_finished(self.owner._h))
 
     def result(self) -> Any:  # noqa: ANN401 - the answer of the call it runs
         self.wait()

@@ -155,6 +155,7 @@ struct Background {
   std::thread th;
   int64_t rc = 0;
   std::string err;
+  std::atomic<bool> finished{false};  // set when the call returned (mpn_finished)
 };
 
 // Run `call` (returning the library call's value) on a thread of its own for model h, returning at
@@ -172,6 +173,7 @@ int64_t start_background(void* h, const char* who, F call) {
     bp->th = std::thread([call, bp] {
       bp->rc = call();
       if (bp->rc < 0) bp->err = g_error;
+      bp->finished.store(true, std::memory_order_release);
     });
     m.bg = std::move(b);
     return int64_t(0);
@@ -196,6 +198,13 @@ MPN_API int64_t mpn_certify_start(void* h, int64_t kind, int64_t K, const double
   return start_background(h, "mpn_certify_start", [h, kind, K, A, D, absd, tol, budget, out, cnt] {
     return mpn_certify(h, kind, K, A, D, absd, tol, budget, out, cnt);
   });
+}
+
+// 1 when the call mpn_clearance_start or mpn_certify_start began has returned (mpn_join then
+// waits for nothing) or none is running, else 0: a poll that never waits.
+MPN_API int64_t mpn_finished(void* h) {
+  const Model& m = *static_cast<Model*>(h);
+  return !m.bg || m.bg->finished.load(std::memory_order_acquire) ? 1 : 0;
 }
 
 // Wait for the call mpn_clearance_start or mpn_certify_start began (0 if none): its return value, its error in

@@ -30,6 +30,7 @@
 #include <coal/narrowphase/support_functions.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <limits>
