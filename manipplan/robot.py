@@ -73,6 +73,7 @@ class Robot(RobotKinematics, RobotGroups):
         self.spec = spec
         self.name = spec.name
         self.model = model
+        self.model_source: pin.Model | None = None  # the loaded model `model` copies (from_spec)
         self.data = model.createData()
         self.collision_model = collision_model
         self.srdf = srdf
@@ -299,6 +300,9 @@ class Robot(RobotKinematics, RobotGroups):
     def from_spec(spec: RobotSpec) -> Robot:
         model, geom, srdf, urdf = _load_model(spec)
         robot = Robot(spec, model.copy(), geom.copy(), srdf, urdf)
+        # shared by the robots of one URDF: what depends on the kinematic tree alone (not on the
+        # inertias, which payloads change) is kept per source model
+        robot.model_source = model
         if spec.source is None:  # a URDF given by path: no config has checked its self-collisions
             always = _always_colliding_pairs(robot)
             if always:

@@ -233,6 +233,25 @@ def test_compiled_jacobians_are_pins(name, tmp_path, lib):
         assert km.jacobians(Q[:0], 1, np.zeros(3)).shape == (0, 6, robot.dof)
 
 
+def test_robots_of_one_urdf_share_the_compiled_kinematics(lib):
+    """The robots of one URDF (e.g. one per MBM problem, each with its own copy of the model) share
+    the compiled kinematics-only model while their group and held joints agree; other held values
+    (the fingers) get their own, whose Jacobians are pin's for that robot."""
+    from manipplan.collision import native
+    from manipplan.robot import Robot
+    from manipplan.singularity import robot_jacobians
+
+    a, b = Robot.load("panda"), Robot.load("panda")
+    assert a.model is not b.model and a.model_source is b.model_source
+    assert native.kinematics_for(a) is native.kinematics_for(b) is not None
+    c = a.with_fixed_joints({"panda_finger_joint1": 0.01})
+    kc = native.kinematics_for(c)
+    assert kc is not None and kc is not native.kinematics_for(a)
+    Q = np.array([c.random_q(np.random.default_rng(k)) for k in range(5)])
+    np.testing.assert_allclose(robot_jacobians(c, "panda_leftfinger")(Q),
+                               np.array([c.jacobian(q, "panda_leftfinger") for q in Q]), atol=1e-12)
+
+
 def test_null_directions_on_demand_are_the_eager_ones(ur5):
     """The profile's singular values come from the eigenvalues alone and its null directions on
     first use: both are what the eigen-decomposition of every sample gives (the SVD at weak

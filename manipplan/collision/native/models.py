@@ -556,16 +556,20 @@ class NativeKinematics(_LibModel):
 _KIN: dict[int, tuple] = {}
 
 
-def _kinematics(robot, build):  # noqa: ANN001, ANN202 - kinematic_arrays, once per robot model
-    key = id(robot.model)
+def _kinematics(robot, build):  # noqa: ANN001, ANN202 - kinematic_arrays, once per kinematic tree
+    """``build(robot)`` (the kinematic tables), kept per loaded model (``Robot.model_source``: the
+    robots of one URDF, e.g. one per MBM problem, share it; their own ``model`` is a copy whose
+    inertias may change, which the tables do not hold), group and held joint values."""
+    model = getattr(robot, "model_source", None) or robot.model
+    key = id(model)
     hit = _KIN.get(key)
     # the held joints' values are baked into the tables (their constant transforms)
     stamp = (tuple(robot.joint_names), tuple(np.asarray(robot.home, dtype=float)),
              np.asarray(robot.to_pin(robot.home), dtype=float).tobytes())
-    if hit is not None and hit[0] is robot.model and hit[1] == stamp:
+    if hit is not None and hit[0] is model and hit[1] == stamp:
         return hit[2]
     arrs = build(robot)
     if len(_KIN) > 16:
         _KIN.clear()
-    _KIN[key] = (robot.model, stamp, arrs)
+    _KIN[key] = (model, stamp, arrs)
     return arrs
