@@ -143,6 +143,24 @@ def test_two_waypoints_equal_trapezoid_and_stay_on_the_line():
     assert max_deviation_from_polyline(traj) < 1e-9
 
 
+def test_trapezoidal_answers_are_kept_for_the_same_inputs_only():
+    """The baseline of the same path and limits is the profile computed before (read-only, so
+    shared safely); another path, limit or scaling gets its own, and lists are not kept."""
+    path, vmax, amax = random_problem(5, 7, k=5)
+    a = trapezoidal(path, vmax, amax)
+    assert trapezoidal(path.copy(), vmax.copy(), amax.copy()) is a
+    with pytest.raises(ValueError):
+        a.segment_durations[0] = 0.0
+    other = path.copy()
+    other[2, 0] += 0.1
+    b = trapezoidal(other, vmax, amax)
+    assert b is not a and b.duration != a.duration
+    assert trapezoidal(path, 2 * vmax, amax).duration < a.duration
+    assert trapezoidal(path, vmax, amax, velocity_scaling=0.5).duration > a.duration
+    assert trapezoidal(path.tolist(), vmax, amax) is not a  # not kept, the same answer
+    assert trapezoidal(path.tolist(), vmax, amax).duration == a.duration
+
+
 def test_scaling_slows_the_trajectory_down():
     path, vmax, amax = random_problem(11, 6)
     full = retime(path, vmax, amax, joint_names=names(6))

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -100,7 +100,38 @@ def trapezoidal(
     velocity_scaling: float = 1.0,
     acceleration_scaling: float = 1.0,
 ) -> TrapezoidalProfile:
-    """The stop-at-every-waypoint baseline through ``path`` (N, n) under ``vmax``/``amax`` (n,)."""
+    """The stop-at-every-waypoint baseline through ``path`` (N, n) under ``vmax``/``amax`` (n,).
+    The last few answers are kept (the profile is read-only): retiming compares a path's pieces to
+    their baseline and the report gives the whole path's, often the same path and limits."""
+    key = _memo_key(path, vmax, amax, joint_names, velocity_scaling, acceleration_scaling)
+    hit = _MEMO.get(key) if key is not None else None
+    if hit is not None:
+        return hit
+    prof = _trapezoidal(path, vmax, amax, joint_names, velocity_scaling, acceleration_scaling)
+    if key is not None:
+        if len(_MEMO) >= _MEMO_SIZE:
+            _MEMO.pop(next(iter(_MEMO)))
+        _MEMO[key] = prof
+    return prof
+
+
+_MEMO: dict[tuple, TrapezoidalProfile] = {}
+_MEMO_SIZE = 8
+
+
+def _memo_key(path: Any, vmax: Any, amax: Any, joint_names: Sequence[str] | None, vs: float,  # noqa: ANN401
+              as_: float) -> tuple | None:
+    """The memo's key of float64 array inputs (their bytes and shapes), else None (not kept)."""
+    arrs = (path, vmax, amax)
+    if not all(isinstance(x, np.ndarray) and x.dtype == np.float64 for x in arrs):
+        return None
+    if not (isinstance(vs, float) and isinstance(as_, float)):
+        return None
+    return (*((x.shape, x.tobytes()) for x in arrs), None if joint_names is None else tuple(joint_names), vs, as_)
+
+
+def _trapezoidal(path: np.ndarray, vmax: np.ndarray, amax: np.ndarray, joint_names: Sequence[str] | None,
+                 velocity_scaling: float, acceleration_scaling: float) -> TrapezoidalProfile:
     p = _validate_path(path)
     n = p.shape[1]
     names = tuple(joint_names) if joint_names is not None else tuple(f"j{i}" for i in range(n))
