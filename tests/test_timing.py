@@ -812,3 +812,32 @@ def test_uniform_samples_are_shared_and_equal_sample_uniform():
     assert np.array_equal(slower.uniform_samples(1000.0)[2], slower.sample_uniform(1000.0)[2])
     with pytest.raises(TypeError, match="change the motion"):
         traj.with_info(sd=traj.sd)
+
+
+def test_grid_is_each_segments_linspace():
+    """TOPP-RA's grid over a piece (``_make_grid``, built for all segments at once): each knot
+    segment's ``np.linspace`` over its share of intervals (without its end) to the bit, the last
+    knot, and the halved end intervals; with a given total, every knot is a grid point and every
+    segment has an interval."""
+    from manipplan._arrays import unique_sorted
+    from manipplan.timing.prepare import _make_grid
+
+    opts = TimingOptions()
+    frac = 0.5 ** np.arange(1, opts.end_refinement + 1)
+    rng = np.random.default_rng(8)
+    for trial in range(200):
+        n = int(rng.integers(2, 25))
+        s = np.cumsum(np.r_[rng.uniform(0.0, 3.0), rng.uniform(1e-3, 2.0, n - 1)])
+        seg, length = np.diff(s), s[-1] - s[0]
+        if trial % 3:
+            grid = _make_grid(s, opts, None)
+            k = np.maximum(opts.min_intervals_per_segment,
+                           np.ceil(seg / length * max(int(np.ceil(length / opts.grid_step)), 20))).astype(int)
+            ref = np.concatenate([np.linspace(s[i], s[i + 1], k[i] + 1)[:-1] for i in range(n - 1)] + [s[-1:]])
+            ref = unique_sorted(np.concatenate([ref, ref[0] + (ref[1] - ref[0]) * frac,
+                                                ref[-1] - (ref[-1] - ref[-2]) * frac]))
+            np.testing.assert_array_equal(grid, ref)
+        else:
+            grid = _make_grid(s, opts, int(rng.integers(2, 120)))
+            assert set(s.tolist()) <= set(grid.tolist())
+            assert all(((grid >= a) & (grid < b)).any() for a, b in zip(s[:-1], s[1:], strict=True))

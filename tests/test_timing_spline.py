@@ -24,6 +24,25 @@ def test_not_a_knot_matches_scipy(n):
         np.testing.assert_allclose(got(x), y, atol=1e-12)  # interpolates
 
 
+def test_fitted_splines_are_kept_read_only_and_leave_the_inputs_alone():
+    """The same knots give the spline fitted before (retiming fits them twice), whose arrays are
+    read-only; the caller's arrays stay writable, and other knots get their own spline."""
+    rng = np.random.default_rng(3)
+    x = np.cumsum(rng.uniform(0.1, 1.0, 6))
+    y = rng.normal(size=(6, 7))
+    a = not_a_knot(x, y)
+    assert not_a_knot(x.copy(), y.copy()) is a
+    with pytest.raises(ValueError):
+        a.c[0, 0, 0] = 1.0
+    with pytest.raises(ValueError):
+        a.x[0] = 1.0
+    x[0] -= 0.05  # the caller's breakpoints are still its own
+    y[2, 3] += 1.0
+    b = not_a_knot(x, y)
+    assert b is not a and b.x[0] == x[0]
+    np.testing.assert_allclose(b(x), y, atol=1e-12)
+
+
 def test_shapes_and_toppra_interface():
     x = np.array([0.0, 0.5, 2.0, 2.5])
     y = np.arange(12.0).reshape(4, 3) ** 1.5

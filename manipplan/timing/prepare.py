@@ -115,8 +115,12 @@ def _make_grid(s_knots: np.ndarray, opts: TimingOptions, total: int | None) -> n
             f"TOPP-RA grid would need {k.sum()} intervals (> {_MAX_GRID_INTERVALS}); "
             "use fewer waypoints, a larger grid_step or fewer grid_points"
         )
-    parts = [np.linspace(s_knots[i], s_knots[i + 1], k[i] + 1)[:-1] for i in range(n_seg)]
-    grid = np.concatenate(parts + [s_knots[-1:]])
+    # each segment's np.linspace(s_i, s_i+1, k_i + 1) without its end, all at once (the same
+    # arithmetic: j * (delta / k_i) + s_i)
+    seg_of = np.repeat(np.arange(n_seg), k)
+    j = np.arange(len(seg_of)) - np.repeat(np.cumsum(k) - k, k)
+    step = seg / k
+    grid = np.concatenate([j * step[seg_of] + s_knots[:-1][seg_of], s_knots[-1:]])
     if opts.end_refinement > 0 and len(grid) > 2:
         # The piece starts and ends at rest: the speed ramps up within the first interval or
         # two, and a coarse first interval caps the acceleration (measured: up to 3 % slower on

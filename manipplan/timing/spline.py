@@ -118,11 +118,31 @@ class PiecewiseCubic:
 
 def not_a_knot(x: Any, y: Any) -> PiecewiseCubic:  # noqa: ANN401
     """The cubic spline through ``y`` (N, dof) at the strictly increasing ``x`` (N,), N >= 2,
-    with not-a-knot end conditions (scipy's ``CubicSpline(x, y)`` default)."""
+    with not-a-knot end conditions (scipy's ``CubicSpline(x, y)`` default). The last few are kept
+    (their arrays read-only): retiming fits the same knots for the geometry's certificate and for
+    TOPP-RA."""
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
     if y.ndim == 1:
         y = y[:, None]
+    key = (x.shape, x.tobytes(), y.shape, y.tobytes())
+    hit = _FITTED.get(key)
+    if hit is not None:
+        return hit
+    sp = _not_a_knot(x.copy(), y)  # its own breakpoints: they are made read-only here
+    sp.c.setflags(write=False)
+    sp.x.setflags(write=False)
+    if len(_FITTED) >= _FITTED_SIZE:
+        _FITTED.pop(next(iter(_FITTED)))
+    _FITTED[key] = sp
+    return sp
+
+
+_FITTED: dict[tuple, PiecewiseCubic] = {}
+_FITTED_SIZE = 8
+
+
+def _not_a_knot(x: np.ndarray, y: np.ndarray) -> PiecewiseCubic:
     n = len(x)
     if x.ndim != 1 or y.ndim != 2 or len(y) != n or n < 2:
         raise ValueError(f"not_a_knot: expected x (N,) and y (N, dof) with N >= 2, got {x.shape} and {y.shape}")

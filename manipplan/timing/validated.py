@@ -305,6 +305,7 @@ def retime_validated(
     passes = 0
     begin = getattr(certify, "begin", None)
     while True:
+        accepted: _Geometry | None = None  # the geometry certified (pieces and position range) this pass
         if getattr(certify, "geometric", False) and passes < opts.max_path_repairs and len(prob.knots) >= 2:
             # the spline TOPP-RA will time is the knots' geometry alone: certify it first, and
             # densify without timing a path that would be refused (the certificate of the timed
@@ -335,12 +336,15 @@ def retime_validated(
                 raise failed
             if begin is None:
                 traj = _retime_problem(prob)
+            accepted = geometry if early is not None else None
         else:
             traj = _retime_problem(prob)
         if traj.duration == 0.0:
             return traj
         segs = None
-        if certify is not None and passes < opts.max_path_repairs:
+        if accepted is not None and _same_spline(traj._spline, accepted._spline):
+            segs = np.zeros(0, dtype=np.int64)  # the very spline just certified, its range checked
+        elif certify is not None and passes < opts.max_path_repairs:
             # the certificate covers the whole spline, the position limits are exact per piece:
             # no sampling needed (the sampled diagnosis below runs only for the error message)
             segs = _certified_bad_segments(traj, prob, certify, lo, hi, opts.position_tolerance)
@@ -351,6 +355,13 @@ def retime_validated(
         prob, k = _densify(prob, _marked(prob, segs))
         inserted += k
         passes += 1
+
+
+def _same_spline(a: PiecewiseCubic | None, b: PiecewiseCubic | None) -> bool:
+    """The same breakpoints and coefficients (the same geometric path)."""
+    if a is None or b is None:
+        return False
+    return a is b or (a.c.shape == b.c.shape and np.array_equal(a.x, b.x) and np.array_equal(a.c, b.c))
 
 
 class _Verdict:
