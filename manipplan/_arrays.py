@@ -41,3 +41,17 @@ def median(a: np.ndarray) -> float:
     if n == 0:
         raise ValueError("median of an empty array")
     return float(s[n // 2]) if n % 2 else float((s[n // 2 - 1] + s[n // 2]) / 2.0)
+
+
+class Recent(dict):  # type: ignore[type-arg]
+    """The last ``size`` answers by key (the oldest dropped first): for results recomputed from
+    the same arrays within one answer (keys from their bytes); values must not be changed."""
+
+    def __init__(self, size: int) -> None:
+        super().__init__()
+        self.size = size
+
+    def keep(self, key: object, value: object) -> None:
+        if key not in self and len(self) >= self.size:
+            del self[next(iter(self))]
+        self[key] = value

@@ -570,6 +570,22 @@ def test_certify_replaces_the_sample_check_and_densifies_refused_pieces():
     assert_within_limits(traj, vmax, amax)
 
 
+def _far_pieces(path, limit):
+    """A ``certify`` for retime_validated: the spline pieces of a trajectory (or of the geometry)
+    that stray more than ``limit`` [rad] from the polyline ``path``."""
+    def refuse(traj):
+        x = traj._spline.x
+        return np.array([k for k in range(len(x) - 1)
+                         if np.any(distance_to_polyline(traj._spline(np.linspace(x[k], x[k + 1], 40)), path) > limit)],
+                        dtype=int)
+
+    return refuse
+
+
+def _all_free(q):
+    return np.ones(len(q), dtype=bool)
+
+
 def test_only_a_geometric_certify_is_asked_before_timing():
     """A ``certify`` is given timed trajectories only, unless it says it reads the geometry alone
     (``geometric = True``): then the path's geometry is certified first, and its refused pieces
@@ -579,11 +595,7 @@ def test_only_a_geometric_certify_is_asked_before_timing():
     path, vmax, amax = random_problem(12, 7, k=6)
     limit = 0.02
 
-    def refuse(traj):  # every piece straying more than ``limit`` from the polyline
-        x = traj._spline.x
-        return np.array([k for k in range(len(x) - 1)
-                         if np.any(distance_to_polyline(traj._spline(np.linspace(x[k], x[k + 1], 40)), path) > limit)],
-                        dtype=int)
+    refuse = _far_pieces(path, limit)  # every piece straying more than ``limit`` from the polyline
 
     seen: dict[str, list] = {"plain": [], "geometric": []}
 
@@ -598,7 +610,7 @@ def test_only_a_geometric_certify_is_asked_before_timing():
     geometric.geometric = True  # type: ignore[attr-defined]
     for name, fn in (("plain", plain), ("geometric", geometric)):
         traj = retime_validated(path, vmax, amax, joint_names=names(7), certify=fn,
-                                is_collision_free=lambda q: np.ones(len(q), dtype=bool))
+                                is_collision_free=_all_free)
         assert traj.path_repairs >= 1 and seen[name][-1][1] == 0
     assert {t for t, _ in seen["plain"]} == {Trajectory.__name__}
     kinds = [t for t, _ in seen["geometric"]]
@@ -613,11 +625,7 @@ def test_a_certificate_begun_beside_timing_gives_the_same_trajectory():
     path, vmax, amax = random_problem(12, 7, k=6)
     limit = 0.02
 
-    def refuse(traj):
-        x = traj._spline.x
-        return np.array([k for k in range(len(x) - 1)
-                         if np.any(distance_to_polyline(traj._spline(np.linspace(x[k], x[k + 1], 40)), path) > limit)],
-                        dtype=int)
+    refuse = _far_pieces(path, limit)
 
     asked: dict[str, list] = {"sync": [], "begun": []}
 
@@ -637,9 +645,9 @@ def test_a_certificate_begun_beside_timing_gives_the_same_trajectory():
             return lambda: self(traj)
 
     a = retime_validated(path, vmax, amax, joint_names=names(7), certify=Sync(),
-                         is_collision_free=lambda q: np.ones(len(q), dtype=bool))
+                         is_collision_free=_all_free)
     b = retime_validated(path, vmax, amax, joint_names=names(7), certify=Begun(),
-                         is_collision_free=lambda q: np.ones(len(q), dtype=bool))
+                         is_collision_free=_all_free)
     assert a.path_repairs >= 1 and (a.path_repairs, a.inserted_waypoints) == (b.path_repairs, b.inserted_waypoints)
     np.testing.assert_array_equal(a.waypoints, b.waypoints)
     assert a.duration == b.duration
@@ -660,11 +668,7 @@ def test_timing_of_a_refused_geometry_stops_when_its_certificate_answers(monkeyp
     path, vmax, amax = random_problem(12, 7, k=6)
     limit = 0.02
 
-    def refuse(traj):
-        x = traj._spline.x
-        return np.array([k for k in range(len(x) - 1)
-                         if np.any(distance_to_polyline(traj._spline(np.linspace(x[k], x[k + 1], 40)), path) > limit)],
-                        dtype=int)
+    refuse = _far_pieces(path, limit)
 
     class Sync:
         geometric = True
@@ -693,9 +697,8 @@ def test_timing_of_a_refused_geometry_stops_when_its_certificate_answers(monkeyp
             raise
 
     monkeypatch.setattr(validated, "_retime_problem", counted)
-    ok = lambda q: np.ones(len(q), dtype=bool)  # noqa: E731
-    a = retime_validated(path, vmax, amax, joint_names=names(7), certify=Sync(), is_collision_free=ok)
-    b = retime_validated(path, vmax, amax, joint_names=names(7), certify=Begun(), is_collision_free=ok)
+    a = retime_validated(path, vmax, amax, joint_names=names(7), certify=Sync(), is_collision_free=_all_free)
+    b = retime_validated(path, vmax, amax, joint_names=names(7), certify=Begun(), is_collision_free=_all_free)
     assert a.path_repairs >= 1 and (a.path_repairs, a.inserted_waypoints) == (b.path_repairs, b.inserted_waypoints)
     np.testing.assert_array_equal(a.waypoints, b.waypoints)
     np.testing.assert_array_equal(a.sd, b.sd)

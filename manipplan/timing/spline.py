@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from manipplan._arrays import Recent
+
 
 class PiecewiseCubic:
     """A C^2 (or merely piecewise) cubic curve in R^dof over breakpoints ``x``."""
@@ -132,14 +134,11 @@ def not_a_knot(x: Any, y: Any) -> PiecewiseCubic:  # noqa: ANN401
     sp = _not_a_knot(x.copy(), y)  # its own breakpoints: they are made read-only here
     sp.c.setflags(write=False)
     sp.x.setflags(write=False)
-    if len(_FITTED) >= _FITTED_SIZE:
-        _FITTED.pop(next(iter(_FITTED)))
-    _FITTED[key] = sp
+    _FITTED.keep(key, sp)
     return sp
 
 
-_FITTED: dict[tuple, PiecewiseCubic] = {}
-_FITTED_SIZE = 8
+_FITTED = Recent(8)
 
 
 def _not_a_knot(x: np.ndarray, y: np.ndarray) -> PiecewiseCubic:

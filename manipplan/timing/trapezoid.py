@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from manipplan._arrays import Recent
 from manipplan.errors import TimingError
 from manipplan.timing.limits import _vector
 from manipplan.timing.options import TimingOptions
@@ -109,14 +110,11 @@ def trapezoidal(
         return hit
     prof = _trapezoidal(path, vmax, amax, joint_names, velocity_scaling, acceleration_scaling)
     if key is not None:
-        if len(_MEMO) >= _MEMO_SIZE:
-            _MEMO.pop(next(iter(_MEMO)))
-        _MEMO[key] = prof
+        _MEMO.keep(key, prof)
     return prof
 
 
-_MEMO: dict[tuple, TrapezoidalProfile] = {}
-_MEMO_SIZE = 8
+_MEMO = Recent(8)
 
 
 def _memo_key(path: Any, vmax: Any, amax: Any, joint_names: Sequence[str] | None, vs: float,  # noqa: ANN401

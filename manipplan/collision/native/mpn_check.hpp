@@ -499,6 +499,41 @@ MPN_API int64_t mpn_segment_pruned(void* h, const double* a, const double* d, in
   return guarded([&] { return pruned_walk(m, a, d, dof, n, first, q, checked); });
 }
 
+namespace {
+
+// Python's float ((x + pi) % 2 pi) - pi (the sign of the divisor), as Robot.distance and
+// Robot.wrap compute it for a continuous joint.
+inline double wrap_pi(double x) {
+  constexpr double PI = 3.141592653589793, TWO_PI = 6.283185307179586;
+  double mod = std::fmod(x + PI, TWO_PI);
+  if (mod != 0.0) {
+    if (mod < 0.0) mod += TWO_PI;
+  } else {
+    mod = 0.0;
+  }
+  return mod - PI;
+}
+
+inline bool is_continuous(const Model& m, int64_t i) {
+  return i < static_cast<int64_t>(m.continuous.size()) && m.continuous[i];
+}
+
+// The direction d = b - a of a segment (the short way round continuous joints) and its number of
+// steps at `resolution`, max(1, ceil(|d| / resolution)) (see mpn_segment_between).
+inline int64_t segment_steps(const Model& m, const double* a, const double* b, int64_t dof, double resolution,
+                             double* d) {
+  double s2 = 0.0;
+  for (int64_t i = 0; i < dof; ++i) {
+    double x = b[i] - a[i];
+    if (is_continuous(m, i)) x = wrap_pi(x);
+    d[i] = x;
+    s2 += x * x;
+  }
+  return std::max<int64_t>(1, static_cast<int64_t>(std::ceil(std::sqrt(s2) / resolution)));
+}
+
+}  // namespace
+
 // mpn_segment_pruned of the segment from a to b at `resolution` [rad]: d = b - a (the short way
 // round for the joints marked continuous by mpn_model_set_continuous, as Robot.distance computes
 // it: ((d + pi) mod 2 pi) - pi with Python's floor modulo) and n = max(1, ceil(|d| / resolution)),
@@ -514,23 +549,7 @@ MPN_API int64_t mpn_segment_between(void* h, const double* a, const double* b, i
     }
     m.seg_d.resize(static_cast<size_t>(dof));
     double* d = m.seg_d.data();
-    constexpr double PI = 3.141592653589793, TWO_PI = 6.283185307179586;
-    double s2 = 0.0;
-    for (int64_t i = 0; i < dof; ++i) {
-      double x = b[i] - a[i];
-      if (i < static_cast<int64_t>(m.continuous.size()) && m.continuous[i]) {
-        double mod = std::fmod(x + PI, TWO_PI);  // Python's float %: the sign of the divisor
-        if (mod != 0.0) {
-          if (mod < 0.0) mod += TWO_PI;
-        } else {
-          mod = 0.0;
-        }
-        x = mod - PI;
-      }
-      d[i] = x;
-      s2 += x * x;
-    }
-    const int64_t n = std::max<int64_t>(1, static_cast<int64_t>(std::ceil(std::sqrt(s2) / resolution)));
+    const int64_t n = segment_steps(m, a, b, dof, resolution, d);
     *n_out = n;
     return pruned_walk(m, a, d, dof, n, first, q, checked);
   });

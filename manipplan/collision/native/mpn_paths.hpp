@@ -37,19 +37,6 @@ double np_pairwise_sum(const double* a, int64_t n) {
   return np_pairwise_sum(a, n2) + np_pairwise_sum(a + n2, n - n2);
 }
 
-// Python's float x % TWO_PI shifted: ((x + pi) % 2 pi) - pi, as Robot.distance and Robot.wrap
-// compute it for a continuous joint.
-inline double wrap_pi(double x) {
-  constexpr double PI = 3.141592653589793, TWO_PI = 6.283185307179586;
-  double mod = std::fmod(x + PI, TWO_PI);
-  if (mod != 0.0) {
-    if (mod < 0.0) mod += TWO_PI;
-  } else {
-    mod = 0.0;
-  }
-  return mod - PI;
-}
-
 struct Shortcutter {
   Model& m;
   int64_t dof;
@@ -59,9 +46,7 @@ struct Shortcutter {
   std::vector<double> d, q, sq;
   int64_t checked = 0, segments = 0;
 
-  bool continuous(int64_t i) const {
-    return i < static_cast<int64_t>(m.continuous.size()) && m.continuous[i];
-  }
+  bool continuous(int64_t i) const { return is_continuous(m, i); }
 
   // Robot.distance(a, b) into out (b - a without continuous joints)
   void diff(const double* a, const double* b, double* out) const {
@@ -88,14 +73,7 @@ struct Shortcutter {
 
   // mpn_segment_between(a, b, resolution, first = 0)'s verdict
   bool segment_free(const double* a, const double* b) {
-    double s2 = 0.0;
-    for (int64_t i = 0; i < dof; ++i) {
-      double x = b[i] - a[i];
-      if (continuous(i)) x = wrap_pi(x);
-      d[i] = x;
-      s2 += x * x;
-    }
-    const int64_t n = std::max<int64_t>(1, static_cast<int64_t>(std::ceil(std::sqrt(s2) / resolution)));
+    const int64_t n = segment_steps(m, a, b, dof, resolution, d.data());
     int64_t cnt = 0;
     const int64_t r = pruned_walk(m, a, d.data(), dof, n, 0, q.data(), &cnt);
     checked += cnt;
@@ -164,7 +142,7 @@ MPN_API int64_t mpn_shortcut(void* h, const double* path, int64_t n, int64_t dof
       return int64_t(-1);
     }
     bool cyclic = false;
-    for (int64_t i = 0; i < dof; ++i) cyclic = cyclic || (i < static_cast<int64_t>(m.continuous.size()) && m.continuous[i]);
+    for (int64_t i = 0; i < dof; ++i) cyclic = cyclic || is_continuous(m, i);
     Shortcutter s{m, dof, resolution, cyclic, std::chrono::steady_clock::now(), std::vector<double>(dof),
                   std::vector<double>(dof), std::vector<double>(dof)};
     std::vector<double> p(path, path + n * dof);
