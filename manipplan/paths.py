@@ -224,10 +224,13 @@ def shortcut(
        less than ``min_gain`` of the length, or at ``time_limit`` [s].
     3. Greedy vertex reduction again.
     Every new segment is checked before it is accepted, so the result is valid whenever the
-    input was. Attempt k reads the draws ``k`` of ``rng.random((attempts, 2))`` (drawn up front).
-    When ``is_valid`` belongs to a checker with a compiled shortcut (``shortcut_path``: the sphere
-    broadphase checker with its library), all three steps run there in one call: the same
-    arithmetic and draws, so the same path (``MANIPPLAN_NATIVE_SHORTCUT=0``: this loop).
+    input was. Attempt k reads draws 2k and 2k + 1 of ``rng.random(2 n)``, drawn up front (n:
+    ``max_attempts``, or 10 per input waypoint and at least 60).
+    When ``is_valid`` is the method of a checker whose class has a compiled shortcut
+    (``shortcut_path``: the sphere broadphase checker with its library; not a proxy that forwards
+    to one, such as a singularity guard or certified edges, whose own checks must run), all three
+    steps run there in one call: the same arithmetic and draws, so the same path
+    (``MANIPPLAN_NATIVE_SHORTCUT=0``: this loop).
     """
     path = np.atleast_2d(np.asarray(path, dtype=float)).copy()
     if len(path) <= 2:
@@ -235,10 +238,10 @@ def shortcut(
     # the reduced path has at most len(path) waypoints: enough draws for its default attempts
     draws = rng.random(2 * (max_attempts if max_attempts is not None else max(60, 10 * len(path))))
     owner = getattr(is_valid, "__self__", None)
-    compiled = getattr(owner, "shortcut_path", None)
+    compiled = getattr(type(owner), "shortcut_path", None) if owner is not None else None
     if compiled is not None and os.environ.get("MANIPPLAN_NATIVE_SHORTCUT", "").strip() != "0":
-        out = compiled(path, resolution, draws, -1 if max_attempts is None else max_attempts, patience, min_gain,
-                       time_limit)
+        out = compiled(owner, path, resolution, draws, -1 if max_attempts is None else max_attempts, patience,
+                       min_gain, time_limit)
         if out is not None:
             return out  # type: ignore[no-any-return]
     t_end = time.perf_counter() + time_limit

@@ -139,3 +139,36 @@ def test_compiled_shortcut_refuses_bad_arguments(lib):
     out, checked = nat.shortcut(path, 0.03, np.zeros(200), -1, 25, 1e-3, 1.0)
     np.testing.assert_array_equal(out, path[[0, 2]])  # in a line: the middle waypoint goes
     assert checked > 0
+
+
+def test_proxies_of_the_checker_shortcut_with_their_own_checks(lib):
+    """A checker proxy that forwards its other attributes to the broadphase checker (the
+    singularity guard of the "replan" policy; certified edges) is not given the compiled shortcut
+    it would forward to: the Python loop runs with the proxy's own checks (manipulability, certified
+    segments), each called, and the result keeps them."""
+    from manipplan.collision.certified.validator import make_certified_checker
+    from manipplan.planning import solve
+    from manipplan.planning.guard import SingularityGuard
+    from manipplan.resolve import problem_from_spec
+    from manipplan.robot import manipulability_of
+    from manipplan.scene import load_scene
+
+    prob = problem_from_spec(load_scene(REPO / "scenes" / "panda_bookshelf.yaml"))
+    raw = solve(prob).raw_path
+    inner = prob.planner_checker
+    assert hasattr(inner, "shortcut_path") and inner.native is not None
+    robot = prob.robot
+    w_min = 0.5 * min(manipulability_of(robot.jacobian(q)) for q in raw)
+    guard = SingularityGuard(inner, w_min)
+    assert hasattr(guard, "shortcut_path")  # forwarded: the reason for looking at the class
+    calls = []
+    seg = guard.segment_valid
+    guard.segment_valid = lambda a, b, r: calls.append(1) or seg(a, b, r)  # type: ignore[method-assign]
+    out = shortcut(robot, guard.is_valid, raw, resolution=0.03, time_limit=30.0, rng=np.random.default_rng(2))
+    assert calls  # the guard's segment check ran
+    assert all(manipulability_of(robot.jacobian(q)) >= w_min for q in out)
+    certified = make_certified_checker(inner)
+    n0 = certified.certified.n_segments
+    out = shortcut(robot, certified.is_valid, raw, resolution=0.03, time_limit=30.0, rng=np.random.default_rng(2))
+    assert certified.certified.n_segments > n0  # certified segments, not the compiled walk
+    _assert_good(robot, prob.scene, raw, out)
