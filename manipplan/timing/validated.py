@@ -291,9 +291,10 @@ def retime_validated(
     ``geometric = True`` (it reads only ``traj._spline`` and remembers what it certified, as
     ``uncertified_pieces`` does) is also asked about the path's geometry before TOPP-RA times it;
     if it also has ``begin(traj)`` (returning a call that gives the same answer, e.g.
-    ``CertifiedValidator.piece_certifier``), that certificate runs while TOPP-RA sets up its
-    constraints on the path, and TOPP-RA goes on to solve only if the geometry was not refused
-    (the same result, sooner).
+    ``CertifiedValidator.piece_certifier``, whose answer's ``ready()`` polls it), that certificate
+    runs while TOPP-RA times the path; TOPP-RA polls it (once its constraints are set up, then
+    every few stage solves) and stops as soon as it has refused the geometry, whose timing would be
+    thrown away (the same result, sooner).
     """
     opts = TimingOptions() if options is None else options
     prob = _prepare(path, vmax, amax, joint_names, opts, torque_fn, effort_max)
@@ -309,9 +310,9 @@ def retime_validated(
         if getattr(certify, "geometric", False) and passes < opts.max_path_repairs and len(prob.knots) >= 2:
             # the spline TOPP-RA will time is the knots' geometry alone: certify it first, and
             # densify without timing a path that would be refused (the certificate of the timed
-            # spline below is then answered from the validator's cache). With ``begin`` the
-            # certificate runs (on the library's thread) while TOPP-RA sets up its constraints,
-            # and TOPP-RA goes on to solve only a geometry it did not refuse.
+            # spline below is then the same spline, not asked again). With ``begin`` the
+            # certificate runs on the library's thread while TOPP-RA times the path, TOPP-RA
+            # polling it and stopping on a refused geometry (its timing would be thrown away).
             geometry = _Geometry(prob)
             failed: TimingError | None = None
             if begin is not None:
