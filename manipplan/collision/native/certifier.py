@@ -265,8 +265,10 @@ class _Job:
             o._job = None
 
     def ready(self) -> bool:
-        """The call returned (:meth:`result` would not wait; ``mpn_finished``, a poll)."""
-        return self._rc is not None or bool(self.owner._lib.mpn_finished(self.owner._h))
+        """The call returned (:meth:`result` would not wait; ``mpn_finished``, a poll), read under
+        the owner's lock (a call holding it joins this job first)."""
+        with self.owner.lock:
+            return self._rc is not None or bool(self.owner._lib.mpn_finished(self.owner._h))
 
     def result(self) -> Any:  # noqa: ANN401 - the answer of the call it runs
         self.wait()
