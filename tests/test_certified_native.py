@@ -46,11 +46,13 @@ def _same_check(a, b) -> None:  # noqa: ANN001 - two CertifiedPathCheck
 
 
 def _recorded(prob):  # noqa: ANN001, ANN202
-    """The answer of ``pipeline.run`` and the paths / trajectories its validator was asked about."""
+    """The answer of ``pipeline.run`` and the paths / splines its validator was asked about (timed
+    trajectories, and the geometries retiming certified beside TOPP-RA)."""
     from manipplan.pipeline import PipelineOptions, run
 
     paths, trajs = [], []
-    vp, up = CertifiedValidator.validate_path, CertifiedValidator.uncertified_pieces
+    V = CertifiedValidator
+    vp, up, ub = V.validate_path, V.uncertified_pieces, V.uncertified_pieces_begin
 
     def rec_path(self, robot, path):  # noqa: ANN001, ANN202
         paths.append(np.array(path, dtype=float))
@@ -60,11 +62,15 @@ def _recorded(prob):  # noqa: ANN001, ANN202
         trajs.append(traj)
         return up(self, traj)
 
-    CertifiedValidator.validate_path, CertifiedValidator.uncertified_pieces = rec_path, rec_pieces
+    def rec_begin(self, traj):  # noqa: ANN001, ANN202
+        trajs.append(traj)
+        return ub(self, traj)
+
+    V.validate_path, V.uncertified_pieces, V.uncertified_pieces_begin = rec_path, rec_pieces, rec_begin
     try:
         out = run(prob, PipelineOptions())
     finally:
-        CertifiedValidator.validate_path, CertifiedValidator.uncertified_pieces = vp, up
+        V.validate_path, V.uncertified_pieces, V.uncertified_pieces_begin = vp, up, ub
     return out, paths, trajs
 
 
