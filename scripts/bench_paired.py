@@ -14,8 +14,9 @@ Switches (the baseline is "off"):
   when a checker is built, so each problem is loaded again for each side);
 * ``overlap``: the path's geometry certified on the library's thread while TOPP-RA times it
   (``PieceCertifier.begin``; off: certified first, then timed);
-* ``gate``: TOPP-RA stopped after setting up its constraints when the geometry's certificate, run
-  beside it, refused the path (``_Verdict.gate``; off: the solve finishes and is thrown away);
+* ``gate``: TOPP-RA polling the geometry's certificate run beside it (once its constraints are set
+  up, then every 8 stage solves) and stopping when it has refused the path (``_Verdict.gate``; off:
+  the solve finishes and is thrown away);
 * ``shortcut``: the path shortcut in one call of the library (``MANIPPLAN_NATIVE_SHORTCUT``; off:
   ``paths.shortcut``'s Python loop; the same paths).
 
