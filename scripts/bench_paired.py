@@ -15,8 +15,10 @@ Switches (the baseline is "off"):
 * ``overlap``: the path's geometry certified on the library's thread while TOPP-RA times it
   (``PieceCertifier.begin``; off: certified first, then timed);
 * ``gate``: TOPP-RA polling the geometry's certificate run beside it (once its constraints are set
-  up, then every 8 stage solves) and stopping when it has refused the path (``_Verdict.gate``; off:
-  the solve finishes and is thrown away);
+  up, then every few stages of its passes) and stopping when it has refused the path
+  (``_Verdict.gate``; off: the solve finishes and is thrown away);
+* ``passes``: TOPP-RA's two passes as plain loops around toppra's stage solver
+  (``timing.toppra_passes``; off: toppra's own ``TOPPRA`` class; the same trajectories);
 * ``shortcut``: the path shortcut in one call of the library (``MANIPPLAN_NATIVE_SHORTCUT``; off:
   ``paths.shortcut``'s Python loop; the same paths).
 
@@ -32,6 +34,7 @@ import statistics
 from collections.abc import Callable
 from pathlib import Path
 
+SWITCHES = "rnea, indexed, pair-tables, overlap, gate, passes or shortcut"
 STAGES = ("plan", "simplify", "validate", "retime", "check", "analysis", "total")
 
 
@@ -49,6 +52,17 @@ def _switch(name: str) -> tuple[Callable[[bool], None], bool]:
             validated._Verdict.gate = orig_gate if on else (lambda self: True)  # type: ignore[method-assign]
 
         return set_gate, False
+    if name == "passes":
+        from manipplan.timing import toppra_piece
+
+        lean = toppra_piece._algorithm_class
+
+        def set_passes(on: bool) -> None:
+            import toppra.algorithm as talgo
+
+            toppra_piece._algorithm_class = lean if on else (lambda: talgo.TOPPRA)  # type: ignore[assignment]
+
+        return set_passes, False
     if name == "shortcut":
         return (lambda on: os.environ.__setitem__("MANIPPLAN_NATIVE_SHORTCUT", "1" if on else "0")), False
     if name == "pair-tables":
@@ -79,7 +93,7 @@ def _switch(name: str) -> tuple[Callable[[bool], None], bool]:
                 del PieceCertifier.begin  # retime_validated then certifies before timing
 
         return set_overlap, False
-    raise SystemExit(f"unknown switch {name!r}: rnea, indexed, pair-tables, overlap, gate or shortcut")
+    raise SystemExit(f"unknown switch {name!r}: {SWITCHES}")
 
 
 def main() -> int:
@@ -89,7 +103,7 @@ def main() -> int:
     from manipplan.scene import load_moveit
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("switch", help="rnea, indexed, pair-tables, overlap, gate or shortcut")
+    ap.add_argument("switch", help=SWITCHES)
     ap.add_argument("--mbm", default=str(Path(__file__).resolve().parents[2] / "shared" / "mbm" / "panda"))
     ap.add_argument("--robot", default="panda", help="registry name or URDF path")
     ap.add_argument("--per-set", type=int, default=10, help="problems per set (0 = all)")

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import functools
 import time
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -134,24 +133,17 @@ def _cached_kinematic_constraints(vbytes: bytes, abytes: bytes, n: int) -> tuple
     )
 
 
-class _GatedSolver:
-    """toppra's stage solver, asking ``gate()`` every ``EVERY`` stage solves (TOPP-RA solves two
-    per grid point backwards, then one forwards): GeometryRefused when it says no. The rest of
-    a solve whose path was refused meanwhile is not spent."""
+def _algorithm_class() -> type:
+    """toppra's TOPPRA with its two passes as plain loops (:mod:`.toppra_passes`: the same stage
+    LPs, the same result), or toppra's own class where its layout is not the one they follow."""
+    from .toppra_passes import lean_toppra_class
 
-    EVERY = 8
+    lean = lean_toppra_class()
+    if lean is not None:
+        return lean
+    import toppra.algorithm as talgo
 
-    def __init__(self, solver: Any, gate: Callable[[], bool]) -> None:  # noqa: ANN401
-        self._solver, self._gate, self._n = solver, gate, 0
-
-    def solve_stagewise_optim(self, *args: Any) -> Any:  # noqa: ANN401
-        self._n += 1
-        if self._n % self.EVERY == 0 and not self._gate():
-            raise GeometryRefused
-        return self._solver.solve_stagewise_optim(*args)
-
-    def __getattr__(self, name: str) -> Any:  # noqa: ANN401 - everything else is the solver's
-        return getattr(self._solver, name)
+    return talgo.TOPPRA
 
 
 def _failed(prob: _Problem, a: int, b: int, exc: Exception) -> TimingError:
@@ -171,9 +163,8 @@ def _solve_piece(
 ) -> tuple[np.ndarray, Any, float]:
     """TOPP-RA from rest to rest over knots a..b on ``grid``: (sd at grid, spline, wall time).
     Raises GeometryRefused when ``prob.gate`` says no: asked once the constraints are set up on
-    the grid, then every few stage solves (:class:`_GatedSolver`)."""
+    the grid, then every few stages of TOPP-RA's passes (:mod:`.toppra_passes`)."""
     _toppra()
-    import toppra.algorithm as talgo
     import toppra.constraint as tcon
 
     t0 = time.perf_counter()
@@ -191,7 +182,7 @@ def _solve_piece(
                     discretization_scheme=tcon.DiscretizationType.Interpolation,
                 )
             )
-        inst = talgo.TOPPRA(  # the constraints' parameters on the grid are computed here
+        inst = _algorithm_class()(  # the constraints' parameters on the grid are computed here
             constraints,
             path,
             gridpoints=grid,
@@ -205,9 +196,7 @@ def _solve_piece(
     if prob.gate is not None:
         if not prob.gate():
             raise GeometryRefused
-        sw = getattr(inst, "solver_wrapper", None)  # toppra's stage solver (seidel)
-        if sw is not None and hasattr(sw, "solve_stagewise_optim"):
-            inst.solver_wrapper = _GatedSolver(sw, prob.gate)
+        inst.gate = prob.gate  # polled in the passes (ignored by toppra's own class)
     try:
         _, sd, _, K = inst.compute_parameterization(0.0, 0.0, return_data=True)
     except (TimingError, GeometryRefused):
