@@ -106,3 +106,32 @@ def test_gate_stops_the_passes() -> None:
     _assert_same(stock, lean)  # a gate that says yes changes nothing
     stages = len(grid) - 1
     assert len(always) == 2 * (stages // GATE_EVERY)  # backward and forward passes
+
+
+def test_gate_asked_before_the_limit_check(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A geometry refused once TOPP-RA has solved its pieces is not limit-checked at 1 kHz."""
+    import dataclasses
+
+    from manipplan.timing import topp
+    from manipplan.timing.options import TimingOptions
+    from manipplan.timing.prepare import _prepare
+
+    rng = np.random.default_rng(11)
+    n = 3
+    path = np.cumsum(rng.normal(size=(5, n)) * 0.4, axis=0)
+    prob = _prepare(path, np.full(n, 1.0), np.full(n, 3.0), [f"j{i}" for i in range(n)], TimingOptions(), None, None)
+    solved: list[bool] = []
+    checked: list[bool] = []
+    real_solve, real_check = topp._solve_missing, topp._check
+
+    def solve(*a: object) -> None:
+        real_solve(*a)  # type: ignore[arg-type]
+        solved.append(True)
+
+    monkeypatch.setattr(topp, "_solve_missing", solve)
+    monkeypatch.setattr(topp, "_check", lambda *a: checked.append(True) or real_check(*a))
+    with pytest.raises(GeometryRefused):
+        topp._retime_problem(dataclasses.replace(prob, gate=lambda: not solved))
+    assert solved and not checked
+    traj = topp._retime_problem(dataclasses.replace(prob, gate=lambda: True))
+    assert checked and traj.duration > 0 and traj.limits.ok

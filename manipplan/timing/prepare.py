@@ -158,9 +158,9 @@ class _Problem:
     torque_fn: TorqueFn | None
     effort: np.ndarray | None
     opts: TimingOptions
-    # asked by each TOPP-RA solve once its constraints are set up, then every few stage solves:
-    # False stops the timing (GeometryRefused; retime_validated: the geometry's certificate, begun
-    # beside it, has refused it)
+    # asked by each TOPP-RA solve once its constraints are set up, then every few stages, and
+    # before each 1 kHz limit check of the timed pieces: False stops the timing (GeometryRefused;
+    # retime_validated: the geometry's certificate, begun beside it, has refused it)
     gate: Callable[[], bool] | None = None
 
 

@@ -19,6 +19,7 @@ from manipplan.errors import TimingError
 from manipplan.timing.limits import LimitReport, _torques, check_limits
 from manipplan.timing.options import TimingOptions, TorqueFn
 from manipplan.timing.prepare import (
+    GeometryRefused,
     _make_grid,
     _pieces,
     _prepare,
@@ -302,6 +303,8 @@ def _retime_once(
         _solve_missing(prob, st, kinematic)
         if _refine_stalled(prob, st):
             continue
+        if prob.gate is not None and not prob.gate():
+            raise GeometryRefused  # the geometry was refused meanwhile: its limit check is not spent
         done = [s for s in st.sols if s is not None]
         traj = _assemble(
             prob,
