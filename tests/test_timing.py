@@ -844,3 +844,29 @@ def test_grid_is_each_segments_linspace():
             grid = _make_grid(s, opts, int(rng.integers(2, 120)))
             assert set(s.tolist()) <= set(grid.tolist())
             assert all(((grid >= a) & (grid < b)).any() for a, b in zip(s[:-1], s[1:], strict=True))
+
+
+def test_limit_peaks_per_joint_match_a_direct_computation() -> None:
+    """check_limits' per-joint peaks (computed on the samples laid out joint by joint): the
+    largest |value| / limit of each joint, at its first sample, and the positions' excess."""
+    from manipplan.timing.limits import _peak, _position_peaks
+
+    rng = np.random.default_rng(4)
+    M, n = 3001, 6
+    V = rng.normal(size=(M, n))
+    V[[17, 400], 2] = [9.0, -9.0]  # a tie in |value|: the first sample is the peak's
+    lim = rng.uniform(0.5, 2.0, n)
+    t = np.arange(M) / 1000.0
+    names = [f"j{k}" for k in range(n)]
+    util, peaks = _peak("velocity", V, lim, t, names, 1e-3)
+    ratio = np.abs(V) / lim
+    for j, p in enumerate(peaks):
+        k = int(np.flatnonzero(ratio[:, j] == ratio[:, j].max())[0])
+        assert util[j] == ratio[k, j] and p.time == t[k] and p.value == V[k, j] and p.joint == names[j]
+    assert peaks[2].time == t[17]
+    bound = np.full(n, 1.5)
+    for sign, b in ((1.0, bound), (-1.0, -bound)):
+        for j, p in enumerate(_position_peaks(V, b, sign, t, names, 1e-9)):
+            over = sign * (V[:, j] - b[j])
+            k = int(np.argmax(over))
+            assert p.excess == over[k] and p.value == V[k, j] and p.time == t[k]
