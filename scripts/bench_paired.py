@@ -19,6 +19,8 @@ Switches (the baseline is "off"):
   (``_Verdict.gate``; off: the solve finishes and is thrown away);
 * ``passes``: TOPP-RA's two passes as plain loops around toppra's stage solver
   (``timing.toppra_passes``; off: toppra's own ``TOPPRA`` class; the same trajectories);
+* ``samples``: a timed trajectory's samples (the 1 kHz checks') in one pass of the library
+  (``MANIPPLAN_NATIVE_SAMPLES``; off: numpy's ``path_state`` and spline evaluation; the same values);
 * ``shortcut``: the path shortcut in one call of the library (``MANIPPLAN_NATIVE_SHORTCUT``; off:
   ``paths.shortcut``'s Python loop; the same paths).
 
@@ -34,7 +36,7 @@ import statistics
 from collections.abc import Callable
 from pathlib import Path
 
-SWITCHES = "rnea, indexed, pair-tables, overlap, gate, passes or shortcut"
+SWITCHES = "rnea, indexed, pair-tables, overlap, gate, passes, samples or shortcut"
 STAGES = ("plan", "simplify", "validate", "retime", "check", "analysis", "total")
 
 
@@ -65,6 +67,8 @@ def _switch(name: str) -> tuple[Callable[[bool], None], bool]:
         return set_passes, False
     if name == "shortcut":
         return (lambda on: os.environ.__setitem__("MANIPPLAN_NATIVE_SHORTCUT", "1" if on else "0")), False
+    if name == "samples":
+        return (lambda on: os.environ.__setitem__("MANIPPLAN_NATIVE_SAMPLES", "1" if on else "0")), False
     if name == "pair-tables":
         from manipplan.collision.native import tables
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Protocol
@@ -31,6 +32,16 @@ class TimedPath(Protocol):
     def sample_uniform(
         self, rate_hz: float = 1000.0
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
+
+
+def _samples_library() -> Any:  # noqa: ANN401 - ctypes.CDLL | None
+    """The compiled library for the trajectory's samples when this process has loaded it (the
+    compiled checker loads it), else None: timing alone never imports or builds it."""
+    if "manipplan.collision.native" not in sys.modules:
+        return None
+    from manipplan.collision.native.samples import loaded
+
+    return loaded()
 
 
 def _uniform_times(duration: float, rate_hz: float) -> np.ndarray:
@@ -234,7 +245,23 @@ class Trajectory(_SampledMixin):
             q = np.tile(self.waypoints[0], (len(ts), 1))
             z = np.zeros((len(ts), n))
             return q, z, z.copy()
-        return self._at_state(*self.path_state(ts), positions=positions)
+        return self._path_samples(ts, positions=positions)[1:]
+
+    def _path_samples(
+        self, ts: np.ndarray, *, positions: bool
+    ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray, np.ndarray]:
+        """``(s, q, qd, qdd)`` at the times ``ts`` (a spline and two grid points needed): the values
+        of :meth:`path_state` and :meth:`_at_state`, in one pass of the compiled library when this
+        process has loaded it (``mpn_sample_timed``: the same arithmetic, the same values)."""
+        sp = self._spline
+        lib = _samples_library() if isinstance(sp, PiecewiseCubic) else None
+        if lib is not None:
+            from manipplan.collision.native.samples import sample_timed
+
+            return sample_timed(lib, self._t, self.sd, self._u, self.gridpoints, sp.c, sp.x, ts, self.duration,
+                                positions)
+        s, sd, u = self.path_state(ts)
+        return (s, *self._at_state(s, sd, u, positions=positions))
 
     def _at_state(
         self, s: np.ndarray, sd: np.ndarray, u: np.ndarray, *, positions: bool
@@ -262,8 +289,7 @@ class Trajectory(_SampledMixin):
             if len(self.gridpoints) < 2 or self._spline is None:
                 hit = (t, None, *self._sample(t, positions=positions))
             else:
-                s, sd, u = self.path_state(t)
-                hit = (t, s, *self._at_state(s, sd, u, positions=positions))
+                hit = (t, *self._path_samples(t, positions=positions))
         elif positions and hit[2] is None:
             pos = self._spline(hit[1]) if hit[1] is not None else self._sample(hit[0], positions=True)[0]
             hit = (hit[0], hit[1], pos, hit[3], hit[4])

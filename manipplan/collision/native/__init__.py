@@ -47,11 +47,11 @@ from pathlib import Path
 
 import numpy as np
 
-ABI = 15
+ABI = 16
 SOURCE = Path(__file__).with_name("mpnative.cpp")  # the one translation unit the build compiles
 # ... and the parts it includes (mpn_*.hpp beside it): the build key hashes them all
 HEADERS = ("mpn_model.hpp", "mpn_setup.hpp", "mpn_check.hpp", "mpn_paths.hpp", "mpn_tables.hpp", "mpn_certify.hpp",
-           "mpn_distance.hpp", "mpn_python.hpp")
+           "mpn_distance.hpp", "mpn_samples.hpp", "mpn_python.hpp")
 FAST_MODULE = "manipplan_mpnative"  # the per-state calls' module in the same file (mpn_python.hpp)
 # -O3: ~25 % faster than -O2 on the MBM states (vectorized sphere loops); no -ffast-math (coal's
 # answers must not change) and no -march=native (the cache folder may be shared by other machines);
@@ -297,6 +297,7 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_pair_table_fill": ([vp, i64, p], i64),
         "mpn_pair_table_proves": ([vp, p, p], i64),
         "mpn_pair_flag_rates": ([vp, p, i64, i64, p], i64),
+        "mpn_sample_timed": ([p, p, p, p, i64, p, p, i64, i64, p, i64, ctypes.c_double, i64, p, p, p, p], i64),
     }
     for name, (args, res) in sigs.items():
         f = getattr(lib, name)

@@ -3,7 +3,7 @@
 
 // ------------------------------------------------------------------------------------------ C ABI
 
-MPN_API int64_t mpn_abi_version() { return 15; }
+MPN_API int64_t mpn_abi_version() { return 16; }
 
 MPN_API const char* mpn_coal_version() { return COAL_VERSION; }
 

@@ -54,6 +54,7 @@
 #include "mpn_tables.hpp"    // C ABI: self pairs' cell tables (proofs per cell of one or two joints)
 #include "mpn_certify.hpp"   // C ABI: the certified search and its tables
 #include "mpn_distance.hpp"  // C ABI: pair distances, the clearance profile
+#include "mpn_samples.hpp"   // C ABI: a timed trajectory's samples (no model needed)
 
 #ifdef MPN_PYTHON
 #include "mpn_python.hpp"    // the per-state calls as a CPython extension module
