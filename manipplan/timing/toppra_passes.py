@@ -3,13 +3,13 @@
 toppra's ``TOPPRA.compute_parameterization`` runs, per grid point, a backward step (two stage LPs:
 the controllable set) and a forward step (one LP: the greedy path acceleration); each step is a
 Python method that allocates its objective vector, tests its inputs with numpy and logs, around
-the Cython seidel LP. Measured on a 100-point Panda piece: 4.7 ms a solve, of which the 297 LPs
-are 1.2 ms. :func:`lean_toppra_class` is toppra's ``TOPPRA`` with those two passes written as
+the Cython seidel LP. Measured on a random 7-joint piece on 100 grid points: 4.7 ms a solve, of
+which the 297 LPs are 1.2 ms. :func:`lean_toppra_class` is toppra's ``TOPPRA`` with those two passes written as
 plain loops: **the same LPs, with the same arguments, in the same order, and the same arithmetic
 between them** (toppra 0.6's ``compute_controllable_sets`` and ``compute_parameterization``,
 including its nudges of a numerically infeasible forward step), so the same path velocities bit
-for bit (``tests/test_toppra_passes.py`` compares them with toppra's on random and torque-limited
-pieces). The constraints, their discretisation, the solver wrapper and the result's
+for bit (``tests/test_toppra_passes.py`` compares them with toppra's on random, torque-limited
+and uncontrollable pieces). The constraints, their discretisation, the solver wrapper and the result's
 interpretation stay toppra's.
 
 It also takes a ``gate`` (``() -> bool``) asked every ``GATE_EVERY`` stages of both passes:
@@ -48,23 +48,20 @@ def _expected_interface(talgo: Any, sw_module: Any) -> bool:  # noqa: ANN401
 def lean_toppra_class() -> type | None:
     """toppra's ``TOPPRA`` with the lean passes (None when the installed toppra is not the 0.6
     layout they follow: then toppra's own class is used)."""
-    import toppra.algorithm as talgo
-    import toppra.solverwrapper.cy_seidel_solverwrapper as cy
-    from toppra.algorithm.algorithm import ParameterizationReturnCode
-    from toppra.constants import MAX_TRIES, SMALL, TINY
-
+    try:
+        import toppra.algorithm as talgo
+        import toppra.solverwrapper.cy_seidel_solverwrapper as cy
+        from toppra.algorithm.algorithm import ParameterizationReturnCode
+        from toppra.constants import MAX_TRIES, SMALL, TINY
+    except ImportError:
+        return None
     if not _expected_interface(talgo, cy):
         return None
 
     class LeanTOPPRA(talgo.TOPPRA):  # type: ignore[misc,name-defined]
         """toppra's TOPPRA; its two passes as plain loops (the same stage LPs; see the module)."""
 
-        gate: Callable[[], bool] | None = None
-
-        def _poll(self) -> None:
-            gate = self.gate
-            if gate is not None and not gate():
-                raise GeometryRefused
+        gate: Callable[[], bool] | None = None  # asked every GATE_EVERY stages (None: never)
 
         def compute_controllable_sets(self, sdmin: float, sdmax: float) -> np.ndarray:
             assert sdmin <= sdmax and 0 <= sdmin

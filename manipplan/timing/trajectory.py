@@ -256,10 +256,13 @@ class Trajectory(_SampledMixin):
         sp = self._spline
         lib = _samples_library() if isinstance(sp, PiecewiseCubic) else None
         if lib is not None:
-            from manipplan.collision.native.samples import sample_timed
+            from manipplan.collision.native.samples import SamplesUnavailable, sample_timed
 
-            return sample_timed(lib, self._t, self.sd, self._u, self.gridpoints, sp.c, sp.x, ts, self.duration,
-                                positions)
+            try:
+                return sample_timed(lib, self._t, self.sd, self._u, self.gridpoints, sp.c, sp.x, ts, self.duration,
+                                    positions)
+            except SamplesUnavailable:  # pragma: no cover - sizes checked above; numpy answers alike
+                pass
         s, sd, u = self.path_state(ts)
         return (s, *self._at_state(s, sd, u, positions=positions))
 
