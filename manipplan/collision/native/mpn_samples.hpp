@@ -1,8 +1,8 @@
 // Per-sample kernels of the answer's checks (part of mpnative.cpp's one translation unit; no
 // model needed): a timed trajectory's samples. At 1 kHz a 10 s trajectory is 10,000 samples:
-// numpy's steps of Trajectory.path_state and PiecewiseCubic.derivatives broadcast over the joints
-// (inner loops of n elements) and gather the pieces' coefficients, ~0.6 ms for 8,000 x 6
-// samples; here one pass over them.
+// numpy's steps of Trajectory.path_state and _at_state broadcast over the joints (inner loops of
+// n elements) and gather the pieces' coefficients, 6.0 ms for 17,500 x 6 samples (q, qd, qdd);
+// here one pass over them, 1.1 ms.
 
 namespace {
 
