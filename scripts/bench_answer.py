@@ -6,7 +6,9 @@ For each set (``--mbm``, default ``../shared/mbm/panda``; every sub-folder), the
 one warm-up run. Printed per set: valid problems, success %, medians (and p95 of the total) of
 every stage of ``Outcome.timings`` [ms], the CPU time of the process per answer (``cpu``: less
 sensitive than wall time to other jobs on the machine) and the total minus the plan stage
-(``aft plan``: what follows the search), and how many returned trajectories an independent
+(``aft plan``: what follows the search), the median duration of the returned trajectories
+(``traj s``: the 1 kHz limit and torque checks cost in proportion to it; the MBM UR5's
+0.5 rad/s joints give 7-13 s trajectories against the Panda's 1.3-3 s), and how many returned trajectories an independent
 python-fcl check at ``--fcl-step`` rad (not timed, after the run) found in collision (must be 0).
 
 ``--independent-check`` times the python-fcl second opinion as part of the answer instead.
@@ -71,7 +73,7 @@ def _run_set(name: str, pairs: list, base, args: argparse.Namespace, opts, extra
     from manipplan.scene import load_moveit
     from manipplan.timing import collision_samples
 
-    per: dict[str, list[float]] = {s: [] for s in (*STAGES, "cpu", "after plan")}
+    per: dict[str, list[float]] = {s: [] for s in (*STAGES, "cpu", "after plan", "duration")}
     valid = solved = bad = 0
     for sc, rq in pairs:
         prob = problem_from_moveit(load_moveit(sc, rq), base, time_limit=args.time_limit, seed=args.seed, **extra)
@@ -87,6 +89,8 @@ def _run_set(name: str, pairs: list, base, args: argparse.Namespace, opts, extra
         if out.status is not Status.SOLVED:
             continue
         solved += 1
+        row["duration_s"] = float(out.trajectory.duration)
+        per["duration"].append(float(out.trajectory.duration))
         for s in STAGES:
             per[s].append(1e3 * out.timings.get(s, 0.0))
         per["cpu"].append(1e3 * cpu)
@@ -122,10 +126,10 @@ def main() -> int:
           f"independent python-fcl check in the answer: {'yes' if args.independent_check else 'no'}; "
           f"load average at the start {_load()}")
     head = (f"{'set':<18} {'valid':>5} {'succ%':>6} " + " ".join(f"{s:>8}" for s in STAGES)
-            + f" {'p95 tot':>8} {'cpu':>6} {'aft plan':>8} {'fcl bad':>7}")
+            + f" {'p95 tot':>8} {'cpu':>6} {'aft plan':>8} {'traj s':>6} {'fcl bad':>7}")
     print(head + "   (medians, ms)")
     rows: list[dict] = []
-    every: dict[str, list[float]] = {"total": [], "plan": [], "cpu": [], "after plan": []}
+    every: dict[str, list[float]] = {"total": [], "plan": [], "cpu": [], "after plan": [], "duration": []}
     n_valid = n_ok = n_bad = 0
     for name in sets:
         pairs = mbm_pairs(root / name)
@@ -137,10 +141,10 @@ def main() -> int:
         p95 = float(np.percentile(per["total"], 95)) if per["total"] else float("nan")
         print(f"{name:<18} {valid:>5} {100 * solved / max(valid, 1):>5.1f}% "
               + " ".join(f"{med(per[s]):>8.1f}" for s in STAGES)
-              + f" {p95:>8.1f} {med(per['cpu']):>6.1f} {med(per['after plan']):>8.1f} {bad:>7}")
+              + f" {p95:>8.1f} {med(per['cpu']):>6.1f} {med(per['after plan']):>8.1f} {med(per['duration']):>6.2f} {bad:>7}")
     print(f"{'all':<18} {n_valid:>5} {100 * n_ok / max(n_valid, 1):>5.1f}%  median plan {med(every['plan']):.1f} ms, "
           f"median total {med(every['total']):.1f} ms (CPU {med(every['cpu']):.1f} ms), after the plan "
-          f"{med(every['after plan']):.1f} ms; load average {_load()}; trajectories in collision under python-fcl: {n_bad}")
+          f"{med(every['after plan']):.1f} ms, trajectories {med(every['duration']):.2f} s; load average {_load()}; trajectories in collision under python-fcl: {n_bad}")
     if args.json:
         Path(args.json).write_text(json.dumps({"when": time.strftime("%Y-%m-%dT%H:%M:%S"), "rows": rows}, indent=1))
     return 0 if n_bad == 0 else 1
