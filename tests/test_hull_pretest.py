@@ -3,9 +3,9 @@ collision witnesses and the pruned walk's pair culling.
 
 A pair with a triangle mesh on either side first tests the meshes' convex hulls (with its margin
 widened by 10 µm; in walks and batches first by the plane of the pair's previous GJK answer),
-then, where those touch, the meshes' convex pieces; a robot mesh against a
-primitive obstacle then tries witness vertices inside the obstacle; only what is left goes to the
-meshes' BVH. A pruned segment walk culls the cells and pairs its first state's clearances prove
+then, where those touch, a robot mesh against a primitive obstacle tries witness vertices inside
+the obstacle, then the meshes' convex pieces decide (a piece whose sphere clears the other mesh's
+piece spheres without GJK); only what is left goes to the meshes' BVH. A pruned segment walk culls the cells and pairs its first state's clearances prove
 clear on the whole segment. None may change a verdict: the compiled answers are compared with the pre-test off, with coal's full-model check,
 and with the full (unpruned) walk, on the UR5 + Robotiq gripper of MotionBenchMaker (40k-triangle
 meshes) and on a concave mesh obstacle whose hull swallows the Panda's hand."""
@@ -83,6 +83,49 @@ def test_hull_pretest_on_the_ur5_robotiq(lib, mbm_dir):
     assert free > 50 and hit > 50 and cleared > 200, (free, hit, cleared)
     assert pieces > 20 and witnessed > 20, (pieces, witnessed)
     assert on.plane_cleared() > 100, on.plane_cleared()  # and separating planes many hull tests
+
+
+def test_pieces_and_witnesses_keep_coal_verdicts_at_contact(lib, mbm_ur5_problem):
+    """States within ~1 mm either side of the first contact along segments from a free state to
+    a colliding one (bisected under coal's full-model check): there the hulls touch and the
+    meshes' convex pieces decide (a piece whose bounding sphere clears every piece sphere of the
+    other mesh is skipped without GJK) or a witness vertex does (tried before the pieces); each
+    compiled verdict must be coal's (the skip taking the other piece's sphere for its centre is
+    caught here and by the test above; the witness's place in the order cannot change a verdict:
+    a vertex inside and pieces apart are never both proven)."""
+    rng = np.random.default_rng(11)
+    boundary = []
+    for set_name in ("box", "table_pick"):
+        prob = mbm_ur5_problem(set_name, 0)
+        robot = prob.robot
+        plain = make_checker(robot, prob.scene, "coal", broadphase=False)
+        Q = np.array([robot.random_q(rng) for _ in range(60)])
+        ok = np.array([plain.is_valid(q) for q in Q])
+        free, hit = Q[ok], Q[~ok]
+        for k in range(min(12, len(free), len(hit))):
+            a, b = free[k], hit[k]
+            lo, hi = 0.0, 1.0  # a + lo (b - a) free, a + hi (b - a) in collision
+            for _ in range(14):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if plain.is_valid(a + mid * (b - a)) else (lo, mid)
+            d = np.linalg.norm(b - a)
+            for t in (lo, hi, lo - 2e-3 / d, hi + 2e-3 / d, 0.5 * (lo + hi)):
+                boundary.append((prob, a + min(max(t, 0.0), 1.0) * (b - a)))
+    free_n = hit_n = pieces = witnessed = 0
+    by_prob: dict[int, tuple] = {}
+    for prob, q in boundary:
+        if id(prob) not in by_prob:
+            chk = make_checker(prob.robot, prob.scene, "coal")
+            assert chk.native is not None, chk.native_reason
+            by_prob[id(prob)] = (chk.native, make_checker(prob.robot, prob.scene, "coal", broadphase=False))
+        nat, plain = by_prob[id(prob)]
+        want = plain.is_valid(q)
+        assert nat.check(q) == want, f"q={q.tolist()}: coal says {'free' if want else 'in collision'}"
+        free_n, hit_n = free_n + want, hit_n + (not want)
+    for nat, _ in by_prob.values():
+        pieces, witnessed = pieces + nat.piece_cleared(), witnessed + nat.witnessed()
+    assert free_n > 30 and hit_n > 30, (free_n, hit_n)
+    assert pieces > 10 and witnessed > 5, (pieces, witnessed)  # both decided pairs at contact
 
 
 def _channel(center: np.ndarray):  # noqa: ANN202 - Obstacle

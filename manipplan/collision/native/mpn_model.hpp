@@ -153,6 +153,7 @@ struct Model {
   std::vector<double> tab_q, tab_o;
   int64_t n_table = 0, n_cell = 0;
   coal::details::ShapeSupportData sup_data;  // plane_apart's scratch for coal's support function
+  std::vector<coal::Vec3s> piece_w;  // pieces_apart's scratch: the world centres of side 2's pieces
   bool planes = true;  // hulls_apart's separating planes in use (off for a single state: mpn_check)
   // the pruned segment walk's culled pairs (cull_pairs): while `cull` is set, the sphere tests
   // skip the (rigid group, obstacle) cells, world pairs and self pairs marked here, which the
@@ -614,22 +615,34 @@ inline bool pieces_apart(Model& m, Pair& P, const coal::Transform3s& t1, const c
     return m.res.isCollision();
   };
   const int64_t a0 = n1 ? m.pc0[P.g1] : 0, b0 = n2 ? m.pc0[P.g2] : 0;
+  std::vector<coal::Vec3s>& cb = m.piece_w;  // side 2's piece centres in the world
+  cb.resize(static_cast<size_t>(nb));
+  for (int64_t ib = 0; ib < nb; ++ib) cb[ib] = piece_centre(m.pieces[b0 + ib], t2);
+  // piece ia's bounding sphere farther than the margin from piece ib's
+  auto spheres_apart = [&](const coal::Vec3s& ca, double ra, int64_t ib) {
+    return (ca - cb[ib]).norm() - ra - m.pieces[b0 + ib].r > margin;
+  };
   for (int64_t ia = 0; ia < na; ++ia) {
     const int64_t ga = n1 ? m.pieces[a0 + ia].geom : P.h1;
     const size_t row = static_cast<size_t>(ia * (nb + 1));
-    // (side 1's hull against side 2's is what hulls_apart found touching)
-    if (n1 && !touch(ga, P.h2, row + static_cast<size_t>(nb))) continue;  // clears side 2's whole hull
-    if (!n2) return false;  // touches side 2 itself (its hull, or a primitive)
     coal::Vec3s ca;
     double ra = 0.0;
     if (n1) {
       ca = piece_centre(m.pieces[a0 + ia], t1);
       ra = m.pieces[a0 + ia].r;
+      // a piece whose sphere clears every piece sphere of side 2 clears side 2's triangles (each
+      // lies in one of those pieces): no GJK against side 2's hull (48 % of the self pairs'
+      // piece-against-hull tests in the MBM UR5's planning)
+      bool clear = n2 > 0;
+      for (int64_t ib = 0; ib < nb && clear; ++ib) clear = spheres_apart(ca, ra, ib);
+      if (clear) continue;
     }
+    // (side 1's hull against side 2's is what hulls_apart found touching)
+    if (n1 && !touch(ga, P.h2, row + static_cast<size_t>(nb))) continue;  // clears side 2's whole hull
+    if (!n2) return false;  // touches side 2 itself (its hull, or a primitive)
     for (int64_t ib = 0; ib < nb; ++ib) {
-      const Piece& B = m.pieces[b0 + ib];
-      if (n1 && (ca - piece_centre(B, t2)).norm() - ra - B.r > margin) continue;
-      if (touch(ga, B.geom, row + static_cast<size_t>(ib))) return false;
+      if (n1 && spheres_apart(ca, ra, ib)) continue;
+      if (touch(ga, m.pieces[b0 + ib].geom, row + static_cast<size_t>(ib))) return false;
     }
   }
   return true;
@@ -661,10 +674,10 @@ inline bool witness_inside(Model& m, const Pair& P) {
 
 // true iff pair pid is in collision under coal (pinocchio's computeCollision). Where the pair has
 // a hull pre-test, the hulls are tested first: a mesh lies inside its convex hull, so hulls apart
-// by more than the (padded) margin prove the meshes apart; where they touch, the meshes' convex
-// pieces (pieces_apart); then, for a robot mesh against a primitive obstacle, its witness vertices
-// (witness_inside: one inside proves the collision). Only what is left pays for the meshes' BVH
-// traversal (tens of microseconds to milliseconds for a 40k-triangle gripper mesh).
+// by more than the (padded) margin prove the meshes apart; where they touch, for a robot mesh
+// against a primitive obstacle, its witness vertices (witness_inside: one inside proves the
+// collision), then the meshes' convex pieces (pieces_apart). Only what is left pays for the
+// meshes' BVH traversal (tens of microseconds to milliseconds for a 40k-triangle gripper mesh).
 inline bool exact(Model& m, int64_t pid) {
   Pair& P = m.pairs[pid];
   ++m.n_exact;
@@ -674,14 +687,19 @@ inline bool exact(Model& m, int64_t pid) {
     ++m.n_hull;
     return false;
   }
+  // a witness vertex inside the obstacle proves the collision, pieces apart prove it free: never
+  // both, so the order changes no verdict. The witness first: in the MBM UR5's planning the
+  // pieces of a robot mesh whose hull reached a primitive obstacle were apart in 4 % of 5,301
+  // tests, and a witness vertex was inside in 78 % of the rest (a signed distance per witness
+  // vertex, against a GJK per piece)
+  if (has_witness(m, P) && witness_inside(m, P)) {
+    ++m.n_witness;
+    return true;
+  }
   if (P.h1 >= 0 && pieces_apart(m, P, t1, t2, 0.0)) {
     ++m.n_hull;
     ++m.n_piece;
     return false;
-  }
-  if (has_witness(m, P) && witness_inside(m, P)) {
-    ++m.n_witness;
-    return true;
   }
   m.res.clear();
   if (!P.cc) P.cc.reset(new coal::ComputeCollision(m.geoms[P.g1].g, m.geoms[P.g2].g));  // on first use
