@@ -87,18 +87,21 @@ def test_hull_pretest_on_the_ur5_robotiq(lib, mbm_dir):
 
 def test_pieces_and_witnesses_keep_coal_verdicts_at_contact(lib, mbm_ur5_problem):
     """States within ~1 mm either side of the first contact along segments from a free state to
-    a colliding one (bisected under coal's full-model check): there the hulls touch and the
-    meshes' convex pieces decide (a piece whose bounding sphere clears every piece sphere of the
-    other mesh is skipped without GJK) or a witness vertex does (tried before the pieces); each
-    compiled verdict must be coal's (the skip taking the other piece's sphere for its centre is
+    a colliding one (bisected under coal's full-model check), in the scenes as given and with the
+    planner's padding: there the hulls touch and the meshes' convex pieces decide (a piece whose
+    bounding sphere clears every piece sphere of the other mesh is skipped without GJK) or a
+    witness vertex does (tried before the pieces; inside the obstacle, or within the padding less
+    10 um of it); each compiled verdict must be coal's (the skip taking the other piece's sphere for its centre is
     caught here and by the test above; the witness's place in the order cannot change a verdict:
     a vertex inside and pieces apart are never both proven)."""
     rng = np.random.default_rng(11)
     boundary = []
-    for set_name in ("box", "table_pick"):
+    for set_name, padded in (("box", False), ("table_pick", False), ("box", True), ("table_pick", True)):
         prob = mbm_ur5_problem(set_name, 0)
         robot = prob.robot
-        plain = make_checker(robot, prob.scene, "coal", broadphase=False)
+        scene = prob.planner_checker.scene if padded else prob.scene  # the planner's: 5 mm padding
+        assert (scene.padding > 0) == padded
+        plain = make_checker(robot, scene, "coal", broadphase=False)
         Q = np.array([robot.random_q(rng) for _ in range(60)])
         ok = np.array([plain.is_valid(q) for q in Q])
         free, hit = Q[ok], Q[~ok]
@@ -110,19 +113,19 @@ def test_pieces_and_witnesses_keep_coal_verdicts_at_contact(lib, mbm_ur5_problem
                 lo, hi = (mid, hi) if plain.is_valid(a + mid * (b - a)) else (lo, mid)
             d = np.linalg.norm(b - a)
             for t in (lo, hi, lo - 2e-3 / d, hi + 2e-3 / d, 0.5 * (lo + hi)):
-                boundary.append((prob, a + min(max(t, 0.0), 1.0) * (b - a)))
+                boundary.append((robot, scene, a + min(max(t, 0.0), 1.0) * (b - a)))
     free_n = hit_n = pieces = witnessed = 0
-    by_prob: dict[int, tuple] = {}
-    for prob, q in boundary:
-        if id(prob) not in by_prob:
-            chk = make_checker(prob.robot, prob.scene, "coal")
+    by_scene: dict[int, tuple] = {}
+    for robot, scene, q in boundary:
+        if id(scene) not in by_scene:
+            chk = make_checker(robot, scene, "coal")
             assert chk.native is not None, chk.native_reason
-            by_prob[id(prob)] = (chk.native, make_checker(prob.robot, prob.scene, "coal", broadphase=False))
-        nat, plain = by_prob[id(prob)]
+            by_scene[id(scene)] = (chk.native, make_checker(robot, scene, "coal", broadphase=False))
+        nat, plain = by_scene[id(scene)]
         want = plain.is_valid(q)
         assert nat.check(q) == want, f"q={q.tolist()}: coal says {'free' if want else 'in collision'}"
         free_n, hit_n = free_n + want, hit_n + (not want)
-    for nat, _ in by_prob.values():
+    for nat, _ in by_scene.values():
         pieces, witnessed = pieces + nat.piece_cleared(), witnessed + nat.witnessed()
     assert free_n > 30 and hit_n > 30, (free_n, hit_n)
     assert pieces > 10 and witnessed > 5, (pieces, witnessed)  # both decided pairs at contact

@@ -649,10 +649,14 @@ inline bool pieces_apart(Model& m, Pair& P, const coal::Transform3s& t1, const c
 }
 
 // True iff one of the witness vertices of pair P's robot mesh lies inside its primitive obstacle
-// by more than 1 um: then the pair is in collision as coal decides it (the triangles holding that
-// vertex reach into the solid, so their signed distance to it is below the vertex's, below 0 and
-// below any margin >= 0, which mpn_model_set_witnesses requires), without the meshes' traversal
-// (hundreds of microseconds to milliseconds for a 40k-triangle gripper part inside a shelf's wall).
+// by more than 1 um, or outside it but within the pair's margin m (its padding) less 10 um: then
+// the pair is in collision as coal decides it (the triangles holding that vertex reach into the
+// solid, or come within the vertex's distance of it, below m - 10 um, and coal's GJK distance of
+// such a triangle is within its tolerance (1e-6, relative) of the true one, far less than 10 um:
+// below m; m >= 0, which mpn_model_set_witnesses requires), without the meshes' traversal (hundreds of microseconds to
+// milliseconds for a 40k-triangle gripper part inside a shelf's wall; with the planner's 5 mm
+// padding, most robot meshes the pieces leave touching a primitive lie within it, not inside).
+constexpr double WITNESS_SLACK = 1e-5;  // [m] below the margin
 inline bool has_witness(const Model& m, const Pair& P) {
   return P.wk >= 0 && P.wk < m.no && P.wg + 1 < static_cast<int64_t>(m.wv0.size());
 }
@@ -662,12 +666,13 @@ inline bool witness_inside(Model& m, const Pair& P) {
   const coal::Matrix3s& R = t.getRotation();
   const coal::Vec3s& c = t.getTranslation();
   const double* v = m.wv.data();
+  const double lim = std::max(P.req.security_margin - WITNESS_SLACK, -1e-6);
   for (int64_t i = m.wv0[P.wg]; i < m.wv0[P.wg + 1]; ++i) {
     const double x = v[3 * i], y = v[3 * i + 1], z = v[3 * i + 2];
     const double px = R(0, 0) * x + R(0, 1) * y + R(0, 2) * z + c[0];
     const double py = R(1, 0) * x + R(1, 1) * y + R(1, 2) * z + c[1];
     const double pz = R(2, 0) * x + R(2, 1) * y + R(2, 2) * z + c[2];
-    if (obstacle_sd(m, px, py, pz, P.wk) < -1e-6) return true;
+    if (obstacle_sd(m, px, py, pz, P.wk) < lim) return true;
   }
   return false;
 }
