@@ -18,6 +18,7 @@ times, with our default settings.
 
     python scripts/bench_speed.py [--states 100000] [--per-set 25] [--time-limit 1]
     python scripts/bench_speed.py --mbm ../shared/mbm/ur5 --robot ../shared/mbm/ur5/robot/ur5.urdf --skip-pipeline
+    python scripts/bench_speed.py --padded ...   # part 1 with the planner's padding, as it checks
 """
 
 from __future__ import annotations
@@ -55,6 +56,9 @@ def main() -> None:
     ap.add_argument("--time-limit", type=float, default=1.0)
     ap.add_argument("--skip-states", action="store_true")
     ap.add_argument("--skip-pipeline", action="store_true")
+    ap.add_argument("--padded", action="store_true",
+                    help="part 1 on the scenes as the planner checks them (the planner's padding, 5 mm on MBM "
+                         "problems) instead of as given")
     ap.add_argument("--simplifier-per-set", type=int, default=15, help="problems per set (part 3; 0 = skip)")
     args = ap.parse_args()
     root = Path(args.mbm)
@@ -115,8 +119,9 @@ def main() -> None:
 
         mot = {"motions": 0, "checked": 0, "grid": 0, "cpu": 0.0, "audited": 0, "audit_states": 0, "disagree": 0}
         for prob, Q, motions in rows:
-            plain = make_checker(prob.robot, prob.scene, "coal", broadphase=False)
-            fast = make_checker(prob.robot, prob.scene, "coal")
+            scene = prob.planner_checker.scene if args.padded else prob.scene
+            plain = make_checker(prob.robot, scene, "coal", broadphase=False)
+            fast = make_checker(prob.robot, scene, "coal")
             nat = fast.native
             fast.native = None  # this one: numba + Python per pair
             _warm_up(fast)
@@ -144,7 +149,8 @@ def main() -> None:
                     dis_nat += sum(x != y for x, y in zip(a, p, strict=True))
                     _motions(prob, fast, calls[1], plain, motions, si, mot)
                 dis_nat += sum(x != y for x, y in zip(a, c, strict=True)) + sum(x != y for x, y in zip(a, e, strict=True))
-        print(f"states compared: {n} ({100 * n_free / max(n, 1):.1f}% free) from {len(rows)} problems; "
+        print(f"states compared: {n} ({100 * n_free / max(n, 1):.1f}% free) from {len(rows)} problems, "
+              f"{'with the planner padding' if args.padded else 'scenes as given'}; "
               f"load average {os.getloadavg()[0]:.1f}")
 
         def line(label: str, kind: str) -> str:
