@@ -615,9 +615,9 @@ inline bool pieces_apart(Model& m, Pair& P, const coal::Transform3s& t1, const c
     return m.res.isCollision();
   };
   const int64_t a0 = n1 ? m.pc0[P.g1] : 0, b0 = n2 ? m.pc0[P.g2] : 0;
-  std::vector<coal::Vec3s>& cb = m.piece_w;  // side 2's piece centres in the world
-  cb.resize(static_cast<size_t>(nb));
-  for (int64_t ib = 0; ib < nb; ++ib) cb[ib] = piece_centre(m.pieces[b0 + ib], t2);
+  std::vector<coal::Vec3s>& cb = m.piece_w;  // side 2's piece centres in the world (side 1's pieces test them)
+  cb.resize(static_cast<size_t>(n1 ? nb : 0));
+  for (int64_t ib = 0; ib < static_cast<int64_t>(cb.size()); ++ib) cb[ib] = piece_centre(m.pieces[b0 + ib], t2);
   // piece ia's bounding sphere farther than the margin from piece ib's
   auto spheres_apart = [&](const coal::Vec3s& ca, double ra, int64_t ib) {
     return (ca - cb[ib]).norm() - ra - m.pieces[b0 + ib].r > margin;
@@ -648,14 +648,15 @@ inline bool pieces_apart(Model& m, Pair& P, const coal::Transform3s& t1, const c
   return true;
 }
 
-// True iff one of the witness vertices of pair P's robot mesh lies inside its primitive obstacle
-// by more than 1 um, or outside it but within the pair's margin m (its padding) less 10 um: then
-// the pair is in collision as coal decides it (the triangles holding that vertex reach into the
-// solid, or come within the vertex's distance of it, below m - 10 um, and coal's GJK distance of
-// such a triangle is within its tolerance (1e-6, relative) of the true one, far less than 10 um:
-// below m; m >= 0, which mpn_model_set_witnesses requires), without the meshes' traversal (hundreds of microseconds to
-// milliseconds for a 40k-triangle gripper part inside a shelf's wall; with the planner's 5 mm
-// padding, most robot meshes the pieces leave touching a primitive lie within it, not inside).
+// witness_inside (below): true iff one of the witness vertices of pair P's robot mesh lies inside
+// its primitive obstacle by more than 1 um, or outside it but within the pair's margin m (its
+// padding) less WITNESS_SLACK: then the pair is in collision as coal decides it (the triangles
+// holding that vertex reach into the solid, or come within the vertex's distance of it, below
+// m - 10 um, and coal's GJK distance of such a triangle is within its tolerance (1e-6, relative)
+// of the true one, far less than 10 um: below m; m >= 0, which mpn_model_set_witnesses
+// requires), without the meshes' traversal (hundreds of microseconds to milliseconds for a
+// 40k-triangle gripper part inside a shelf's wall; with the planner's 5 mm padding, most robot
+// meshes the pieces leave touching a primitive lie within it, not inside).
 constexpr double WITNESS_SLACK = 1e-5;  // [m] below the margin
 inline bool has_witness(const Model& m, const Pair& P) {
   return P.wk >= 0 && P.wk < m.no && P.wg + 1 < static_cast<int64_t>(m.wv0.size());
@@ -680,8 +681,8 @@ inline bool witness_inside(Model& m, const Pair& P) {
 // true iff pair pid is in collision under coal (pinocchio's computeCollision). Where the pair has
 // a hull pre-test, the hulls are tested first: a mesh lies inside its convex hull, so hulls apart
 // by more than the (padded) margin prove the meshes apart; where they touch, for a robot mesh
-// against a primitive obstacle, its witness vertices (witness_inside: one inside proves the
-// collision), then the meshes' convex pieces (pieces_apart). Only what is left pays for the
+// against a primitive obstacle, its witness vertices (witness_inside: one inside, or within the
+// margin, proves the collision), then the meshes' convex pieces (pieces_apart). Only what is left pays for the
 // meshes' BVH traversal (tens of microseconds to milliseconds for a 40k-triangle gripper mesh).
 inline bool exact(Model& m, int64_t pid) {
   Pair& P = m.pairs[pid];
