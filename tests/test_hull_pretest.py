@@ -5,8 +5,8 @@ A pair with a triangle mesh on either side first tests the meshes' convex hulls 
 widened by 10 µm; in walks and batches first by the plane of the pair's previous GJK answer),
 then, where those touch, a robot mesh against a primitive obstacle tries witness vertices inside
 the obstacle, then the meshes' convex pieces decide (a piece whose sphere clears the other mesh's
-piece spheres without GJK); only what is left goes to the meshes' BVH. A pruned segment walk culls the cells and pairs its first state's clearances prove
-clear on the whole segment. None may change a verdict: the compiled answers are compared with the pre-test off, with coal's full-model check,
+piece spheres without GJK); only what is left goes to the meshes' BVH. A pruned segment walk
+culls the cells and pairs its first state's clearances prove clear on the whole segment. None may change a verdict: the compiled answers are compared with the pre-test off, with coal's full-model check,
 and with the full (unpruned) walk, on the UR5 + Robotiq gripper of MotionBenchMaker (40k-triangle
 meshes) and on a concave mesh obstacle whose hull swallows the Panda's hand."""
 
@@ -91,17 +91,18 @@ def test_pieces_and_witnesses_keep_coal_verdicts_at_contact(lib, mbm_ur5_problem
     planner's padding: there the hulls touch and the meshes' convex pieces decide (a piece whose
     bounding sphere clears every piece sphere of the other mesh is skipped without GJK) or a
     witness vertex does (tried before the pieces; inside the obstacle, or within the padding less
-    10 um of it); each compiled verdict must be coal's (the skip taking the other piece's sphere for its centre is
-    caught here and by the test above; the witness's place in the order cannot change a verdict:
-    a vertex inside and pieces apart are never both proven)."""
+    10 um of it); each compiled verdict must be coal's (the skip taking the other piece's sphere
+    for its centre is caught here and by the test above; the witness's place in the order cannot
+    change a verdict: a vertex inside and pieces apart are never both proven)."""
     rng = np.random.default_rng(11)
     boundary = []
+    plains = {}  # id(scene) -> coal's full-model checker of that scene
     for set_name, padded in (("box", False), ("table_pick", False), ("box", True), ("table_pick", True)):
         prob = mbm_ur5_problem(set_name, 0)
         robot = prob.robot
         scene = prob.planner_checker.scene if padded else prob.scene  # the planner's: 5 mm padding
         assert (scene.padding > 0) == padded
-        plain = make_checker(robot, scene, "coal", broadphase=False)
+        plain = plains[id(scene)] = make_checker(robot, scene, "coal", broadphase=False)
         Q = np.array([robot.random_q(rng) for _ in range(60)])
         ok = np.array([plain.is_valid(q) for q in Q])
         free, hit = Q[ok], Q[~ok]
@@ -120,7 +121,7 @@ def test_pieces_and_witnesses_keep_coal_verdicts_at_contact(lib, mbm_ur5_problem
         if id(scene) not in by_scene:
             chk = make_checker(robot, scene, "coal")
             assert chk.native is not None, chk.native_reason
-            by_scene[id(scene)] = (chk.native, make_checker(robot, scene, "coal", broadphase=False))
+            by_scene[id(scene)] = (chk.native, plains[id(scene)])
         nat, plain = by_scene[id(scene)]
         want = plain.is_valid(q)
         assert nat.check(q) == want, f"q={q.tolist()}: coal says {'free' if want else 'in collision'}"
