@@ -8,7 +8,8 @@ in C++, :mod:`manipplan.collision.native`; built now if missing), and the compil
 without its self-pair cell tables (``pair_tables=False``, the baseline of the tables), and the
 compiled checker called through ctypes instead of the library's CPython module (the baseline of
 the module: mpn_python.hpp), single-state calls (``is_valid``) for all, interleaved per problem;
-and the compiled checker as the planner calls it (``indexed_calls``: OMPL states, read by the
+the compiled checker again in a pass of its own over the problems (each problem's states in a row,
+as a planner asks them, its caches not left cold by the other checkers); and the compiled checker as the planner calls it (``indexed_calls``: OMPL states, read by the
 library); each one's disagreements with plain coal must be 0. Then the planner's motion checks
 replayed through its motion callback (the pruned segment walk): states checked per CPU second, and
 their verdicts against plain coal on every state of a motion at the planning resolution.
@@ -106,7 +107,7 @@ def main() -> None:
         print(f"compiled checker: {native.status().path or '-'} ({native.status().reason})")
         # wall (perf_counter) and CPU time of this thread (thread_time: what one core spends,
         # unaffected by other processes sharing the machine)
-        wall = {"plain": 0.0, "numba": 0.0, "native": 0.0, "notables": 0.0, "ctypes": 0.0, "planner": 0.0}
+        wall = {"plain": 0.0, "numba": 0.0, "native": 0.0, "notables": 0.0, "ctypes": 0.0, "planner": 0.0, "own": 0.0}
         cpu = dict(wall)
         disagree = dis_nat = n_free = 0
 
@@ -117,6 +118,7 @@ def main() -> None:
             wall[kind] += time.perf_counter() - w
             return out
 
+        kept = []  # (checker, states, plain coal's verdicts): the compiled checker's own pass below
         mot = {"motions": 0, "checked": 0, "grid": 0, "cpu": 0.0, "audited": 0, "audit_states": 0, "disagree": 0}
         for prob, Q, motions in rows:
             scene = prob.planner_checker.scene if args.padded else prob.scene
@@ -149,6 +151,12 @@ def main() -> None:
                     dis_nat += sum(x != y for x, y in zip(a, p, strict=True))
                     _motions(prob, fast, calls[1], plain, motions, si, mot)
                 dis_nat += sum(x != y for x, y in zip(a, c, strict=True)) + sum(x != y for x, y in zip(a, e, strict=True))
+                kept.append((fast, Q, a))
+        # the compiled checker in a pass of its own, each problem's states one after another as a
+        # planner asks them: above, each problem's compiled run follows ~0.1 s of plain coal and the
+        # other checkers on the same problem, which leave the caches cold for it
+        for fast, Q, a in kept:
+            dis_nat += sum(x != y for x, y in zip(a, timed("own", fast.is_valid, Q), strict=True))
         print(f"states compared: {n} ({100 * n_free / max(n, 1):.1f}% free) from {len(rows)} problems, "
               f"{'with the planner padding' if args.padded else 'scenes as given'}; "
               f"load average {os.getloadavg()[0]:.1f}")
@@ -166,6 +174,10 @@ def main() -> None:
             print(line("compiled (C++ spheres + coal):", "native")
                   + f"  {cpu['plain'] / cpu['native']:.1f}x plain, {cpu['numba'] / cpu['native']:.1f}x numba, "
                   f"{cpu['notables'] / cpu['native']:.2f}x no tables, disagreements (any): {dis_nat}")
+            if cpu["own"]:
+                print(line("compiled, in a pass of its own:", "own")
+                      + f"  each problem's states in a row, as a planner asks them ({cpu['native'] / cpu['own']:.2f}x "
+                      "interleaved)")
             if cpu["ctypes"]:
                 print(line("compiled, called through ctypes:", "ctypes")
                       + f"  the module's calls {cpu['ctypes'] / cpu['native']:.2f}x faster")
