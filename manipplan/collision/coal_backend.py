@@ -8,6 +8,8 @@ places everything from ``q`` with no per-object transform copying. Padding is co
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from .base import CollisionChecker, Contact
@@ -96,17 +98,31 @@ class CoalChecker(CollisionChecker):
             req = self.geom_data.collisionRequests[k]
             req.security_margin = pad if is_world else 0.0
             req.num_max_contacts = 1
-        # a second data for clearance: only world pairs active
-        self._dist_world = pin.GeometryData(gm)
+        # Pinocchio turns on coal's cached GJK guess: answers then depend on earlier queries
+        # (seen: a state 25 mm deep in an obstacle reported free 41 times in 2000). Off (here,
+        # and in the distance datas below).
+        _deterministic_gjk(self.geom_data)
+        self._hulls: dict[int, object] = {}
+
+    # The GeometryData of the distance queries, made at their first use (under the checker's lock,
+    # as every query): a planner's padded checker never asks, and each costs ~1.5 ms to set up
+    # on the MBM Panda's scenes (162 pairs), of a problem's ~50 ms.
+    @functools.cached_property
+    def _dist_world(self):  # noqa: ANN202 - pin.GeometryData
+        """Distances of the world pairs only (clearance)."""
+        gd = self._pin.GeometryData(self.geom_model)
         for k, (_, _, is_world) in enumerate(self._pair_info):
             if not is_world:
-                self._dist_world.deactivateCollisionPair(k)
-        self._dist_all = pin.GeometryData(gm)
-        # Pinocchio turns on coal's cached GJK guess: answers then depend on earlier queries
-        # (seen: a state 25 mm deep in an obstacle reported free 41 times in 2000). Off.
-        for gd in (self.geom_data, self._dist_world, self._dist_all):
-            _deterministic_gjk(gd)
-        self._hulls: dict[int, object] = {}
+                gd.deactivateCollisionPair(k)
+        _deterministic_gjk(gd)
+        return gd
+
+    @functools.cached_property
+    def _dist_all(self):  # noqa: ANN202 - pin.GeometryData
+        """Distances of every checked pair."""
+        gd = self._pin.GeometryData(self.geom_model)
+        _deterministic_gjk(gd)
+        return gd
 
     def is_valid(self, q: np.ndarray) -> bool:
         pin = self._pin

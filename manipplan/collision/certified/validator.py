@@ -100,7 +100,7 @@ class CertifiedValidator:
         g2 = np.array([info[int(k)][1] for k in t.pin_idx], dtype=np.int64)
         m = src.model
         d = PairDistances(self.robot, src.geom_model, t.pin_idx, pair_geoms=(g1, g2),
-                          requests=src._dist_all.distanceRequests,
+                          requests=src.geom_data.distanceRequests,  # the distance datas' settings
                           kinematics=(m.parents, m.jplace, m.jtype, m.jaxis, m.jq))
         self.native_search = None
         if d.native is not None and self.search != "python":
