@@ -94,8 +94,8 @@ class CoalChecker(CollisionChecker):
             i, j = int(cp.first), int(cp.second)
             self._pair_info.append((i, j, (i, j) in world or (j, i) in world))
         pad = float(scene.padding)
-        for k, (_, _, is_world) in enumerate(self._pair_info):
-            req = self.geom_data.collisionRequests[k]
+        reqs = self.geom_data.collisionRequests  # (each access of the attribute wraps the vector anew)
+        for (_, _, is_world), req in zip(self._pair_info, reqs, strict=True):
             req.security_margin = pad if is_world else 0.0
             req.num_max_contacts = 1
         # Pinocchio turns on coal's cached GJK guess: answers then depend on earlier queries

@@ -303,7 +303,7 @@ class OmplBridge:
         for q in path:
             p.append(self.new_state(q))
         og.PathSimplifier(self.si).simplify(p, float(time_limit))
-        return np.array([self.to_np(st) for st in p.getStates()])
+        return self.states_array(p.getStates())
 
     def close(self) -> None:
         """Break the Python <-> C++ reference cycles (callbacks hold the bridge, OMPL holds the
@@ -319,6 +319,14 @@ class OmplBridge:
         self.space = None
 
     # -- state conversion ------------------------------------------------------------------
+    def states_array(self, states: Any) -> np.ndarray:  # noqa: ANN401 - OMPL states
+        """(len(states), n) values of OMPL states: one array of the joint box's slices (half
+        the time of an array per state), else :meth:`to_np` per state."""
+        if not self.constrained and not self.compound:
+            n = self.n
+            return np.array([s[0:n] for s in states], dtype=float).reshape(-1, n)
+        return np.array([self.to_np(s) for s in states])
+
     def to_np(self, s: Any) -> np.ndarray:
         if self.constrained:
             return np.array([s[i] for i in range(self.n)])
@@ -417,7 +425,7 @@ class OmplBridge:
             p = pdef.getSolutionPath()
             if self.constrained:  # states along the manifold, at most delta apart
                 p.interpolate()
-            path = np.array([self.to_np(s) for s in p.getStates()])
+            path = self.states_array(p.getStates())
             status = Status.SOLVED
         elif pdef.hasApproximateSolution() or code == PS.APPROXIMATE_SOLUTION:
             status = Status.APPROXIMATE
