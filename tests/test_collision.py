@@ -206,3 +206,33 @@ def test_fcl_sphere_mesh_second_opinion(panda):
     far._place(panda.home)
     assert not far._confirm(link7, len(far._objs) - 1)
     assert not f.is_valid(panda.home) and far.is_valid(panda.home)
+
+
+def test_distance_data_made_on_first_query_answers_deterministically(panda):
+    # the distance queries' GeometryData are made at their first use: the same answers as
+    # ever, with coal's cached GJK guess off (answers must not depend on earlier queries)
+    import warnings
+
+    import coal
+
+    chk = make_checker(panda, _table_scene(), "coal")
+    assert "_dist_world" not in chk.__dict__ and "_dist_all" not in chk.__dict__  # none made yet
+    rng = np.random.default_rng(3)
+    Q = rng.uniform(panda.lower, panda.upper, (40, panda.dof))
+    first = [chk.min_distance(q) for q in Q[:5]]
+    both = [chk.min_distance(q, include_self=True) for q in Q[:5]]
+    for q in Q[5:]:  # other states in between
+        chk.min_distance(q)
+        chk.min_distance(q, include_self=True)
+    assert [chk.min_distance(q) for q in Q[:5]] == first
+    assert [chk.min_distance(q, include_self=True) for q in Q[:5]] == both
+    assert all(b <= w + 1e-12 for b, w in zip(both, first, strict=True))  # more pairs: no farther
+    d, a, b = chk.closest(Q[0])
+    assert d == first[0] and len({a, b} & {"table", "post", "ball", "bar"}) == 1  # a world pair
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", DeprecationWarning)
+        for gd in (chk._dist_world, chk._dist_all):
+            for r in gd.distanceRequests:
+                assert not r.enable_cached_gjk_guess and r.gjk_initial_guess == coal.GJKInitialGuess.DefaultGuess
+    active = list(chk._dist_world.activeCollisionPairs)
+    assert active == [w for _, _, w in chk._pair_info] and any(active) and not all(active)
