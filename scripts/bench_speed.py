@@ -8,9 +8,11 @@ in C++, :mod:`manipplan.collision.native`; built now if missing), and the compil
 without its self-pair cell tables (``pair_tables=False``, the baseline of the tables), and the
 compiled checker called through ctypes instead of the library's CPython module (the baseline of
 the module: mpn_python.hpp), single-state calls (``is_valid``) for all, interleaved per problem;
-the compiled checker again in a pass of its own over the problems (each problem's states in a row,
-as a planner asks them, its caches not left cold by the other checkers); and the compiled checker as the planner calls it (``indexed_calls``: OMPL states, read by the
-library); each one's disagreements with plain coal must be 0. Then the planner's motion checks
+the compiled checker again in a pass of its own over the problems (each problem's states in a
+row, as a planner asks them: a check that the interleaving does not leave it cold; measured
+0.87-1.18x the interleaved rate, no systematic difference); and the compiled checker as the
+planner calls it (``indexed_calls``: OMPL states, read by the library); each one's
+disagreements with plain coal must be 0. Then the planner's motion checks
 replayed through its motion callback (the pruned segment walk): states checked per CPU second, and
 their verdicts against plain coal on every state of a motion at the planning resolution.
 
@@ -154,7 +156,7 @@ def main() -> None:
                 kept.append((fast, Q, a))
         # the compiled checker in a pass of its own, each problem's states one after another as a
         # planner asks them: above, each problem's compiled run follows ~0.1 s of plain coal and the
-        # other checkers on the same problem, which leave the caches cold for it
+        # other checkers on the same problem (were its caches left cold, this rate would be higher)
         for fast, Q, a in kept:
             dis_nat += sum(x != y for x, y in zip(a, timed("own", fast.is_valid, Q), strict=True))
         print(f"states compared: {n} ({100 * n_free / max(n, 1):.1f}% free) from {len(rows)} problems, "
