@@ -14,7 +14,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .errors import RobotError
+from .errors import BackendNotFound, RobotError
 from .robot_types import JointInfo, _choices
 
 if TYPE_CHECKING:
@@ -227,7 +227,8 @@ class RobotKinematics:
     def inverse_dynamics_batch(self, Q: np.ndarray, QD: np.ndarray, QDD: np.ndarray) -> np.ndarray:
         """(M, dof) torques [N m] of the group joints for (M, dof) q, qd, qdd: one call of the
         compiled library's RNEA (``mpn_rnea``, on the kinematic tables of the compiled checker and
-        this model's inertias and gravity: pinocchio's torques to round-off), else of Pinocchio's
+        this model's inertias and gravity: pinocchio's torques to round-off; with held joints, on
+        the model with them locked, :meth:`_native_reduced_dynamics`), else of Pinocchio's
         ``rneaInParallel`` (~2 us per sample on a Panda against ~12 us per Python call): without
         the library, with mimic joints following group joints, or with ``MANIPPLAN_NATIVE_RNEA=0``.
         Either on up to ``_rnea_threads(M)`` threads (each sample on its own: the same torques)."""
@@ -239,8 +240,10 @@ class RobotKinematics:
         km = self._native_dynamics()
         if km is not None:
             shape = (M, self.dof)
+            locked = self._native_reduced_dynamics()  # the held joints' bodies merged: fewer bodies
+            km, inertia = locked if locked is not None else (km, self._inertia_table())
             return km.inverse_dynamics(Q.reshape(shape), np.asarray(QD, dtype=float).reshape(shape),
-                                       np.asarray(QDD, dtype=float).reshape(shape), self._inertia_table(),
+                                       np.asarray(QDD, dtype=float).reshape(shape), inertia,
                                        np.asarray(self.model.gravity.linear, dtype=float), _rnea_threads(M))
         if M < 2 or nv < 2 or self.model.nq < 2:
             # eigenpy reads a (1, M) or (n, 1) array as a vector: rneaInParallel would then write
@@ -282,11 +285,33 @@ class RobotKinematics:
         """(njoints, 13): per joint of the model, the mass, centre of mass (3) and rotational
         inertia about it (3 x 3) of the bodies it carries, in its frame (``model.inertias``, read
         at every call: payloads change them)."""
-        out = np.empty((self.model.njoints, 13))
-        for j, Y in enumerate(self.model.inertias):
-            out[j, 0] = Y.mass
-            out[j, 1:4] = Y.lever
-            out[j, 4:] = np.asarray(Y.inertia).reshape(9)
+        return _inertia_table(self.model)
+
+    def _native_reduced_dynamics(self) -> tuple[Any, np.ndarray] | None:  # noqa: ANN401
+        """``(kinematics model, inertia table)`` of the compiled RNEA on :meth:`_reduced_dynamics`'s
+        model (the held joints locked, their bodies merged into their parents: the same torques of
+        the group joints with fewer bodies, 7 of 9 on the Panda), made once per reduced model
+        (which follows the held values, inertias and gravity); None when nothing is held, there is
+        no library, or its tables cannot take the model."""
+        red = self._reduced_dynamics()
+        if red is None:
+            return None
+        hit = getattr(self, "_native_reduced_cache", None)
+        if hit is not None and hit[0] is red:
+            return hit[1]  # type: ignore[no-any-return]
+        from .collision import native
+        from .collision.kinematic_tables import model_kinematic_arrays
+
+        lib = native.library()
+        model, iq, _iv = red
+        out = None
+        if lib is not None:
+            try:  # its joints are the group's (buildReducedModel removed the locked ones)
+                arrs = model_kinematic_arrays(model, self.joint_names, self._q_ref[iq])
+                out = (native.NativeKinematics(lib, arrs, self.dof), _inertia_table(model))
+            except (native.NativeUnavailable, BackendNotFound):
+                out = None
+        self._native_reduced_cache = (red, out)
         return out
 
     def _reduced_dynamics(self) -> tuple[Any, np.ndarray, np.ndarray] | None:
@@ -321,6 +346,17 @@ class RobotKinematics:
 
 _RNEA_PER_THREAD = 1000  # samples: below, another thread costs more than it saves (~1.5 us a sample)
 _RNEA_MAX_THREADS = 4
+
+
+def _inertia_table(model: Any) -> np.ndarray:  # noqa: ANN401 - pin.Model
+    """(njoints, 13) of ``model``: per joint, the mass, centre of mass (3) and rotational inertia
+    about it (3 x 3) of the bodies it carries, in its frame."""
+    out = np.empty((model.njoints, 13))
+    for j, Y in enumerate(model.inertias):
+        out[j, 0] = Y.mass
+        out[j, 1:4] = Y.lever
+        out[j, 4:] = np.asarray(Y.inertia).reshape(9)
+    return out
 
 
 def _rnea_threads(m: int) -> int:

@@ -482,7 +482,8 @@ def test_compiled_fk_matches_pinocchio(lib, name, tmp_path):
 def test_compiled_rnea_matches_pinocchio(lib, name, tmp_path, monkeypatch):
     """The library's RNEA (``mpn_rnea``, what ``inverse_dynamics_batch`` uses when the library is
     there) gives pinocchio's ``rnea`` torques (the full model, held joints at rest) to round-off:
-    revolute, continuous (kinova) and prismatic (torso_lift) joints, held finger joints (panda),
+    revolute, continuous (kinova) and prismatic (torso_lift) joints, held finger joints (panda:
+    held open, the RNEA on the model with them locked),
     the MBM UR5 from its own URDF, gravity changed, a payload added; split over threads or not,
     every row the same; ``MANIPPLAN_NATIVE_RNEA=0`` gives Pinocchio's batch (the same torques)."""
     import pinocchio as pin
@@ -500,9 +501,16 @@ def test_compiled_rnea_matches_pinocchio(lib, name, tmp_path, monkeypatch):
         robot = Robot.load(path)
     else:
         robot = Robot.load(name)
-    robot = robot.with_fixed_joints({})  # a private model: the gravity and payload below stay here
+    # a private model: the gravity and payload below stay here (the Panda's fingers held open)
+    robot = robot.with_fixed_joints({n: 0.03 for n in robot.fixed_joint_names if "finger" in n})
     km = robot._native_dynamics()
     assert km is not None, "the compiled RNEA is not used"
+    # held joints (the Panda's fingers): the library's RNEA runs on the model with them locked,
+    # their bodies merged into the hand (7 bodies instead of 9); nothing held (the UR5): the full one
+    locked = robot._native_reduced_dynamics()
+    assert (locked is not None) == (name == "panda")
+    if locked is not None:
+        assert locked[0].nj == km.nj - 2
     rng = np.random.default_rng(8)
     M = 60
     Q = np.array([robot.random_q(rng) for _ in range(M)])

@@ -4,7 +4,8 @@ and axes, the planned-joint index of each joint), shared by the numba kernels
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -16,14 +17,19 @@ if TYPE_CHECKING:
 
 def kinematic_arrays(robot: Robot) -> tuple[np.ndarray, ...]:
     """Kernel FK tables: parents, constant placements, joint type/axis, group index per joint."""
-    import pinocchio as pin
-
-    model = robot.model
     if getattr(robot, "mimic_of_group", None):
         raise BackendNotFound(f"mimic joints {', '.join(robot.mimic_of_group)} follow planned joints; the "
                               "compiled FK holds non-group joints fixed")
+    return model_kinematic_arrays(robot.model, robot.joint_names, robot.to_pin(robot.home))
+
+
+def model_kinematic_arrays(model: Any, joint_names: Sequence[str], q_ref: np.ndarray) -> tuple[np.ndarray, ...]:  # noqa: ANN401
+    """:func:`kinematic_arrays` of a Pinocchio ``model`` whose planned joints are ``joint_names``
+    (the group order), the other joints held fixed at their values in ``q_ref`` (the model's
+    configuration vector), e.g. a model with the held joints locked (``pin.buildReducedModel``)."""
+    import pinocchio as pin
+
     data = model.createData()
-    q_ref = robot.to_pin(robot.home)
     pin.forwardKinematics(model, data, q_ref)
     nj = model.njoints
     parents = np.array(model.parents, dtype=np.int64)
@@ -32,7 +38,7 @@ def kinematic_arrays(robot: Robot) -> tuple[np.ndarray, ...]:
     jtype = np.zeros(nj, dtype=np.int64)
     jaxis = np.zeros((nj, 3))
     jq = np.zeros(nj, dtype=np.int64)
-    group = {model.getJointId(n): i for i, n in enumerate(robot.joint_names)}
+    group = {model.getJointId(n): i for i, n in enumerate(joint_names)}
     for j in range(1, nj):
         if j in group:
             S = np.asarray(data.joints[j].S).reshape(6, -1)[:, 0]
