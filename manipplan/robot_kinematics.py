@@ -312,6 +312,9 @@ class RobotKinematics:
             except (native.NativeUnavailable, BackendNotFound):
                 out = None
         self._native_reduced_cache = (red, out)
+        shared = _SHARED_REDUCED.get(self._reduced_key())
+        if shared is not None and shared[0] is red:
+            shared[1] = out  # for the robots of the same model and values
         return out
 
     def _reduced_dynamics(self) -> tuple[Any, np.ndarray, np.ndarray] | None:
@@ -325,11 +328,16 @@ class RobotKinematics:
         if self._mimic_group or model.njoints - 1 <= len(self.joints):
             return None
         pin = self._pin
-        key = b"".join([self._q_ref.tobytes(), np.asarray(model.gravity.linear).tobytes(),
-                        *(Y.toDynamicParameters().tobytes() for Y in model.inertias)])
+        key = self._reduced_key()
         hit = getattr(self, "_reduced_cache", None)
         if hit is not None and hit[0] == key:
             return hit[1]  # type: ignore[no-any-return]
+        shared = _SHARED_REDUCED.get(key)
+        if shared is not None:  # another robot of the same loaded model, held values, inertias
+            self._reduced_cache = (key, shared[0])
+            if shared[1] is not None:
+                self._native_reduced_cache = (shared[0], shared[1])
+            return shared[0]  # type: ignore[no-any-return]
         group = {j.name for j in self.joints}
         lock = [i for i in range(1, model.njoints) if model.names[i] not in group]
         red = pin.buildReducedModel(model, lock, self._q_ref)
@@ -341,11 +349,31 @@ class RobotKinematics:
             iv.extend(range(jf.idx_v, jf.idx_v + jf.nv))
         out = (red, np.array(iq, dtype=np.intp), np.array(iv, dtype=np.intp))
         self._reduced_cache = (key, out)
+        if len(_SHARED_REDUCED) >= 16:
+            _SHARED_REDUCED.clear()
+        # [reduced model, its compiled RNEA (added when made), the loaded model: kept, so that its
+        # id in the key stays its own]
+        _SHARED_REDUCED[key] = [out, None, getattr(self, "model_source", None) or model]
         return out
+
+    def _reduced_key(self) -> tuple:
+        """What :meth:`_reduced_dynamics`'s model depends on: the loaded model (robots of one URDF
+        share it; each holds its own copy, ``model``), the group, the held values, the inertias
+        (payloads) and gravity."""
+        model = self.model
+        src = getattr(self, "model_source", None) or model
+        return (id(src), tuple(self.joint_names), self._q_ref.tobytes(), np.asarray(model.gravity.linear).tobytes(),
+                b"".join(Y.toDynamicParameters().tobytes() for Y in model.inertias))
 
 
 _RNEA_PER_THREAD = 1000  # samples: below, another thread costs more than it saves (~1.5 us a sample)
 _RNEA_MAX_THREADS = 4
+
+
+# the reduced dynamics models (and their compiled RNEA) by RobotKinematics._reduced_key: a MoveIt
+# problem's robot is a new Robot of the same loaded model (its held values from the start state),
+# whose buildReducedModel and compiled tables (~0.7 ms) would otherwise be made again every time
+_SHARED_REDUCED: dict[tuple, list] = {}
 
 
 def _inertia_table(model: Any) -> np.ndarray:  # noqa: ANN401 - pin.Model

@@ -543,3 +543,29 @@ def test_compiled_rnea_matches_pinocchio(lib, name, tmp_path, monkeypatch):
     np.testing.assert_allclose(robot.inverse_dynamics_batch(Q, QD, QDD), reference(), rtol=0, atol=1e-9)
     with pytest.raises(ValueError, match="expected q, qd, qdd of one shape"):
         km.inverse_dynamics(Q, QD[:-1], QDD, inert, g)
+
+
+def test_reduced_rnea_shared_by_robots_of_one_model_and_held_values(lib):
+    """Robots of one loaded model with the same held values (a MoveIt problem's robot is a new
+    Robot each time) share the locked model the compiled RNEA runs on; other held values get
+    their own, and each gives the full model's torques (the fingers' position moves the hand's
+    centre of mass: a model shared across held values would be caught)."""
+    import pinocchio as pin
+
+    from manipplan.robot import Robot
+
+    base = Robot.load("panda")
+    fingers = [n for n in base.fixed_joint_names if "finger" in n]
+    a, b = (base.with_fixed_joints({n: 0.035 for n in fingers}) for _ in range(2))
+    c = base.with_fixed_joints({n: 0.002 for n in fingers})
+    ra, rb, rc = (r._native_reduced_dynamics() for r in (a, b, c))
+    assert ra is not None and ra is rb and rc is not None and rc is not ra
+    rng = np.random.default_rng(4)
+    Q = np.array([a.random_q(rng) for _ in range(30)])
+    QD, QDD = rng.uniform(-2.0, 2.0, Q.shape), rng.uniform(-8.0, 8.0, Q.shape)
+    for r in (a, c):
+        data = r.model.createData()
+        want = np.array([r._v_map.T @ np.asarray(pin.rnea(r.model, data, r.to_pin(q), r._v_map @ v, r._v_map @ w))
+                         for q, v, w in zip(Q, QD, QDD, strict=True)])
+        np.testing.assert_allclose(r.inverse_dynamics_batch(Q, QD, QDD), want, rtol=1e-12, atol=1e-9)
+    assert np.abs(a.inverse_dynamics_batch(Q, QD, QDD) - c.inverse_dynamics_batch(Q, QD, QDD)).max() > 1e-6
