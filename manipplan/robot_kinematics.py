@@ -312,7 +312,7 @@ class RobotKinematics:
             except (native.NativeUnavailable, BackendNotFound):
                 out = None
         self._native_reduced_cache = (red, out)
-        shared = _SHARED_REDUCED.get(self._reduced_key())
+        shared = getattr(self, "_reduced_shared", None)  # red's entry in _SHARED_REDUCED
         if shared is not None and shared[0] is red:
             shared[1] = out  # for the robots of the same model and values
         return out
@@ -335,6 +335,7 @@ class RobotKinematics:
         shared = _SHARED_REDUCED.get(key)
         if shared is not None:  # another robot of the same loaded model, held values, inertias
             self._reduced_cache = (key, shared[0])
+            self._reduced_shared = shared
             if shared[1] is not None:
                 self._native_reduced_cache = (shared[0], shared[1])
             return shared[0]  # type: ignore[no-any-return]
@@ -353,7 +354,7 @@ class RobotKinematics:
             _SHARED_REDUCED.clear()
         # [reduced model, its compiled RNEA (added when made), the loaded model: kept, so that its
         # id in the key stays its own]
-        _SHARED_REDUCED[key] = [out, None, getattr(self, "model_source", None) or model]
+        self._reduced_shared = _SHARED_REDUCED[key] = [out, None, getattr(self, "model_source", None) or model]
         return out
 
     def _reduced_key(self) -> tuple:
