@@ -14,6 +14,12 @@ from .errors import PlanningError
 SEED_MAX = 2**32 - 1  # seeds are 32-bit (OMPL adds 1; numpy takes any)
 TIME_LIMIT_MAX = 1e6  # [s]; OMPL's timed termination condition overflows (stops at once) for huge values
 ATTEMPTS_MAX = 1000  # planning attempts per call (MoveIt's num_planning_attempts)
+# the planner's default motion-check step (``PlannerSettings.resolution`` None; see
+# ``manipplan.planning.problem.default_resolution``): MoveIt's default longest_valid_segment_fraction
+# (ompl_planning.yaml) of the group's maximum extent, at most DEFAULT_RESOLUTION_MAX [rad]
+MOVEIT_SEGMENT_FRACTION = 0.005
+DEFAULT_RESOLUTION_MAX = 0.08  # [rad] measured: 0.154 (a +-2 pi UR5's MoveIt step) needs more repairs than it saves
+CONSTRAINED_RESOLUTION = 0.03  # [rad] the default step of constrained problems (the projection's delta is twice it)
 
 
 class Backend(enum.StrEnum):
@@ -56,9 +62,14 @@ def _enum_value(cls: type[enum.StrEnum], value: Any, what: str) -> Any:
 @dataclass(frozen=True, kw_only=True)
 class PlannerSettings:
     """How to plan. ``resolution`` [rad] is the motion validator's largest joint-space step
-    (Euclidean norm over the group) between checked states while planning; returned paths are
-    always re-checked (certified, or at ``validation_resolution``), and with ``validation_backend``
-    too when it differs from ``backend``."""
+    (Euclidean norm over the group) between checked states while planning (OMPL's motion
+    validator); None (the default): MoveIt's default for the robot
+    (:func:`manipplan.planning.problem.default_resolution`), set when the problem is built. The
+    other dense checks of planning (the shortcutter's new segments, which are the returned
+    path's; the grid, CHOMP and potential-field planners' checks) step ``dense_resolution`` (or
+    ``resolution`` when finer). Returned paths are always re-checked (certified, or at
+    ``validation_resolution``), and with ``validation_backend`` too when it differs from
+    ``backend``."""
 
     name: str = "RRTConnect"
     time_limit: float = 1.0  # [s] planning only
@@ -66,7 +77,8 @@ class PlannerSettings:
     params: dict[str, Any] = field(default_factory=dict)
     simplify: bool = True
     simplify_time_limit: float = 0.5  # [s] separate budget
-    resolution: float = 0.03  # [rad] planning; returned paths are re-checked at validation_resolution
+    resolution: float | None = None  # [rad] planning (None: MoveIt's default step for the robot)
+    dense_resolution: float = 0.03  # [rad] the shortcutter's new segments, the non-OMPL planners' checks
     validation_resolution: float = 0.01  # [rad]
     # the backend of a second, independent dense check of the returned path; the same name as
     # `backend` (the default) means none: the certified check is the guarantee, python-fcl ("fcl")
@@ -90,8 +102,10 @@ class PlannerSettings:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
             raise PlanningError(f"planner setting name must be a planner name (a string), got {self.name!r}")
-        for k in ("time_limit", "simplify_time_limit", "resolution", "validation_resolution"):
+        for k in ("time_limit", "simplify_time_limit", "resolution", "dense_resolution", "validation_resolution"):
             v = getattr(self, k)
+            if v is None and k == "resolution":
+                continue  # MoveIt's default step, set with the problem
             zero_ok = k == "simplify_time_limit"  # 0: no shortcutting time (as scene files allow)
             if not isinstance(v, int | float) or isinstance(v, bool) or not math.isfinite(v) or v < 0 \
                     or (v == 0 and not zero_ok):

@@ -323,7 +323,7 @@ def simplifier_comparison(root: Path, per_set: int, time_limit: float, robot: st
             raw = res.raw_path
             chk = prob.planner_checker
             t0 = time.perf_counter()
-            ours = shortcut(prob.robot, chk.is_valid, raw, resolution=prob.settings.resolution,
+            ours = shortcut(prob.robot, chk.is_valid, raw, resolution=prob.dense_resolution,
                             time_limit=prob.settings.simplify_time_limit, rng=np.random.default_rng(0))
             t1 = time.perf_counter()
             bridge = OmplBridge(prob)

@@ -72,6 +72,11 @@ def test_solve_replans_a_grazing_segment_with_certified_edges(grazing):
     assert not any("not certifiable" in n for n in res.notes)
     cert = CertifiedValidator(prob.checker)
     assert cert.validate_path(robot, res.path).ok  # every segment now proven free
+    # the detour's waypoints were reduced (RRTConnect's raw sub-plan is not spliced in): no
+    # waypoint can be skipped by a segment the certificate proves free
+    assert len(res.path) >= 3
+    for i in range(len(res.path) - 2):
+        assert not cert.segment_valid(res.path[i], res.path[i + 2]), f"waypoint {i + 1} is redundant"
     # and so is the timed trajectory of the pipeline
     from manipplan.pipeline import run
 

@@ -46,7 +46,13 @@ def test_scene_file_settings_limits_and_overrides() -> None:
     a = load(TABLE)
     assert isinstance(a.problem, PlanningProblem) and a.spec == spec and a.source == str(spec.source)
     # the file's planner block, then the caller's overrides (None ignored)
-    assert a.problem.settings == spec.planner
+    # (the unset motion-check step resolved for the robot: MoveIt's default)
+    from dataclasses import replace
+
+    from manipplan.planning.problem import default_resolution
+
+    assert spec.planner.resolution is None and a.problem.resolution == default_resolution(a.problem.robot)
+    assert replace(a.problem.settings, resolution=None) == spec.planner
     assert a.options.velocity_scaling == spec.limits.velocity_scaling
     assert a.options.acceleration_scaling == spec.limits.acceleration_scaling
     assert a.options.torque_limits == spec.limits.torque

@@ -322,3 +322,41 @@ def test_same_seed_same_path_in_a_warm_process(panda, wall_scene):
     again = raw(3)
     np.testing.assert_array_equal(first, again)
     assert first.shape != other.shape or not np.array_equal(first, other)
+
+
+def test_default_motion_resolution_is_moveits_step(panda, wall_scene):
+    """Unset, the planner's motion-check step is MoveIt's default (longest_valid_segment_fraction
+    0.005 of the group's extent, the sum of its joint ranges) over sqrt(dof): never coarser than
+    MoveIt in its own metric; set, it is the user's; a constrained problem keeps 0.03 rad."""
+    import math
+    from dataclasses import replace
+    from types import SimpleNamespace
+
+    from manipplan.planning.constraints import OrientationConstraint
+    from manipplan.planning.problem import default_resolution
+    from manipplan.settings import CONSTRAINED_RESOLUTION, DEFAULT_RESOLUTION_MAX
+
+    # the Panda's joint ranges from its URDF (franka_description): 0.0633 rad
+    ranges = [2 * 2.8973, 2 * 1.7628, 2 * 2.8973, 3.0718 - 0.0698, 2 * 2.8973, 3.7525 + 0.0175, 2 * 2.8973]
+    moveit_step = 0.005 * sum(ranges)  # in MoveIt's metric (the sum of the joint distances)
+    assert default_resolution(panda) == pytest.approx(moveit_step / math.sqrt(7), rel=1e-4)
+    prob = build_problem(panda, wall_scene, panda.home, GOAL, PlannerSettings(seed=0))
+    assert prob.settings.resolution == prob.resolution == pytest.approx(0.0633, abs=1e-4)
+    assert prob.dense_resolution == 0.03  # the shortcutter keeps its finer step
+    # any motion of Euclidean length `resolution` is at most MoveIt's step in MoveIt's metric
+    d = np.ones(7) / math.sqrt(7) * prob.resolution
+    assert np.abs(d).sum() <= moveit_step * (1 + 1e-9)
+    mine = build_problem(panda, wall_scene, panda.home, GOAL, PlannerSettings(seed=0, resolution=0.01))
+    assert mine.resolution == 0.01 and mine.dense_resolution == 0.01  # finer than dense: both
+    c = OrientationConstraint(axis=(0, 0, 1), direction=(0, 0, -1), tolerance=0.05)
+    cons = replace(prob, constraints=(c,), settings=replace(prob.settings, resolution=None))
+    assert cons.resolution == CONSTRAINED_RESOLUTION
+    # a continuous joint counts 2 pi; a +-2 pi six-joint arm (MoveIt: 0.154 rad) is capped
+    one = SimpleNamespace(lower=np.array([-1.0, 0.0]), upper=np.array([1.0, 0.0]), continuous=np.array([False, True]))
+    assert default_resolution(one) == pytest.approx(0.005 * (2.0 + 2 * math.pi) / math.sqrt(2))
+    ur = SimpleNamespace(lower=np.full(6, -2 * math.pi), upper=np.full(6, 2 * math.pi), continuous=np.zeros(6, bool))
+    assert default_resolution(ur) == DEFAULT_RESOLUTION_MAX
+    with pytest.raises(PlanningError, match="resolution"):
+        PlannerSettings(resolution=0.0)
+    with pytest.raises(PlanningError, match="dense_resolution"):
+        PlannerSettings(dense_resolution=-1.0)

@@ -29,7 +29,7 @@ projected onto the joint limits.
 
 The balls cover the link meshes (conservative) and self-collision is not in the objective, so
 the optimiser never decides validity: iterates are checked densely with the problem's planning
-checker at ``settings.resolution`` and only a checked iterate is ever returned as valid.
+checker at ``problem.dense_resolution`` and only a checked iterate is ever returned as valid.
 """
 
 from __future__ import annotations
@@ -132,7 +132,7 @@ def _validator(problem: PlanningProblem, checker: CollisionChecker, q_start: np.
     from ..paths import validate_path
 
     robot = problem.robot
-    res = problem.settings.resolution
+    res = problem.dense_resolution
 
     def check(xi: np.ndarray) -> PathCheck:
         return validate_path(robot, checker, _assemble(robot, q_start, xi, q_goal), res)
@@ -214,7 +214,7 @@ def chomp_smooth(
 ) -> SmoothResult:
     """CHOMP-optimise a (valid) path between its ends; keep the result only if it passes the
     dense check with ``checker`` (default: the problem's planning checker) at
-    ``settings.resolution``, else return ``path`` unchanged.
+    ``problem.dense_resolution``, else return ``path`` unchanged.
 
     The path is resampled to about ``waypoints`` + 1 segments keeping its vertices (the same
     polyline), so ``objective_before`` is the objective of the input path itself.
@@ -276,7 +276,7 @@ def plan_rrtconnect_chomp(problem: PlanningProblem, context: PlanningContext | N
     pc = problem.planner_checker
     src = raw
     if p["shortcut"] and len(raw) > 2:
-        src = shortcut(problem.robot, pc.is_valid, raw, resolution=s.resolution, time_limit=0.4 * budget,
+        src = shortcut(problem.robot, pc.is_valid, raw, resolution=problem.dense_resolution, time_limit=0.4 * budget,
                        rng=np.random.default_rng(s.seed))
     chomp_p = {k: v for k, v in p.items() if k not in ("range", "shortcut")}
     left = max(0.05, budget - (time.perf_counter() - t0))

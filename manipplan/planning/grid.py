@@ -336,7 +336,7 @@ def plan_grid(problem: PlanningProblem, algorithm: str = "astar") -> PlannerOutp
         return PlannerOutput(status=Status.TIMEOUT, message=f"{spec.name}: {exc}", params=used)
     used["cells_per_joint"] = ",".join(map(str, grid.shape))  # what "auto" became
     left = max(1e-3, s.time_limit - (time.perf_counter() - t0))
-    r = grid_search(grid, checker, problem.q_start, goals, algorithm=algorithm, resolution=s.resolution,
+    r = grid_search(grid, checker, problem.q_start, goals, algorithm=algorithm, resolution=problem.dense_resolution,
                     time_limit=left, max_searches=opts.max_searches)
     extra: dict[str, Any] = {
         "grid_shape": list(grid.shape),

@@ -189,7 +189,7 @@ class OmplBridge:
         si = ob.SpaceInformation(space)
         self.si = si
         checker = problem.planner_checker
-        res = float(problem.settings.resolution)
+        res = problem.resolution
         self.n_valid = 0
         self.n_motion = 0
         bridge = self
@@ -275,7 +275,7 @@ class OmplBridge:
 
         self._con = _Con(n, co_dim, tol)
         css = ob.ProjectedStateSpace(ambient, self._con)
-        css.setDelta(max(1e-3, 2.0 * float(problem.settings.resolution)))
+        css.setDelta(max(1e-3, 2.0 * problem.resolution))
         csi = ob.ConstrainedSpaceInformation(css)
         checker = problem.planner_checker
         bridge = self

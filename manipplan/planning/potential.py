@@ -174,7 +174,7 @@ def _descend(problem: PlanningProblem, field: PotentialField, p: dict[str, Any],
     (stalled, or every shortened step collides) while ``random_walks`` remain."""
     s, robot, pc = problem.settings, problem.robot, problem.planner_checker
     rng = np.random.default_rng(s.seed)
-    step, res = float(p["step"]), s.resolution
+    step, res = float(p["step"]), problem.dense_resolution
     N, stall_tol = int(p["stall_iterations"]), float(p["stall_tolerance"])
     w = _Walk(problem.q_start.copy(), [problem.q_start.copy()])
     window = [w.q.copy()]  # the configuration at the start of each iteration since the last escape
@@ -214,7 +214,7 @@ def _apf_output(problem: PlanningProblem, field: PotentialField, p: dict[str, An
     free), or TIMEOUT with where it stopped, why, and the nearest obstacle."""
     from ..paths import segment_valid
 
-    robot, pc, res = problem.robot, problem.planner_checker, problem.settings.resolution
+    robot, pc, res = problem.robot, problem.planner_checker, problem.dense_resolution
     params = {k: str(val) for k, val in p.items()}
     extra: dict[str, Any] = {"iterations": w.iterations, "random_walks_used": w.walks, "potential_start": U_start}
     q, status, why = w.q, w.status, w.why

@@ -15,10 +15,19 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from ..errors import RobotError
-from ..settings import SEED_MAX, TIME_LIMIT_MAX, Backend, EdgeValidation, PlannerSettings
+from ..settings import (
+    CONSTRAINED_RESOLUTION,
+    DEFAULT_RESOLUTION_MAX,
+    MOVEIT_SEGMENT_FRACTION,
+    SEED_MAX,
+    TIME_LIMIT_MAX,
+    Backend,
+    EdgeValidation,
+    PlannerSettings,
+)
 
 __all__ = ["SEED_MAX", "TIME_LIMIT_MAX", "Backend", "EdgeValidation", "PlannerSettings", "PlanResult",
-           "PlanningProblem", "Status", "build_problem"]
+           "PlanningProblem", "Status", "build_problem", "default_resolution"]
 
 if TYPE_CHECKING:
     from ..collision.base import CollisionChecker
@@ -73,10 +82,46 @@ class PlanningProblem:
         object.__setattr__(self, "q_goals", tuple(self.q_goals))
         object.__setattr__(self, "notes", tuple(self.notes))
         object.__setattr__(self, "constraints", tuple(self.constraints))
+        if self.settings.resolution is None:  # MoveIt's default step, for this robot
+            step = CONSTRAINED_RESOLUTION if self.constraints else default_resolution(self.robot)
+            object.__setattr__(self, "settings", replace(self.settings, resolution=step))
 
     @property
     def planner_checker(self) -> CollisionChecker:
         return self.planning_checker if self.planning_checker is not None else self.checker
+
+    @property
+    def resolution(self) -> float:
+        """[rad] the planner's motion-check step (``settings.resolution``, set when the problem
+        was made if it was None)."""
+        assert self.settings.resolution is not None  # set in __post_init__
+        return float(self.settings.resolution)
+
+    @property
+    def dense_resolution(self) -> float:
+        """[rad] the step of planning's other dense checks (the shortcutter's, the non-OMPL
+        planners'): ``settings.dense_resolution``, or ``resolution`` when finer."""
+        return min(self.resolution, float(self.settings.dense_resolution))
+
+
+def default_resolution(robot: Robot) -> float:
+    """[rad] MoveIt's default motion-check step for ``robot``, as a step of this library's metric.
+
+    MoveIt checks motions every ``longest_valid_segment_fraction`` (0.005 by default) of the group's
+    maximum extent, in its own joint-space metric: the sum of the joints' distances, and of their
+    ranges for the extent (a continuous joint's range 2 pi). This library measures steps by the
+    Euclidean norm over the group, which is at most the sum and at least the sum over sqrt(dof):
+    the step here is MoveIt's divided by sqrt(dof), so that no motion is checked more coarsely than
+    MoveIt would check it; at most ``DEFAULT_RESOLUTION_MAX``. The Panda: 0.063 rad; a UR5 with
+    joints of +-pi: 0.077 (+-2 pi: 0.154, capped)."""
+    lower = np.asarray(robot.lower, dtype=float)
+    upper = np.asarray(robot.upper, dtype=float)
+    span = np.where(np.asarray(robot.continuous, dtype=bool), 2.0 * math.pi, upper - lower)
+    n = max(1, len(span))
+    step = MOVEIT_SEGMENT_FRACTION * float(np.sum(span)) / math.sqrt(n)
+    if not (math.isfinite(step) and step > 0):
+        return DEFAULT_RESOLUTION_MAX
+    return min(step, DEFAULT_RESOLUTION_MAX)
 
 
 @dataclass

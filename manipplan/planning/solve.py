@@ -76,17 +76,29 @@ def _replan_segment(problem: PlanningProblem, path: np.ndarray, k: int, deadline
         return None
     sub = replace(problem, q_start=path[k], q_goals=(path[k + 1],),
                   settings=replace(s, name="RRTConnect", params={}, seed=s.seed + 7919 * (k + 1),
-                                   resolution=min(s.resolution, s.validation_resolution), time_limit=budget, attempts=1))
-    if certified:
-        from ..collision.certified import CertifiedChecker
+                                   resolution=min(problem.resolution, s.validation_resolution), time_limit=budget, attempts=1))
+    from ..collision.certified import CertifiedChecker
 
+    if certified:
         sub = replace(sub, planning_checker=CertifiedChecker(sub.planner_checker, context.certified_validator))
     if not (sub.planner_checker.is_valid(path[k]) and sub.planner_checker.is_valid(path[k + 1])):
         return None
     out = get_planner("RRTConnect").solve(sub, context.for_problem(sub))
     if out.path is None:
         return None
-    return np.vstack([path[:k], out.path, path[k + 2 :]])
+    piece = np.asarray(out.path, dtype=float)
+    left = deadline - time.perf_counter()
+    if len(piece) > 2 and s.simplify and left > 0:
+        # RRTConnect's raw detour, its waypoints reduced (a spliced raw detour made the answers
+        # that needed one up to 2x longer in time), each new segment checked as the path will be:
+        # certified when the path is (a segment checked at a resolution may need repairing again)
+        short = sub.planner_checker
+        if s.edge_validation is EdgeValidation.CERTIFIED and not isinstance(short, CertifiedChecker):
+            short = CertifiedChecker(short, context.certified_validator)
+        piece = shortcut(problem.robot, short.is_valid, piece, resolution=sub.resolution,
+                         time_limit=min(s.simplify_time_limit, left), rng=np.random.default_rng(sub.settings.seed),
+                         max_attempts=0)
+    return np.vstack([path[:k], piece, path[k + 2 :]])
 
 
 def solve(problem: PlanningProblem, context: PlanningContext | None = None) -> PlanResult:
@@ -194,7 +206,7 @@ def _simplify(problem: PlanningProblem, planner: Planner, raw: np.ndarray) -> tu
                 return None, f"the constrained path breaks '{c.describe()}' at dense state {k} (angle {worst:.4f} rad)"
         return raw, ""
     if s.simplify and planner.spec.simplify and len(raw) > 2:
-        return shortcut(robot, problem.planner_checker.is_valid, raw, resolution=s.resolution,
+        return shortcut(robot, problem.planner_checker.is_valid, raw, resolution=problem.dense_resolution,
                         time_limit=s.simplify_time_limit, rng=np.random.default_rng(s.seed)), ""
     return raw, ""
 

@@ -146,7 +146,8 @@ def _algorithm_json(out: Outcome, user_planner: bool) -> dict[str, Any]:
         "parameters": res.params,
         "seed": res.seed,
         "time_limit_s": prob.settings.time_limit,
-        "motion_resolution_rad": prob.settings.resolution,
+        "motion_resolution_rad": prob.resolution,
+        "dense_resolution_rad": prob.dense_resolution,
         "planning_padding_m": prob.settings.planning_padding if prob.planning_checker is not None else 0.0,
     }
 
