@@ -89,16 +89,32 @@ def _replan_segment(problem: PlanningProblem, path: np.ndarray, k: int, deadline
     piece = np.asarray(out.path, dtype=float)
     left = deadline - time.perf_counter()
     if len(piece) > 2 and s.simplify and left > 0:
-        # RRTConnect's raw detour, its waypoints reduced (a spliced raw detour made the answers
-        # that needed one up to 2x longer in time), each new segment checked as the path will be:
-        # certified when the path is (a segment checked at a resolution may need repairing again)
-        short = sub.planner_checker
-        if s.edge_validation is EdgeValidation.CERTIFIED and not isinstance(short, CertifiedChecker):
-            short = CertifiedChecker(short, context.certified_validator)
-        piece = shortcut(problem.robot, short.is_valid, piece, resolution=sub.resolution,
-                         time_limit=min(s.simplify_time_limit, left), rng=np.random.default_rng(sub.settings.seed),
-                         max_attempts=0)
+        piece = _shorten_detour(problem, sub, piece, context, min(s.simplify_time_limit, left))
     return np.vstack([path[:k], piece, path[k + 2 :]])
+
+
+def _shorten_detour(problem: PlanningProblem, sub: PlanningProblem, piece: np.ndarray, context: PlanningContext,
+                    time_limit: float) -> np.ndarray:
+    """RRTConnect's raw detour ``piece`` (the sub-problem ``sub``'s path) shortened before it is
+    spliced in (a raw detour made the answers that needed one up to 2x longer in time). With
+    certified edges: the shortcutter with the planner's own checks, kept when the certificate
+    proves it free (else it would need repairing again), else the detour's waypoints reduced with
+    certified segments; with discrete edges, the shortcutter with the sub-plan's checks."""
+    from ..collision.certified import CertifiedChecker
+
+    robot, seed = problem.robot, sub.settings.seed
+    if problem.settings.edge_validation is not EdgeValidation.CERTIFIED:
+        return shortcut(robot, sub.planner_checker.is_valid, piece, resolution=sub.resolution, time_limit=time_limit,
+                        rng=np.random.default_rng(seed))
+    cert = context.certified_validator
+    fast = shortcut(robot, problem.planner_checker.is_valid, piece, resolution=sub.resolution,
+                    time_limit=time_limit, rng=np.random.default_rng(seed))
+    if cert.validate_path(robot, fast).ok:
+        return fast
+    inner = sub.planner_checker
+    checker = inner if isinstance(inner, CertifiedChecker) else CertifiedChecker(inner, cert)
+    return shortcut(robot, checker.is_valid, piece, resolution=sub.resolution, time_limit=time_limit,
+                    rng=np.random.default_rng(seed), max_attempts=0)
 
 
 def solve(problem: PlanningProblem, context: PlanningContext | None = None) -> PlanResult:
