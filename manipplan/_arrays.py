@@ -1,8 +1,22 @@
-"""Small array helpers that keep heavy numpy submodules out of a one-shot process."""
+"""Small array helpers that keep heavy numpy submodules out of a one-shot process, and the
+thread count of a batched compiled call."""
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
+
+
+def batch_threads(m: int, per_thread: int, max_threads: int) -> int:
+    """Threads for a batch of ``m`` rows of a compiled call that splits rows between threads: one
+    per ``per_thread`` rows (below, another thread costs more than it saves), at most the cores
+    this process may use and ``max_threads``; at least 1."""
+    try:
+        cores = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):  # pragma: no cover - not Linux
+        cores = os.cpu_count() or 1
+    return max(1, min(m // max(1, per_thread), cores, max_threads))
 
 
 def unique_sorted(a: np.ndarray) -> np.ndarray:

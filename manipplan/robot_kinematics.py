@@ -392,11 +392,9 @@ def _rnea_threads(m: int) -> int:
     """Threads for a batch of ``m`` RNEA samples: one per ``_RNEA_PER_THREAD`` samples, at most the
     cores this process may use and ``_RNEA_MAX_THREADS`` (the 1 kHz check of a 10 s UR5 trajectory,
     10,000 samples: 15.3 ms on one thread, 8.4 ms on two)."""
-    try:
-        cores = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):  # pragma: no cover - not Linux
-        cores = os.cpu_count() or 1
-    return max(1, min(m // _RNEA_PER_THREAD, cores, _RNEA_MAX_THREADS))
+    from ._arrays import batch_threads
+
+    return batch_threads(m, _RNEA_PER_THREAD, _RNEA_MAX_THREADS)
 
 
 def manipulability_of(J: np.ndarray) -> float:

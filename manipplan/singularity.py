@@ -294,12 +294,28 @@ def _singular_values(Js: np.ndarray) -> np.ndarray:
     M, m, n = Js.shape
     if m > n or M == 0:
         return _singular_values_and_null(Js)[0]
-    lam = np.linalg.eigvalsh(Js @ Js.transpose(0, 2, 1))  # ascending
+    lam = _jjt_eigenvalues(Js)  # ascending
     s = np.sqrt(np.maximum(lam[:, ::-1], 0.0))
     weak = _weak(s)
     if weak.any():
         s[weak] = np.linalg.svd(Js[weak], compute_uv=False)[:, : min(m, n)]
     return s  # type: ignore[no-any-return]
+
+
+_EIG_PER_THREAD = 200  # matrices: ~2.5 us each on one thread; another thread costs ~50 us
+_EIG_MAX_THREADS = 4
+
+
+def _jjt_eigenvalues(Js: np.ndarray) -> np.ndarray:
+    """(M, m) eigenvalues of ``J J^T`` of each Jacobian, ascending: the compiled library's when it
+    is loaded (Eigen's symmetric solver; a long trajectory's rows split between threads), else
+    ``numpy.linalg.eigvalsh``; the same to round-off."""
+    from ._arrays import batch_threads
+    from .collision import native
+
+    lam = native.jjt_eigenvalues(Js, batch_threads(len(Js), _EIG_PER_THREAD, _EIG_MAX_THREADS)) \
+        if native.library() is not None else None
+    return lam if lam is not None else np.linalg.eigvalsh(Js @ Js.transpose(0, 2, 1))
 
 
 def _null_directions(Js: np.ndarray) -> np.ndarray:

@@ -305,3 +305,29 @@ def test_a_bad_jacobians_fn_is_a_clear_error(panda):
 
     with pytest.raises(SingularityError, match="jacobians_fn.*failed: no kinematics"):
         manipulability_profile(q, panda.jacobian, joint_names=panda.joint_names, jacobians_fn=boom)
+
+
+def test_compiled_jjt_eigenvalues_match_numpy_on_any_thread_count(lib):
+    """The manipulability profile's eigenvalues of J J^T from the library (Eigen's symmetric
+    solver): numpy's eigvalsh to round-off, for spatial (6-row, the fixed-size solver) and other
+    Jacobians, rank-deficient ones included; split between threads, the very same values."""
+    from manipplan.collision import native
+    from manipplan.singularity import _singular_values
+
+    rng = np.random.default_rng(11)
+    for m, n in ((6, 7), (6, 6), (3, 7), (2, 2)):
+        J = rng.standard_normal((257, m, n)) * rng.uniform(0.01, 3.0, size=(257, 1, 1))
+        J[::5, -1] = J[::5, 0]  # rank-deficient: a repeated row
+        want = np.linalg.eigvalsh(J @ J.transpose(0, 2, 1))
+        got = native.jjt_eigenvalues(J, 1)
+        assert got is not None and got.shape == want.shape
+        scale = np.abs(want).max(axis=1, keepdims=True)
+        assert np.all(np.abs(got - want) <= 1e-13 * scale)
+        assert np.all(np.diff(got, axis=1) >= 0)  # ascending, as eigvalsh
+        for threads in (2, 3, 300):
+            np.testing.assert_array_equal(native.jjt_eigenvalues(J, threads), got)
+        # the profile's singular values: the weak samples still go through the SVD
+        s = _singular_values(J)
+        np.testing.assert_allclose(s, np.linalg.svd(J, compute_uv=False), atol=1e-12 * scale.max())
+    assert native.jjt_eigenvalues(np.zeros((0, 6, 7))).shape == (0, 6)
+    assert native.jjt_eigenvalues(np.zeros((3, 65, 2))) is None  # beyond the library's rows: numpy's

@@ -81,9 +81,27 @@ def test_bundled_scenes_torque_within_urdf_effort(scene: Path) -> None:
     _check_torque(plan(scene))
 
 
-def test_thin_wall_retimed_under_torque_and_report_says_so() -> None:
-    out = plan(REPO / "scenes" / "panda_thin_wall.yaml")
-    _check_torque(out)
+def test_torque_bound_retimed_under_torque_and_report_says_so() -> None:
+    """A Panda whose first joint may exert 30 N m (87 in its URDF): swinging the stretched arm
+    about it at the velocity and acceleration limits takes ~51 N m, so the trajectory is re-timed
+    under the torque limits, holds them at 1 kHz (RNEA of a fresh Pinocchio model) and the report
+    says so."""
+    from manipplan.robot import Robot
+    from manipplan.scene.model import Scene
+
+    robot = Robot.load("panda")
+    robot.effort_limits = robot.effort_limits.copy()
+    robot.effort_limits[0] = 30.0
+    start = {"panda_joint1": -0.3, "panda_joint2": 0.9, "panda_joint3": 0.0, "panda_joint4": -0.9,
+             "panda_joint5": 0.0, "panda_joint6": 2.5, "panda_joint7": 0.0}
+    out = plan(robot=robot, start=start, goal={**start, "panda_joint1": 0.3}, world=Scene(), seed=1)
+    assert out.ok, (out.status, out.message)
+    dyn = IndependentDynamics(robot)
+    dyn.effort = robot.effort_limits.copy()
+    _, q, qd, qdd = out.trajectory.sample_uniform(1000.0)
+    pct, joint = dyn.worst_pct(q, qd, qdd)
+    assert pct <= 100.0 + 1e-6, f"{joint} at {pct:.2f} % of its effort limit"
+    assert abs(out.peak_torque_pct - pct) < 0.5
     assert out.timing.torque == "retimed"
     assert out.timing.torque_before_pct > 100.0
     from manipplan.report import build_report

@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-ABI = 16
+ABI = 17
 SOURCE = Path(__file__).with_name("mpnative.cpp")  # the one translation unit the build compiles
 # ... and the parts it includes (mpn_*.hpp beside it): the build key hashes them all
 HEADERS = ("mpn_model.hpp", "mpn_setup.hpp", "mpn_check.hpp", "mpn_paths.hpp", "mpn_tables.hpp", "mpn_certify.hpp",
@@ -261,6 +261,7 @@ def _load(path: str) -> ctypes.CDLL:
         "mpn_check": ([vp, p], i64),
         "mpn_fk": ([vp, p, i64, p], i64),
         "mpn_jacobians": ([vp, p, i64, i64, i64, p, p], i64),
+        "mpn_jjt_eigenvalues": ([p, i64, i64, i64, i64, p], i64),
         "mpn_rnea": ([vp, p, p, p, i64, i64, p, p, i64, p], i64),
         "mpn_hulls_new": ([i64, p, p, p, p, p], vp),
         "mpn_hulls_free": ([vp], None),
@@ -450,6 +451,22 @@ def kinematics_for(robot) -> NativeKinematics | None:  # noqa: ANN001
     return km
 
 
+def jjt_eigenvalues(Js: np.ndarray, threads: int = 1) -> np.ndarray | None:
+    """(M, m) eigenvalues of ``J J^T``, ascending, of each (m, n) matrix of ``Js`` (M, m, n), by the
+    library (``mpn_jjt_eigenvalues``, Eigen's symmetric solver: ``numpy.linalg.eigvalsh(Js @
+    Js.transpose(0, 2, 1))`` to round-off), the rows split between ``threads`` threads; None
+    without the library (or for m > 64, or if a matrix's solver did not converge)."""
+    lib = library()
+    J = np.ascontiguousarray(Js, dtype=np.float64)
+    if lib is None or J.ndim != 3 or not 1 <= J.shape[1] <= 64 or J.shape[2] < 1:
+        return None
+    M, m, n = J.shape
+    out = np.empty((M, m))
+    if M and lib.mpn_jjt_eigenvalues(J.ctypes.data, M, m, n, max(1, int(threads)), out.ctypes.data) < 0:
+        return None  # numpy's answer instead
+    return out
+
+
 from .models import (  # noqa: E402 - they need NativeUnavailable above
     NativeKinematics,
     NativeModel,
@@ -464,4 +481,4 @@ from .models import (  # noqa: E402 - they need NativeUnavailable above
 
 __all__ = ["NativeKinematics", "NativeModel", "NativeUnavailable", "Status", "_LibModel", "_kinematics", "_p", "build",
            "certifier_for", "collision_request_table", "describe", "distance_request_table", "for_checker",
-           "fast", "kinematics_for", "library", "pair_geometries", "request_fields_uniform", "status"]
+           "fast", "jjt_eigenvalues", "kinematics_for", "library", "pair_geometries", "request_fields_uniform", "status"]

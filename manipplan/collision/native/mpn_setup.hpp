@@ -3,7 +3,7 @@
 
 // ------------------------------------------------------------------------------------------ C ABI
 
-MPN_API int64_t mpn_abi_version() { return 16; }
+MPN_API int64_t mpn_abi_version() { return 17; }
 
 MPN_API const char* mpn_coal_version() { return COAL_VERSION; }
 
@@ -255,6 +255,63 @@ MPN_API int64_t mpn_jacobians(void* h, const double* Q, int64_t M, int64_t dof, 
           J[2 * dof + c] = z[2];
         }
       }
+    }
+    return M;
+  });
+}
+
+namespace {
+
+// The eigenvalues of J J^T, ascending, of the row-major (m, n) matrices s0 .. s1 - 1 of J, into
+// out (M, m): Eigen's SelfAdjointEigenSolver (tridiagonalisation and implicit QL, eigenvalues
+// only), what numpy.linalg.eigvalsh(J @ J.T) computes with LAPACK. A fixed-size solver for m = 6
+// (a spatial Jacobian's rows: no allocation), a dynamic one otherwise. False when one did not
+// converge.
+template <int R>
+bool jjt_eigenvalues(const double* J, int64_t s0, int64_t s1, int64_t m, int64_t n, double* out) {
+  using RowMat = Eigen::Matrix<double, R, Eigen::Dynamic, Eigen::RowMajor>;
+  using Sym = Eigen::Matrix<double, R, R>;
+  Sym A(m, m);
+  Eigen::SelfAdjointEigenSolver<Sym> es(m);
+  for (int64_t s = s0; s < s1; ++s) {
+    Eigen::Map<const RowMat> Js(J + m * n * s, m, n);
+    A.noalias() = Js * Js.transpose();
+    es.compute(A, Eigen::EigenvaluesOnly);
+    if (es.info() != Eigen::Success) return false;
+    for (int64_t i = 0; i < m; ++i) out[m * s + i] = es.eigenvalues()[i];
+  }
+  return true;
+}
+
+bool jjt_rows(const double* J, int64_t s0, int64_t s1, int64_t m, int64_t n, double* out) {
+  return m == 6 ? jjt_eigenvalues<6>(J, s0, s1, m, n, out) : jjt_eigenvalues<Eigen::Dynamic>(J, s0, s1, m, n, out);
+}
+
+}  // namespace
+
+// The eigenvalues of J J^T (ascending) of each of the M row-major (m, n) matrices in J (M, m, n),
+// into out (M, m), for the manipulability profile's singular values (see jjt_eigenvalues), the
+// rows split between `threads` threads (each row on its own: the same values). Returns M, or -1
+// on error (1 <= m <= 64, n >= 1; or no convergence).
+MPN_API int64_t mpn_jjt_eigenvalues(const double* J, int64_t M, int64_t m, int64_t n, int64_t threads, double* out) {
+  return guarded([&] {
+    if (M < 0 || m < 1 || m > 64 || n < 1) {
+      g_error = "mpn_jjt_eigenvalues: need M >= 0, 1 <= m <= 64, n >= 1";
+      return int64_t(-1);
+    }
+    const int64_t nt = std::max<int64_t>(1, std::min<int64_t>(threads, std::max<int64_t>(M, 1)));
+    const int64_t per = (M + nt - 1) / nt;
+    std::vector<char> ok(static_cast<size_t>(nt), 1);
+    std::vector<std::thread> pool;
+    for (int64_t k = 1; k < nt; ++k) {
+      const int64_t s0 = k * per, s1 = std::min(M, s0 + per);
+      if (s0 < s1) pool.emplace_back([&, k, s0, s1] { ok[k] = jjt_rows(J, s0, s1, m, n, out); });
+    }
+    ok[0] = jjt_rows(J, 0, std::min(M, per), m, n, out);
+    for (auto& t : pool) t.join();
+    if (std::find(ok.begin(), ok.end(), 0) != ok.end()) {
+      g_error = "mpn_jjt_eigenvalues: the eigen solver did not converge";
+      return int64_t(-1);
     }
     return M;
   });

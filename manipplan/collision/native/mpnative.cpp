@@ -29,6 +29,8 @@
 #include <coal/shape/convex.h>
 #include <coal/narrowphase/support_functions.h>
 
+#include <Eigen/Eigenvalues>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
