@@ -39,6 +39,7 @@ from __future__ import annotations
 
 import enum
 import math
+import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -309,12 +310,13 @@ _EIG_MAX_THREADS = 4
 def _jjt_eigenvalues(Js: np.ndarray) -> np.ndarray:
     """(M, m) eigenvalues of ``J J^T`` of each Jacobian, ascending: the compiled library's when it
     is loaded (Eigen's symmetric solver; a long trajectory's rows split between threads), else
-    ``numpy.linalg.eigvalsh``; the same to round-off."""
+    (or with ``MANIPPLAN_NATIVE_EIG=0``) ``numpy.linalg.eigvalsh``; the same to round-off."""
     from ._arrays import batch_threads
     from .collision import native
 
-    lam = native.jjt_eigenvalues(Js, batch_threads(len(Js), _EIG_PER_THREAD, _EIG_MAX_THREADS)) \
-        if native.library() is not None else None
+    lam = None
+    if os.environ.get("MANIPPLAN_NATIVE_EIG", "").strip() != "0" and native.library() is not None:
+        lam = native.jjt_eigenvalues(Js, batch_threads(len(Js), _EIG_PER_THREAD, _EIG_MAX_THREADS))
     return lam if lam is not None else np.linalg.eigvalsh(Js @ Js.transpose(0, 2, 1))
 
 

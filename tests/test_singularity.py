@@ -307,7 +307,7 @@ def test_a_bad_jacobians_fn_is_a_clear_error(panda):
         manipulability_profile(q, panda.jacobian, joint_names=panda.joint_names, jacobians_fn=boom)
 
 
-def test_compiled_jjt_eigenvalues_match_numpy_on_any_thread_count(lib):
+def test_compiled_jjt_eigenvalues_match_numpy_on_any_thread_count(lib, monkeypatch):
     """The manipulability profile's eigenvalues of J J^T from the library (Eigen's symmetric
     solver): numpy's eigvalsh to round-off, for spatial (6-row, the fixed-size solver) and other
     Jacobians, rank-deficient ones included; split between threads, the very same values."""
@@ -329,5 +329,12 @@ def test_compiled_jjt_eigenvalues_match_numpy_on_any_thread_count(lib):
         # the profile's singular values: the weak samples still go through the SVD
         s = _singular_values(J)
         np.testing.assert_allclose(s, np.linalg.svd(J, compute_uv=False), atol=1e-12 * scale.max())
+    # MANIPPLAN_NATIVE_EIG=0: numpy's values
+    from manipplan import singularity
+
+    monkeypatch.setattr(native, "jjt_eigenvalues", lambda *a, **k: pytest.fail("the library was asked"))
+    monkeypatch.setenv("MANIPPLAN_NATIVE_EIG", "0")
+    np.testing.assert_array_equal(singularity._jjt_eigenvalues(J), np.linalg.eigvalsh(J @ J.transpose(0, 2, 1)))
+    monkeypatch.undo()
     assert native.jjt_eigenvalues(np.zeros((0, 6, 7))).shape == (0, 6)
     assert native.jjt_eigenvalues(np.zeros((3, 65, 2))) is None  # beyond the library's rows: numpy's
