@@ -36,7 +36,7 @@ import numpy as np
 
 from manipplan.collision import make_checker
 from manipplan.collision.broadphase import _warm_up
-from manipplan.planning import Status, solve
+from manipplan.planning import PlannerSettings, Status, solve
 from manipplan.resolve import mbm_pairs, problem_from_moveit
 from manipplan.robot import Robot
 from manipplan.scene import load_moveit
@@ -313,8 +313,10 @@ def simplifier_comparison(root: Path, per_set: int, time_limit: float, robot: st
     for set_dir in sorted(p for p in root.iterdir() if p.is_dir() and mbm_pairs(p)):
         rows = []
         for sc, rq in mbm_pairs(set_dir)[:per_set]:
+            # both simplifiers check new segments at the pipeline's shortcut step (OMPL's through
+            # the motion validator, whose step is the problem's resolution)
             prob = problem_from_moveit(load_moveit(sc, rq), base, time_limit=time_limit, simplify=False,
-                                       validation_backend="coal")
+                                       validation_backend="coal", resolution=PlannerSettings().dense_resolution)
             if prob.issue is not None:
                 continue
             res = solve(prob)

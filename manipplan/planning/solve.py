@@ -77,9 +77,9 @@ def _replan_segment(problem: PlanningProblem, path: np.ndarray, k: int, deadline
     sub = replace(problem, q_start=path[k], q_goals=(path[k + 1],),
                   settings=replace(s, name="RRTConnect", params={}, seed=s.seed + 7919 * (k + 1),
                                    resolution=min(problem.resolution, s.validation_resolution), time_limit=budget, attempts=1))
-    from ..collision.certified import CertifiedChecker
-
     if certified:
+        from ..collision.certified import CertifiedChecker
+
         sub = replace(sub, planning_checker=CertifiedChecker(sub.planner_checker, context.certified_validator))
     if not (sub.planner_checker.is_valid(path[k]) and sub.planner_checker.is_valid(path[k + 1])):
         return None
