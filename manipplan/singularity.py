@@ -314,8 +314,8 @@ def _jjt_eigenvalues(Js: np.ndarray) -> np.ndarray:
     from ._arrays import batch_threads
     from .collision import native
 
-    lam = None
-    if os.environ.get("MANIPPLAN_NATIVE_EIG", "").strip() != "0" and native.library() is not None:
+    lam = None  # jjt_eigenvalues answers None without the library
+    if os.environ.get("MANIPPLAN_NATIVE_EIG", "").strip() != "0":
         lam = native.jjt_eigenvalues(Js, batch_threads(len(Js), _EIG_PER_THREAD, _EIG_MAX_THREADS))
     return lam if lam is not None else np.linalg.eigvalsh(Js @ Js.transpose(0, 2, 1))
 
