@@ -545,6 +545,35 @@ def test_compiled_rnea_matches_pinocchio(lib, name, tmp_path, monkeypatch):
         km.inverse_dynamics(Q, QD[:-1], QDD, inert, g)
 
 
+@pytest.mark.parametrize("name", ["panda", "torso"])
+def test_compiled_rnea_rows_do_not_depend_on_their_block(lib, name, tmp_path):
+    """mpn_rnea runs its recursion on blocks of samples (the lanes of a vector): a sample's
+    torques are the same to the bit in any block, in a partial last block, alone, and in any
+    thread's share (61 rows: blocks of 4 leave one spare lane; permuted, one at a time, 3 threads)."""
+    from manipplan.robot import Robot
+
+    if name == "torso":
+        from test_any_robot import torso_arm
+
+        robot = Robot.load(torso_arm(tmp_path))
+    else:
+        robot = Robot.load(name)
+    km = robot._native_dynamics()
+    assert km is not None
+    inert, g = robot._inertia_table(), np.asarray(robot.model.gravity.linear)
+    rng = np.random.default_rng(11)
+    M = 61
+    Q = np.array([robot.random_q(rng) for _ in range(M)])
+    QD, QDD = rng.uniform(-2.0, 2.0, (M, robot.dof)), rng.uniform(-8.0, 8.0, (M, robot.dof))
+    full = km.inverse_dynamics(Q, QD, QDD, inert, g, 1)
+    perm = rng.permutation(M)
+    np.testing.assert_array_equal(km.inverse_dynamics(Q[perm], QD[perm], QDD[perm], inert, g, 1), full[perm])
+    np.testing.assert_array_equal(km.inverse_dynamics(Q, QD, QDD, inert, g, 3), full)
+    for k in (0, 29, 60):
+        np.testing.assert_array_equal(km.inverse_dynamics(Q[k:k + 1], QD[k:k + 1], QDD[k:k + 1], inert, g, 1),
+                                      full[k:k + 1])
+
+
 def test_reduced_rnea_shared_by_robots_of_one_model_and_held_values(lib):
     """Robots of one loaded model with the same held values (a MoveIt problem's robot is a new
     Robot each time) share the locked model the compiled RNEA runs on; other held values get

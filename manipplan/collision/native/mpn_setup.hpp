@@ -317,129 +317,201 @@ MPN_API int64_t mpn_jjt_eigenvalues(const double* J, int64_t M, int64_t m, int64
   });
 }
 
-// The helpers of mpn_rnea (below).
+// The helpers of mpn_rnea (below): the recursion runs on RB samples at once, each quantity an
+// array of RB lanes (one sample each), so that the compiler turns each operation into one vector
+// instruction on the lanes (the same operations in the same order as on one sample: every
+// lane's torques are those of its sample alone, to the bit, whatever the block it lands in).
 namespace {
 
-inline void cross3(const double* a, const double* b, double* o) {
-  o[0] = a[1] * b[2] - a[2] * b[1];
-  o[1] = a[2] * b[0] - a[0] * b[2];
-  o[2] = a[0] * b[1] - a[1] * b[0];
+#if defined(__GNUC__) || defined(__clang__)
+#define MPN_INLINE inline __attribute__((always_inline))
+#else
+#define MPN_INLINE inline
+#endif
+
+// the lanes' loop of one x86-64 build for the CPUs with AVX2 (4 lanes a vector) beside the
+// default one (SSE2: 2), chosen when the library is loaded (GCC's function multi-versioning; not
+// -march=native: the cache folder may be shared by other machines)
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define MPN_LANE_CLONES __attribute__((target_clones("avx2", "default")))
+#else
+#define MPN_LANE_CLONES
+#endif
+
+constexpr int RB = 4;  // samples a block
+#define MPN_LANES for (int b = 0; b < RB; ++b)
+
+struct RneaJoint {  // per joint and lane: R, p its placement in its parent; w, v, dw, dv; n, f
+  double R[9][RB], p[3][RB], w[3][RB], v[3][RB], dw[3][RB], dv[3][RB], n[3][RB], f[3][RB];
+};
+
+MPN_INLINE void cross_lanes(const double (&a)[3][RB], const double (&c)[3][RB], double (&o)[3][RB]) {
+  MPN_LANES {
+    o[0][b] = a[1][b] * c[2][b] - a[2][b] * c[1][b];
+    o[1][b] = a[2][b] * c[0][b] - a[0][b] * c[2][b];
+    o[2][b] = a[0][b] * c[1][b] - a[1][b] * c[0][b];
+  }
 }
 
-constexpr int RNEA_ROW = 30;  // per joint: R (9), p (3), w, v, dw, dv, then the force n, f (3 each)
+MPN_INLINE void cross_lanes_c(const double (&a)[3][RB], const double* c, double (&o)[3][RB]) {  // a x c, c fixed
+  MPN_LANES {
+    o[0][b] = a[1][b] * c[2] - a[2][b] * c[1];
+    o[1][b] = a[2][b] * c[0] - a[0][b] * c[2];
+    o[2][b] = a[0][b] * c[1] - a[1][b] * c[0];
+  }
+}
 
-// mpn_rnea for rows [s0, s1) (W: RNEA_ROW * nj scratch of this call)
-void rnea_rows(const Model& m, const double* Q, const double* QD, const double* QDD, int64_t s0, int64_t s1,
-               int64_t dof, const double* inertia, const double* gravity, double* out, double* W) {
+MPN_INLINE void cross_c_lanes(const double* a, const double (&c)[3][RB], double (&o)[3][RB]) {  // a x c, a fixed
+  MPN_LANES {
+    o[0][b] = a[1] * c[2][b] - a[2] * c[1][b];
+    o[1][b] = a[2] * c[0][b] - a[0] * c[2][b];
+    o[2][b] = a[0] * c[1][b] - a[1] * c[0][b];
+  }
+}
+
+// R^T x of each lane (R row-major): sum_k R[3 k + a] x[k]
+MPN_INLINE void rot_t_lanes(const double (&R)[9][RB], const double (&x)[3][RB], double (&o)[3][RB]) {
+  for (int a = 0; a < 3; ++a) MPN_LANES o[a][b] = R[a][b] * x[0][b] + R[3 + a][b] * x[1][b] + R[6 + a][b] * x[2][b];
+}
+
+// R x of each lane: sum_k R[3 a + k] x[k]
+MPN_INLINE void rot_lanes(const double (&R)[9][RB], const double (&x)[3][RB], double (&o)[3][RB]) {
+  for (int a = 0; a < 3; ++a)
+    MPN_LANES o[a][b] = R[3 * a][b] * x[0][b] + R[3 * a + 1][b] * x[1][b] + R[3 * a + 2][b] * x[2][b];
+}
+
+// One block of RB samples: q[b], qd[b], qdd[b] the rows of lane b, tau[b] its output row; W the
+// scratch of nj joints (W[0] the world: at rest, accelerating against gravity).
+MPN_INLINE void rnea_block(const Model& m, const double* const (&q)[RB], const double* const (&qd)[RB],
+                           const double* const (&qdd)[RB], double* const (&tau)[RB], int64_t dof,
+                           const double* inertia, const double* gravity, RneaJoint* W) {
   const int64_t nj = m.nj;
   const double* jfast = m.jfast.data();
   const double* jaxis = m.jaxis.data();
   const int64_t* parents = m.parents.data();
   const int64_t* jtype = m.jtype.data();
   const int64_t* jq = m.jq.data();
-  for (int64_t s = s0; s < s1; ++s) {
-    const double* q = Q + dof * s;
-    const double* qd = QD + dof * s;
-    const double* qdd = QDD + dof * s;
-    double* tau = out + dof * s;
-    for (int64_t k = 0; k < dof; ++k) tau[k] = 0.0;
-    double* w0 = W;  // the world: at rest, accelerating against gravity
-    for (int a = 0; a < RNEA_ROW; ++a) w0[a] = 0.0;
-    for (int a = 0; a < 3; ++a) w0[21 + a] = -gravity[a];
-    for (int64_t j = 1; j < nj; ++j) {
-      double* J = W + RNEA_ROW * j;
-      const double* P = W + RNEA_ROW * parents[j];
-      const int64_t t = jtype[j];
-      double R[9], p[3];
-      joint_local(m, j, jfast + FK_ROW * j, q, R, p);
-      const double pw[3] = {P[12], P[13], P[14]}, pv[3] = {P[15], P[16], P[17]};
-      const double pdw[3] = {P[18], P[19], P[20]}, pdv[3] = {P[21], P[22], P[23]};
-      // the parent's motion at this joint's origin, in this joint's frame: R^T (x' + w' x p)
-      double tv[3], tdv[3], x[3];
-      cross3(pw, p, x);
-      for (int a = 0; a < 3; ++a) tv[a] = pv[a] + x[a];
-      cross3(pdw, p, x);
-      for (int a = 0; a < 3; ++a) tdv[a] = pdv[a] + x[a];
-      double w[3], v[3], dw[3], dv[3];
-      for (int a = 0; a < 3; ++a) {
-        w[a] = R[a] * pw[0] + R[3 + a] * pw[1] + R[6 + a] * pw[2];
-        v[a] = R[a] * tv[0] + R[3 + a] * tv[1] + R[6 + a] * tv[2];
-        dw[a] = R[a] * pdw[0] + R[3 + a] * pdw[1] + R[6 + a] * pdw[2];
-        dv[a] = R[a] * tdv[0] + R[3 + a] * tdv[1] + R[6 + a] * tdv[2];
+  MPN_LANES for (int64_t k = 0; k < dof; ++k) tau[b][k] = 0.0;
+  RneaJoint& w0 = W[0];
+  for (int a = 0; a < 3; ++a) MPN_LANES {
+    w0.w[a][b] = w0.v[a][b] = w0.dw[a][b] = 0.0;
+    w0.dv[a][b] = -gravity[a];
+  }
+  for (int64_t j = 1; j < nj; ++j) {
+    RneaJoint& J = W[j];
+    const RneaJoint& P = W[parents[j]];
+    const int64_t t = jtype[j];
+    const double* f = jfast + FK_ROW * j;
+    const int64_t c = jq[j];
+    if (t == JT_REVOLUTE) {  // joint_local's terms, per lane
+      double cs[RB], sn[RB];
+      MPN_LANES {
+        const double th = q[b][c];
+        cs[b] = std::cos(th);
+        sn[b] = std::sin(th);
       }
-      if (t != JT_FIXED) {  // S qd: (axis qd, 0) revolute, (0, axis qd) prismatic; + S qdd + v x S qd
-        const double* ax = jaxis + 3 * j;
-        const int64_t c = jq[j];
-        const double sd[3] = {ax[0] * qd[c], ax[1] * qd[c], ax[2] * qd[c]};
-        if (t == JT_REVOLUTE) {
-          for (int a = 0; a < 3; ++a) w[a] += sd[a];
-          cross3(w, sd, x);
-          for (int a = 0; a < 3; ++a) dw[a] += ax[a] * qdd[c] + x[a];
-          cross3(v, sd, x);
-          for (int a = 0; a < 3; ++a) dv[a] += x[a];
-        } else {
-          for (int a = 0; a < 3; ++a) v[a] += sd[a];
-          cross3(w, sd, x);
-          for (int a = 0; a < 3; ++a) dv[a] += ax[a] * qdd[c] + x[a];
-        }
-      }
-      // the bodies' force: I a + v x* I v, I the spatial inertia (mass mm, centre cm, Ic about it)
-      const double* I = inertia + 13 * j;
-      const double mm = I[0];
-      const double cm[3] = {I[1], I[2], I[3]};
-      const double* Ic = I + 4;
-      double hl[3], al[3], ch[3], ca[3];
-      cross3(w, cm, x);
-      for (int a = 0; a < 3; ++a) hl[a] = mm * (v[a] + x[a]);  // momentum m (v + w x c)
-      cross3(dw, cm, x);
-      for (int a = 0; a < 3; ++a) al[a] = mm * (dv[a] + x[a]);
-      cross3(cm, hl, ch);
-      cross3(cm, al, ca);
-      double ha[3], aa[3];
-      for (int a = 0; a < 3; ++a) {
-        ha[a] = Ic[3 * a] * w[0] + Ic[3 * a + 1] * w[1] + Ic[3 * a + 2] * w[2] + ch[a];  // Ic w + c x h
-        aa[a] = Ic[3 * a] * dw[0] + Ic[3 * a + 1] * dw[1] + Ic[3 * a + 2] * dw[2] + ca[a];
-      }
-      double x1[3], x2[3], x3[3];
-      cross3(w, ha, x1);
-      cross3(v, hl, x2);
-      cross3(w, hl, x3);
-      for (int a = 0; a < 9; ++a) J[a] = R[a];
-      for (int a = 0; a < 3; ++a) {
-        J[9 + a] = p[a];
-        J[12 + a] = w[a];
-        J[15 + a] = v[a];
-        J[18 + a] = dw[a];
-        J[21 + a] = dv[a];
-        J[24 + a] = aa[a] + x1[a] + x2[a];  // the force: moment n (at the origin), linear f
-        J[27 + a] = al[a] + x3[a];
+      for (int k = 0; k < 9; ++k) MPN_LANES J.R[k][b] = f[k] + cs[b] * f[9 + k] + sn[b] * f[18 + k];
+      for (int k = 0; k < 3; ++k) MPN_LANES J.p[k][b] = f[27 + k];
+    } else {
+      for (int k = 0; k < 9; ++k) MPN_LANES J.R[k][b] = f[9 + k];
+      for (int k = 0; k < 3; ++k) MPN_LANES {
+        const double d = t == JT_PRISMATIC ? q[b][c] : 0.0;
+        J.p[k][b] = f[27 + k] + d * f[30 + k];
       }
     }
-    for (int64_t j = nj - 1; j >= 1; --j) {
-      const double* J = W + RNEA_ROW * j;
-      const double* R = J;
-      const double* p = J + 9;
-      const double n[3] = {J[24], J[25], J[26]}, f[3] = {J[27], J[28], J[29]};
-      const int64_t t = jtype[j];
-      if (t != JT_FIXED) {
-        const double* ax = jaxis + 3 * j;
-        const double* g = t == JT_REVOLUTE ? n : f;
-        tau[jq[j]] = ax[0] * g[0] + ax[1] * g[1] + ax[2] * g[2];
-      }
-      const int64_t par = parents[j];
-      if (par <= 0) continue;
-      double* PJ = W + RNEA_ROW * par;
-      double Rf[3], Rn[3], pRf[3];
-      for (int a = 0; a < 3; ++a) {
-        Rf[a] = R[3 * a] * f[0] + R[3 * a + 1] * f[1] + R[3 * a + 2] * f[2];
-        Rn[a] = R[3 * a] * n[0] + R[3 * a + 1] * n[1] + R[3 * a + 2] * n[2];
-      }
-      cross3(p, Rf, pRf);
-      for (int a = 0; a < 3; ++a) {
-        PJ[24 + a] += Rn[a] + pRf[a];
-        PJ[27 + a] += Rf[a];
+    // the parent's motion at this joint's origin, in this joint's frame: R^T (x' + w' x p)
+    double tv[3][RB], tdv[3][RB], x[3][RB];
+    cross_lanes(P.w, J.p, x);
+    for (int a = 0; a < 3; ++a) MPN_LANES tv[a][b] = P.v[a][b] + x[a][b];
+    cross_lanes(P.dw, J.p, x);
+    for (int a = 0; a < 3; ++a) MPN_LANES tdv[a][b] = P.dv[a][b] + x[a][b];
+    rot_t_lanes(J.R, P.w, J.w);
+    rot_t_lanes(J.R, tv, J.v);
+    rot_t_lanes(J.R, P.dw, J.dw);
+    rot_t_lanes(J.R, tdv, J.dv);
+    if (t != JT_FIXED) {  // S qd: (axis qd, 0) revolute, (0, axis qd) prismatic; + S qdd + v x S qd
+      const double* ax = jaxis + 3 * j;
+      double sd[3][RB];
+      for (int a = 0; a < 3; ++a) MPN_LANES sd[a][b] = ax[a] * qd[b][c];
+      if (t == JT_REVOLUTE) {
+        for (int a = 0; a < 3; ++a) MPN_LANES J.w[a][b] += sd[a][b];
+        cross_lanes(J.w, sd, x);
+        for (int a = 0; a < 3; ++a) MPN_LANES J.dw[a][b] += ax[a] * qdd[b][c] + x[a][b];
+        cross_lanes(J.v, sd, x);
+        for (int a = 0; a < 3; ++a) MPN_LANES J.dv[a][b] += x[a][b];
+      } else {
+        for (int a = 0; a < 3; ++a) MPN_LANES J.v[a][b] += sd[a][b];
+        cross_lanes(J.w, sd, x);
+        for (int a = 0; a < 3; ++a) MPN_LANES J.dv[a][b] += ax[a] * qdd[b][c] + x[a][b];
       }
     }
+    // the bodies' force: I a + v x* I v, I the spatial inertia (mass mm, centre cm, Ic about it)
+    const double* I = inertia + 13 * j;
+    const double mm = I[0];
+    const double* cm = I + 1;
+    const double* Ic = I + 4;
+    double hl[3][RB], al[3][RB], ch[3][RB], ca[3][RB];
+    cross_lanes_c(J.w, cm, x);
+    for (int a = 0; a < 3; ++a) MPN_LANES hl[a][b] = mm * (J.v[a][b] + x[a][b]);  // momentum m (v + w x c)
+    cross_lanes_c(J.dw, cm, x);
+    for (int a = 0; a < 3; ++a) MPN_LANES al[a][b] = mm * (J.dv[a][b] + x[a][b]);
+    cross_c_lanes(cm, hl, ch);
+    cross_c_lanes(cm, al, ca);
+    double ha[3][RB], aa[3][RB];
+    for (int a = 0; a < 3; ++a) MPN_LANES {
+      ha[a][b] = Ic[3 * a] * J.w[0][b] + Ic[3 * a + 1] * J.w[1][b] + Ic[3 * a + 2] * J.w[2][b] + ch[a][b];  // Ic w + c x h
+      aa[a][b] = Ic[3 * a] * J.dw[0][b] + Ic[3 * a + 1] * J.dw[1][b] + Ic[3 * a + 2] * J.dw[2][b] + ca[a][b];
+    }
+    double x1[3][RB], x2[3][RB], x3[3][RB];
+    cross_lanes(J.w, ha, x1);
+    cross_lanes(J.v, hl, x2);
+    cross_lanes(J.w, hl, x3);
+    for (int a = 0; a < 3; ++a) MPN_LANES {
+      J.n[a][b] = aa[a][b] + x1[a][b] + x2[a][b];  // the force: moment n (at the origin), linear f
+      J.f[a][b] = al[a][b] + x3[a][b];
+    }
+  }
+  for (int64_t j = nj - 1; j >= 1; --j) {
+    const RneaJoint& J = W[j];
+    const int64_t t = jtype[j];
+    if (t != JT_FIXED) {
+      const double* ax = jaxis + 3 * j;
+      const double (&g)[3][RB] = t == JT_REVOLUTE ? J.n : J.f;
+      MPN_LANES tau[b][jq[j]] = ax[0] * g[0][b] + ax[1] * g[1][b] + ax[2] * g[2][b];
+    }
+    const int64_t par = parents[j];
+    if (par <= 0) continue;
+    RneaJoint& PJ = W[par];
+    double Rf[3][RB], Rn[3][RB], pRf[3][RB];
+    rot_lanes(J.R, J.f, Rf);
+    rot_lanes(J.R, J.n, Rn);
+    cross_lanes(J.p, Rf, pRf);
+    for (int a = 0; a < 3; ++a) MPN_LANES {
+      PJ.n[a][b] += Rn[a][b] + pRf[a][b];
+      PJ.f[a][b] += Rf[a][b];
+    }
+  }
+}
+
+// mpn_rnea for rows [s0, s1), RB at a time (the last block's spare lanes repeat its last row
+// into a scratch row); W: nj joints' scratch of this call
+MPN_LANE_CLONES void rnea_rows(const Model& m, const double* Q, const double* QD, const double* QDD, int64_t s0,
+                               int64_t s1, int64_t dof, const double* inertia, const double* gravity, double* out,
+                               RneaJoint* W) {
+  std::vector<double> spare(static_cast<size_t>(dof));
+  for (int64_t s = s0; s < s1; s += RB) {
+    const double* q[RB];
+    const double* qd[RB];
+    const double* qdd[RB];
+    double* tau[RB];
+    for (int b = 0; b < RB; ++b) {
+      const int64_t r = std::min<int64_t>(s + b, s1 - 1);
+      q[b] = Q + dof * r;
+      qd[b] = QD + dof * r;
+      qdd[b] = QDD + dof * r;
+      tau[b] = s + b < s1 ? out + dof * (s + b) : spare.data();
+    }
+    rnea_block(m, q, qd, qdd, tau, dof, inertia, gravity, W);
   }
 }
 
@@ -473,14 +545,14 @@ MPN_API int64_t mpn_rnea(void* h, const double* Q, const double* QD, const doubl
         return int64_t(-1);
       }
     const int64_t nt = std::max<int64_t>(1, std::min<int64_t>(threads, std::max<int64_t>(M, 1)));
-    std::vector<double> W(static_cast<size_t>(RNEA_ROW * nj * nt), 0.0);
+    std::vector<RneaJoint> W(static_cast<size_t>(nj * nt));
     std::vector<std::thread> pool;
     const int64_t per = (M + nt - 1) / nt;
     for (int64_t k = 1; k < nt; ++k) {
       const int64_t s0 = k * per, s1 = std::min(M, s0 + per);
       if (s0 < s1)
         pool.emplace_back(rnea_rows, std::cref(m), Q, QD, QDD, s0, s1, dof, inertia, gravity, out,
-                          W.data() + RNEA_ROW * nj * k);
+                          W.data() + nj * k);
     }
     rnea_rows(m, Q, QD, QDD, 0, std::min(M, per), dof, inertia, gravity, out, W.data());
     for (auto& t : pool) t.join();
