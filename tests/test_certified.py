@@ -397,3 +397,40 @@ def test_convex_hulls_bound_mesh_distances_from_below(mbm_dir):
     rng = np.random.default_rng(3)
     for qr in rng.uniform(prob.robot.lower, prob.robot.upper, size=(20, prob.robot.dof)):
         assert np.all(v._hull_raw(qr, every) <= v.exact_distances(qr) + _EXACT_TOL)
+
+
+def test_pair_tables_are_shared_only_by_checkers_with_the_same_pairs(table_pick):
+    """build_tables keeps its pairs and coefficients per robot, bodies and checked pairs: a checker
+    of the same scene with its obstacles moved gets the very tables an uncached build makes, with
+    its own obstacles' poses in the kernel's arguments; one whose scene allows a contact (fewer
+    pairs) or is padded gets tables of its own."""
+    from manipplan.collision.certified import tables as T
+
+    robot, checker, _cert = table_pick
+    scene = checker.scene
+    ob = scene.obstacles[0]
+    moved = replace(scene, obstacles=(replace(ob, pose=replace(ob.pose, position=tuple(np.add(ob.pose.position, 0.1)))),
+                                      *scene.obstacles[1:]))
+    allowed = replace(scene, allowed_pairs=scene.allowed_pairs | {frozenset({"panda_hand", ob.name})})
+    padded = replace(scene, padding=scene.padding + 0.01)
+
+    def fresh(src):
+        T._TABLES_CACHE.clear()
+        return T.build_tables(src)
+
+    first = T.build_tables(make_checker(robot, scene))
+    for sc in (moved, allowed, padded):
+        src = make_checker(robot, sc)
+        got, want = T.build_tables(src), fresh(src)
+        for f in ("pa", "pb", "pw", "pad", "pin_idx", "no_ub", "mask_a", "mask_b", "Wmax", "Qm", "r_max"):
+            np.testing.assert_array_equal(getattr(got, f), getattr(want, f), err_msg=f)
+        assert got.names == want.names
+        assert got.args[11] is src.model.oinv  # this checker's obstacle poses
+        assert not got.Wmax.flags.writeable
+        if sc is moved:
+            assert got.Wmax is first.Wmax  # shared: the same pairs
+            assert not np.array_equal(src.model.oinv, first.args[11])
+        else:
+            T.build_tables(make_checker(robot, scene))
+            assert T.build_tables(src).Wmax is not T.build_tables(make_checker(robot, scene)).Wmax
+    assert len(T.build_tables(make_checker(robot, allowed)).pa) == len(first.pa) - 1

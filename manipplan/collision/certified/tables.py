@@ -11,6 +11,7 @@ coefficients of the motion bound (how far a body's points can move per radian of
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 from dataclasses import dataclass
 from typing import Any
@@ -18,6 +19,11 @@ from typing import Any
 import numpy as np
 
 _R_MAX_CACHE: dict[tuple, np.ndarray] = {}  # per kinematic tables and side bodies
+# build_tables' pairs and coefficients, per robot structure, bodies and checked pairs: every MoveIt
+# problem of one robot builds its checker anew, with the same pairs unless its scene differs in
+# its objects or allowed collisions (the obstacles' poses are only in ``args``, made each time)
+_TABLES_CACHE: dict[tuple, PairTables] = {}
+_TABLES_MAX = 64
 
 
 def _body_points(go) -> tuple[np.ndarray, float]:  # noqa: ANN001
@@ -215,12 +221,34 @@ def build_tables(src: Any) -> PairTables:  # noqa: ANN401 - broadphase.SphereBro
     world = [i for i, b in enumerate(bodies) if b.kind == "world"]
     sidx = {g: n for n, g in enumerate(side)}
     oidx = {g: n for n, g in enumerate(world)}
-    dof = robot.dof
     model = robot.model
     gj = np.array([model.getJointId(n) for n in robot.joint_names], dtype=np.int64)
     jgroup = {int(j): i for i, j in enumerate(gj)}
     anc = _ancestors(src, side, jgroup)
     r_max = _cached_axis_bounds(src, side, jgroup, anc)
+    kinds = {o.name: o.shape.kind for o in src.scene.obstacles}
+    key = (gj.tobytes(), m.parents.tobytes(), anc.tobytes(), r_max.tobytes(), tuple(bodies), tuple(src._pair_info),
+           tuple(src.world_pairs), tuple(src.self_pairs), float(src.scene.padding),
+           tuple(kinds.get(bodies[g].name) == "mesh" for g in world))
+    hit = _TABLES_CACHE.get(key)
+    if hit is None:
+        hit = _pair_tables(src, side, world, sidx, oidx, gj, anc, r_max, kinds)
+        if len(_TABLES_CACHE) >= _TABLES_MAX:
+            _TABLES_CACHE.clear()
+        _TABLES_CACHE[key] = hit
+    # the sphere model's arrays of this checker (its obstacles' poses) with the cached pairs
+    args = (m.parents, m.jplace, m.jtype, m.jaxis, m.jq, m.b_joint, m.b_local, m.b_r,
+            m.g_b0, m.g_b1, m.otype, m.oinv, m.oparam, hit.pa, hit.pb, hit.pw, hit.gj, hit.anc)
+    return dataclasses.replace(hit, args=args)
+
+
+def _pair_tables(src: Any, side: list[int], world: list[int], sidx: dict[int, int], oidx: dict[int, int],  # noqa: ANN401
+                 gj: np.ndarray, anc: np.ndarray, r_max: np.ndarray, kinds: dict[str, str]) -> PairTables:
+    """:func:`build_tables` without the kernel's arguments (``args`` empty), shared by every checker
+    with the same robot, bodies and pairs: its coefficient arrays read-only."""
+    robot, m, bodies = src.robot, src.model, src.bodies
+    dof = robot.dof
+    model = robot.model
     # descendant relation between group joints on each body's chain (for the quadratic bound)
     depth = np.zeros(model.njoints, dtype=int)
     for j in range(1, model.njoints):
@@ -244,12 +272,12 @@ def build_tables(src: Any) -> PairTables:  # noqa: ANN401 - broadphase.SphereBro
           + (mask_b[:, :, None] & mask_b[:, None, :] & below[None]) * r_max[pb_side][:, None, :])
     anc = np.ascontiguousarray(anc)
     # mesh obstacles are bounding boxes in the kernel: no sphere upper bound for their pairs
-    kinds = {o.name: o.shape.kind for o in src.scene.obstacles}
     mesh_obs = np.array([kinds.get(bodies[g].name) == "mesh" for g in world] + [False], dtype=bool)
     no_ub = pw_ & mesh_obs[np.where(pw_, pb_, len(world))]
-    args = (m.parents, m.jplace, m.jtype, m.jaxis, m.jq, m.b_joint, m.b_local, m.b_r,
-            m.g_b0, m.g_b1, m.otype, m.oinv, m.oparam, pa_, pb_, pw_, gj, anc)
-    return PairTables(gj=gj, anc=anc, pa=pa_, pb=pb_, pw=pw_, pad=np.array(pad, dtype=float),
-                      pin_idx=np.array(pin_idx, dtype=np.int64), names=names, no_ub=no_ub,
-                      mask_a=mask_a.astype(float), mask_b=mask_b.astype(float), Wmax=Wmax, Qm=Qm,
-                      r_max=r_max, args=args)
+    t = PairTables(gj=gj, anc=anc, pa=pa_, pb=pb_, pw=pw_, pad=np.array(pad, dtype=float),
+                   pin_idx=np.array(pin_idx, dtype=np.int64), names=names, no_ub=no_ub,
+                   mask_a=mask_a.astype(float), mask_b=mask_b.astype(float), Wmax=Wmax, Qm=Qm,
+                   r_max=np.array(r_max), args=())
+    for x in (t.pad, t.pin_idx, t.no_ub, t.mask_a, t.mask_b, t.Wmax, t.Qm, t.r_max):
+        x.setflags(write=False)  # (the kernel's arguments among them stay writable: numba's types)
+    return t
