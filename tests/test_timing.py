@@ -870,3 +870,37 @@ def test_limit_peaks_per_joint_match_a_direct_computation() -> None:
             over = sign * (V[:, j] - b[j])
             k = int(np.argmax(over))
             assert p.excess == over[k] and p.value == V[k, j] and p.time == t[k]
+
+
+def test_limit_checks_of_one_trajectory_share_their_peaks(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The limit checks during and after retiming measure the same samples: a trajectory's
+    velocity and acceleration peaks at one rate, limits and tolerance are computed once (the
+    retiming's own check, then the same report again), anew for other limits or tolerances, and
+    for the same path slowed down."""
+    from manipplan.timing import limits
+
+    path = np.array([[0.0, 0.0, 0.0], [0.6, -0.4, 0.3], [1.0, 0.2, -0.5]])
+    v, a = np.array([1.0, 1.2, 0.8]), np.array([3.0, 2.0, 4.0])
+    traj = retime(path, v, a, joint_names=names(3))
+    calls: list[str] = []
+    real = limits._peak
+
+    def counted(quantity, *args, **kw):  # noqa: ANN001, ANN002, ANN003, ANN202
+        calls.append(quantity)
+        return real(quantity, *args, **kw)
+
+    monkeypatch.setattr(limits, "_peak", counted)
+    first = check_limits(traj, v, a, rate_hz=RATE)
+    assert calls == []  # measured by retime's own check of this trajectory
+    direct = real("velocity", traj.sample_uniform(RATE)[2], v, traj.sample_uniform(RATE)[0], names(3), VEL_TOL)
+    np.testing.assert_array_equal(first.velocity_utilisation, direct[0])
+    again = check_limits(traj.with_info(limit_repairs=3), v, a, rate_hz=RATE)
+    assert calls == []  # with_info keeps the motion's samples
+    assert again.peaks == first.peaks
+    again.velocity_utilisation[:] = 0.0  # each report owns its arrays
+    assert check_limits(traj, v, a, rate_hz=RATE).velocity_utilisation.max() > 0.5
+    check_limits(traj, v * 2.0, a, rate_hz=RATE, acceleration_tolerance=0.0)
+    assert calls == ["velocity", "acceleration"]
+    slow = check_limits(traj.time_scaled(2.0), v, a, rate_hz=RATE)
+    assert calls[2:] == ["velocity", "acceleration"]
+    np.testing.assert_allclose(slow.velocity_utilisation, first.velocity_utilisation / 2.0, rtol=1e-3)

@@ -236,8 +236,9 @@ def check_limits(
         raise TimingError("check_limits: give both torque_fn and effort_max, or neither")
     need_q = torque_fn is not None or position_lower is not None or position_upper is not None
     t, q, qd, qdd = _limit_samples(traj, rate_hz, need_q)
-    v_util, peaks = _peak("velocity", qd, vmax, t, names, velocity_tolerance)
-    a_util, a_peaks = _peak("acceleration", qdd, amax, t, names, acceleration_tolerance)
+    memo = traj._samples if isinstance(traj, Trajectory) else None
+    v_util, peaks = _shared_peak(memo, rate_hz, "velocity", qd, vmax, t, names, velocity_tolerance)
+    a_util, a_peaks = _shared_peak(memo, rate_hz, "acceleration", qdd, amax, t, names, acceleration_tolerance)
     peaks += a_peaks
     j_util = None
     if jerk_max is not None:
@@ -271,6 +272,20 @@ def check_limits(
         start_acceleration=np.array(qdd[0], dtype=float),
         end_acceleration=np.array(qdd[-1], dtype=float),
     )
+
+
+def _shared_peak(memo: dict | None, rate_hz: float, quantity: str, values: np.ndarray, limits: np.ndarray,
+                 t: np.ndarray, names: Sequence[str], tol: float) -> tuple[np.ndarray, list[LimitPeak]]:
+    """:func:`_peak`, once per trajectory, rate, quantity, limits and tolerance: the checks during
+    and after retiming measure the same samples (``memo``: the trajectory's shared samples, see
+    :func:`_limit_samples`; None: computed here)."""
+    if memo is None:
+        return _peak(quantity, values, limits, t, names, tol)
+    key = ("peak", float(rate_hz), quantity, limits.tobytes(), float(tol))
+    hit = memo.get(key)
+    if hit is None:
+        hit = memo[key] = _peak(quantity, values, limits, t, names, tol)
+    return hit[0].copy(), list(hit[1])
 
 
 def _limit_samples(

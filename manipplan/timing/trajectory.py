@@ -140,8 +140,9 @@ class Trajectory(_SampledMixin):
     _spline: Any = field(default=None, repr=False)
     _t: np.ndarray = field(init=False, repr=False)
     _u: np.ndarray = field(init=False, repr=False)
-    # samples at a rate: rate_hz -> (t, s, q or None, qd, qdd), read-only (uniform_samples)
-    _samples: dict[float, tuple[Any, ...]] = field(init=False, repr=False, default_factory=dict)
+    # samples at a rate: rate_hz -> (t, s, q or None, qd, qdd), read-only (uniform_samples); and
+    # ("peak", rate_hz, ...) -> a limit check's peaks of them (limits._shared_peak)
+    _samples: dict[Any, tuple[Any, ...]] = field(init=False, repr=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "waypoint_stops", np.array(self.waypoint_stops, dtype=bool))
