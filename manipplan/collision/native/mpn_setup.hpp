@@ -330,9 +330,9 @@ namespace {
 #endif
 
 // the lanes' loop of one x86-64 build for the CPUs with AVX2 (4 lanes a vector) beside the
-// default one (SSE2: 2), chosen when the library is loaded (GCC's function multi-versioning; not
-// -march=native: the cache folder may be shared by other machines)
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+// default one (SSE2: 2), chosen when the library is loaded (GCC's function multi-versioning, an
+// ifunc: glibc's; not -march=native: the cache folder may be shared by other machines)
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && defined(__GLIBC__)
 #define MPN_LANE_CLONES __attribute__((target_clones("avx2", "default")))
 #else
 #define MPN_LANE_CLONES
