@@ -430,7 +430,6 @@ def test_pair_tables_are_shared_only_by_checkers_with_the_same_pairs(table_pick)
         if sc is moved:
             assert got.Wmax is first.Wmax  # shared: the same pairs
             assert not np.array_equal(src.model.oinv, first.args[11])
-        else:
-            T.build_tables(make_checker(robot, scene))
+        else:  # other pairs, or another padding: tables of their own, not the scene's
             assert T.build_tables(src).Wmax is not T.build_tables(make_checker(robot, scene)).Wmax
     assert len(T.build_tables(make_checker(robot, allowed)).pa) == len(first.pa) - 1
