@@ -115,3 +115,42 @@ def test_context_builds_derived_objects_once(panda):  # noqa: ANN001
     variant = ctx.for_problem(dataclasses.replace(prob, planning_checker=prob.checker))
     assert variant.validator is v and variant.replan_round == 0
     assert variant.control_points is not ctx.control_points
+
+
+def test_certified_validator_prefetched_on_another_thread(panda, monkeypatch):  # noqa: ANN001
+    """solve() begins the certified validator's build on another thread before the shortcutter's
+    compiled call; the first access waits for it and gets that one object (built once), and a build
+    that fails there is built again, and raises, at the access (as without the prefetch)."""
+    import threading
+
+    from manipplan.planning import solve
+
+    prob = build_problem(panda, WALL, panda.home, GOAL, PlannerSettings(seed=3))
+    ctx = PlanningContext(prob)
+    built: list[str] = []
+    real = PlanningContext._build_certified
+
+    def counted(self):  # noqa: ANN001, ANN202
+        built.append(threading.current_thread().name)
+        return real(self)
+
+    monkeypatch.setattr(PlanningContext, "_build_certified", counted)
+    res = solve(prob, ctx)
+    assert res.solved and res.validation.method == "certified"
+    assert built == ["manipplan-certified-validator"]  # on its own thread, once
+    v = ctx.certified_validator
+    assert built == ["manipplan-certified-validator"] and ctx.for_problem(prob).certified_validator is v
+
+    calls = {"n": 0}
+
+    def failing(self):  # noqa: ANN001, ANN202
+        calls["n"] += 1
+        raise RuntimeError(f"build {calls['n']} failed")
+
+    monkeypatch.setattr(PlanningContext, "_build_certified", failing)
+    ctx2 = PlanningContext(prob)
+    ctx2.prefetch_certified_validator()
+    ctx2.prefetch_certified_validator()  # begun already: nothing more
+    with pytest.raises(RuntimeError, match="build 2 failed"):
+        _ = ctx2.certified_validator
+    assert calls["n"] == 2

@@ -149,6 +149,8 @@ def solve(problem: PlanningProblem, context: PlanningContext | None = None) -> P
     result.q_goal = q_goals[int(np.argmin(d))]  # which goal-set member was reached
 
     t1 = time.perf_counter()
+    if s.edge_validation is EdgeValidation.CERTIFIED and _shortcuts(problem, planner, raw):
+        context.prefetch_certified_validator()  # built while the shortcutter runs in compiled code
     path, why = _simplify(problem, planner, raw)
     result.timings["simplify"] = time.perf_counter() - t1
     if path is None:
@@ -206,6 +208,12 @@ def _endpoint_gap(problem: PlanningProblem, raw: np.ndarray, q_goals: tuple[np.n
     return ""
 
 
+def _shortcuts(problem: PlanningProblem, planner: Planner, raw: np.ndarray) -> bool:
+    """Whether :func:`_simplify` shortcuts ``raw``."""
+    s = problem.settings
+    return not problem.constraints and s.simplify and planner.spec.simplify and len(raw) > 2
+
+
 def _simplify(problem: PlanningProblem, planner: Planner, raw: np.ndarray) -> tuple[np.ndarray | None, str]:
     """The path to validate: a constrained path checked against its constraints (never shortcut:
     shortcuts would leave the constraint manifold), else shortcut when the planner's spec allows.
@@ -221,7 +229,7 @@ def _simplify(problem: PlanningProblem, planner: Planner, raw: np.ndarray) -> tu
             if not ok:
                 return None, f"the constrained path breaks '{c.describe()}' at dense state {k} (angle {worst:.4f} rad)"
         return raw, ""
-    if s.simplify and planner.spec.simplify and len(raw) > 2:
+    if _shortcuts(problem, planner, raw):
         return shortcut(robot, problem.planner_checker.is_valid, raw, resolution=problem.dense_resolution,
                         time_limit=s.simplify_time_limit, rng=np.random.default_rng(s.seed)), ""
     return raw, ""
