@@ -3,7 +3,10 @@
 A :class:`PlanningContext` is built once per problem (by :func:`manipplan.planning.solve` or
 :func:`manipplan.pipeline.run`) and handed to the planner and the validation steps. It holds the
 independent validator, the certified validator, the control-point sphere model of the planning
-checker and the replan round, each built on first use. The problem itself stays immutable.
+checker and the replan round, each built on first use; the certified validator's build may be
+begun earlier on another thread (:meth:`PlanningContext.prefetch_certified_validator`, which
+:func:`~manipplan.planning.solve` calls before the shortcutter's compiled call), its first use
+then waiting for it. The problem itself stays immutable.
 """
 
 from __future__ import annotations
